@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# Run the project's checks: ruff (lint + format), mypy on src/, and the test suite.
+set -euo pipefail
+source "$(dirname "$0")/_venv.sh"
+cd "$ROOT"
+echo "== ruff check"; ruff check src tests scripts
+echo "== ruff format --check"; ruff format --check src tests scripts
+echo "== mypy"; mypy
+echo "== pytest"; python -m pytest -q "$@"

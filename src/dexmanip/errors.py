@@ -1,0 +1,103 @@
+"""Exceptions raised for user errors.
+
+Every error dexmanip raises on bad input derives from :class:`DexmanipError`, so a caller (and the CLI)
+can catch one class. Messages name the culprit (the file, the frame, the field, the value) and, where
+there is a finite set of valid choices, list them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+
+class DexmanipError(Exception):
+    """Base class of every error dexmanip raises on bad input or an infeasible request."""
+
+
+class ModelLoadError(DexmanipError):
+    """A hand model could not be found, parsed or built (missing file, malformed XML, xacro error)."""
+
+
+class FrameNotFound(DexmanipError):
+    """A frame (or link) name that the hand does not have."""
+
+    def __init__(self, name: str, available: Iterable[str], kind: str = "frame") -> None:
+        self.name = name
+        self.available = list(available)
+        shown = ", ".join(self.available[:40])
+        more = f" ... ({len(self.available)} in all)" if len(self.available) > 40 else ""
+        super().__init__(f"unknown {kind} {name!r}; the hand has: {shown}{more}")
+
+
+class FingerNotFound(FrameNotFound):
+    """A finger name that the hand does not have."""
+
+    def __init__(self, name: str, available: Iterable[str]) -> None:
+        super().__init__(name, available, kind="finger")
+
+
+class ConfigurationError(DexmanipError):
+    """A joint configuration (or other numeric input) of the wrong shape, non-finite, or out of limits."""
+
+
+class InvalidDirection(DexmanipError):
+    """A direction vector of zero length, wrong shape, or with non-finite entries."""
+
+
+class GraspSpecError(DexmanipError):
+    """A grasp or comparison file with a missing, unknown or invalid field."""
+
+    def __init__(self, path: object, field: str, reason: str) -> None:
+        self.path = str(path)
+        self.field = field
+        self.reason = reason
+        where = f"{self.path}: " if self.path else ""
+        super().__init__(f"{where}field '{field}': {reason}")
+
+
+class UnreachableContact(DexmanipError):
+    """Inverse kinematics could not bring a frame to its target within tolerance."""
+
+    def __init__(
+        self,
+        contact: str,
+        target: Sequence[float] | np.ndarray,
+        distance: float,
+        tolerance: float,
+    ) -> None:
+        self.contact = contact
+        self.target = np.asarray(target, dtype=float)
+        self.distance = float(distance)
+        self.tolerance = float(tolerance)
+        t = ", ".join(f"{x:.6g}" for x in self.target)
+        super().__init__(
+            f"contact {contact!r} cannot reach target [{t}] m: best distance "
+            f"{self.distance:.3e} m > tolerance {self.tolerance:.1e} m"
+        )
+
+
+class SingularGrasp(DexmanipError):
+    """A grasp whose matrices are too degenerate to give the requested quantity."""
+
+
+def check_finite(name: str, value: np.ndarray | Sequence[float] | float) -> np.ndarray:
+    """Return ``value`` as a float array, raising :class:`ConfigurationError` if any entry is NaN or inf.
+
+    Parameters
+    ----------
+    name
+        What the value is, for the message (e.g. ``"q"``).
+    value
+        Array-like of numbers.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(f"{name} must be numeric, got {value!r}") from exc
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        idx = [int(i) for i in np.flatnonzero(bad)[:6]]
+        raise ConfigurationError(f"{name} has non-finite entries (NaN or inf) at index {idx}")
+    return arr

@@ -1,0 +1,199 @@
+"""Position inverse kinematics: joint angles that bring frames to target points.
+
+The problem solved is
+
+    min_q  sum_i || p_world_frame_i(q) - p_world_target_i ||^2    subject to  q_lower <= q <= q_upper,
+
+with Pinocchio's forward kinematics and ``LOCAL_WORLD_ALIGNED`` linear Jacobians, by a bounded
+Levenberg-Marquardt (damped least-squares) iteration: dq = -J_F^T (J_F J_F^T + mu I)^{-1} e over the free
+joints F (a joint at a limit whose step points outward is frozen), mu adapted to the cost decrease.
+Damped least squares converges quadratically on redundant fingers, where scipy's bounded trust-region
+solver stalls (measured on the Allegro hand: 33 of 50 random targets left at 1e-9..1e-3 m after 200
+evaluations). Several frames are solved together, so fingers that share joints (a wrist) are handled.
+If the first start fails, seeded random restarts inside the limits are tried.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import OptimizeResult
+
+from .errors import ConfigurationError, UnreachableContact, check_finite
+from .hand import Hand
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Result of :func:`solve_position_ik`.
+
+    Attributes
+    ----------
+    q
+        Joint configuration found, shape (n_q,).
+    residuals
+        Distance [m] from each frame to its target at ``q``, keyed by frame name.
+    tolerance
+        Distance [m] below which a target counts as reached.
+    raw
+        A :class:`scipy.optimize.OptimizeResult` of the best run (``x``, ``fun``, ``nit``, ``message``).
+    """
+
+    q: np.ndarray
+    residuals: dict[str, float]
+    tolerance: float
+    raw: OptimizeResult = field(repr=False)
+
+    @property
+    def max_residual(self) -> float:
+        """Largest frame-to-target distance [m]."""
+        return max(self.residuals.values()) if self.residuals else 0.0
+
+    def is_feasible(self, tol: float | None = None) -> bool:
+        """True when every target is reached within ``tol`` (default: the solve's tolerance) [m]."""
+        return self.max_residual <= (self.tolerance if tol is None else tol)
+
+
+def solve_position_ik(
+    hand: Hand,
+    targets: Mapping[str, Sequence[float] | np.ndarray],
+    q0: Sequence[float] | np.ndarray | None = None,
+    *,
+    tolerance: float = 1e-6,
+    restarts: int = 8,
+    seed: int = 0,
+    raise_on_failure: bool = True,
+) -> IKResult:
+    """Joint angles that bring each frame to its target point, within the joint limits.
+
+    Parameters
+    ----------
+    hand
+        The hand (its current q is left at the solution).
+    targets
+        Frame name -> target position in the world frame [m], shape (3,).
+    q0
+        Starting configuration (default: the hand's current q), clipped into the limits.
+    tolerance
+        Largest accepted frame-to-target distance [m].
+    restarts
+        Number of seeded random starts tried after ``q0`` fails.
+    seed
+        Seed of the restart generator (results are reproducible).
+    raise_on_failure
+        Raise :class:`UnreachableContact` for the worst frame when a target is not reached.
+
+    Returns
+    -------
+    IKResult
+        The configuration, per-frame residuals [m] and the raw optimiser result.
+    """
+    if hand.nq != hand.nv:
+        raise ConfigurationError(
+            f"position IK needs n_q == n_v (revolute/prismatic joints); {hand.source} has "
+            f"n_q = {hand.nq}, n_v = {hand.nv}"
+        )
+    if not targets:
+        raise ConfigurationError("IK needs at least one target")
+    names = list(targets)
+    fids = [hand.frame_id(n) for n in names]
+    goal = np.stack([check_finite(f"IK target of {n!r}", targets[n]).reshape(-1) for n in names])
+    if goal.shape[1] != 3:
+        raise ConfigurationError(f"IK targets must be 3-vectors [m], got shape {goal.shape}")
+    lo, hi = hand.lower_limits, hand.upper_limits
+    lo_b = np.where(np.isfinite(lo), lo, -np.inf)
+    hi_b = np.where(np.isfinite(hi), hi, np.inf)
+    start = hand.q.copy() if q0 is None else hand.check_q(q0).copy()
+
+    def residual(q: np.ndarray) -> np.ndarray:
+        hand.forward_kinematics(q)
+        return np.concatenate([hand.data.oMf[f].translation for f in fids]) - goal.reshape(-1)
+
+    def jacobian(q: np.ndarray) -> np.ndarray:
+        if not np.array_equal(q, hand.q):
+            hand.forward_kinematics(q)
+        return np.vstack([hand.frame_jacobian(n)[:3] for n in names])
+
+    rng = np.random.default_rng(seed)
+    finite_lo = np.where(np.isfinite(lo), lo, -np.pi)
+    finite_hi = np.where(np.isfinite(hi), hi, np.pi)
+    best: _Run | None = None
+    for attempt in range(restarts + 1):
+        x0 = start if attempt == 0 else rng.uniform(finite_lo, finite_hi)
+        run = _levenberg_marquardt(residual, jacobian, np.clip(x0, lo_b, hi_b), lo_b, hi_b, tolerance)
+        if best is None or run.distances.max() < best.distances.max():
+            best = run
+        if run.distances.max() <= tolerance:
+            break
+    assert best is not None  # restarts >= 0 gives at least one run
+    sol, dist = best.raw, best.distances
+    hand.forward_kinematics(sol.x)
+    result = IKResult(
+        q=np.array(sol.x),
+        residuals={n: float(d) for n, d in zip(names, dist, strict=True)},
+        tolerance=tolerance,
+        raw=sol,
+    )
+    if raise_on_failure and not result.is_feasible():
+        worst = int(np.argmax(dist))
+        raise UnreachableContact(names[worst], goal[worst], float(dist[worst]), tolerance)
+    return result
+
+
+@dataclass
+class _Run:
+    raw: OptimizeResult
+    distances: np.ndarray
+
+
+def _levenberg_marquardt(
+    residual: Callable[[np.ndarray], np.ndarray],
+    jacobian: Callable[[np.ndarray], np.ndarray],
+    q: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    tolerance: float,
+    max_iter: int = 300,
+) -> _Run:
+    """Bounded damped least squares on ``residual`` (shape (3m,)) with its Jacobian (3m, n)."""
+    e = residual(q)
+    cost = float(e @ e)
+    mu = 1e-6
+    stop = min(tolerance * 1e-3, 1e-12)
+    it = 0
+    message = "maximum number of iterations reached"
+    for it in range(1, max_iter + 1):  # noqa: B007 (it is reported after the loop)
+        if np.sqrt(cost) <= stop:
+            message = "residual below tolerance"
+            break
+        J = jacobian(q)
+        free = np.ones(q.shape[0], dtype=bool)
+        for _ in range(q.shape[0] + 1):
+            Jf = J[:, free]
+            y = np.linalg.solve(Jf @ Jf.T + mu * np.eye(J.shape[0]), -e)
+            dq = np.zeros_like(q)
+            dq[free] = Jf.T @ y
+            blocked = free & (((q <= lo) & (dq < 0)) | ((q >= hi) & (dq > 0)))
+            if not blocked.any():
+                break
+            free &= ~blocked
+        q_new = np.clip(q + dq, lo, hi)
+        e_new = residual(q_new)
+        cost_new = float(e_new @ e_new)
+        if cost_new < cost:
+            step = np.linalg.norm(q_new - q)
+            q, e, cost = q_new, e_new, cost_new
+            mu = max(mu / 4.0, 1e-14)
+            if step < 1e-15:
+                message = "step below 1e-15"
+                break
+        else:
+            mu *= 8.0
+            if mu > 1e6:
+                message = "no descent direction (local minimum or unreachable target)"
+                break
+    e = residual(q)  # leaves the hand's kinematics at q
+    raw = OptimizeResult(x=q, fun=e, cost=0.5 * float(e @ e), nit=it, message=message)
+    return _Run(raw=raw, distances=np.linalg.norm(e.reshape(-1, 3), axis=1))

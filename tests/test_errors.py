@@ -1,0 +1,123 @@
+"""Bad input gets a package error whose message names the culprit; the CLI exits 2 with one line."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import dexmanip
+from dexmanip import ConfigurationError, FingerNotFound, FrameNotFound, ModelLoadError
+
+
+def test_missing_file():
+    with pytest.raises(ModelLoadError, match=r"no_such_hand\.urdf.*not found"):
+        dexmanip.load_hand("no_such_hand.urdf")
+
+
+def test_malformed_xml(tmp_path):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'></robot>")
+    with pytest.raises(ModelLoadError, match=r"bad\.urdf: malformed XML"):
+        dexmanip.load_hand(bad)
+
+
+def test_dangling_joint(tmp_path):
+    bad = tmp_path / "dangling.urdf"
+    bad.write_text(
+        "<robot name='x'><link name='a'/>"
+        "<joint name='j' type='revolute'><parent link='a'/><child link='ghost'/>"
+        "<limit lower='0' upper='1' effort='1' velocity='1'/></joint></robot>"
+    )
+    with pytest.raises(ModelLoadError, match=r"joint 'j' names child link 'ghost'"):
+        dexmanip.load_hand(bad)
+
+
+def test_non_numeric_origin(tmp_path):
+    bad = tmp_path / "nan.urdf"
+    bad.write_text(
+        "<robot name='x'><link name='a'/><link name='b'/>"
+        "<joint name='j' type='revolute'><parent link='a'/><child link='b'/>"
+        "<origin xyz='0 zero 0'/><limit lower='0' upper='1' effort='1' velocity='1'/></joint></robot>"
+    )
+    with pytest.raises(ModelLoadError, match=r"joint 'j'.*xyz='0 zero 0'"):
+        dexmanip.load_hand(bad)
+
+
+def test_xacro_error(tmp_path):
+    bad = tmp_path / "bad.urdf.xacro"
+    bad.write_text(
+        '<robot name="x" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+        '<link name="${undefined_property}"/></robot>'
+    )
+    with pytest.raises(ModelLoadError, match=r"bad\.urdf\.xacro: xacro failed.*undefined_property"):
+        dexmanip.load_hand(bad)
+
+
+def test_unknown_xacro_arg():
+    with pytest.raises(ModelLoadError, match=r"unknown xacro arg.*'l9'.*l1"):
+        dexmanip.load_hand("three_finger", l9=0.1)
+
+
+def test_xacro_args_on_urdf():
+    with pytest.raises(ModelLoadError, match=r"not a xacro file"):
+        dexmanip.load_hand("allegro_right", l2=0.04)
+
+
+def test_unknown_frame_lists_valid(three_finger):
+    with pytest.raises(FrameNotFound, match=r"unknown frame 'f9_tip'.*f1_tip"):
+        three_finger.frame_jacobian("f9_tip")
+
+
+def test_unknown_finger_lists_valid(three_finger):
+    with pytest.raises(FingerNotFound, match=r"unknown finger 'thumb'; the hand has: f1, f2, f3"):
+        three_finger.finger("thumb")
+
+
+def test_wrong_q_length(three_finger):
+    with pytest.raises(ConfigurationError, match=r"q has length 4, the hand has n_q = 9"):
+        three_finger.forward_kinematics(np.zeros(4))
+
+
+def test_nan_in_q(three_finger):
+    q = np.zeros(9)
+    q[5] = np.nan
+    with pytest.raises(ConfigurationError, match=r"non-finite.*\[5\]"):
+        three_finger.forward_kinematics(q)
+
+
+def test_joint_outside_limits(three_finger):
+    q = three_finger.neutral()
+    q[1] = 2.0  # f1_joint2 is limited to [-pi/2, pi/2]
+    with pytest.raises(ConfigurationError, match=r"f1_joint2 = 2 not in \[-1.5708, 1.5708\]"):
+        three_finger.check_q(q, enforce_limits=True)
+    three_finger.check_q(q)  # not enforced: accepted
+
+
+def test_wrong_finger_joint_count(three_finger):
+    with pytest.raises(ConfigurationError, match=r"finger 'f1' has 3 joints .* got 2 values"):
+        three_finger.q_from_fingers({"f1": [0.0, 0.1]})
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "dexmanip.cli", *args], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_cli_error_is_one_line_exit_2():
+    proc = _cli("info", "no_such_hand.urdf")
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no_such_hand.urdf" in lines[0]
+    assert "Traceback" not in proc.stderr
+
+
+def test_cli_info_allegro_lists_four_fingers():
+    proc = _cli("info", "allegro_right")
+    assert proc.returncode == 0, proc.stderr
+    assert "fingers (4):" in proc.stdout
+    for tip in ("link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip"):
+        assert f"tip frame {tip}" in proc.stdout
