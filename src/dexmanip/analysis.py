@@ -1,0 +1,336 @@
+"""Grasp analysis: directional velocity, angular-velocity and force manipulability of a grasp.
+
+Under the seed paper's model (``model="paper"``), with J_iCv, J_iCw from :mod:`dexmanip.grasp`:
+
+- linear velocity:  A = [J_1Cv; ...; J_kCv], S = [I; ...; I] -> J_Cv = sum_i (J_iCv J_iCv^T)^{-1}
+  (independent fingers), M_v(p) = 1 / (p^T J_Cv p) [m^2 per (rad/s)^2];
+- angular velocity: A = [J_1Cw; ...], S = [I; ...]  -> J_Cw, M_w(k) [dimensionless];
+- force: the dual of A = [J_1v; ...; J_kv], S = [I; ...] (each contact force adds to the resultant,
+  G_if = I): J_Cf = [sum_i (J_iv J_iv^T)^{-1}]^{-1}, M_f(p) = 1 / (p^T J_Cf p) [m^-2 = N^2 per (N m)^2];
+- the 6-D twist form of A = [J_1C; ...], S = [I_6; ...] is reported too.
+
+Under a standard contact model (``hard_finger``, ``soft_finger``, ``complete``) the twist form is
+Q = G (J J^T)^{-1} G^T (A = J, S = G^T). ``coupling="pure"`` (default) takes the linear-velocity metric for
+pure translation (the slice w = 0: the linear block Q_vv) and the angular one for pure rotation about A;
+``coupling="free"`` lets the other part move freely (projection: the Schur complement). The force metric is
+in both cases the exact dual of the velocity metric (the force with free moment is dual to pure
+translation; pure force to free rotation).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .directions import DirectionGrid, axis_angles, direction_grid
+from .errors import ConfigurationError
+from .grasp import ContactState, Grasp, grasp_matrix, object_jacobian
+from .manipulability import Ellipsoid, Extrema, Form, extrema
+
+METRICS = ("velocity", "angular", "force")
+UNITS = {"velocity": "m^2", "angular": "1", "force": "m^-2"}
+DESCRIPTIONS = {
+    "velocity": "M_v(p): squared CoM speed along p per squared joint-speed norm [m^2 per (rad/s)^2]",
+    "angular": "M_w(k): squared angular speed about k per squared joint-speed norm [dimensionless]",
+    "force": "M_f(p): squared resultant force along p per squared joint-torque norm [N^2/(N m)^2 = m^-2]",
+}
+_E_V = np.vstack([np.eye(3), np.zeros((3, 3))])
+_E_W = np.vstack([np.zeros((3, 3)), np.eye(3)])
+
+
+@dataclass(frozen=True)
+class MetricSummary:
+    """One directional metric of a grasp: its form, exact optimum (Problem 1) and ellipsoid."""
+
+    kind: str
+    form: Form
+    extrema: Extrema
+    ellipsoid: Ellipsoid
+
+    @property
+    def units(self) -> str:
+        """Units of the metric."""
+        return UNITS[self.kind]
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The 3 x 3 matrix of the metric (J_Cv, J_Cw or J_Cf): M(p) = 1 / (p^T matrix p) on R."""
+        return self.form.cost_matrix
+
+    def __call__(self, directions: np.ndarray) -> np.ndarray:
+        """M along directions of shape (..., 3) (normalised first)."""
+        return self.form.metric(directions)
+
+    def to_dict(self) -> dict[str, object]:
+        """Plain JSON-able summary (``"inf"`` stands for an unbounded value)."""
+        ex = self.extrema
+        a_max, b_max = axis_angles(ex.max_axis)
+        a_min, b_min = axis_angles(ex.min_axis)
+        el = self.ellipsoid
+        return {
+            "units": self.units,
+            "description": DESCRIPTIONS[self.kind],
+            "max": _num(ex.max),
+            "max_axis": _vec(ex.max_axis),
+            "max_alpha_deg": a_max,
+            "max_beta_deg": b_max,
+            "max_axis_angles_deg": [[a_max, b_max], [a_max + 180.0, b_max]],
+            "min": _num(ex.min),
+            "min_axis": _vec(ex.min_axis),
+            "min_alpha_deg": a_min,
+            "min_beta_deg": b_min,
+            "reachable_dim": ex.reachable_dim,
+            "reachable_basis": _mat(self.form.basis.T),
+            "ellipsoid": {
+                "axes": _mat(el.axes.T),
+                "semi_axes": [_num(x) for x in el.semi_axes],
+                "semi_axes_units": {"velocity": "m", "angular": "1", "force": "m^-1"}[self.kind],
+            },
+            "volume": _num(el.volume),
+            "isotropy": _num(el.isotropy),
+            "min_semi_axis": _num(el.min_semi_axis),
+        }
+
+
+@dataclass(frozen=True)
+class GraspAnalysis:
+    """Everything dexmanip computes about a grasp (frozen). ``to_dict()`` gives plain JSON-able data.
+
+    Attributes
+    ----------
+    grasp
+        The analysed grasp (hand, object, contacts, posture).
+    model
+        Contact model used.
+    coupling
+        ``"pure"`` or ``"free"`` (standard models only; see the module docstring).
+    p_world_reference
+        The reference point A in the world frame [m].
+    contact_jacobians
+        J_i, shape (k, 6, n_v), ``LOCAL_WORLD_ALIGNED`` at each contact.
+    object_jacobians
+        J_iC = G_i^{-1} J_i, shape (k, 6, n_v): twist at A of a body welded to each contact link.
+    velocity, angular, force
+        The three directional metrics.
+    twist
+        The 6-D twist form at A ([v; w], cost per unit joint speed squared).
+    G, J, Q
+        Grasp matrix (6 x c), stacked contact Jacobian (c x n_v) and twist form matrix
+        G (J J^T)^{-1} G^T (6 x 6) of a standard model; None under the paper model.
+    warnings
+        Everything the user should know (contacts off the surface, unreachable directions, ...).
+    """
+
+    grasp: Grasp
+    model: str
+    coupling: str
+    p_world_reference: np.ndarray
+    contact_jacobians: np.ndarray
+    object_jacobians: np.ndarray
+    velocity: MetricSummary
+    angular: MetricSummary
+    force: MetricSummary
+    twist: Form
+    G: np.ndarray | None
+    J: np.ndarray | None
+    Q: np.ndarray | None
+    warnings: tuple[str, ...]
+
+    # ------------------------------------------------------------------ access
+    @property
+    def name(self) -> str:
+        """Grasp name."""
+        return self.grasp.name
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint configuration [rad], shape (n_q,)."""
+        return self.grasp.configuration
+
+    @property
+    def contacts(self) -> list[ContactState]:
+        """Contacts at the grasp's posture."""
+        return self.grasp.contact_states
+
+    @property
+    def J_Cv(self) -> np.ndarray:
+        """Linear-velocity matrix (3 x 3) [m^-2]."""
+        return self.velocity.matrix
+
+    @property
+    def J_Cw(self) -> np.ndarray:
+        """Angular-velocity matrix (3 x 3) [dimensionless]."""
+        return self.angular.matrix
+
+    @property
+    def J_Cf(self) -> np.ndarray:
+        """Force matrix (3 x 3) [m^2]."""
+        return self.force.matrix
+
+    def summary(self, kind: str) -> MetricSummary:
+        """The metric ``velocity``, ``angular`` or ``force``."""
+        if kind not in METRICS:
+            raise ConfigurationError(f"unknown metric {kind!r}; expected one of {METRICS}")
+        return {"velocity": self.velocity, "angular": self.angular, "force": self.force}[kind]
+
+    def metric(self, kind: str, directions: np.ndarray) -> np.ndarray:
+        """Directional metric ``kind`` along directions of shape (..., 3) (vectorised)."""
+        return self.summary(kind)(directions)
+
+    def surface(self, kind: str, grid: DirectionGrid | None = None) -> tuple[DirectionGrid, np.ndarray]:
+        """M(alpha, beta) of ``kind`` on a grid (default: 2 deg, each direction once)."""
+        grid = direction_grid() if grid is None else grid
+        return grid, self.metric(kind, grid.directions)
+
+    # ------------------------------------------------------------------ export
+    def to_dict(self) -> dict[str, object]:
+        """Plain JSON-able data: matrices, metrics, optima, joints, contacts, warnings."""
+        g = self.grasp
+        out: dict[str, object] = {
+            "name": g.name,
+            "hand": g.hand.source,
+            "model": self.model,
+            "coupling": self.coupling if self.model != "paper" else None,
+            "units": {"length": "m", "angle": "rad (deg where the key says so)", **UNITS},
+            "frame": "world = hand palm frame; twists [v; w], wrenches [f; m] at the reference point",
+            "object": {
+                "shape": g.obj.shape,
+                "position": _vec(g.obj.position),
+                "rotation": _mat(g.obj.rotation),
+                "radius": g.obj.radius,
+            },
+            "reference_point": _vec(self.p_world_reference),
+            "joints": g.joints_by_finger(),
+            "q": _vec(self.q),
+            "contacts": [
+                {
+                    "name": s.contact.name,
+                    "link": s.contact.link,
+                    "point_object": _vec(s.contact.p_object),
+                    "position": _vec(s.p_world),
+                    "normal": _vec(s.normal_world),
+                    "surface_distance": s.surface_distance,
+                    "ik_residual": s.ik_residual,
+                }
+                for s in self.contacts
+            ],
+            "J_Cv": _mat(self.J_Cv),
+            "J_Cw": _mat(self.J_Cw),
+            "J_Cf": _mat(self.J_Cf),
+            "velocity": self.velocity.to_dict(),
+            "angular": self.angular.to_dict(),
+            "force": self.force.to_dict(),
+            "twist_reachable_dim": self.twist.reachable_dim,
+            "warnings": list(self.warnings),
+        }
+        if self.G is not None and self.J is not None and self.Q is not None:
+            out["G"] = _mat(self.G)
+            out["J"] = _mat(self.J)
+            out["Q"] = _mat(self.Q)
+        return out
+
+    def __repr__(self) -> str:
+        return (
+            f"GraspAnalysis({self.name!r}, model={self.model!r}, "
+            f"M_v max={self.velocity.extrema.max:.4e} m^2, "
+            f"M_w max={self.angular.extrema.max:.4g}, M_f max={self.force.extrema.max:.4g} m^-2)"
+        )
+
+
+def analyze(
+    grasp: Grasp,
+    *,
+    reference_point: str | Sequence[float] | np.ndarray | None = None,
+    coupling: str = "pure",
+) -> GraspAnalysis:
+    """Analyse a grasp at its posture.
+
+    Parameters
+    ----------
+    grasp
+        The grasp.
+    reference_point
+        Override the grasp's reference point A: ``"com"`` or a point in the object frame [m].
+    coupling
+        ``"pure"`` or ``"free"``; standard contact models only (see the module docstring).
+    """
+    if coupling not in ("pure", "free"):
+        raise ConfigurationError(f"coupling must be 'pure' or 'free', got {coupling!r}")
+    p_ref = grasp.p_world_reference(reference_point)
+    states = grasp.contact_states
+    Js = grasp.contact_jacobians()
+    r = np.stack([s.p_world - p_ref for s in states])
+    JCs = np.stack([object_jacobian(J, ri) for J, ri in zip(Js, r, strict=True)])
+    k = len(states)
+    warnings = list(grasp.warnings)
+    G = J = Q = None
+    if grasp.model == "paper":
+        I3 = np.vstack([np.eye(3)] * k)
+        n = Js.shape[2]
+        vel = Form.from_constraints(JCs[:, :3].reshape(-1, n), I3)
+        ang = Form.from_constraints(JCs[:, 3:].reshape(-1, n), I3)
+        force = Form.from_constraints(Js[:, :3].reshape(-1, n), I3).dual()
+        twist = Form.from_constraints(JCs.reshape(-1, n), np.vstack([np.eye(6)] * k))
+    else:
+        normals = np.stack([s.normal_world for s in states])
+        G, rows = grasp_matrix(r, normals, grasp.model)
+        J = np.vstack([H @ Ji for H, Ji in zip(rows, Js, strict=True)])
+        twist = Form.from_constraints(J, G.T)
+        Q = twist.cost_matrix
+        if coupling == "pure":
+            vel, ang = twist.slice(_E_V), twist.slice(_E_W)
+        else:
+            vel, ang = twist.project(_E_V), twist.project(_E_W)
+        force = vel.dual()
+    summaries = {}
+    for kind, form in (("velocity", vel), ("angular", ang), ("force", force)):
+        ex = extrema(form)
+        summaries[kind] = MetricSummary(kind=kind, form=form, extrema=ex, ellipsoid=form.ellipsoid())
+        if form.reachable_dim < 3:
+            warnings.append(
+                f"{kind} metric: only a {form.reachable_dim}-D subspace of directions is reachable; "
+                "every other direction has M = 0"
+            )
+        if math.isinf(ex.max):
+            warnings.append(
+                f"{kind} metric: unbounded along some direction (the hand resists it with no torque)"
+            )
+    if twist.reachable_dim < 6:
+        warnings.append(
+            f"the object's 6-D twist is reachable only in a {twist.reachable_dim}-D subspace "
+            f"under the {grasp.model} model"
+        )
+    return GraspAnalysis(
+        grasp=grasp,
+        model=grasp.model,
+        coupling=coupling,
+        p_world_reference=p_ref,
+        contact_jacobians=Js,
+        object_jacobians=JCs,
+        velocity=summaries["velocity"],
+        angular=summaries["angular"],
+        force=summaries["force"],
+        twist=twist,
+        G=G,
+        J=J,
+        Q=Q,
+        warnings=tuple(warnings),
+    )
+
+
+def _num(x: float) -> float | str:
+    x = float(x)
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return x
+
+
+def _vec(v: np.ndarray) -> list[float]:
+    return [float(x) for x in np.asarray(v).reshape(-1)]
+
+
+def _mat(m: np.ndarray) -> list[list[float]]:
+    return [[float(x) for x in row] for row in np.asarray(m)]

@@ -1,0 +1,280 @@
+"""Manipulability forms, directional metrics and ellipsoids.
+
+One mechanism serves every metric. A *constraint Jacobian* A (rows: what each contact must follow,
+columns: all n_v joints) and a *selection* S (which object quantity u those rows must equal) say that a
+joint motion q_dot produces the object quantity u when
+
+    A q_dot = S u.
+
+The least joint-speed norm that produces u is ||q_dot||^2 = u^T Q u with the *manipulability form*
+
+    Q = S^T (A A^T)^{-1} S,
+
+and the directional metric along a unit direction p is M(p) = 1 / (p^T Q p). For independent fingers
+(A block-diagonal) Q is the paper's sum of inverses, sum_i (J_i J_i^T)^{-1}; shared joints (a wrist, a
+palm joint) couple the blocks and the stacked form stays exact.
+
+Rank deficiency (shared-notes convention): when A A^T is singular, u can be produced only if S u lies in
+range(A). Those u form the *reachable subspace* R; on R the minimum-norm joint motion gives the cost
+u^T S^T (A A^T)^+ S u (the pseudo-inverse restricted to range(A)), and a direction outside R gets M = 0.
+This is never a silent pseudo-inverse over the whole space: :class:`Form` keeps R explicitly.
+
+The force metric is the dual: the least torque norm that produces a resultant f is f^T Q^{-1} f, so
+M_f(p) = 1 / (p^T Q^{-1} p); directions the form cannot move in are resisted with no torque (M_f = inf).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .directions import normalize_directions
+
+#: Relative tolerance on singular values and eigenvalues below which they count as zero.
+RANK_RTOL = 1e-10
+#: Largest distance of a unit direction from the reachable subspace that still counts as inside it.
+SUBSPACE_TOL = 1e-9
+
+
+def _orth_complement(B: np.ndarray, d: int) -> np.ndarray:
+    """Orthonormal basis (d, d - k) of the orthogonal complement of the orthonormal columns of B."""
+    if B.shape[1] == 0:
+        return np.eye(d)
+    u, _, _ = np.linalg.svd(B, full_matrices=True)
+    return u[:, B.shape[1] :]
+
+
+def _null_space(M: np.ndarray, scale: float) -> np.ndarray:
+    """Orthonormal basis of the null space of M (rows x d), singular values below RANK_RTOL * scale."""
+    d = M.shape[1]
+    if M.shape[0] == 0:
+        return np.eye(d)
+    _, s, vt = np.linalg.svd(M, full_matrices=True)
+    rank = int(np.sum(s > RANK_RTOL * max(scale, 1e-300)))
+    return vt[rank:].T.copy()
+
+
+@dataclass(frozen=True)
+class Form:
+    """A quadratic cost c(x) = x^T C x on a reachable subspace R of R^d, and +inf outside R.
+
+    Attributes
+    ----------
+    basis
+        Orthonormal basis of R, shape (d, k).
+    cost_reduced
+        Symmetric positive semi-definite cost in the coordinates of ``basis``, shape (k, k).
+
+    Notes
+    -----
+    A velocity form (cost of producing x, per unit joint speed squared) has M(p) = 1 / c(p): 0 outside
+    R. A zero eigenvalue of ``cost_reduced`` is a direction produced at no cost: M = inf (this happens
+    for force forms, the duals of rank-deficient velocity forms).
+    """
+
+    basis: np.ndarray
+    cost_reduced: np.ndarray
+
+    # -------------------------------------------------------------- construction
+    @classmethod
+    def from_constraints(cls, A: np.ndarray, S: np.ndarray) -> Form:
+        """The form Q = S^T (A A^T)^{-1} S of ``A q_dot = S u`` (see the module docstring).
+
+        Parameters
+        ----------
+        A
+            Constraint Jacobian, shape (m, n_v).
+        S
+            Selection, shape (m, d), full column rank.
+        """
+        A = np.asarray(A, dtype=float)
+        S = np.asarray(S, dtype=float)
+        u, s, _ = np.linalg.svd(A, full_matrices=False)
+        smax = float(s[0]) if s.size else 0.0
+        r = int(np.sum(s > RANK_RTOL * max(smax, 1e-300)))
+        Ur = u[:, :r]
+        off_range = S - Ur @ (Ur.T @ S)  # component of S u outside range(A)
+        B = _null_space(off_range, float(np.linalg.norm(S, 2)))
+        W = (Ur.T @ S @ B) / s[:r, None]
+        cost = W.T @ W
+        return cls(basis=B, cost_reduced=0.5 * (cost + cost.T))
+
+    @classmethod
+    def from_matrix(cls, C: np.ndarray) -> Form:
+        """A form reachable everywhere with the symmetric PSD cost matrix C (d, d)."""
+        C = np.asarray(C, dtype=float)
+        return cls(basis=np.eye(C.shape[0]), cost_reduced=0.5 * (C + C.T))
+
+    # -------------------------------------------------------------- properties
+    @property
+    def dim(self) -> int:
+        """Dimension d of the ambient space."""
+        return int(self.basis.shape[0])
+
+    @property
+    def reachable_dim(self) -> int:
+        """Dimension k of the reachable subspace R."""
+        return int(self.basis.shape[1])
+
+    @property
+    def cost_matrix(self) -> np.ndarray:
+        """C = B C_R B^T, shape (d, d): the cost on R (meaningless outside R, where the cost is inf)."""
+        return self.basis @ self.cost_reduced @ self.basis.T
+
+    def eig(self) -> tuple[np.ndarray, np.ndarray]:
+        """Eigenvalues (ascending, k) and world-coordinate eigenvectors (d, k) of the cost on R."""
+        if self.reachable_dim == 0:
+            return np.zeros(0), np.zeros((self.dim, 0))
+        w, v = np.linalg.eigh(self.cost_reduced)
+        wmax = max(float(np.abs(w).max()), 1e-300)
+        w = np.where(np.abs(w) <= RANK_RTOL * wmax, 0.0, w)
+        return w, self.basis @ v
+
+    # -------------------------------------------------------------- metrics
+    def metric(self, directions: np.ndarray) -> np.ndarray:
+        """Directional metric M(p) = 1 / (p^T C p), vectorised over directions of shape (..., d).
+
+        Directions are normalised first; 0 outside the reachable subspace, inf where the cost is 0.
+        """
+        p = normalize_directions(directions, self.dim)
+        B = self.basis
+        coords = p @ B  # (..., k)
+        outside = np.linalg.norm(p - coords @ B.T, axis=-1) > SUBSPACE_TOL
+        cost = np.einsum("...i,ij,...j->...", coords, self.cost_reduced, coords)
+        w = np.linalg.eigvalsh(self.cost_reduced) if self.reachable_dim else np.zeros(1)
+        tiny = RANK_RTOL * max(float(np.abs(w).max()), 1e-300)
+        with np.errstate(divide="ignore"):
+            m = np.where(cost > tiny, 1.0 / np.maximum(cost, tiny), np.inf)
+        return np.where(outside, 0.0, m)
+
+    # -------------------------------------------------------------- operations
+    def slice(self, E: np.ndarray) -> Form:
+        """Restrict to the subspace x = E z (E of shape (d, m), orthonormal columns): a form in z.
+
+        Pure translation of the object (w = 0) is the slice of a twist form by the linear rows.
+        """
+        E = np.asarray(E, dtype=float)
+        B = self.basis
+        off = E - B @ (B.T @ E)
+        N = _null_space(off, 1.0)
+        W = B.T @ E @ N
+        cost = W.T @ self.cost_reduced @ W
+        return Form(basis=N, cost_reduced=0.5 * (cost + cost.T))
+
+    def dual(self) -> Form:
+        """The polar form: c*(f) = sup_x (f . x)^2 / c(x).
+
+        For an invertible cost this is C^{-1} everywhere. Directions outside R get cost 0 in the dual
+        (M = inf); directions of zero cost in R become unreachable in the dual (M = 0).
+        """
+        d = self.dim
+        w, V = self.eig()
+        zero = w == 0.0
+        V0 = V[:, zero]
+        Vp, wp = V[:, ~zero], w[~zero]
+        basis = _orth_complement(V0, d) if V0.shape[1] else np.eye(d)
+        C = (Vp / wp) @ Vp.T
+        cost = basis.T @ C @ basis
+        return Form(basis=basis, cost_reduced=0.5 * (cost + cost.T))
+
+    def project(self, E: np.ndarray) -> Form:
+        """Project onto the coordinates z = E^T x (E of shape (d, m), orthonormal columns).
+
+        The cost of z is min over the other coordinates: for an invertible cost, the Schur complement.
+        Translation with free rotation is the projection of a twist form onto the linear rows.
+        """
+        return self.dual().slice(E).dual()
+
+    # -------------------------------------------------------------- summaries
+    def ellipsoid(self) -> Ellipsoid:
+        """Principal axes and semi-axis lengths of {x : c(x) <= 1} (0 outside R, inf at zero cost)."""
+        w, V = self.eig()
+        with np.errstate(divide="ignore"):
+            lengths = np.where(w > 0, 1.0 / np.sqrt(np.where(w > 0, w, 1.0)), np.inf)
+        comp = _orth_complement(self.basis, self.dim)
+        axes = np.hstack([V, comp])
+        lengths = np.concatenate([lengths, np.zeros(comp.shape[1])])
+        order = np.argsort(-lengths, kind="stable")
+        return Ellipsoid(axes=axes[:, order], semi_axes=lengths[order])
+
+
+@dataclass(frozen=True)
+class Ellipsoid:
+    """Principal axes (columns, unit, world axes) and semi-axis lengths, longest first.
+
+    For a velocity form a semi-axis length is the largest speed per unit joint speed along that axis,
+    so M = length^2 along it. Global measures, reported beside the directional ones:
+
+    - ``volume`` = product of semi-axes = sqrt(det Sigma) (Yoshikawa-like),
+    - ``isotropy`` = M_min / M_max = (shortest / longest)^2,
+    - ``min_semi_axis`` = the minimum singular value of the map from joint speeds.
+    """
+
+    axes: np.ndarray
+    semi_axes: np.ndarray
+
+    @property
+    def volume(self) -> float:
+        """Product of semi-axis lengths (0 if any is 0, inf if any is inf and none is 0)."""
+        if np.any(self.semi_axes == 0):
+            return 0.0
+        return float(np.prod(self.semi_axes))
+
+    @property
+    def isotropy(self) -> float:
+        """(shortest / longest semi-axis)^2 in [0, 1]."""
+        longest, shortest = float(self.semi_axes[0]), float(self.semi_axes[-1])
+        if longest == 0 or np.isinf(longest):
+            return 0.0
+        return (shortest / longest) ** 2
+
+    @property
+    def min_semi_axis(self) -> float:
+        """Shortest semi-axis length (minimum singular value)."""
+        return float(self.semi_axes[-1])
+
+
+@dataclass(frozen=True)
+class Extrema:
+    """Problem 1 solved exactly: best and worst axes of a directional metric.
+
+    ``max_axis`` and ``min_axis`` are unit vectors; since M(p) = M(-p) each stands for an axis.
+    """
+
+    max: float
+    max_axis: np.ndarray
+    min: float
+    min_axis: np.ndarray
+    reachable_dim: int
+    dim: int
+
+
+def extrema(form: Form) -> Extrema:
+    """Best and worst direction of M(p) = 1 / (p^T C p) by eigen-decomposition.
+
+    max M = 1 / lambda_min(C_R) along its eigenvector (inf at a zero eigenvalue); min M = 1 / lambda_max
+    when R is the whole space, else 0 along a direction orthogonal to R.
+    """
+    d, k = form.dim, form.reachable_dim
+    w, V = form.eig()
+    if k == 0:
+        e = np.eye(d)[:, 0]
+        return Extrema(0.0, e, 0.0, e, 0, d)
+    lam_min, v_min = float(w[0]), V[:, 0]
+    max_m = np.inf if lam_min == 0.0 else 1.0 / lam_min
+    if k < d:
+        min_m, v_far = 0.0, _orth_complement(form.basis, d)[:, 0]
+    else:
+        lam_max = float(w[-1])
+        min_m, v_far = (np.inf if lam_max == 0.0 else 1.0 / lam_max), V[:, -1]
+    return Extrema(max_m, _canonical_sign(v_min), min_m, _canonical_sign(v_far), k, d)
+
+
+def _canonical_sign(v: np.ndarray) -> np.ndarray:
+    """Flip an axis so that its last non-zero entry (z, else y, else x) is positive."""
+    v = np.asarray(v, dtype=float)
+    for i in range(v.shape[0] - 1, -1, -1):
+        if abs(v[i]) > 1e-12:
+            return v if v[i] > 0 else -v
+    return v
