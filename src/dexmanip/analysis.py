@@ -78,10 +78,12 @@ class MetricSummary:
             "max_alpha_deg": a_max,
             "max_beta_deg": b_max,
             "max_axis_angles_deg": [[a_max, b_max], [a_max + 180.0, b_max]],
+            "max_multiplicity": ex.max_multiplicity,
             "min": _num(ex.min),
             "min_axis": _vec(ex.min_axis),
             "min_alpha_deg": a_min,
             "min_beta_deg": b_min,
+            "min_multiplicity": ex.min_multiplicity,
             "reachable_dim": ex.reachable_dim,
             "reachable_basis": _mat(self.form.basis.T),
             "ellipsoid": {

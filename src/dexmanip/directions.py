@@ -7,6 +7,7 @@ reached at (alpha, beta) and at (alpha + 180 deg, beta) alike, since p(alpha + p
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,7 +15,7 @@ import numpy as np
 from .errors import InvalidDirection
 
 
-def normalize_directions(directions: np.ndarray, dim: int = 3) -> np.ndarray:
+def normalize_directions(directions: np.ndarray | Sequence[float], dim: int = 3) -> np.ndarray:
     """Unit vectors from an array of directions of shape (..., dim).
 
     Raises
@@ -50,10 +51,10 @@ def axis_angles(axis: np.ndarray) -> tuple[float, float]:
     On the vertical axis beta is undefined and reported as 0.
     """
     p = normalize_directions(axis)
-    alpha = float(np.degrees(np.arcsin(np.clip(p[2], -1.0, 1.0))))
+    alpha = round(float(np.degrees(np.arcsin(np.clip(p[2], -1.0, 1.0)))), 9) + 0.0  # no -0.0
     if np.hypot(p[0], p[1]) < 1e-9:
         return alpha, 0.0
-    beta = float(np.degrees(np.arctan2(p[1], p[0]))) % 360.0
+    beta = round(float(np.degrees(np.arctan2(p[1], p[0]))) % 360.0, 9) % 360.0 + 0.0
     return alpha, beta
 
 

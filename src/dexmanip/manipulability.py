@@ -240,6 +240,8 @@ class Extrema:
     """Problem 1 solved exactly: best and worst axes of a directional metric.
 
     ``max_axis`` and ``min_axis`` are unit vectors; since M(p) = M(-p) each stands for an axis.
+    ``max_span`` and ``min_span`` (d, m) span every direction sharing the optimum (m = its multiplicity:
+    m = 2 in 3-D means every axis of a plane is optimal; ``max_axis`` is then one of them).
     """
 
     max: float
@@ -248,6 +250,18 @@ class Extrema:
     min_axis: np.ndarray
     reachable_dim: int
     dim: int
+    max_span: np.ndarray
+    min_span: np.ndarray
+
+    @property
+    def max_multiplicity(self) -> int:
+        """Dimension of the set of optimal directions."""
+        return int(self.max_span.shape[1])
+
+    @property
+    def min_multiplicity(self) -> int:
+        """Dimension of the set of worst directions."""
+        return int(self.min_span.shape[1])
 
 
 def extrema(form: Form) -> Extrema:
@@ -259,16 +273,43 @@ def extrema(form: Form) -> Extrema:
     d, k = form.dim, form.reachable_dim
     w, V = form.eig()
     if k == 0:
-        e = np.eye(d)[:, 0]
-        return Extrema(0.0, e, 0.0, e, 0, d)
-    lam_min, v_min = float(w[0]), V[:, 0]
+        e = np.eye(d)
+        return Extrema(0.0, e[:, 0], 0.0, e[:, 0], 0, d, e, e)
+    scale = max(float(np.abs(w).max()), 1e-300)
+    tie = 1e-8 * scale
+    lam_min = float(w[0])
+    max_span = V[:, np.abs(w - lam_min) <= tie]
     max_m = np.inf if lam_min == 0.0 else 1.0 / lam_min
     if k < d:
-        min_m, v_far = 0.0, _orth_complement(form.basis, d)[:, 0]
+        min_span = _orth_complement(form.basis, d)
+        min_m = 0.0
     else:
         lam_max = float(w[-1])
-        min_m, v_far = (np.inf if lam_max == 0.0 else 1.0 / lam_max), V[:, -1]
-    return Extrema(max_m, _canonical_sign(v_min), min_m, _canonical_sign(v_far), k, d)
+        min_span = V[:, np.abs(w - lam_max) <= tie]
+        min_m = np.inf if lam_max == 0.0 else 1.0 / lam_max
+    return Extrema(
+        max_m,
+        _canonical_sign(_tidy(max_span)),
+        min_m,
+        _canonical_sign(_tidy(min_span)),
+        k,
+        d,
+        max_span,
+        min_span,
+    )
+
+
+def _tidy(span: np.ndarray) -> np.ndarray:
+    """A representative unit axis of a span: its member closest to a coordinate axis (z, y, x first)."""
+    if span.shape[1] == 1:
+        return span[:, 0]
+    d = span.shape[0]
+    for i in range(d - 1, -1, -1):
+        e = np.eye(d)[i]
+        proj = span @ (span.T @ e)
+        if np.linalg.norm(proj) > 1e-6:
+            return proj / np.linalg.norm(proj)
+    return span[:, 0]
 
 
 def _canonical_sign(v: np.ndarray) -> np.ndarray:

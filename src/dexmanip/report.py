@@ -1,0 +1,120 @@
+"""Readable text reports of a grasp analysis (the CLI prints these)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .analysis import METRICS, UNITS, GraspAnalysis
+from .directions import axis_angles
+
+_SYMBOL = {"velocity": "M_v", "angular": "M_w", "force": "M_f"}
+_MATRIX = {"velocity": ("J_Cv", "m^-2"), "angular": ("J_Cw", "1"), "force": ("J_Cf", "m^2")}
+
+
+def fmt_value(x: float) -> str:
+    """A metric value in engineering notation ('inf' and '0' spelled out)."""
+    if np.isinf(x):
+        return "inf"
+    if x == 0:
+        return "0"
+    return f"{x:.4e}"
+
+
+def fmt_axis(axis: np.ndarray) -> str:
+    """An axis as its angles: 'alpha = a / a+180 deg, beta = b deg' (beta omitted on the vertical)."""
+    a, b = axis_angles(axis)
+    if abs(abs(a) - 90.0) < 1e-6:
+        return f"alpha = {a:.1f} / {a + 180:.1f} deg (vertical, any beta)"
+    return f"alpha = {a:.1f} / {a + 180:.1f} deg, beta = {b:.1f} deg"
+
+
+def fmt_span(span: np.ndarray, axis: np.ndarray) -> str:
+    """Describe the set of directions sharing an optimum (one axis, a plane, or every direction)."""
+    m = span.shape[1]
+    if m <= 1:
+        return fmt_axis(axis)
+    if m >= 3:
+        return "every direction (isotropic)"
+    n = np.cross(span[:, 0], span[:, 1])
+    n = n / np.linalg.norm(n)
+    if abs(abs(n[2]) - 1.0) < 1e-9:
+        return "every horizontal axis (alpha = 0 deg, any beta)"
+    return f"every axis perpendicular to {fmt_vec(n)}"
+
+
+def fmt_vec(v: np.ndarray, scale: float = 1.0, digits: int = 4) -> str:
+    """A vector as '[x, y, z]' after multiplying by ``scale``."""
+    vals = np.asarray(v, float).reshape(-1) * scale
+    vals = np.where(np.abs(vals) < 0.5 * 10.0**-digits, 0.0, vals)  # no "-0.0000"
+    return "[" + ", ".join(f"{x: .{digits}f}" for x in vals) + "]"
+
+
+def analysis_report(result: GraspAnalysis) -> str:
+    """Multi-line human-readable report of an analysis."""
+    g = result.grasp
+    lines = [
+        f"Grasp {g.name!r}: hand {g.hand.source}, contact model {result.model}"
+        + (f" (coupling: {result.coupling})" if result.model != "paper" else ""),
+        "  world frame = palm frame {B}; units SI; twists [v; w], wrenches [f; m] at the reference point",
+        f"  object: {g.obj.describe()}",
+        f"  reference point A (world) [mm]: {fmt_vec(result.p_world_reference, 1e3)}"
+        + ("  (the CoM)" if np.allclose(result.p_world_reference, g.obj.position) else ""),
+        "",
+        "Joints [rad]:",
+    ]
+    for finger, values in g.joints_by_finger().items():
+        lines.append(f"  {finger:<8} " + " ".join(f"{v: .6f}" for v in values))
+    lines += ["", "Contacts (world frame):"]
+    for s in result.contacts:
+        ik = "joints given" if s.ik_residual is None else f"IK residual {s.ik_residual:.2e} m"
+        lines.append(
+            f"  {s.contact.name:<6} on {s.contact.link:<14} at {fmt_vec(s.p_world, 1e3)} mm, "
+            f"off surface {s.surface_distance * 1e3:+.4f} mm, {ik}"
+        )
+    lines += ["", "Matrices (M(p) = 1 / p^T X p on the reachable subspace):"]
+    for kind in METRICS:
+        name, unit = _MATRIX[kind]
+        mat = result.summary(kind).matrix
+        rows = [" ".join(f"{x: .6e}" for x in row) for row in mat]
+        lines.append(f"  {name} [{unit}] = [{rows[0]}]")
+        lines += [f"  {'':<{len(name) + len(unit) + 5}}  [{r}]" for r in rows[1:]]
+    lines += ["", "Directional manipulability, Problem 1 (exact, eigen-decomposition):"]
+    for kind in METRICS:
+        ex = result.summary(kind).extrema
+        lines.append(f"  {_SYMBOL[kind]} [{_unit_text(kind)}]  reachable subspace: {ex.reachable_dim}-D")
+        best = fmt_span(ex.max_span, ex.max_axis)
+        lines.append(f"    best  {fmt_value(ex.max):>11}  on axis {fmt_vec(ex.max_axis)}  {best}")
+        if ex.reachable_dim < ex.dim:
+            worst = "every direction off the reachable subspace"
+        else:
+            worst = fmt_span(ex.min_span, ex.min_axis)
+        lines.append(f"    worst {fmt_value(ex.min):>11}  on axis {fmt_vec(ex.min_axis)}  {worst}")
+    lines += ["", "Ellipsoids and global measures:"]
+    for kind in METRICS:
+        el = result.summary(kind).ellipsoid
+        unit = {"velocity": "m", "angular": "1", "force": "m^-1"}[kind]
+        axes = ", ".join(fmt_value(x) for x in el.semi_axes)
+        lines.append(
+            f"  {kind:<9} semi-axes [{unit}]: {axes}; volume {fmt_value(el.volume)}, "
+            f"isotropy {el.isotropy:.4f}, min semi-axis {fmt_value(el.min_semi_axis)}"
+        )
+    lines.append(f"  6-D twist form: reachable subspace {result.twist.reachable_dim}-D")
+    lines += ["", "Warnings:" if result.warnings else "Warnings: none"]
+    lines += [f"  - {w}" for w in result.warnings]
+    return "\n".join(lines)
+
+
+def metric_report(result: GraspAnalysis, direction: np.ndarray) -> str:
+    """M_v, M_w, M_f along one direction (normalised)."""
+    p = np.asarray(direction, float) / np.linalg.norm(direction)
+    lines = [f"Grasp {result.name!r}, direction p = {fmt_vec(p)} (world frame, normalised), {fmt_axis(p)}"]
+    for kind in METRICS:
+        m = float(result.metric(kind, p))
+        best = result.summary(kind).extrema.max
+        frac = "" if not np.isfinite(best) or best == 0 else f"  ({m / best:.1%} of the best axis)"
+        lines.append(f"  {_SYMBOL[kind]}(p) = {fmt_value(m)} {_unit_text(kind)}{frac}")
+    return "\n".join(lines)
+
+
+def _unit_text(kind: str) -> str:
+    return "dimensionless" if UNITS[kind] == "1" else UNITS[kind]

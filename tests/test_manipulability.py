@@ -1,0 +1,99 @@
+"""The manipulability form against closed forms: rank handling, slices, projections, duals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dexmanip.manipulability import Form, extrema
+
+
+def random_spd(rng, d):
+    M = rng.normal(size=(d, d))
+    return M @ M.T + 0.1 * np.eye(d)
+
+
+def test_full_rank_form_is_s_t_inverse_s(rng):
+    A = rng.normal(size=(9, 12))
+    S = rng.normal(size=(9, 4))
+    form = Form.from_constraints(A, S)
+    assert form.reachable_dim == 4
+    np.testing.assert_allclose(form.cost_matrix, S.T @ np.linalg.inv(A @ A.T) @ S, rtol=1e-10)
+
+
+def test_rank_deficient_constraints_reachable_subspace(rng):
+    # two "fingers" with rank-2 angular Jacobians whose ranges meet only along z
+    a1, a2 = np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])
+    z = np.array([0.0, 0.0, 1.0])
+    J1 = np.column_stack([z, a1, a1])
+    J2 = np.column_stack([z, a2, 2 * a2])
+    A = np.zeros((6, 6))
+    A[:3, :3], A[3:, 3:] = J1, J2
+    S = np.vstack([np.eye(3), np.eye(3)])
+    form = Form.from_constraints(A, S)
+    assert form.reachable_dim == 1
+    np.testing.assert_allclose(np.abs(form.basis[:, 0]), z, atol=1e-12)
+    # along z: least-norm joint motion is qdot = (1, 0, 0 | 1, 0, 0): cost 2 -> M = 1/2
+    assert float(form.metric(z)) == pytest.approx(0.5)
+    assert float(form.metric(np.array([0.0, 1.0, 1.0]))) == 0.0
+    ex = extrema(form)
+    assert ex.max == pytest.approx(0.5) and ex.min == 0.0 and ex.min_multiplicity == 2
+
+
+def test_slice_is_block_and_project_is_schur(rng):
+    C = random_spd(rng, 6)
+    form = Form.from_matrix(C)
+    E = np.vstack([np.eye(3), np.zeros((3, 3))])
+    np.testing.assert_allclose(form.slice(E).cost_matrix, C[:3, :3], rtol=1e-12)
+    schur = C[:3, :3] - C[:3, 3:] @ np.linalg.inv(C[3:, 3:]) @ C[3:, :3]
+    np.testing.assert_allclose(form.project(E).cost_matrix, schur, rtol=1e-9)
+
+
+def test_projection_is_minimum_over_free_coordinates(rng):
+    C = random_spd(rng, 6)
+    proj = Form.from_matrix(C).project(np.vstack([np.eye(3), np.zeros((3, 3))]))
+    for _ in range(10):
+        v = rng.normal(size=3)
+        # min over w of [v; w]^T C [v; w] = v^T S v: solve for the optimal w
+        w = -np.linalg.solve(C[3:, 3:], C[3:, :3] @ v)
+        x = np.concatenate([v, w])
+        assert v @ proj.cost_matrix @ v == pytest.approx(x @ C @ x, rel=1e-10)
+
+
+def test_dual_of_dual_and_inverse(rng):
+    C = random_spd(rng, 3)
+    f = Form.from_matrix(C)
+    np.testing.assert_allclose(f.dual().cost_matrix, np.linalg.inv(C), rtol=1e-10)
+    np.testing.assert_allclose(f.dual().dual().cost_matrix, C, rtol=1e-10)
+
+
+def test_dual_of_rank_deficient_form_is_unbounded_off_range():
+    form = Form(basis=np.array([[0.0], [0.0], [1.0]]), cost_reduced=np.array([[4.0]]))
+    d = form.dual()
+    assert d.reachable_dim == 3
+    assert float(d.metric(np.array([0.0, 0.0, 1.0]))) == pytest.approx(4.0)
+    assert np.isinf(d.metric(np.array([1.0, 0.0, 0.0])))
+    # back again: the original subspace and value
+    dd = d.dual()
+    assert dd.reachable_dim == 1
+    assert float(dd.metric(np.array([0.0, 0.0, 1.0]))) == pytest.approx(0.25)
+
+
+def test_ellipsoid_lengths_and_global_measures(rng):
+    C = np.diag([4.0, 1.0, 0.25])
+    el = Form.from_matrix(C).ellipsoid()
+    np.testing.assert_allclose(el.semi_axes, [2.0, 1.0, 0.5])
+    assert el.volume == pytest.approx(1.0)
+    assert el.isotropy == pytest.approx(0.0625)
+    assert el.min_semi_axis == pytest.approx(0.5)
+    np.testing.assert_allclose(np.abs(el.axes[:, 0]), [0, 0, 1])
+
+
+def test_metric_vectorised_matches_loop(rng):
+    form = Form.from_matrix(random_spd(rng, 3))
+    P = rng.normal(size=(4, 5, 3))
+    vals = form.metric(P)
+    assert vals.shape == (4, 5)
+    for idx in np.ndindex(4, 5):
+        p = P[idx] / np.linalg.norm(P[idx])
+        assert vals[idx] == pytest.approx(1.0 / (p @ form.cost_matrix @ p), rel=1e-12)
