@@ -1,25 +1,53 @@
-"""dexmanip demo on the built-in three-finger hand of the seed paper."""
+"""dexmanip demo on the built-in three-finger hand of the seed paper.
+
+1. Load the hand (xacro -> Pinocchio) and print its fingers and the fingertips at the S1 joint angles.
+2. Analyse the paper's grasps S1 and S2 (directional manipulability, Problem 1).
+3. Print the paper's table beside dexmanip's numbers, with the erratum for each difference.
+"""
 
 from __future__ import annotations
 
-import numpy as np
+from pathlib import Path
 
 import dexmanip
+from dexmanip.grasp import Grasp
+from dexmanip.report import analysis_report
+from dexmanip.reproduce import reproduce_paper
 
-S1_JOINTS = {
-    "f1": [0.0, np.pi / 6, np.pi / 2],
-    "f2": [np.pi / 3, np.pi / 6, np.pi / 2],
-    "f3": [2 * np.pi / 3, np.pi / 6, np.pi / 2],
-}
+ROOT = Path(__file__).resolve().parent.parent
+GRASPS = ROOT / "models" / "grasps"
+OUT = ROOT / "out"
+
+
+def section(title: str) -> None:
+    print(f"\n{'=' * 100}\n{title}\n{'=' * 100}")
 
 
 def main() -> None:
+    section("1. The built-in three-finger hand (models/three_finger_hand.urdf.xacro)")
     hand = dexmanip.load_hand("three_finger")
     print(repr(hand))
-    q = hand.q_from_fingers(S1_JOINTS)
-    print("\nFingertip positions at the paper's S1 joint angles (world = palm frame, mm):")
+    for f in hand.fingers:
+        print(f"  finger {f.name}: joints {', '.join(f.joint_names)} -> tip frame {f.tip_frame}")
+    s1 = Grasp.from_file(str(GRASPS / "paper_s1.yaml"))
+    q = s1.configuration
+    print("\nFingertip positions at the paper's S1 joint angles (world = palm frame) [mm]:")
     for name, p in hand.fingertip_positions(q).items():
         print(f"  {name}: [{p[0] * 1e3: 9.4f}, {p[1] * 1e3: 9.4f}, {p[2] * 1e3: 9.4f}]")
+
+    section("2. Grasp S1 (models/grasps/paper_s1.yaml), the paper's contact model")
+    r1 = s1.analyze()
+    print(analysis_report(r1))
+    section("   Grasp S2 (models/grasps/paper_s2.yaml): contacts at height r/2, joints by IK")
+    r2 = Grasp.from_file(str(GRASPS / "paper_s2.yaml")).analyze()
+    print(analysis_report(r2))
+
+    section("3. The paper's table beside dexmanip's")
+    rep = reproduce_paper()
+    print(rep.markdown())
+    OUT.mkdir(exist_ok=True)
+    rep.write_json(OUT / "reproduction.json")
+    print(f"\nJSON written to {(OUT / 'reproduction.json').relative_to(ROOT)}")
 
 
 if __name__ == "__main__":

@@ -11,6 +11,8 @@ Conventions (used in every module):
   ``r_com_contact`` the vector from the object's centre of mass to the contact.
 """
 
+from .analysis import GraspAnalysis, analyze
+from .contacts import Contact
 from .errors import (
     ConfigurationError,
     DexmanipError,
@@ -22,19 +24,25 @@ from .errors import (
     SingularGrasp,
     UnreachableContact,
 )
+from .grasp import Grasp
 from .hand import LOCAL_WORLD_ALIGNED, Finger, Hand, load_hand
 from .ik import IKResult, solve_position_ik
+from .objects import GraspedObject
 
 __version__ = "0.1.0"
 
 __all__ = [
     "LOCAL_WORLD_ALIGNED",
     "ConfigurationError",
+    "Contact",
     "DexmanipError",
     "Finger",
     "FingerNotFound",
     "FrameNotFound",
+    "Grasp",
+    "GraspAnalysis",
     "GraspSpecError",
+    "GraspedObject",
     "Hand",
     "IKResult",
     "InvalidDirection",
@@ -42,6 +50,7 @@ __all__ = [
     "SingularGrasp",
     "UnreachableContact",
     "__version__",
+    "analyze",
     "load_hand",
     "solve_position_ik",
 ]

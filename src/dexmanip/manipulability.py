@@ -315,7 +315,9 @@ def _tidy(span: np.ndarray) -> np.ndarray:
 def _canonical_sign(v: np.ndarray) -> np.ndarray:
     """Flip an axis so that its last non-zero entry (z, else y, else x) is positive."""
     v = np.asarray(v, dtype=float)
+    v = np.where(np.abs(v) < 1e-12, 0.0, v)
+    v = v / np.linalg.norm(v)
     for i in range(v.shape[0] - 1, -1, -1):
         if abs(v[i]) > 1e-12:
-            return v if v[i] > 0 else -v
+            return (v if v[i] > 0 else -v) + 0.0  # + 0.0: no negative zeros
     return v
