@@ -79,9 +79,7 @@ def _random_grasp(rng, hand, model="paper"):
     tips = hand.fingertip_positions(q)
     centre = np.mean(list(tips.values()), axis=0) + rng.normal(0, 0.005, 3)
     obj = GraspedObject.sphere(0.02, centre)
-    contacts = [
-        Contact(f"c{i}", f.tip_frame, obj.to_object(tips[f.name])) for i, f in enumerate(hand.fingers)
-    ]
+    contacts = [Contact(f"c{i}", f.tip_frame, obj.to_object(tips[f.name])) for i, f in enumerate(hand.fingers)]
     return Grasp(hand, obj, contacts, q=q, model=model, surface_tolerance=1.0)
 
 
@@ -194,9 +192,7 @@ def test_scaling_link_lengths(s, s1):
 
 
 # ---------------------------------------------------------------- Problem 1: closed form vs grid
-@pytest.mark.parametrize(
-    ("model", "coupling"), [("paper", "pure"), ("hard_finger", "pure"), ("hard_finger", "free")]
-)
+@pytest.mark.parametrize(("model", "coupling"), [("paper", "pure"), ("hard_finger", "pure"), ("hard_finger", "free")])
 def test_closed_form_optimum_equals_grid_optimum(model, coupling, three_finger, rng):
     checked: list[float] = []
     for _ in range(5):

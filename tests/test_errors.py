@@ -49,8 +49,7 @@ def test_non_numeric_origin(tmp_path):
 def test_xacro_error(tmp_path):
     bad = tmp_path / "bad.urdf.xacro"
     bad.write_text(
-        '<robot name="x" xmlns:xacro="http://www.ros.org/wiki/xacro">'
-        '<link name="${undefined_property}"/></robot>'
+        '<robot name="x" xmlns:xacro="http://www.ros.org/wiki/xacro"><link name="${undefined_property}"/></robot>'
     )
     with pytest.raises(ModelLoadError, match=r"bad\.urdf\.xacro: xacro failed.*undefined_property"):
         dexmanip.load_hand(bad)
@@ -102,9 +101,7 @@ def test_wrong_finger_joint_count(three_finger):
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "dexmanip.cli", *args], capture_output=True, text=True, timeout=120
-    )
+    return subprocess.run([sys.executable, "-m", "dexmanip.cli", *args], capture_output=True, text=True, timeout=120)
 
 
 def test_cli_error_is_one_line_exit_2():

@@ -91,9 +91,7 @@ def test_bad_model(tmp_path):
 
 def test_link_the_hand_lacks(tmp_path):
     msg = error_for(tmp_path, mutated(**{"contacts.2.link": "f4_tip"}))
-    assert (
-        "field 'contacts[2].link': the hand has no frame 'f4_tip'; fingertips: f1_tip, f2_tip, f3_tip" in msg
-    )
+    assert "field 'contacts[2].link': the hand has no frame 'f4_tip'; fingertips: f1_tip, f2_tip, f3_tip" in msg
 
 
 def test_unknown_finger_in_joints(tmp_path):

@@ -297,9 +297,7 @@ def analyze(
                 "every other direction has M = 0"
             )
         if math.isinf(ex.max):
-            warnings.append(
-                f"{kind} metric: unbounded along some direction (the hand resists it with no torque)"
-            )
+            warnings.append(f"{kind} metric: unbounded along some direction (the hand resists it with no torque)")
     if twist.reachable_dim < 6:
         warnings.append(
             f"the object's 6-D twist is reachable only in a {twist.reachable_dim}-D subspace "

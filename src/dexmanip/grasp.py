@@ -148,9 +148,7 @@ class Grasp:
 
     def __post_init__(self) -> None:
         if self.model not in CONTACT_MODELS:
-            raise ConfigurationError(
-                f"contact model {self.model!r} unknown; expected one of {CONTACT_MODELS}"
-            )
+            raise ConfigurationError(f"contact model {self.model!r} unknown; expected one of {CONTACT_MODELS}")
         if not self.contacts:
             raise ConfigurationError("a grasp needs at least one contact")
         names = [c.name for c in self.contacts]
@@ -242,9 +240,7 @@ class Grasp:
         assert self.q is not None
         return np.array(self.q)
 
-    def p_world_reference(
-        self, reference_point: str | Sequence[float] | np.ndarray | None = None
-    ) -> np.ndarray:
+    def p_world_reference(self, reference_point: str | Sequence[float] | np.ndarray | None = None) -> np.ndarray:
         """The reference point A in the world frame [m] (``"com"`` or a point in the object frame)."""
         ref = self.reference_point if reference_point is None else reference_point
         if isinstance(ref, str):

@@ -172,8 +172,7 @@ class Hand:
             raise ConfigurationError(f"q must be a vector, got an array of shape {np.shape(q)}")
         if arr.shape[0] != self.nq:
             raise ConfigurationError(
-                f"q has length {arr.shape[0]}, the hand has n_q = {self.nq} "
-                f"(joints: {', '.join(self.joint_names)})"
+                f"q has length {arr.shape[0]}, the hand has n_q = {self.nq} (joints: {', '.join(self.joint_names)})"
             )
         if enforce_limits:
             lo, hi = self.lower_limits, self.upper_limits
@@ -218,9 +217,7 @@ class Hand:
                     raise ConfigurationError(f"joint {key!r} takes one value, got {val.shape[0]}")
                 q[self.joint_q_index(key)] = val[0]
             else:
-                raise FrameNotFound(
-                    key, [f.name for f in self.fingers] + self.joint_names, kind="finger or joint"
-                )
+                raise FrameNotFound(key, [f.name for f in self.fingers] + self.joint_names, kind="finger or joint")
         return q
 
     # ------------------------------------------------------------------ kinematics
@@ -429,9 +426,7 @@ def load_hand(
             raise ModelLoadError(f"hand model {label!r} not found: not a file, nor a built-in hand ({known})")
     suffix = path.name.lower()
     if xacro_args and not suffix.endswith(".xacro"):
-        raise ModelLoadError(
-            f"{label}: xacro args {sorted(xacro_args)} given, but the model is not a xacro file"
-        )
+        raise ModelLoadError(f"{label}: xacro args {sorted(xacro_args)} given, but the model is not a xacro file")
     if suffix.endswith(".xacro"):
         xml = _process_xacro(path, label, xacro_args)
         return _hand_from_urdf_string(xml, path, label, fingers, package_dirs, load_visuals)
@@ -555,8 +550,7 @@ def _check_urdf_structure(root: ET.Element, label: str) -> None:
                 raise ModelLoadError(f"{label}: joint {jname!r} has no <{tag} link=...>")
             if el.attrib["link"] not in linkset:
                 raise ModelLoadError(
-                    f"{label}: joint {jname!r} names {tag} link {el.attrib['link']!r}, "
-                    "which the URDF does not define"
+                    f"{label}: joint {jname!r} names {tag} link {el.attrib['link']!r}, which the URDF does not define"
                 )
         children.add(joint.find("child").attrib["link"])  # type: ignore[union-attr]
         if jtype in {"revolute", "prismatic"}:

@@ -95,9 +95,7 @@ class GraspedObject:
             inside = np.minimum(np.max(q, axis=-1), 0.0)
             return outside + inside
         # cylinder along z
-        d = np.stack(
-            [np.linalg.norm(p[..., :2], axis=-1) - self.radius, np.abs(p[..., 2]) - self.length / 2], -1
-        )
+        d = np.stack([np.linalg.norm(p[..., :2], axis=-1) - self.radius, np.abs(p[..., 2]) - self.length / 2], -1)
         return np.minimum(np.max(d, axis=-1), 0.0) + np.linalg.norm(np.maximum(d, 0.0), axis=-1)
 
     def signed_distance(self, p_world: np.ndarray) -> np.ndarray:
@@ -113,8 +111,7 @@ class GraspedObject:
             h = 1e-7
             n = np.array(
                 [
-                    (self.signed_distance_object(p + h * e) - self.signed_distance_object(p - h * e))
-                    / (2 * h)
+                    (self.signed_distance_object(p + h * e) - self.signed_distance_object(p - h * e)) / (2 * h)
                     for e in np.eye(3)
                 ]
             )

@@ -21,10 +21,8 @@ from .manipulability import Form, extrema
 from .resources import models_dir
 
 ERRATA = {
-    "E1": "Jacobian typo: entry (1,2) is printed -(l3 c23 + l2 s2) c1; d x / d theta2 is "
-    "-(l3 s23 + l2 s2) c1.",
-    "E2": "Sign of G_i: the printed [[I, -[r x]^T], [0, I]] gives v_i = v_C + r_i x w, wrong for r_i "
-    "from C to C_i.",
+    "E1": "Jacobian typo: entry (1,2) is printed -(l3 c23 + l2 s2) c1; d x / d theta2 is -(l3 s23 + l2 s2) c1.",
+    "E2": "Sign of G_i: the printed [[I, -[r x]^T], [0, I]] gives v_i = v_C + r_i x w, wrong for r_i from C to C_i.",
     "E3": "p(alpha + 180, beta) = -p(alpha, beta) and M(p) = M(-p): alpha = 90 and 270 deg are the same "
     "axis, so 'best up, worst down' and the up/down velocity-force trade-off cannot hold.",
     "E4": "'M_Cw = 1/3 constant on the y-z plane' cannot hold for any inverse: a three-fold symmetric "
