@@ -149,3 +149,15 @@ def test_unreachable_contact_names_it(tmp_path):
 def test_box_needs_size(tmp_path):
     msg = error_for(tmp_path, mutated(**{"object.shape": "box"}))
     assert "field 'object.size': a box needs size: 3 positive edge lengths [m]" in msg
+
+
+def test_nan_in_a_point(tmp_path):
+    p = tmp_path / "nan.yaml"
+    text = (
+        (MODELS / "grasps" / "paper_s1.yaml")
+        .read_text()
+        .replace("point: [-0.020, 0.0, 0.0]", "point: [.nan, 0.0, 0.0]")
+    )
+    p.write_text(text)
+    with pytest.raises(GraspSpecError, match=r"nan\.yaml: field 'contacts\[0\]\.point\[0\]': Input should be a finite"):
+        Grasp.from_file(str(p))

@@ -62,7 +62,7 @@ EXPECTED = {
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=False)
+    model_config = ConfigDict(extra="forbid", strict=False, allow_inf_nan=False)
 
 
 class ObjectSpec(_Strict):
