@@ -23,6 +23,7 @@ from .errors import (
     ModelLoadError,
     SingularGrasp,
     UnreachableContact,
+    VisualizationError,
 )
 from .grasp import Grasp
 from .hand import LOCAL_WORLD_ALIGNED, Finger, Hand, load_hand
@@ -49,6 +50,7 @@ __all__ = [
     "ModelLoadError",
     "SingularGrasp",
     "UnreachableContact",
+    "VisualizationError",
     "__version__",
     "analyze",
     "load_hand",

@@ -203,6 +203,8 @@ class GraspAnalysis:
                 "position": _vec(g.obj.position),
                 "rotation": _mat(g.obj.rotation),
                 "radius": g.obj.radius,
+                "size": None if g.obj.size is None else _vec(g.obj.size),
+                "length": g.obj.length,
             },
             "reference_point": _vec(self.p_world_reference),
             "joints": g.joints_by_finger(),
@@ -298,7 +300,7 @@ def analyze(
             )
         if math.isinf(ex.max):
             warnings.append(f"{kind} metric: unbounded along some direction (the hand resists it with no torque)")
-    if twist.reachable_dim < 6:
+    if twist.reachable_dim < 6 and grasp.model != "paper":
         warnings.append(
             f"the object's 6-D twist is reachable only in a {twist.reachable_dim}-D subspace "
             f"under the {grasp.model} model"

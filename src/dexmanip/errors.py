@@ -82,6 +82,10 @@ class SingularGrasp(DexmanipError):
     """A grasp whose matrices are too degenerate to give the requested quantity."""
 
 
+class VisualizationError(DexmanipError):
+    """The viewer could not be started, or a scene or plot could not be drawn or saved."""
+
+
 def check_finite(name: str, value: np.ndarray | Sequence[float] | float) -> np.ndarray:
     """Return ``value`` as a float array, raising :class:`ConfigurationError` if any entry is NaN or inf.
 

@@ -21,14 +21,19 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .collision import PENETRATION_TOLERANCE, FingerClearance, finger_clearances
 from .contacts import CONTACT_MODELS, Contact, constraint_rows
 from .errors import ConfigurationError, FrameNotFound, UnreachableContact, check_finite
 from .hand import Hand
 from .ik import IKResult, solve_position_ik
 from .objects import GraspedObject
+
+if TYPE_CHECKING:
+    pass
 
 
 def skew(r: np.ndarray) -> np.ndarray:
@@ -145,6 +150,7 @@ class Grasp:
     warnings: list[str] = field(default_factory=list)
     _states: list[ContactState] | None = field(default=None, repr=False)
     _ik: IKResult | None = field(default=None, repr=False)
+    _clearances: list[FingerClearance] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
         if self.model not in CONTACT_MODELS:
@@ -226,6 +232,12 @@ class Grasp:
                 )
             )
         self._states = states
+        self._clearances = finger_clearances(hand, obj, self.q)
+        for clearance in self._clearances:
+            if clearance.depth > 1e-5:
+                ok = not clearance.penetrates(PENETRATION_TOLERANCE)
+                note = " (within the 0.2 mm contact tolerance)" if ok else ""
+                self.warnings.append(f"{clearance.describe()} (link centre line){note}")
 
     # ------------------------------------------------------------------ queries
     @property
@@ -233,6 +245,11 @@ class Grasp:
         """Each contact at the grasp's posture."""
         assert self._states is not None
         return list(self._states)
+
+    @property
+    def clearances(self) -> list[FingerClearance]:
+        """Each finger's smallest distance [m] from its link centre lines to the object (< 0: inside)."""
+        return list(self._clearances)
 
     @property
     def configuration(self) -> np.ndarray:

@@ -144,8 +144,7 @@ class Form:
         cost = np.einsum("...i,ij,...j->...", coords, self.cost_reduced, coords)
         w = np.linalg.eigvalsh(self.cost_reduced) if self.reachable_dim else np.zeros(1)
         tiny = RANK_RTOL * max(float(np.abs(w).max()), 1e-300)
-        with np.errstate(divide="ignore"):
-            m = np.where(cost > tiny, 1.0 / np.maximum(cost, tiny), np.inf)
+        m = np.divide(1.0, cost, out=np.full(np.shape(cost), np.inf), where=cost > tiny)
         return np.where(outside, 0.0, m)
 
     # -------------------------------------------------------------- operations

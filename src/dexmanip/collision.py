@@ -1,0 +1,152 @@
+"""Penetration of a hand's fingers into the grasped object: link centre lines against the signed distance.
+
+Each finger's links are approximated by the straight segments between consecutive origins along its
+chain, in the world frame [m]: the origin of the joint its first joint hangs from (the palm for a
+fixed-base hand), the origin of each joint of the finger, and the origin of the tip frame. Every segment
+is sampled every ``spacing`` metres and the object's signed distance
+(:meth:`~dexmanip.objects.GraspedObject.signed_distance`, > 0 outside) is evaluated at the samples. The
+*clearance* of a finger is the smallest signed distance over its segments; a finger *penetrates* the
+object when its clearance is below ``-tolerance``. The tolerance is needed because a fingertip touches
+the surface (its clearance is 0 up to the IK residual) and a link that leaves the contact along the
+surface grazes it.
+
+Links are lines here: their thickness is ignored. To account for a link radius or a fingertip pad of
+radius rho, grow the object by rho (a sphere of radius R + rho is the locus of the pad centres on a ball of
+radius R), or raise ``tolerance`` only to accept a known overlap.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .hand import Finger, Hand
+from .objects import GraspedObject
+
+#: Default penetration tolerance [m]: a finger whose centre line goes deeper than this is colliding.
+PENETRATION_TOLERANCE = 2e-4
+#: Default sampling step along each link segment [m].
+SEGMENT_SPACING = 2.5e-4
+
+
+@dataclass(frozen=True)
+class FingerClearance:
+    """The deepest point of one finger's link centre lines relative to the object's surface.
+
+    Attributes
+    ----------
+    finger
+        Finger name.
+    clearance
+        Smallest signed distance [m] of the finger's segments to the surface (< 0: inside the object).
+    segment
+        Names of the two origins bounding the segment where it occurs (joint names or the tip frame).
+    p_world_deepest
+        The sample point with the smallest signed distance, world frame [m], shape (3,).
+    """
+
+    finger: str
+    clearance: float
+    segment: tuple[str, str]
+    p_world_deepest: np.ndarray
+
+    @property
+    def depth(self) -> float:
+        """Penetration depth [m]: max(0, -clearance)."""
+        return max(0.0, -self.clearance)
+
+    def penetrates(self, tolerance: float = PENETRATION_TOLERANCE) -> bool:
+        """True when the finger's centre line is more than ``tolerance`` [m] inside the object."""
+        return self.clearance < -tolerance
+
+    def describe(self) -> str:
+        """One line, e.g. ``finger 'f1': segment f1_joint3 -> f1_tip is 2.680 mm inside the object``."""
+        a, b = self.segment
+        if self.clearance < 0:
+            return f"finger {self.finger!r}: segment {a} -> {b} is {self.depth * 1e3:.3f} mm inside the object"
+        return f"finger {self.finger!r}: clearance {self.clearance * 1e3:.3f} mm (segment {a} -> {b})"
+
+
+def chain_points(hand: Hand, finger: Finger) -> tuple[list[str], np.ndarray]:
+    """Names and world positions [m] of the origins along a finger's chain at the hand's current q.
+
+    Returns the origin of the first joint's parent joint (``"universe"`` for the palm of a fixed-base
+    hand), of each joint of the finger, then of the tip frame: shape (n_joints + 2, 3). Call
+    :meth:`Hand.forward_kinematics` first.
+    """
+    model, data = hand.model, hand.data
+    jids = [model.getJointId(n) for n in finger.joint_names]
+    parent = int(model.parents[jids[0]])
+    names = [str(model.names[parent]), *finger.joint_names, finger.tip_frame]
+    points = [data.oMi[parent].translation, *(data.oMi[j].translation for j in jids)]
+    points.append(data.oMf[hand.frame_id(finger.tip_frame)].translation)
+    return names, np.array(points, dtype=float)
+
+
+def finger_clearances(
+    hand: Hand,
+    obj: GraspedObject,
+    q: np.ndarray | None = None,
+    *,
+    fingers: Sequence[str] | None = None,
+    spacing: float = SEGMENT_SPACING,
+) -> list[FingerClearance]:
+    """Clearance of each finger's link centre lines to the object (see the module docstring).
+
+    Parameters
+    ----------
+    hand
+        The hand; its kinematics are updated to ``q`` when given.
+    obj
+        The object.
+    q
+        Configuration (n_q,) [rad]; default: the hand's current q.
+    fingers
+        Names of the fingers to check (default: all).
+    spacing
+        Largest distance between samples along a segment [m].
+
+    Returns
+    -------
+    list of FingerClearance
+        One per finger, in the hand's finger order.
+    """
+    if q is not None:
+        hand.forward_kinematics(q)
+    wanted = None if fingers is None else set(fingers)
+    out = []
+    for finger in hand.fingers:
+        if wanted is not None and finger.name not in wanted:
+            continue
+        names, pts = chain_points(hand, finger)
+        starts, ends = pts[:-1], pts[1:]
+        lengths = np.linalg.norm(ends - starts, axis=1)
+        n = int(max(2, np.ceil(lengths.max(initial=0.0) / spacing) + 1))
+        t = np.linspace(0.0, 1.0, n)
+        samples = starts[:, None, :] + (ends - starts)[:, None, :] * t[None, :, None]  # (segments, n, 3)
+        sd = np.asarray(obj.signed_distance(samples))
+        seg, i = np.unravel_index(int(np.argmin(sd)), sd.shape)
+        out.append(
+            FingerClearance(
+                finger=finger.name,
+                clearance=float(sd[seg, i]),
+                segment=(names[seg], names[seg + 1]),
+                p_world_deepest=samples[seg, i].copy(),
+            )
+        )
+    return out
+
+
+def penetrations(
+    hand: Hand,
+    obj: GraspedObject,
+    q: np.ndarray | None = None,
+    *,
+    tolerance: float = PENETRATION_TOLERANCE,
+    fingers: Sequence[str] | None = None,
+    spacing: float = SEGMENT_SPACING,
+) -> list[FingerClearance]:
+    """The fingers whose link centre lines enter the object deeper than ``tolerance`` [m] (empty: none)."""
+    return [c for c in finger_clearances(hand, obj, q, fingers=fingers, spacing=spacing) if c.penetrates(tolerance)]
