@@ -1,0 +1,195 @@
+"""The Allegro hand as a first-class citizen: its shipped grasp, invariance, and what M means for 4-joint fingers.
+
+Each Allegro finger has 4 joints for a 3-D contact point, so the joint motion producing an object motion
+is not unique. The metric is that of the minimum-norm joint motion: with A the stacked linear Jacobians of
+points welded to each contact link at the object's CoM and S the stacked identities, the least ||q_dot||
+with A q_dot = S u is q_dot = A^+ S u and ||q_dot||^2 = u^T Q u, so M_v(p) = 1 / ||q_dot||^2 for unit speed
+along p. The tests check that against Pinocchio directly, by finite differences of its forward kinematics.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import MODELS
+
+from dexmanip import Hand, load_hand
+from dexmanip.collision import finger_clearances
+from dexmanip.grasp import Grasp
+from dexmanip.objects import GraspedObject
+
+ALLEGRO = MODELS / "grasps" / "allegro_sphere.yaml"
+TIPS = {"index": "link_3.0_tip", "middle": "link_7.0_tip", "ring": "link_11.0_tip", "thumb": "link_15.0_tip"}
+
+
+@pytest.fixture(scope="module")
+def grasp() -> Grasp:
+    return Grasp.from_file(str(ALLEGRO))
+
+
+@pytest.fixture(scope="module")
+def analysis(grasp):
+    return grasp.analyze()
+
+
+def fk(model: pin.Model, q: np.ndarray) -> pin.Data:
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    return data
+
+
+def with_com_frames(model: pin.Model, q: np.ndarray, p_com: np.ndarray) -> tuple[pin.Model, list[int]]:
+    """A copy of the model with an OP_FRAME at the object's CoM on each fingertip link (raw Pinocchio)."""
+    model = pin.Model(model)
+    data = fk(model, q)
+    ids = []
+    for name, tip in TIPS.items():
+        fid = model.getFrameId(tip)
+        jid = model.frames[fid].parentJoint
+        placement = pin.SE3(np.eye(3), data.oMi[jid].actInv(p_com))
+        ids.append(model.addFrame(pin.Frame(f"com_{name}", jid, fid, placement, pin.FrameType.OP_FRAME)))
+    return model, ids
+
+
+def rotated_hand(hand: Hand, T: pin.SE3) -> Hand:
+    """The same hand with its palm placed at T in the world: every child of the universe pre-multiplied."""
+    model = pin.Model(hand.model)
+    for j in range(1, model.njoints):
+        if model.parents[j] == 0:
+            model.jointPlacements[j] = T * model.jointPlacements[j]
+    for i in range(1, len(model.frames)):
+        f = model.frames[i]
+        if f.parentJoint == 0:
+            f.placement = T * f.placement
+            model.frames[i] = f
+    return Hand(model, None, source="allegro_right (rotated)", fingers=TIPS)
+
+
+# ---------------------------------------------------------------------- the shipped grasp
+def test_fingertips_reach_their_contacts(grasp):
+    model = load_hand("allegro_right", load_visuals=False).model
+    data = fk(model, grasp.configuration)
+    for s in grasp.contact_states:
+        tip = data.oMf[model.getFrameId(s.contact.link)].translation
+        assert np.linalg.norm(tip - grasp.obj.to_world(s.contact.p_object)) < 1e-6
+        assert s.ik_residual < 1e-6
+        assert abs(np.linalg.norm(s.p_world - grasp.obj.position) - 0.047) < 1e-9  # on the sphere
+    lo, hi = grasp.hand.lower_limits, grasp.hand.upper_limits
+    assert np.all(grasp.configuration >= lo) and np.all(grasp.configuration <= hi)
+
+
+def test_no_finger_link_enters_the_sphere(grasp):
+    model = load_hand("allegro_right", load_visuals=False).model
+    data = fk(model, grasp.configuration)
+    c, R = grasp.obj.position, grasp.obj.radius
+    for tip in TIPS.values():
+        fid = model.getFrameId(tip)
+        jids = list(model.supports[model.frames[fid].parentJoint])  # universe, then the finger's joints
+        pts = [data.oMi[j].translation for j in jids] + [data.oMf[fid].translation]
+        for p0, p1 in itertools.pairwise(pts):
+            d = p1 - p0
+            t = np.clip((c - p0) @ d / (d @ d), 0.0, 1.0) if d @ d > 0 else 0.0
+            assert np.linalg.norm(p0 + t * d - c) - R > -1e-6
+    assert all(cl.clearance > -1e-6 for cl in finger_clearances(grasp.hand, grasp.obj, grasp.configuration))
+
+
+def test_metrics_are_finite(analysis):
+    for kind in ("velocity", "force"):
+        s = analysis.summary(kind)
+        assert s.form.reachable_dim == 3
+        assert np.isfinite(s.extrema.max) and np.isfinite(s.extrema.min) and s.extrema.min > 0
+    # the fingers' angular ranges (2-D for index/middle/ring) have no common direction: M_w = 0 everywhere
+    assert analysis.angular.form.reachable_dim == 0 and analysis.angular.extrema.max == 0.0
+    assert np.all(np.isfinite(analysis.J_Cv)) and np.all(np.isfinite(analysis.J_Cf))
+
+
+# ---------------------------------------------------------------------- redundancy: minimum-norm motion
+def test_metric_is_the_minimum_norm_joint_motion_by_finite_differences(grasp, analysis, rng):
+    hand = load_hand("allegro_right", load_visuals=False)
+    q = grasp.configuration
+    c = grasp.obj.position
+    model, frames = with_com_frames(hand.model, q, c)
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    A = np.vstack([pin.getFrameJacobian(model, data, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3] for f in frames])
+    S = np.vstack([np.eye(3)] * 4)
+    assert A.shape == (12, 16) and np.linalg.matrix_rank(A) == 12  # redundant: a 4-D null space
+    # dexmanip's J_iCv are the same matrices
+    np.testing.assert_allclose(analysis.object_jacobians[:, :3].reshape(12, 16), A, atol=1e-12)
+    N = np.linalg.svd(A)[2][12:].T  # null-space basis (16, 4)
+    directions = [analysis.velocity.extrema.max_axis, analysis.velocity.extrema.min_axis, rng.normal(size=3)]
+    for u in directions:
+        u = u / np.linalg.norm(u)  # unit object speed [m/s] along u
+        q_dot = np.linalg.pinv(A) @ S @ u
+        np.testing.assert_allclose(A @ q_dot, S @ u, atol=1e-10)
+        # ||q_dot||^2 = u^T Q u = 1 / M_v(u)
+        assert q_dot @ q_dot == pytest.approx(float(u @ analysis.J_Cv @ u), rel=1e-9)
+        assert q_dot @ q_dot == pytest.approx(1.0 / float(analysis.velocity(u)), rel=1e-9)
+        # any other solution q_dot + N z costs more, by exactly ||N z||^2 (q_dot is orthogonal to the null space)
+        z = rng.normal(size=4) * 0.3
+        other = q_dot + N @ z
+        np.testing.assert_allclose(A @ other, S @ u, atol=1e-10)
+        assert other @ other == pytest.approx(q_dot @ q_dot + z @ z, rel=1e-9)
+        assert other @ other > q_dot @ q_dot
+        # move the joints along q_dot: every finger's welded CoM point moves by u dt (central differences)
+        dt = 1e-5
+        plus = fk(model, pin.integrate(model, q, q_dot * dt))
+        minus = fk(model, pin.integrate(model, q, -q_dot * dt))
+        for f in frames:
+            v = (plus.oMf[f].translation - minus.oMf[f].translation) / (2 * dt)
+            np.testing.assert_allclose(v, u, atol=1e-6)
+        # and one-sided, a small step: displacement u dt to first order
+        dt = 1e-7
+        step = fk(model, pin.integrate(model, q, q_dot * dt))
+        for f in frames:
+            assert np.linalg.norm(step.oMf[f].translation - c - u * dt) < 1e-3 * dt
+
+
+# ---------------------------------------------------------------------- invariance under a rotation of the scene
+def test_rotation_of_the_whole_scene(grasp, analysis):
+    T = pin.SE3(pin.rpy.rpyToMatrix(0.3, -0.7, 1.1), np.array([0.05, -0.02, 0.10]))
+    R = T.rotation
+    hand_rot = rotated_hand(load_hand("allegro_right", load_visuals=False), T)
+    obj = grasp.obj
+    obj_rot = GraspedObject("sphere", T.act(obj.position), R @ obj.rotation, radius=obj.radius)
+    # the rotated model is the original placed at T
+    q = grasp.configuration
+    d0, d1 = fk(grasp.hand.model, q), fk(hand_rot.model, q)
+    for tip in TIPS.values():
+        np.testing.assert_allclose(
+            d1.oMf[hand_rot.frame_id(tip)].translation, T.act(d0.oMf[grasp.hand.frame_id(tip)].translation), atol=1e-14
+        )
+    same_q = Grasp(hand=hand_rot, obj=obj_rot, contacts=grasp.contacts, q=q).analyze()
+    by_ik = Grasp(hand=hand_rot, obj=obj_rot, contacts=grasp.contacts, ik_start=grasp.ik_start).analyze()
+    np.testing.assert_allclose(by_ik.q, q, atol=1e-6)  # IK is equivariant: same joints
+    for rot in (same_q, by_ik):
+        for kind in ("velocity", "force"):
+            a, b = analysis.summary(kind), rot.summary(kind)
+            assert b.extrema.max == pytest.approx(a.extrema.max, rel=1e-8)
+            assert b.extrema.min == pytest.approx(a.extrema.min, rel=1e-8)
+            assert b.ellipsoid.isotropy == pytest.approx(a.ellipsoid.isotropy, rel=1e-8)
+            assert abs(float(b.extrema.max_axis @ (R @ a.extrema.max_axis))) == pytest.approx(1.0, abs=1e-8)
+            np.testing.assert_allclose(b.matrix, R @ a.matrix @ R.T, rtol=1e-7, atol=1e-7 * np.abs(a.matrix).max())
+            p = np.array([0.2, -0.5, 0.8])
+            assert float(b(R @ p)) == pytest.approx(float(a(p)), rel=1e-8)
+    # the rotated grasp is no longer axis-aligned: the unrotated axis would be wrong
+    assert abs(float(same_q.velocity.extrema.max_axis @ analysis.velocity.extrema.max_axis)) < 0.99
+
+
+def test_allegro_grasp_analyses_through_the_cli(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from dexmanip.cli import cli
+
+    res = CliRunner().invoke(cli, ["analyze", str(ALLEGRO), "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert set(d["joints"]) == set(TIPS) and all(len(v) == 4 for v in d["joints"].values())
+    assert all(c["ik_residual"] < 1e-6 for c in d["contacts"])
