@@ -3,6 +3,7 @@
 1. Load the hand (xacro -> Pinocchio) and print its fingers and the fingertips at the S1 joint angles.
 2. Analyse the paper's grasps S1 and S2 (directional manipulability, Problem 1).
 3. Print the paper's table beside dexmanip's numbers, with the erratum for each difference.
+4. Write the S1 scene as a standalone meshcat page and the S1 manipulability surfaces as a PNG.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import dexmanip
 from dexmanip.grasp import Grasp
 from dexmanip.report import analysis_report
 from dexmanip.reproduce import reproduce_paper
+from dexmanip.viz import export_html, plot_surfaces
 
 ROOT = Path(__file__).resolve().parent.parent
 GRASPS = ROOT / "models" / "grasps"
@@ -48,6 +50,15 @@ def main() -> None:
     OUT.mkdir(exist_ok=True)
     rep.write_json(OUT / "reproduction.json")
     print(f"\nJSON written to {(OUT / 'reproduction.json').relative_to(ROOT)}")
+
+    section("4. Pictures of S1")
+    scene = export_html(r1, OUT / "paper_s1.html")
+    for line in scene.legend_lines():
+        print(f"  {line}")
+    plot_surfaces(r1, OUT / "paper_s1_surfaces.png")
+    print(f"\nmeshcat scene (open in any browser, no server needed): {(OUT / 'paper_s1.html').relative_to(ROOT)}")
+    print(f"manipulability surfaces M_v, M_f, M_w (alpha, beta): {(OUT / 'paper_s1_surfaces.png').relative_to(ROOT)}")
+    print("live viewer: dexmanip view models/grasps/paper_s1.yaml")
 
 
 if __name__ == "__main__":

@@ -6,4 +6,5 @@ cd "$ROOT"
 echo "== ruff check"; ruff check src tests scripts
 echo "== ruff format --check"; ruff format --check src tests scripts
 echo "== mypy"; mypy
+echo "== browser"; bash "$ROOT/scripts/install_browser.sh"  # headless Chromium for tests/test_viz_browser.py
 echo "== pytest"; python -m pytest -q "$@"

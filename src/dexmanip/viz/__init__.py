@@ -1,0 +1,56 @@
+"""Visualisation: meshcat 3-D views of analysed grasps, surface plots of the metrics, browser screenshots.
+
+- :func:`show` starts a meshcat server on 127.0.0.1 and draws one or more grasps (side by side);
+  :func:`export_html` writes the same scene as one standalone HTML file.
+- :func:`plot_surfaces` draws M_v, M_f and M_w over (alpha, beta) as 3-D surfaces and heat maps.
+- :func:`dexmanip.viz.browser.screenshot` renders a page in headless Chromium.
+
+The display scale of the ellipsoids is explained in :mod:`dexmanip.viz.meshcat_view`.
+"""
+
+from .meshcat_view import (
+    ANGULAR_COLOR,
+    COLORS,
+    CONTACT_COLOR,
+    ELLIPSOID_FRACTION,
+    FORCE_COLOR,
+    OBJECT_COLOR,
+    REFERENCE_COLOR,
+    VELOCITY_COLOR,
+    AxisDisplay,
+    Camera,
+    EllipsoidDisplay,
+    GraspLayer,
+    MeshcatView,
+    SceneInfo,
+    VisualizationError,
+    build_scene,
+    export_html,
+    scene_html,
+    show,
+)
+from .plots import PlotInfo, plot_surfaces
+
+__all__ = [
+    "ANGULAR_COLOR",
+    "COLORS",
+    "CONTACT_COLOR",
+    "ELLIPSOID_FRACTION",
+    "FORCE_COLOR",
+    "OBJECT_COLOR",
+    "REFERENCE_COLOR",
+    "VELOCITY_COLOR",
+    "AxisDisplay",
+    "Camera",
+    "EllipsoidDisplay",
+    "GraspLayer",
+    "MeshcatView",
+    "PlotInfo",
+    "SceneInfo",
+    "VisualizationError",
+    "build_scene",
+    "export_html",
+    "plot_surfaces",
+    "scene_html",
+    "show",
+]

@@ -1,0 +1,988 @@
+"""3-D view of analysed grasps in meshcat: hand, object, contacts, ellipsoids and best/worst axes.
+
+Every grasp is a group ``dexmanip/<grasp>`` of named layers that the meshcat control panel can toggle:
+
+- ``hand`` (the hand's visual geometry at the grasp's joints, drawn by Pinocchio's ``MeshcatVisualizer``),
+- ``object``, ``contacts/<name>`` (a marker and the outward normal), ``reference`` (the point A),
+- ``ellipsoids/velocity``, ``ellipsoids/force``, ``ellipsoids/angular`` (hidden at first),
+- ``axes/<metric>_max`` and ``axes/<metric>_min``: the best and worst axis of each directional metric.
+
+Display scale. The velocity ellipsoid's semi-axes are sqrt(M_v) [m per rad/s of joint speed], the force
+ellipsoid's sqrt(M_f) [m^-1, N per N m of joint torque], the angular one's sqrt(M_w) [dimensionless]:
+none of them is a length in the scene. Each ellipsoid is therefore scaled on its own so that its longest
+finite semi-axis is drawn ``fraction`` times the object's size (the sphere's or cylinder's radius, half the
+box's longest edge), centred at the reference point; :class:`EllipsoidDisplay` and the legend state each
+scale. A zero semi-axis (a direction the grasp cannot move in) is drawn flat, with a thickness of
+:data:`FLAT_FRACTION` of the drawn longest axis; an infinite one is clipped to :data:`CLIP_FACTOR` times
+that length. Both are said in the legend. The force ellipsoid, which usually encloses the object and the
+fingertips, is drawn as a wireframe.
+
+Coordinates: the scene is the first grasp's world (palm) frame [m]; grasp i is translated by
+``GraspLayer.offset``. The viewer shows the whole scene shifted by ``-SceneInfo.centre`` (so that its
+orbit centre, the viewer's origin, is the middle of the scene); :class:`Camera` is given in scene
+coordinates.
+
+The live viewer runs meshcat's server bound to 127.0.0.1 only (:mod:`dexmanip.viz._server`). Static HTML
+is produced without any server: the commands are replayed into meshcat's own scene tree and turned into
+its standalone page (what ``meshcat.Visualizer.static_html()`` returns), with a legend added.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import html
+import io
+import itertools
+import math
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+import webbrowser
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import pinocchio as pin
+import umsgpack
+
+with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated zmq.eventloop.ioloop
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import meshcat
+    import meshcat.geometry as mg
+    from meshcat.servers.tree import SceneTree
+    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+from ..analysis import GraspAnalysis
+from ..directions import axis_angles
+from ..errors import ConfigurationError, VisualizationError
+from ..objects import GraspedObject
+
+# ---------------------------------------------------------------------------- colours (0xRRGGBB)
+#: Colour of the grasped object (drawn translucent).
+OBJECT_COLOR = 0x2E9E4F
+#: Colour of the velocity ellipsoid and of the velocity metric's axes.
+VELOCITY_COLOR = 0xE02A20
+#: Colour of the force ellipsoid and of the force metric's axes.
+FORCE_COLOR = 0x8E24D0
+#: Colour of the angular-velocity ellipsoid and of that metric's axes.
+ANGULAR_COLOR = 0x00B8C8
+#: Colour of the contact markers and contact normals.
+CONTACT_COLOR = 0x151515
+#: Colour of the reference-point marker.
+REFERENCE_COLOR = 0xFFD000
+#: Colour of the hand's rods when the hand has no visual geometry.
+SKELETON_COLOR = 0x3366CC
+#: Colours by layer name.
+COLORS = {
+    "object": OBJECT_COLOR,
+    "velocity": VELOCITY_COLOR,
+    "force": FORCE_COLOR,
+    "angular": ANGULAR_COLOR,
+    "contacts": CONTACT_COLOR,
+    "reference": REFERENCE_COLOR,
+}
+#: Opacity of the object, the velocity, force and angular ellipsoids.
+OPACITY = {"object": 0.25, "velocity": 1.0, "force": 1.0, "angular": 0.6}
+#: Viewer background, top and bottom colours (RGB in [0, 1]).
+BACKGROUND = ([1.0, 1.0, 1.0], [0.86, 0.88, 0.91])
+
+#: Default display scale: the longest finite semi-axis of each ellipsoid is drawn this many object sizes.
+ELLIPSOID_FRACTION = 1.5
+#: Thickness of a zero semi-axis, as a fraction of the drawn longest semi-axis.
+FLAT_FRACTION = 0.02
+#: Length of an infinite semi-axis, as a multiple of the drawn longest finite one.
+CLIP_FACTOR = 1.25
+#: Camera field of view (vertical) [deg], elevation and azimuth of the viewing direction [deg].
+CAMERA_FOV_DEG = 40.0
+CAMERA_ELEVATION_DEG = 24.0
+CAMERA_AZIMUTH_DEG = -120.0
+#: Camera distance as a multiple of the one that fits the scene's bounding sphere in the field of view.
+CAMERA_MARGIN = 0.72
+
+METRIC_KINDS = ("velocity", "force", "angular")
+_UNITS = {"velocity": "m", "force": "m^-1", "angular": "1"}
+_SYMBOL = {"velocity": "M_v", "force": "M_f", "angular": "M_w"}
+_METRIC_UNITS = {"velocity": "m^2", "force": "m^-2", "angular": ""}
+# Axis arrows: half-length as a multiple of the drawn longest semi-axis, shaft radius in object sizes.
+_ARROW_LENGTH = {"velocity": 1.38, "force": 1.26, "angular": 1.14}
+_ARROW_RADIUS = {"velocity": 0.035, "force": 0.05, "angular": 0.065}
+
+
+# ---------------------------------------------------------------------------- scene description
+@dataclass(frozen=True)
+class EllipsoidDisplay:
+    """How one ellipsoid is drawn.
+
+    Attributes
+    ----------
+    kind
+        ``"velocity"``, ``"force"`` or ``"angular"``.
+    path
+        meshcat path of the layer.
+    axes
+        Principal axes, columns (3, 3), world axes, a right-handed frame.
+    semi_axes
+        True semi-axis lengths sqrt(M) along ``axes`` [m, m^-1 or 1], longest first (0 and inf allowed).
+    scale
+        Display metres per unit of semi-axis (NaN when no semi-axis is finite and positive).
+    display_semi_axes
+        Drawn semi-axis lengths [m], shape (3,).
+    flat, clipped
+        Indices of the zero semi-axes drawn flat and of the infinite ones clipped.
+    visible
+        Whether the layer is shown at first.
+    """
+
+    kind: str
+    path: str
+    axes: np.ndarray
+    semi_axes: np.ndarray
+    scale: float
+    display_semi_axes: np.ndarray
+    flat: tuple[int, ...]
+    clipped: tuple[int, ...]
+    visible: bool
+
+    @property
+    def units(self) -> str:
+        """Units of the true semi-axes."""
+        return _UNITS[self.kind]
+
+    def describe(self, short: bool = False) -> str:
+        """One line: the true semi-axes, the display scale, and what was drawn flat or clipped."""
+        if self.kind == "velocity":
+            semi, unit = self.semi_axes * 1e3, "mm per rad/s"
+        else:
+            semi, unit = self.semi_axes, "m^-1" if self.kind == "force" else "(dimensionless)"
+        if math.isnan(self.scale) and not np.any(self.semi_axes):
+            scale = "M = 0 in every direction, drawn as a dot"
+        elif math.isnan(self.scale):
+            scale = "no finite semi-axis, drawn at the reference size"
+        elif self.kind == "velocity":
+            scale = f"drawn x{self.scale:.4g}"
+        elif self.kind == "force":
+            scale = f"drawn {self.scale * 1e3:.4g} mm per m^-1"
+        else:
+            scale = f"drawn {self.scale * 1e3:.4g} mm per unit"
+        notes = []
+        if self.flat:
+            notes.append(f"{len(self.flat)} zero semi-ax{'es' if len(self.flat) > 1 else 'is'} drawn flat")
+        if self.clipped:
+            n = len(self.clipped)
+            notes.append(f"{n} infinite semi-ax{'es' if n > 1 else 'is'} clipped to {CLIP_FACTOR:g} x longest")
+        extra = f"; {'; '.join(notes)}" if notes else ""
+        hidden = "" if self.visible else " (hidden at first)"
+        name = self.kind if short else f"{self.kind} ellipsoid"
+        values = ", ".join(_fmt(x) for x in semi)
+        return f"{name}{hidden}: semi-axes sqrt({_SYMBOL[self.kind]}) = [{values}] {unit}, {scale}{extra}"
+
+
+@dataclass(frozen=True)
+class AxisDisplay:
+    """A best or worst axis of a metric, drawn as a double-headed arrow through the reference point.
+
+    ``visible`` is False (the arrow hidden at first) when the metric is 0 in every direction: no axis is
+    better than another then.
+    """
+
+    kind: str
+    which: str
+    path: str
+    direction: np.ndarray
+    value: float
+    half_length: float
+    visible: bool = True
+
+    def describe(self, short: bool = False) -> str:
+        """One line: the metric's value along the axis and its (alpha, beta) angles."""
+        if not self.visible:
+            return f"{_SYMBOL[self.kind]} = 0 in every direction (arrows hidden)"
+        a, b = axis_angles(self.direction)
+        units = _METRIC_UNITS[self.kind]
+        value = f"{_fmt(self.value)}{' ' + units if units else ''}"
+        if short:
+            return f"{_SYMBOL[self.kind]} {value} at ({a:.0f}, {b:.0f}) deg"
+        return f"{_SYMBOL[self.kind]} {self.which} = {value} along (alpha, beta) = ({a:.1f}, {b:.1f}) deg"
+
+
+@dataclass(frozen=True)
+class GraspLayer:
+    """One grasp in the scene.
+
+    Attributes
+    ----------
+    name
+        The grasp's name.
+    group
+        meshcat path of its group, ``dexmanip/<name>``.
+    offset
+        Translation of the group in the scene [m] (side-by-side layout).
+    p_world_reference
+        Reference point A in the grasp's world frame [m] (add ``offset`` for scene coordinates).
+    object_size
+        Characteristic size of the object [m].
+    bounds
+        Lower and upper corners (2, 3) of the drawn content in scene coordinates [m].
+    ellipsoids, axes
+        How the ellipsoids and axes are drawn, by kind and by ``"<kind>_<max|min>"``.
+    paths
+        meshcat path of each layer (``hand``, ``object``, ``contacts``, ``reference``, ...).
+    """
+
+    name: str
+    group: str
+    offset: np.ndarray
+    p_world_reference: np.ndarray
+    object_size: float
+    bounds: np.ndarray
+    ellipsoids: dict[str, EllipsoidDisplay]
+    axes: dict[str, AxisDisplay]
+    paths: dict[str, str]
+    object_description: str
+    model: str
+
+    @property
+    def p_scene_reference(self) -> np.ndarray:
+        """Reference point in scene coordinates [m]."""
+        return self.p_world_reference + self.offset
+
+
+@dataclass(frozen=True)
+class Camera:
+    """The initial camera, in scene coordinates [m]: a pinhole at ``position`` looking at ``target``.
+
+    ``up`` is the world z axis; ``fov_deg`` the vertical field of view (three.js ``PerspectiveCamera``).
+    """
+
+    position: np.ndarray
+    target: np.ndarray
+    fov_deg: float
+    up: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+
+
+@dataclass(frozen=True)
+class SceneInfo:
+    """What :func:`build_scene` drew: the grasps' layers, the camera and the display scales.
+
+    ``centre`` (scene coordinates [m]) is drawn at the viewer's origin; grasps are laid out along the unit
+    vector ``layout_axis``, which points to the right of the initial view.
+    """
+
+    layers: tuple[GraspLayer, ...]
+    camera: Camera
+    centre: np.ndarray
+    fraction: float
+    layout_axis: np.ndarray = field(default_factory=lambda: _screen_right())
+
+    def layer(self, name: str) -> GraspLayer:
+        """The layer of grasp ``name``."""
+        for g in self.layers:
+            if g.name == name or g.group.split("/")[-1] == name:
+                return g
+        raise ConfigurationError(f"no grasp {name!r} in the scene; it has {[g.name for g in self.layers]}")
+
+    def legend_lines(self) -> list[str]:
+        """Human-readable legend: colours, display scales, clipped or flat axes, optima."""
+        lines = [
+            f"display scale: each ellipsoid's longest finite semi-axis is drawn {self.fraction:g} x the "
+            "object's size; thick arrows = best axis (max M), thin pale arrows = worst axis (min M)",
+        ]
+        for g in self.layers:
+            off = ", ".join(f"{round(float(x) * 1e3)}" for x in g.offset)
+            lines.append(f"{g.name} (model {g.model}; {g.object_description}; group offset [{off}] mm):")
+            for kind in METRIC_KINDS:
+                lines.append("  " + g.ellipsoids[kind].describe())
+            for key in ("velocity_max", "force_max", "angular_max"):
+                lines.append("  " + g.axes[key].describe())
+        return lines
+
+    def overlay_html(self) -> str:
+        """The legend as an HTML block for the viewer page (fixed at the top left)."""
+        sw = (
+            '<span style="display:inline-block;width:0.85em;height:0.85em;margin-right:0.3em;'
+            'vertical-align:-0.08em;border:1px solid #444;background:#{:06x}"></span>'
+        )
+        names = {
+            "object": "object",
+            "velocity": "velocity",
+            "force": "force (wire)",
+            "angular": "angular",
+            "contacts": "contacts",
+            "reference": "reference point",
+        }
+        keys = "".join(f"<span style='margin-right:0.7em'>{sw.format(c)}{names[k]}</span>" for k, c in COLORS.items())
+        rows = [
+            f"<div>{keys}</div>",
+            "<div style='margin-top:0.2em'>display scale: each ellipsoid's longest finite semi-axis is drawn "
+            f"{self.fraction:g} &times; the object's size. Arrows through the reference point: thick = best "
+            "axis (max M), thin pale = worst axis (min M)</div>",
+        ]
+        for g in self.layers:
+            rows.append(
+                f"<div style='margin-top:0.3em'><b>{html.escape(g.name)}</b> ({html.escape(g.model)} model)</div>"
+            )
+            for kind in METRIC_KINDS:
+                text = html.escape(g.ellipsoids[kind].describe(short=True))
+                rows.append(f"<div>{sw.format(COLORS[kind])}{text}</div>")
+            opt = "; ".join(g.axes[f"{k}_max"].describe(short=True) for k in METRIC_KINDS)
+            rows.append(f"<div>best axes: {html.escape(opt)}</div>")
+        return (
+            '<details id="dexmanip-legend" open style="position:fixed;left:6px;top:6px;'
+            "max-width:min(36vw,440px);max-height:calc(100vh - 12px);overflow:auto;padding:4px 7px;"
+            "background:rgba(255,255,255,0.86);border:1px solid #aaa;border-radius:4px;"
+            'font:11px/1.3 sans-serif;color:#111"><summary style="cursor:pointer;font-weight:bold">'
+            "dexmanip legend</summary>" + "".join(rows) + "</details>"
+        )
+
+
+# ---------------------------------------------------------------------------- geometry helpers
+def object_size(obj: GraspedObject) -> float:
+    """Characteristic size of an object [m]: sphere/cylinder radius (or half length), half longest box edge."""
+    if obj.shape == "sphere":
+        return float(obj.radius)
+    if obj.shape == "cylinder":
+        return float(max(obj.radius, obj.length / 2.0))
+    assert obj.size is not None
+    return float(np.max(obj.size) / 2.0)
+
+
+def _transform(rotation: np.ndarray | None = None, translation: np.ndarray | None = None) -> np.ndarray:
+    T = np.eye(4)
+    if rotation is not None:
+        T[:3, :3] = rotation
+    if translation is not None:
+        T[:3, 3] = translation
+    return T
+
+
+def _rotation_y_to(d: np.ndarray) -> np.ndarray:
+    """A rotation whose y column is the unit vector d (three.js cylinders and cones lie along y)."""
+    d = np.asarray(d, float) / np.linalg.norm(d)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    x = np.cross(d, helper)
+    x /= np.linalg.norm(x)
+    z = np.cross(x, d)
+    return np.column_stack([x, d, z])
+
+
+def _tint(color: int, amount: float) -> int:
+    """Mix a colour with white (amount 0: unchanged, 1: white)."""
+    rgb = np.array([(color >> 16) & 255, (color >> 8) & 255, color & 255], float)
+    mixed = np.round(rgb + (255.0 - rgb) * amount).astype(int)
+    return int(mixed[0]) << 16 | int(mixed[1]) << 8 | int(mixed[2])
+
+
+def _fmt(x: float) -> str:
+    x = float(x)
+    if math.isinf(x):
+        return "inf"
+    if x == 0:
+        return "0"
+    return f"{x:.4g}"
+
+
+def _safe_name(name: str, taken: set[str]) -> str:
+    base = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "grasp"
+    out, i = base, 2
+    while out in taken:
+        out, i = f"{base}_{i}", i + 1
+    taken.add(out)
+    return out
+
+
+def ellipsoid_display(
+    kind: str, axes: np.ndarray, semi_axes: np.ndarray, target: float, path: str, visible: bool = True
+) -> EllipsoidDisplay:
+    """Scale an ellipsoid for display: the longest finite semi-axis drawn ``target`` [m] (see module doc)."""
+    semi = np.asarray(semi_axes, float).reshape(3)
+    R = np.array(axes, float).reshape(3, 3)
+    if np.linalg.det(R) < 0:
+        R[:, 2] = -R[:, 2]
+    finite = np.isfinite(semi) & (semi > 0)
+    scale = target / float(semi[finite].max()) if finite.any() else float("nan")
+    longest = target
+    shown = np.empty(3)
+    flat, clipped = [], []
+    for i, s in enumerate(semi):
+        if s == 0:
+            shown[i] = FLAT_FRACTION * longest
+            flat.append(i)
+        elif math.isinf(s):
+            shown[i] = CLIP_FACTOR * longest
+            clipped.append(i)
+        else:
+            shown[i] = s * scale
+    return EllipsoidDisplay(
+        kind=kind,
+        path=path,
+        axes=R,
+        semi_axes=semi,
+        scale=scale,
+        display_semi_axes=shown,
+        flat=tuple(flat),
+        clipped=tuple(clipped),
+        visible=visible,
+    )
+
+
+def _object_geometry(obj: GraspedObject) -> tuple[mg.Geometry, np.ndarray]:
+    """The meshcat geometry of the object and its placement in the grasp's world frame (4, 4)."""
+    T = _transform(obj.rotation, obj.position)
+    if obj.shape == "sphere":
+        return mg.Sphere(obj.radius), T
+    if obj.shape == "box":
+        assert obj.size is not None
+        return mg.Box([float(s) for s in obj.size]), T
+    # three.js cylinders lie along y; the object's cylinder along its z axis
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    return mg.Cylinder(obj.length, obj.radius), T @ _transform(Rx)
+
+
+def _object_corners(obj: GraspedObject) -> np.ndarray:
+    if obj.shape == "sphere":
+        half = np.full(3, obj.radius)
+    elif obj.shape == "box":
+        assert obj.size is not None
+        half = obj.size / 2.0
+    else:
+        half = np.array([obj.radius, obj.radius, obj.length / 2.0])
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    return obj.to_world(signs * half)
+
+
+def _hand_points(result: GraspAnalysis) -> np.ndarray:
+    """World positions of every frame and visual geometry of the hand at the grasp [m]."""
+    hand = result.grasp.hand
+    model = hand.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, result.q)
+    pin.updateFramePlacements(model, data)
+    pts = [np.array(f.translation) for f in data.oMf]
+    if hand.visual_model is not None:
+        vdata = hand.visual_model.createData()
+        pin.updateGeometryPlacements(model, data, hand.visual_model, vdata)
+        pts += [np.array(m.translation) for m in vdata.oMg]
+    return np.array(pts)
+
+
+# ---------------------------------------------------------------------------- meshcat windows
+class _Reply:
+    """Stands in for a ZeroMQ socket: keeps the bridge's last reply."""
+
+    def __init__(self) -> None:
+        self.last = b""
+
+    def send(self, data: bytes) -> None:
+        self.last = data
+
+
+class _SceneRecorder:
+    """meshcat's own scene tree and static-page generator, run in-process with no server."""
+
+    def __init__(self) -> None:
+        self.tree = SceneTree()
+        self.zmq_socket = _Reply()
+
+    def forward_to_websockets(self, frames: list[bytes]) -> None:
+        """No browser is attached to a recorder."""
+
+    def handle(self, frames: list[bytes]) -> bytes:
+        ZMQWebSocketBridge.handle_zmq(self, frames)  # type: ignore[arg-type]
+        return self.zmq_socket.last
+
+    def static_html(self) -> str:
+        return self.handle([b"get_scene"]).decode("utf-8")
+
+
+class _Window:
+    """A meshcat window that records every command (for static HTML) and forwards it to a live server."""
+
+    def __init__(self, zmq_url: str | None = None) -> None:
+        self.recorder = _SceneRecorder()
+        self.live: Any = None
+        self.web_url: str | None = None
+        if zmq_url is not None:
+            from meshcat.visualizer import ViewerWindow
+
+            with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
+                self.live = ViewerWindow(zmq_url=zmq_url, start_server=False, server_args=[])
+            self.web_url = self.live.web_url
+
+    def send(self, command: Any) -> None:
+        data = command.lower()
+        frames = [data["type"].encode("utf-8"), data["path"].encode("utf-8"), umsgpack.packb(data)]
+        self.recorder.handle(frames)
+        if self.live is not None:
+            self.live.zmq_socket.send_multipart(frames)
+            self.live.zmq_socket.recv()
+
+    def send_raw(self, frames: list[bytes]) -> bytes:
+        if self.live is None:
+            return b""
+        self.live.zmq_socket.send_multipart(frames)
+        return bytes(self.live.zmq_socket.recv())
+
+    def get_scene(self) -> str:
+        return self.recorder.static_html()
+
+    def open(self) -> None:
+        if self.web_url:
+            webbrowser.open(self.web_url, new=2)
+
+    def close(self) -> None:
+        if self.live is not None:
+            self.live.zmq_socket.close(linger=0)
+            self.live = None
+
+
+# ---------------------------------------------------------------------------- drawing
+def _material(color: int, opacity: float = 1.0, wireframe: bool = False) -> mg.MeshPhongMaterial:
+    return mg.MeshPhongMaterial(color=color, opacity=opacity, wireframe=wireframe, shininess=40)
+
+
+def _draw_arrow(node: meshcat.Visualizer, half_length: float, radius: float, color: int) -> None:
+    """A double-headed arrow along the node's y axis, centred at the node's origin."""
+    head = min(3.5 * radius * 2.0, 0.4 * half_length)
+    mat = _material(color)
+    node["shaft"].set_object(mg.Cylinder(2.0 * (half_length - head), radius), mat)
+    flip = np.diag([1.0, -1.0, -1.0])
+    cone = mg.Cylinder(head, radiusTop=0.0, radiusBottom=2.4 * radius)
+    node["head_pos"].set_object(cone, mat)
+    node["head_pos"].set_transform(_transform(translation=np.array([0.0, half_length - head / 2, 0.0])))
+    node["head_neg"].set_object(mg.Cylinder(head, radiusTop=0.0, radiusBottom=2.4 * radius), mat)
+    node["head_neg"].set_transform(_transform(flip, np.array([0.0, -(half_length - head / 2), 0.0])))
+
+
+def _draw_hand(vis: meshcat.Visualizer, result: GraspAnalysis, path: str) -> None:
+    hand = result.grasp.hand
+    if hand.visual_model is None:  # no visual geometry: a skeleton of rods between the frames' origins
+        model, data = hand.model, hand.model.createData()
+        pin.forwardKinematics(model, data, result.q)
+        pin.updateFramePlacements(model, data)
+        radius = 0.06 * object_size(result.grasp.obj)
+        rod, joint = _material(SKELETON_COLOR), _material(CONTACT_COLOR)
+        for i, frame in enumerate(model.frames):
+            if i == 0 or frame.type == pin.FrameType.OP_FRAME:
+                continue
+            a = np.array(data.oMf[frame.parentFrame].translation)
+            b = np.array(data.oMf[i].translation)
+            length = float(np.linalg.norm(b - a))
+            node = vis[path]["skeleton"][_safe_name(str(frame.name), set())]
+            if length > 1e-9:
+                node.set_object(mg.Cylinder(length, radius), rod)
+                node.set_transform(_transform(_rotation_y_to(b - a), (a + b) / 2.0))
+            if frame.type == pin.FrameType.JOINT:
+                vis[path]["skeleton"][f"{_safe_name(str(frame.name), set())}_joint"].set_object(
+                    mg.Sphere(1.3 * radius), joint
+                )
+                vis[path]["skeleton"][f"{_safe_name(str(frame.name), set())}_joint"].set_transform(
+                    _transform(translation=b)
+                )
+        return
+    from pinocchio.visualize import MeshcatVisualizer
+
+    viz = MeshcatVisualizer(hand.model, None, hand.visual_model)
+    viz.initViewer(viewer=vis)
+    viz.loadViewerModel(rootNodeName=path)
+    viz.display(result.q)
+
+
+def _draw_grasp(
+    vis: meshcat.Visualizer, result: GraspAnalysis, group: str, offset: np.ndarray, fraction: float
+) -> GraspLayer:
+    obj = result.grasp.obj
+    size = object_size(obj)
+    target = fraction * size
+    p_ref = np.asarray(result.p_world_reference, float)
+    g = vis[group]
+    g.set_transform(_transform(translation=offset))
+    paths = {name: f"{group}/{name}" for name in ("hand", "object", "contacts", "reference", "ellipsoids", "axes")}
+
+    _draw_hand(vis, result, paths["hand"])
+
+    geom, T = _object_geometry(obj)
+    vis[paths["object"]].set_object(geom, _material(OBJECT_COLOR, OPACITY["object"]))
+    vis[paths["object"]].set_transform(T)
+
+    marker = 0.1 * size
+    for state in result.contacts:
+        node = vis[paths["contacts"]][_safe_name(state.contact.name, set())]
+        node.set_transform(_transform(_rotation_y_to(state.normal_world), state.p_world))
+        node["marker"].set_object(mg.Sphere(marker), _material(CONTACT_COLOR))
+        needle = 0.45 * size
+        node["normal"].set_object(mg.Cylinder(needle, 0.018 * size), _material(CONTACT_COLOR))
+        node["normal"].set_transform(_transform(translation=np.array([0.0, needle / 2.0, 0.0])))
+
+    vis[paths["reference"]].set_object(mg.Sphere(0.07 * size), _material(REFERENCE_COLOR))
+    vis[paths["reference"]].set_transform(_transform(translation=p_ref))
+
+    ellipsoids: dict[str, EllipsoidDisplay] = {}
+    axes: dict[str, AxisDisplay] = {}
+    for kind in METRIC_KINDS:
+        summary = result.summary(kind)
+        visible = kind != "angular"
+        epath = f"{paths['ellipsoids']}/{kind}"
+        el = ellipsoid_display(
+            kind, summary.ellipsoid.axes, summary.ellipsoid.semi_axes, target, epath, visible=visible
+        )
+        ellipsoids[kind] = el
+        node = vis[epath]
+        node.set_transform(_transform(el.axes, p_ref))
+        wire = kind == "force"
+        node.set_object(
+            mg.Ellipsoid([float(x) for x in el.display_semi_axes]),
+            _material(COLORS[kind], OPACITY[kind], wireframe=wire),
+        )
+        if not visible:
+            node.set_property("visible", False)
+        ex = summary.extrema
+        for which, direction, value in (("max", ex.max_axis, ex.max), ("min", ex.min_axis, ex.min)):
+            key = f"{kind}_{which}"
+            apath = f"{paths['axes']}/{key}"
+            half = _ARROW_LENGTH[kind] * target
+            radius = _ARROW_RADIUS[kind] * size * (1.0 if which == "max" else 0.55)
+            color = COLORS[kind] if which == "max" else _tint(COLORS[kind], 0.45)
+            anode = vis[apath]
+            anode.set_transform(_transform(_rotation_y_to(direction), p_ref))
+            _draw_arrow(anode, half, radius, color)
+            meaningful = bool(ex.max > 0)
+            if not meaningful:
+                anode.set_property("visible", False)
+            axes[key] = AxisDisplay(
+                kind=kind,
+                which=which,
+                path=apath,
+                direction=np.asarray(direction, float),
+                value=float(value),
+                half_length=half,
+                visible=meaningful,
+            )
+        paths[f"ellipsoids/{kind}"] = epath
+    for key in axes:
+        paths[f"axes/{key}"] = axes[key].path
+
+    pts = [_hand_points(result), _object_corners(obj), p_ref + np.array([[-1, -1, -1], [1, 1, 1]]) * 1.45 * target]
+    allpts = np.vstack(pts) + offset
+    bounds = np.array([allpts.min(axis=0), allpts.max(axis=0)])
+    return GraspLayer(
+        name=result.name,
+        group=group,
+        offset=np.asarray(offset, float),
+        p_world_reference=p_ref,
+        object_size=size,
+        bounds=bounds,
+        ellipsoids=ellipsoids,
+        axes=axes,
+        paths=paths,
+        object_description=obj.describe(),
+        model=result.model,
+    )
+
+
+def _as_list(results: GraspAnalysis | Sequence[GraspAnalysis]) -> list[GraspAnalysis]:
+    items = [results] if isinstance(results, GraspAnalysis) else list(results)
+    if not items:
+        raise ConfigurationError("nothing to show: give at least one GraspAnalysis")
+    for r in items:
+        if not isinstance(r, GraspAnalysis):
+            raise ConfigurationError(f"expected GraspAnalysis objects (from Grasp.analyze()), got {type(r).__name__}")
+    return items
+
+
+def _screen_right() -> np.ndarray:
+    """Horizontal unit vector pointing to the right of the initial view."""
+    az = np.radians(CAMERA_AZIMUTH_DEG)
+    return np.array([-np.sin(az), np.cos(az), 0.0])
+
+
+def _layout_offsets(results: list[GraspAnalysis], fraction: float) -> list[np.ndarray]:
+    """Offsets [m] placing the grasps side by side (left to right in the initial view), 30 % gaps."""
+    u = _screen_right()
+    extents = []
+    for r in results:
+        size = object_size(r.grasp.obj)
+        pts = np.vstack(
+            [
+                _hand_points(r),
+                _object_corners(r.grasp.obj),
+                r.p_world_reference + np.array([[-1, 0, 0], [1, 0, 0]]) * 1.45 * fraction * size,
+            ]
+        )
+        along = pts @ u
+        extents.append((float(along.min()), float(along.max())))
+    gap = 0.3 * max(hi - lo for lo, hi in extents)
+    shifts = [0.0]
+    for (_, hi_prev), (lo, _) in itertools.pairwise(extents):
+        shifts.append(shifts[-1] + hi_prev + gap - lo)
+    return [s * u for s in shifts]
+
+
+def build_scene(
+    vis: meshcat.Visualizer,
+    results: GraspAnalysis | Sequence[GraspAnalysis],
+    *,
+    fraction: float = ELLIPSOID_FRACTION,
+) -> SceneInfo:
+    """Draw analysed grasps into a meshcat visualizer, side by side, and set the camera.
+
+    Parameters
+    ----------
+    vis
+        A meshcat visualizer (its root path).
+    results
+        One analysis or a list (from :meth:`dexmanip.grasp.Grasp.analyze`).
+    fraction
+        Display scale: the longest finite semi-axis of each ellipsoid is drawn ``fraction`` x object size.
+
+    Returns
+    -------
+    SceneInfo
+        The layers' paths, offsets, display scales, and the camera (scene coordinates, [m]).
+    """
+    items = _as_list(results)
+    if not (np.isfinite(fraction) and fraction > 0):
+        raise ConfigurationError(f"ellipsoid display fraction must be > 0, got {fraction}")
+    vis["/Background"].set_property("top_color", BACKGROUND[0])
+    vis["/Background"].set_property("bottom_color", BACKGROUND[1])
+    vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)
+    root = vis["dexmanip"]
+    taken: set[str] = set()
+    layers = []
+    for r, off in zip(items, _layout_offsets(items, fraction), strict=True):
+        group = f"dexmanip/{_safe_name(r.name, taken)}"
+        layers.append(_draw_grasp(vis, r, group, off, fraction))
+    lo = np.min([g.bounds[0] for g in layers], axis=0)
+    hi = np.max([g.bounds[1] for g in layers], axis=0)
+    centre = (lo + hi) / 2.0
+    radius = float(np.linalg.norm(hi - lo) / 2.0)
+    root.set_transform(_transform(translation=-centre))
+    el, az = np.radians(CAMERA_ELEVATION_DEG), np.radians(CAMERA_AZIMUTH_DEG)
+    direction = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    distance = CAMERA_MARGIN * radius / np.sin(np.radians(CAMERA_FOV_DEG) / 2.0)
+    offset = distance * direction
+    cam = vis["/Cameras/default/rotated/<object>"]
+    cam.set_object(mg.PerspectiveCamera(fov=CAMERA_FOV_DEG, near=distance / 50.0, far=distance * 50.0))
+    # the camera lives in meshcat's y-up "rotated" frame: world (x, y, z) -> local (x, z, -y)
+    cam.set_property("position", [float(offset[0]), float(offset[2]), float(-offset[1])])
+    camera = Camera(position=centre + offset, target=centre.copy(), fov_deg=CAMERA_FOV_DEG)
+    return SceneInfo(
+        layers=tuple(layers), camera=camera, centre=centre, fraction=float(fraction), layout_axis=_screen_right()
+    )
+
+
+def _page(info: SceneInfo, page: str) -> str:
+    title = "dexmanip: " + ", ".join(g.name for g in info.layers)
+    page = page.replace("<title>MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
+    return page.replace("</body>", info.overlay_html() + "\n</body>", 1)
+
+
+# ---------------------------------------------------------------------------- public API
+def scene_html(
+    results: GraspAnalysis | Sequence[GraspAnalysis], *, fraction: float = ELLIPSOID_FRACTION
+) -> tuple[str, SceneInfo]:
+    """The standalone HTML page of the scene (no server needed to view it) and what it shows."""
+    window = _Window()
+    vis = meshcat.Visualizer(window=window)
+    info = build_scene(vis, results, fraction=fraction)
+    return _page(info, vis.static_html()), info
+
+
+def export_html(
+    results: GraspAnalysis | Sequence[GraspAnalysis],
+    path: str | os.PathLike[str],
+    *,
+    fraction: float = ELLIPSOID_FRACTION,
+) -> SceneInfo:
+    """Write the scene as one standalone HTML file that any browser opens with no server.
+
+    Parameters
+    ----------
+    results
+        One analysis or a list of them (drawn side by side).
+    path
+        Output file (``.html``).
+    fraction
+        Display scale (see :func:`build_scene`).
+    """
+    page, info = scene_html(results, fraction=fraction)
+    out = Path(path)
+    try:
+        out.write_text(page, encoding="utf-8")
+    except OSError as exc:
+        raise VisualizationError(f"cannot write {out}: {exc.strerror or exc}") from exc
+    return info
+
+
+class MeshcatView:
+    """A live meshcat viewer (server on 127.0.0.1) showing analysed grasps. Close it with :meth:`close`.
+
+    Attributes
+    ----------
+    url
+        The viewer's address, ``http://127.0.0.1:<port>/static/``.
+    zmq_url
+        The server's ZeroMQ address (``tcp://127.0.0.1:<port>``), for other meshcat clients.
+    scene
+        What was drawn (:class:`SceneInfo`).
+    visualizer
+        The ``meshcat.Visualizer``, to add to the scene.
+    """
+
+    def __init__(self, process: subprocess.Popen[bytes], window: _Window, scene: SceneInfo, zmq_url: str) -> None:
+        self._process = process
+        self._window = window
+        self.visualizer = meshcat.Visualizer(window=window)
+        self.scene = scene
+        assert window.web_url is not None
+        self.url: str = window.web_url
+        self.zmq_url = zmq_url
+
+    def _repr_html_(self) -> str:
+        """The live viewer in a notebook cell (an iframe on the server's page)."""
+        return (
+            '<div style="height:520px;width:100%;resize:both;overflow:hidden">'
+            f'<iframe src="{html.escape(self.url)}" style="width:100%;height:100%;border:none"></iframe></div>'
+        )
+
+    def static_html(self) -> str:
+        """The current scene as a standalone HTML page (with the legend)."""
+        return _page(self.scene, self.visualizer.static_html())
+
+    def export_html(self, path: str | os.PathLike[str]) -> Path:
+        """Write :meth:`static_html` to ``path``."""
+        out = Path(path)
+        out.write_text(self.static_html(), encoding="utf-8")
+        return out
+
+    def open(self) -> None:
+        """Open the viewer in the default web browser."""
+        webbrowser.open(self.url, new=2)
+
+    @property
+    def running(self) -> bool:
+        """Whether the server process is alive."""
+        return self._process.poll() is None
+
+    def wait(self) -> None:
+        """Block until the server stops or the user presses Ctrl-C (then close, without a traceback)."""
+        try:
+            while self.running:
+                time.sleep(0.25)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Stop the server."""
+        self._window.close()
+        _stop(self._process)
+
+    def __enter__(self) -> MeshcatView:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        names = ", ".join(g.name for g in self.scene.layers)
+        state = "running" if self.running else "stopped"
+        return f"MeshcatView({self.url!r}, grasps=[{names}], {state})"
+
+
+def _stop(process: subprocess.Popen[bytes]) -> None:
+    if process.poll() is None:
+        process.terminate()
+        try:
+            process.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+    if process.stdout is not None:
+        process.stdout.close()
+
+
+def _start_server(timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str]:
+    """Start :mod:`dexmanip.viz._server`; return the process and its ZeroMQ URL."""
+    log: IO[bytes] = tempfile.TemporaryFile()
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dexmanip.viz._server"],
+        stdout=subprocess.PIPE,
+        stderr=log,
+        stdin=subprocess.DEVNULL,
+        env=env,
+        start_new_session=True,
+    )
+    assert proc.stdout is not None
+    deadline = time.monotonic() + timeout
+    zmq_url = None
+    try:
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline().decode("utf-8", "replace").strip()
+            if line.startswith("zmq_url="):
+                zmq_url = line.split("=", 1)[1]
+            elif line.startswith("web_url="):
+                break
+            if not line and proc.poll() is not None:
+                log.seek(0)
+                tail = log.read().decode("utf-8", "replace").strip().splitlines()[-5:]
+                raise VisualizationError(
+                    "the meshcat server exited at start-up (exit code "
+                    f"{proc.returncode}): {' | '.join(tail) or 'no output'}"
+                )
+        if zmq_url is None:
+            raise VisualizationError(f"the meshcat server did not start within {timeout:.0f} s")
+    except BaseException:
+        _stop(proc)
+        raise
+    finally:
+        log.close()
+    return proc, zmq_url
+
+
+def show(
+    results: GraspAnalysis | Sequence[GraspAnalysis],
+    *,
+    open_browser: bool = True,
+    fraction: float = ELLIPSOID_FRACTION,
+) -> MeshcatView:
+    """Start a meshcat server on 127.0.0.1, draw the grasps, and return the live view.
+
+    Parameters
+    ----------
+    results
+        One analysis or a list of them (drawn side by side).
+    open_browser
+        Open the viewer in the default web browser (False: headless server).
+    fraction
+        Display scale (see :func:`build_scene`).
+
+    Returns
+    -------
+    MeshcatView
+        ``.url``, ``.scene``; ``.wait()`` blocks until Ctrl-C, ``.close()`` stops the server.
+    """
+    items = _as_list(results)
+    proc, zmq_url = _start_server()
+    atexit.register(_stop, proc)
+    try:
+        window = _Window(zmq_url)
+        vis = meshcat.Visualizer(window=window)
+        info = build_scene(vis, items, fraction=fraction)
+        window.send_raw([b"dexmanip_overlay", info.overlay_html().encode("utf-8")])
+        view = MeshcatView(proc, window, info, zmq_url)
+    except BaseException:
+        _stop(proc)
+        raise
+    if open_browser:
+        view.open()
+    return view

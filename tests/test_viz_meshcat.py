@@ -1,0 +1,333 @@
+"""The meshcat scene: layers, colours, display scales, degenerate ellipsoids, layout, server, CLI."""
+
+from __future__ import annotations
+
+import base64
+import itertools
+import re
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import umsgpack
+from click.testing import CliRunner
+
+import dexmanip
+from dexmanip import viz
+from dexmanip.cli import cli
+from dexmanip.contacts import Contact
+from dexmanip.grasp import Grasp
+from dexmanip.objects import GraspedObject
+from dexmanip.viz.meshcat_view import CLIP_FACTOR, FLAT_FRACTION, ellipsoid_display
+
+#: Finger 1 stretched straight up (its tip moves only radially), fingers 2 and 3 as in S1.
+STRAIGHT_F1 = {
+    "f1": [0.0, np.pi / 2, 0.0],
+    "f2": [np.pi / 3, np.pi / 6, np.pi / 2],
+    "f3": [2 * np.pi / 3, np.pi / 6, np.pi / 2],
+}
+ROOT = Path(__file__).resolve().parents[1]
+S1 = ROOT / "models" / "grasps" / "paper_s1.yaml"
+S2 = ROOT / "models" / "grasps" / "paper_s2.yaml"
+R_OBJECT = 0.020
+
+
+@pytest.fixture(scope="module")
+def s1() -> dexmanip.analysis.GraspAnalysis:
+    return Grasp.from_file(str(S1)).analyze()
+
+
+@pytest.fixture(scope="module")
+def s2() -> dexmanip.analysis.GraspAnalysis:
+    return Grasp.from_file(str(S2)).analyze()
+
+
+@pytest.fixture(scope="module")
+def degenerate() -> dexmanip.analysis.GraspAnalysis:
+    """Finger 1 stretched straight up (its tip moves only radially): M_f is infinite off the x axis."""
+    hand = dexmanip.load_hand("three_finger")
+    q = hand.q_from_fingers(
+        {
+            "f1": [0.0, np.pi / 2, 0.0],
+            "f2": [np.pi / 3, np.pi / 6, np.pi / 2],
+            "f3": [2 * np.pi / 3, np.pi / 6, np.pi / 2],
+        }
+    )
+    tips = hand.fingertip_positions(q)
+    centre = np.mean(list(tips.values()), axis=0)
+    radius = float(np.mean([np.linalg.norm(t - centre) for t in tips.values()]))
+    contacts = [Contact(name=f"c{i}", link=f"f{i}_tip", p_object=tips[f"f{i}"] - centre) for i in (1, 2, 3)]
+    grasp = Grasp(
+        hand=hand,
+        obj=GraspedObject.sphere(radius, centre),
+        contacts=contacts,
+        q=q,
+        name="one_finger_straight",
+        surface_tolerance=1.0,
+    )
+    return grasp.analyze()
+
+
+def scene_commands(page: str) -> list[dict]:
+    """Every meshcat command embedded in a static page, decoded."""
+    blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", page)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def by_path(commands: list[dict], kind: str) -> dict[str, dict]:
+    return {c["path"]: c for c in commands if c["type"] == kind}
+
+
+def hex_color(c: int) -> tuple[int, int, int]:
+    return (c >> 16) & 255, (c >> 8) & 255, c & 255
+
+
+# ------------------------------------------------------------------ colours
+def test_layer_colours_are_distinct_module_constants():
+    colours = [viz.OBJECT_COLOR, viz.VELOCITY_COLOR, viz.FORCE_COLOR, viz.ANGULAR_COLOR]
+    rgb = np.array([hex_color(c) for c in colours], float)
+    gaps = [np.linalg.norm(a - b) for i, a in enumerate(rgb) for b in rgb[i + 1 :]]
+    assert min(gaps) > 120  # far apart in RGB
+    assert viz.COLORS["velocity"] == viz.VELOCITY_COLOR and viz.COLORS["force"] == viz.FORCE_COLOR
+
+
+# ------------------------------------------------------------------ static scene
+def test_static_html_has_every_named_layer(s1, tmp_path):
+    out = tmp_path / "s1.html"
+    info = viz.export_html(s1, out)
+    page = out.read_text()
+    assert page.lstrip().lower().startswith("<!doctype html>")
+    assert "MeshCat.Viewer" in page and "viewer.connect" not in page  # standalone: no server
+    assert "dexmanip-legend" in page and "display scale" in page
+    objects = by_path(scene_commands(page), "set_object")
+    g = "/meshcat/dexmanip/paper_s1"
+    expected = [
+        f"{g}/object",
+        f"{g}/reference",
+        f"{g}/ellipsoids/velocity",
+        f"{g}/ellipsoids/force",
+        f"{g}/ellipsoids/angular",
+        *(f"{g}/contacts/c{i}/marker" for i in (1, 2, 3)),
+        *(f"{g}/axes/{k}_{w}/shaft" for k in ("velocity", "force", "angular") for w in ("max", "min")),
+    ]
+    for path in expected:
+        assert path in objects, path
+    hand = [p for p in objects if p.startswith(f"{g}/hand/visuals/")]
+    assert len(hand) == len(s1.grasp.hand.visual_model.geometryObjects) == 22
+    layer = info.layer("paper_s1")
+    assert layer.paths["ellipsoids/velocity"] == "dexmanip/paper_s1/ellipsoids/velocity"
+
+
+def test_ellipsoids_drawn_with_their_colour_axes_and_stated_scale(s1):
+    page, info = viz.scene_html(s1)
+    commands = scene_commands(page)
+    objects = by_path(commands, "set_object")
+    transforms = by_path(commands, "set_transform")
+    layer = info.layers[0]
+    target = viz.ELLIPSOID_FRACTION * R_OBJECT  # longest semi-axis drawn 1.5 object radii = 30 mm
+    for kind, colour in (("velocity", viz.VELOCITY_COLOR), ("force", viz.FORCE_COLOR)):
+        path = f"/meshcat/dexmanip/paper_s1/ellipsoids/{kind}"
+        obj = objects[path]["object"]
+        assert obj["materials"][0]["color"] == colour
+        radii = np.diag(np.array(obj["object"]["matrix"]).reshape(4, 4))[:3]
+        summary = s1.summary(kind)
+        np.testing.assert_allclose(radii.max(), target, rtol=1e-12)
+        np.testing.assert_allclose(radii, summary.ellipsoid.semi_axes * target / summary.ellipsoid.semi_axes[0])
+        el = layer.ellipsoids[kind]
+        np.testing.assert_allclose(el.scale, target / summary.ellipsoid.semi_axes[0])
+        # the node's transform puts the local axes on the principal axes, at the reference point
+        T = np.array(transforms[path]["matrix"]).reshape(4, 4).T
+        np.testing.assert_allclose(T[:3, 3], s1.p_world_reference, atol=1e-12)
+        local_x = T[:3, 0]  # longest semi-axis first: the vertical axis for S1
+        assert abs(abs(local_x @ summary.extrema.max_axis) - 1.0) < 1e-9
+    assert objects["/meshcat/dexmanip/paper_s1/object"]["object"]["materials"][0]["color"] == viz.OBJECT_COLOR
+    # S1's velocity ellipsoid: 14.17 mm x 3.25 mm, i.e. drawn 2.117 times larger
+    assert layer.ellipsoids["velocity"].scale == pytest.approx(0.030 / np.sqrt(2.0080093658915346e-4), rel=1e-6)
+    legend = "\n".join(info.legend_lines())
+    assert "drawn x2.117" in legend and "1.5 x the object's size" in legend
+
+
+def test_angular_ellipsoid_of_s1_is_flat_and_hidden(s1):
+    page, info = viz.scene_html(s1)
+    el = info.layers[0].ellipsoids["angular"]
+    assert el.flat == (1, 2) and not el.visible  # M_w reachable only along z
+    np.testing.assert_allclose(el.display_semi_axes[1:], FLAT_FRACTION * 0.030)
+    hidden = [
+        c
+        for c in scene_commands(page)
+        if c["type"] == "set_property" and c["path"].endswith("ellipsoids/angular") and c["property"] == "visible"
+    ]
+    assert hidden and hidden[-1]["value"] is False
+    assert "2 zero semi-axes drawn flat" in "\n".join(info.legend_lines())
+
+
+def test_zero_and_infinite_semi_axes_are_flat_and_clipped():
+    el = ellipsoid_display("force", np.eye(3), np.array([np.inf, 2.0, 0.0]), 0.03, "x")
+    assert el.clipped == (0,) and el.flat == (2,)
+    np.testing.assert_allclose(el.display_semi_axes, [CLIP_FACTOR * 0.03, 0.03, FLAT_FRACTION * 0.03])
+    assert el.scale == pytest.approx(0.015)
+    assert "1 infinite semi-axis clipped" in el.describe() and "1 zero semi-axis drawn flat" in el.describe()
+    # a left-handed set of axes is turned into a rotation
+    flipped = ellipsoid_display("velocity", np.diag([1.0, 1.0, -1.0]), np.ones(3), 0.03, "x")
+    assert np.linalg.det(flipped.axes) == pytest.approx(1.0)
+
+
+def test_degenerate_grasp_draws_clipped_force_ellipsoid(degenerate):
+    page, info = viz.scene_html(degenerate)
+    el = info.layers[0].ellipsoids["force"]
+    assert np.isinf(el.semi_axes).sum() == 2 and len(el.clipped) == 2
+    assert np.all(np.isfinite(el.display_semi_axes)) and el.display_semi_axes.max() <= CLIP_FACTOR * el.scale * 1e9
+    objects = by_path(scene_commands(page), "set_object")
+    radii = np.diag(np.array(objects[f"/meshcat/{el.path}"]["object"]["object"]["matrix"]).reshape(4, 4))[:3]
+    assert np.all(np.isfinite(radii)) and np.all(radii > 0)
+    assert "infinite semi-axes clipped" in "\n".join(info.legend_lines())
+
+
+def _content_points(result) -> np.ndarray:
+    """Every hand frame, the object's extreme points and the drawn ellipsoid/arrow reach [m], world frame."""
+    hand = result.grasp.hand
+    pts = [hand.frame_position(f, result.q) for f in hand.frame_names]
+    obj = result.grasp.obj
+    size = obj.radius
+    pts += [obj.position + obj.radius * e for e in np.vstack([np.eye(3), -np.eye(3)])]
+    reach = 1.38 * viz.ELLIPSOID_FRACTION * size  # the longest arrow
+    pts += [result.p_world_reference + reach * e for e in np.vstack([np.eye(3), -np.eye(3)])]
+    return np.array(pts)
+
+
+def test_several_grasps_side_by_side_do_not_overlap(s1, s2, tmp_path):
+    info = viz.export_html([s1, s2, s1], tmp_path / "three.html")
+    groups = [g.group for g in info.layers]
+    assert groups == ["dexmanip/paper_s1", "dexmanip/paper_s2", "dexmanip/paper_s1_2"]
+    u = info.layout_axis
+    assert abs(u @ [0.0, 0.0, 1.0]) < 1e-12 and np.linalg.norm(u) == pytest.approx(1.0)
+    spans = []
+    for result, g in zip([s1, s2, s1], info.layers, strict=True):
+        along = (_content_points(result) + g.offset) @ u
+        spans.append((along.min(), along.max()))
+    for (_, hi), (lo, _) in itertools.pairwise(spans):
+        assert lo > hi + 0.005  # a visible gap, left to right
+    transforms = by_path(scene_commands((tmp_path / "three.html").read_text()), "set_transform")
+    for g in info.layers:
+        T = np.array(transforms[f"/meshcat/{g.group}"]["matrix"]).reshape(4, 4).T
+        np.testing.assert_allclose(T[:3, 3], g.offset)
+
+
+def test_bad_input_is_a_user_error(s1, tmp_path):
+    with pytest.raises(dexmanip.ConfigurationError, match="at least one"):
+        viz.export_html([], tmp_path / "x.html")
+    with pytest.raises(dexmanip.ConfigurationError, match="GraspAnalysis"):
+        viz.export_html(["paper_s1"], tmp_path / "x.html")  # type: ignore[list-item]
+    with pytest.raises(dexmanip.ConfigurationError, match="fraction"):
+        viz.export_html(s1, tmp_path / "x.html", fraction=0.0)
+    with pytest.raises(viz.VisualizationError, match="cannot write"):
+        viz.export_html(s1, tmp_path / "missing" / "x.html")
+
+
+# ------------------------------------------------------------------ live server
+def _listening(port: int) -> list[tuple[str, str]]:
+    """(table, local address hex) of every listening TCP socket on ``port``."""
+    found = []
+    for table in ("tcp", "tcp6"):
+        f = Path("/proc/net") / table
+        if not f.exists():
+            continue
+        for line in f.read_text().splitlines()[1:]:
+            parts = line.split()
+            addr, port_hex = parts[1].rsplit(":", 1)
+            if int(port_hex, 16) == port and parts[3] == "0A":
+                found.append((table, addr))
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux /proc/net/tcp")
+def test_live_server_listens_on_localhost_only(s1):
+    view = viz.show(s1, open_browser=False)
+    try:
+        assert view.running
+        m = re.fullmatch(r"http://127\.0\.0\.1:(\d+)/static/", view.url)
+        assert m, view.url
+        zmq_port = int(view.zmq_url.rsplit(":", 1)[1])
+        for port in (int(m.group(1)), zmq_port):
+            sockets = _listening(port)
+            assert sockets, f"nothing listens on port {port}"
+            assert all(table == "tcp" and addr == "0100007F" for table, addr in sockets), sockets
+        paths = {c["path"] for c in scene_commands(view.static_html())}
+        assert "/meshcat/dexmanip/paper_s1/ellipsoids/velocity" in paths
+    finally:
+        view.close()
+    assert not view.running
+
+
+def test_cli_view_html_and_errors(tmp_path):
+    out = tmp_path / "scene.html"
+    res = CliRunner().invoke(cli, ["view", str(S1), str(S2), "--html", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "display scale" in res.output and "scene written to" in res.output
+    paths = {c["path"] for c in scene_commands(out.read_text())}
+    assert "/meshcat/dexmanip/paper_s2/ellipsoids/force" in paths
+    res = CliRunner().invoke(cli, ["view", str(tmp_path / "missing.yaml"), "--html", str(out)])
+    assert res.exit_code == 2 and "dexmanip: error:" in res.output and "file not found" in res.output
+
+
+def test_cli_view_stops_cleanly_on_ctrl_c():
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from dexmanip.cli import main; main()", "view", str(S1), "--no-browser"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        # a child started from a non-interactive shell may inherit SIGINT ignored; restore the default
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    try:
+        assert proc.stdout is not None
+        url = None
+        for line in proc.stdout:
+            if line.startswith("meshcat viewer: "):
+                url = line.split()[2]
+                break
+        assert url is not None and url.startswith("http://127.0.0.1:")
+        port = int(url.rsplit(":", 1)[1].split("/")[0])
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "viewer stopped" in out
+    if Path("/proc/net/tcp").exists():
+        assert _listening(port) == []  # the server went away with it
+
+
+def test_hand_without_visuals_box_and_cylinder_objects(s1):
+    hand = dexmanip.load_hand("three_finger", load_visuals=False)
+    centre = s1.grasp.obj.position
+    tilt = GraspedObject.rotation_from_rpy(np.array([0.3, 0.0, 0.0]))
+    objects = {
+        "box": GraspedObject("box", centre, tilt, size=np.array([0.04, 0.03, 0.02])),
+        "cylinder": GraspedObject("cylinder", centre, tilt, radius=0.02, length=0.06),
+    }
+    for shape, obj in objects.items():
+        grasp = Grasp(hand=hand, obj=obj, contacts=list(s1.grasp.contacts), q=s1.q, name=shape, surface_tolerance=1.0)
+        page, info = viz.scene_html(grasp.analyze())
+        commands = scene_commands(page)
+        made = by_path(commands, "set_object")
+        rods = [p for p in made if p.startswith(f"/meshcat/dexmanip/{shape}/hand/skeleton/")]
+        assert len(rods) > 9  # no visual geometry: a skeleton of rods and joints
+        assert not any("/hand/visuals/" in p for p in made)
+        geometry = made[f"/meshcat/dexmanip/{shape}/object"]["object"]["geometries"][0]
+        T = np.array(by_path(commands, "set_transform")[f"/meshcat/dexmanip/{shape}/object"]["matrix"])
+        T = T.reshape(4, 4).T
+        if shape == "box":
+            assert geometry["type"] == "BoxGeometry"
+            assert (geometry["width"], geometry["height"], geometry["depth"]) == (0.04, 0.03, 0.02)
+            np.testing.assert_allclose(T[:3, :3], tilt, atol=1e-12)
+            assert info.layers[0].object_size == pytest.approx(0.02)
+        else:  # three.js cylinders lie along y: y must be the object's z axis
+            assert geometry["type"] == "CylinderGeometry" and geometry["height"] == 0.06
+            np.testing.assert_allclose(T[:3, 1], tilt[:, 2], atol=1e-12)
+            assert info.layers[0].object_size == pytest.approx(0.03)
