@@ -292,3 +292,33 @@ def test_complete_constraint_s1_cannot_move(three_finger):
     assert np.isinf(res.force.extrema.max)
     assert any("resists it with no torque" in w for w in res.warnings)
     assert res.to_dict()["force"]["max"] == "inf"
+
+
+def test_s1_matrices_from_the_finger_equations_alone(s1):
+    """J_Cv, J_Cw, J_Cf of S1 from the analytic finger Jacobians (no Pinocchio), with the corrected E1/E2."""
+    from conftest import BASE_YAW, rot_z
+    from test_hand import analytic_linear_jacobian
+
+    centre = np.array([0.0, 0.0, H_CENTRE])
+    J_Cv = np.zeros((3, 3))
+    J_Cf_inv = np.zeros((3, 3))
+    P_w = np.zeros((3, 3))
+    for i, theta in enumerate(S1_JOINTS.values()):
+        R = rot_z(BASE_YAW[i])
+        Jv = R @ analytic_linear_jacobian(np.array(theta))
+        a = R @ rot_z(theta[0]) @ np.array([0.0, -1.0, 0.0])
+        Jw = np.column_stack([[0.0, 0.0, 1.0], a, a])
+        r = S1_CONTACTS_OBJECT[i]  # from the CoM to the contact (object axes = world axes)
+        JCv = Jv + skew(r) @ Jw
+        J_Cv += np.linalg.inv(JCv @ JCv.T)
+        J_Cf_inv += np.linalg.inv(Jv @ Jv.T)
+        P_w += np.linalg.pinv(Jw @ Jw.T)
+        np.testing.assert_allclose(centre + r, s1.contacts[i].p_world, atol=1e-12)
+    J_Cf = np.linalg.inv(J_Cf_inv)
+    np.testing.assert_allclose(s1.J_Cv, J_Cv, rtol=1e-10, atol=1e-10 * np.abs(J_Cv).max())
+    np.testing.assert_allclose(s1.J_Cf, J_Cf, rtol=1e-10, atol=1e-10 * np.abs(J_Cf).max())
+    z = np.array([0.0, 0.0, 1.0])
+    assert s1.velocity.extrema.max == pytest.approx(1.0 / (z @ J_Cv @ z), rel=1e-12)
+    assert s1.force.extrema.max == pytest.approx(1.0 / (z @ J_Cf @ z), rel=1e-12)
+    # the common range of the angular Jacobians is the z axis; there the restricted pseudo-inverse applies
+    assert float(s1.angular(z)) == pytest.approx(1.0 / (z @ P_w @ z), rel=1e-12)

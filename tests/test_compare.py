@@ -366,3 +366,23 @@ def test_invalid_merged_field_names_the_set_in_its_row(tmp_path):
     f.write_text(yaml.safe_dump({"base": str(base), "sets": [{"name": "x", "contacts": s1["contacts"]}]}))
     row = run_comparison(f).rows[0]
     assert row.status == "invalid" and f"{base}: field 'object.radius'" in row.reason
+
+
+def test_unreadable_set_file_is_an_invalid_row(tmp_path):
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("hand: [unclosed\n")
+    cmp_file = tmp_path / "cmp.yaml"
+    cmp_file.write_text(yaml.safe_dump({"sets": [str(S1), "broken.yaml"], "task_direction": [0, 0, 1]}))
+    result = run_comparison(str(cmp_file))
+    rows = {r.name: r for r in result.rows}
+    assert rows["paper_s1"].status == "ok" and rows["paper_s1"].rank == 1
+    assert rows["broken"].status == "invalid" and "not valid YAML" in rows["broken"].reason
+
+
+def test_object_resting_on_the_palm_is_not_a_finger_collision(three_finger):
+    from dexmanip.collision import finger_clearances
+    from dexmanip.objects import GraspedObject
+
+    q = three_finger.q_from_fingers(S1_JOINTS)
+    obj = GraspedObject.sphere(0.003, [0.0, 0.0, 0.002])  # in the palm, between the finger bases
+    assert all(c.clearance > 0 for c in finger_clearances(three_finger, obj, q))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -118,3 +119,60 @@ def test_cli_info_allegro_lists_four_fingers():
     assert "fingers (4):" in proc.stdout
     for tip in ("link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip"):
         assert f"tip frame {tip}" in proc.stdout
+
+
+def _urdf(tmp_path, joints: str, links=("base", "tip"), name="m.urdf"):
+    body = "".join(f"<link name='{n}'/>" for n in links)
+    p = tmp_path / name
+    p.write_text(f"<robot name='x'>{body}{joints}</robot>")
+    return p
+
+
+def test_zero_axis_inverted_limits_and_loops(tmp_path):
+    rev = "<joint name='j1' type='revolute'><parent link='base'/><child link='{c}'/>{x}</joint>"
+    lim = "<limit lower='-1' upper='1' effort='1' velocity='1'/>"
+    cases = {
+        "axis xyz='0 0 0'; expected a non-zero 3-vector": rev.format(c="tip", x="<axis xyz='0 0 0'/>" + lim),
+        "lower limit 1 > upper limit -1": rev.format(
+            c="tip", x="<axis xyz='0 0 1'/><limit lower='1' upper='-1' effort='1' velocity='1'/>"
+        ),
+        "has link 'base' as both parent and child": rev.format(c="base", x=lim),
+    }
+    for i, (message, joint) in enumerate(cases.items()):
+        with pytest.raises(ModelLoadError, match=re.escape(message)):
+            dexmanip.load_hand(_urdf(tmp_path, joint, name=f"m{i}.urdf"))
+
+
+def test_native_parser_errors_become_model_load_errors(tmp_path):
+    p = tmp_path / "mass.urdf"
+    p.write_text(
+        "<robot name='x'><link name='base'/><link name='tip'><inertial><mass value='abc'/>"
+        "<inertia ixx='1' ixy='0' ixz='0' iyy='1' iyz='0' izz='1'/></inertial></link>"
+        "<joint name='j1' type='revolute'><parent link='base'/><child link='tip'/><axis xyz='0 0 1'/>"
+        "<limit lower='-1' upper='1' effort='1' velocity='1'/></joint></robot>"
+    )
+    with pytest.raises(ModelLoadError, match=r"mass\.urdf: the model parser reported: .*mass \[abc\]"):
+        dexmanip.load_hand(p)
+
+
+def test_hand_without_joints_is_refused(tmp_path):
+    p = _urdf(tmp_path, "<joint name='j' type='fixed'><parent link='base'/><child link='tip'/></joint>")
+    with pytest.raises(ModelLoadError, match="no actuated joint"):
+        dexmanip.load_hand(p)
+
+
+def test_contact_on_a_link_no_joint_moves(three_finger):
+    from dexmanip.contacts import Contact
+    from dexmanip.grasp import Grasp
+    from dexmanip.objects import GraspedObject
+
+    obj = GraspedObject.sphere(0.02, [0, 0, 0.05])
+    with pytest.raises(ConfigurationError, match=r"contact 'c1' is on 'palm', which no joint moves"):
+        Grasp(three_finger, obj, [Contact("c1", "palm", np.zeros(3))], q=three_finger.neutral())
+
+
+def test_direction_scale_does_not_matter():
+    from dexmanip.directions import normalize_directions
+
+    np.testing.assert_allclose(normalize_directions([1e300, 1e300, 0]), [2**-0.5, 2**-0.5, 0])
+    np.testing.assert_allclose(normalize_directions([1e-13, 0, 0]), [1, 0, 0])

@@ -97,3 +97,25 @@ def test_metric_vectorised_matches_loop(rng):
     for idx in np.ndindex(4, 5):
         p = P[idx] / np.linalg.norm(P[idx])
         assert vals[idx] == pytest.approx(1.0 / (p @ form.cost_matrix @ p), rel=1e-12)
+
+
+def test_ill_conditioned_full_rank_form_keeps_exact_values():
+    """No eigenvalue is thresholded: cond(A) = 1e6 gives cost ratios of 1e12, all exact."""
+    A = np.diag([1.0, 1.0, 1e-6])
+    form = Form.from_constraints(A, np.eye(3))
+    assert form.reachable_dim == 3 and form.free_dim == 0
+    np.testing.assert_allclose(form.metric(np.eye(3)), [1.0, 1.0, 1e-12], rtol=1e-12)
+    dual = form.dual()
+    assert dual.reachable_dim == 3 and dual.free_dim == 0
+    np.testing.assert_allclose(dual.metric(np.eye(3)), [1.0, 1.0, 1e12], rtol=1e-12)
+    ex = extrema(dual)
+    assert ex.max == pytest.approx(1e12, rel=1e-12) and ex.max_multiplicity == 1
+    assert ex.min == pytest.approx(1.0) and ex.min_multiplicity == 2
+
+
+def test_ties_are_relative_to_the_optimum_itself():
+    ex = extrema(Form.from_matrix(np.diag([1.0, 1.5, 1e9])))
+    assert ex.max_multiplicity == 1
+    np.testing.assert_allclose(np.abs(ex.max_axis), [1, 0, 0])
+    ex = extrema(Form.from_matrix(np.diag([2.0, 2.0 * (1 + 1e-12), 5.0])))
+    assert ex.max_multiplicity == 2

@@ -342,3 +342,10 @@ def test_surface_points_of_box_and_cylinder(rng):
         np.testing.assert_allclose(obj.signed_distance_object(pts), 0.0, atol=1e-15)
         d = pts / np.linalg.norm(pts, axis=1, keepdims=True)
         np.testing.assert_allclose(np.degrees(np.arcsin(d[:, 2])), np.degrees(el), atol=1e-9)
+
+
+def test_huge_sweeps_are_refused_before_sampling(tmp_path):
+    big = {"azimuth_deg": [0.0, 10.0], "elevation_deg": [0.0, 10.0], "samples": 2**21}
+    path = small_sweep(tmp_path, regions={"c1": big, "c2": big, "c3": big})
+    with pytest.raises(GraspSpecError, match=r"field 'regions': 9223372036854775808 candidates exceed max_candidates"):
+        SweepProblem.from_file(path)

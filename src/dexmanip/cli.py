@@ -26,7 +26,8 @@ def _user_errors(func: F) -> F:
         try:
             return func(*args, **kwargs)
         except DexmanipError as exc:
-            click.echo(f"dexmanip: error: {exc}", err=True)
+            message = " ".join(str(exc).split())  # one line, whatever the underlying parser printed
+            click.echo(f"dexmanip: error: {message}", err=True)
             sys.exit(2)
 
     return wrapper  # type: ignore[return-value]

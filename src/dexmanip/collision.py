@@ -1,8 +1,8 @@
 """Penetration of a hand's fingers into the grasped object: link centre lines against the signed distance.
 
 Each finger's links are approximated by the straight segments between consecutive origins along its
-chain, in the world frame [m]: the origin of the joint its first joint hangs from (the palm for a
-fixed-base hand), the origin of each joint of the finger, and the origin of the tip frame. Every segment
+chain, in the world frame [m]: the origin of each joint of the finger and the origin of the tip frame
+(the palm, which the first joint hangs from, is not part of the finger). Every segment
 is sampled every ``spacing`` metres and the object's signed distance
 (:meth:`~dexmanip.objects.GraspedObject.signed_distance`, > 0 outside) is evaluated at the samples. The
 *clearance* of a finger is the smallest signed distance over its segments; a finger *penetrates* the
@@ -72,15 +72,14 @@ class FingerClearance:
 def chain_points(hand: Hand, finger: Finger) -> tuple[list[str], np.ndarray]:
     """Names and world positions [m] of the origins along a finger's chain at the hand's current q.
 
-    Returns the origin of the first joint's parent joint (``"universe"`` for the palm of a fixed-base
-    hand), of each joint of the finger, then of the tip frame: shape (n_joints + 2, 3). Call
-    :meth:`Hand.forward_kinematics` first.
+    Returns the origin of each joint of the finger, then of the tip frame: shape (n_joints + 1, 3). The
+    palm (what the first joint hangs from) is not part of the finger, so an object resting on the palm
+    does not count as a finger penetrating it. Call :meth:`Hand.forward_kinematics` first.
     """
     model, data = hand.model, hand.data
     jids = [model.getJointId(n) for n in finger.joint_names]
-    parent = int(model.parents[jids[0]])
-    names = [str(model.names[parent]), *finger.joint_names, finger.tip_frame]
-    points = [data.oMi[parent].translation, *(data.oMi[j].translation for j in jids)]
+    names = [*finger.joint_names, finger.tip_frame]
+    points = [*(data.oMi[j].translation for j in jids)]
     points.append(data.oMf[hand.frame_id(finger.tip_frame)].translation)
     return names, np.array(points, dtype=float)
 

@@ -106,7 +106,7 @@ PENETRATION_WARNING = 1e-5
 _EXPECTED = {
     "name": "a string",
     "description": "a string",
-    "base": "a grasp file path (relative to the comparison file) or a mapping of grasp fields",
+    "base": "a grasp file path (relative to this file) or a mapping of grasp fields",
     "metric": f"one of {', '.join(METRICS)}",
     "task_direction": "3 numbers, not all zero (world frame)",
     "coupling": "pure or free",
@@ -204,6 +204,7 @@ class SetRecipe:
     overrides: frozenset[str]
     field_prefix: str
     base_prefix: str = ""
+    load_error: str = ""
 
 
 @dataclass(frozen=True)
@@ -304,9 +305,15 @@ def load_comparison(path: str | Path) -> Comparison:
                 raise GraspSpecError(
                     label, f"{prefix}.file", f"grasp file {entry.file!r} not found (relative to {label})"
                 )
-            loaded = read_yaml(set_file)
-            if not isinstance(loaded, dict):
-                raise GraspSpecError(str(set_file), "(top level)", "expected a mapping of grasp fields")
+            try:  # a set file that cannot be read becomes an "invalid" row, not an abort
+                loaded = read_yaml(set_file)
+                if not isinstance(loaded, dict):
+                    raise GraspSpecError(str(set_file), "(top level)", "expected a mapping of grasp fields")
+            except GraspSpecError as exc:
+                name = entry.name or set_file.stem
+                recipes.append(SetRecipe(name, {}, here, str(set_file), frozenset(), prefix, load_error=str(exc)))
+                names_seen.add(name)
+                continue
             data_i, dir_i, source_i, bprefix = dict(loaded), set_file.resolve().parent, str(set_file), ""
             default_name = str(loaded.get("name") or set_file.stem)
         elif base_data is not None:
@@ -756,6 +763,8 @@ def rank_rows(rows: Sequence[ComparisonRow], by_task: bool) -> list[ComparisonRo
 
 def _build(cmp: Comparison, recipe: SetRecipe, hands: dict[tuple[Any, ...], Hand]) -> Grasp:
     """Validate a set's merged data as a grasp file and build the grasp (hands are loaded once)."""
+    if recipe.load_error:
+        raise DexmanipError(recipe.load_error)
     try:
         spec = parse_grasp_spec(recipe.data, recipe.source)
     except GraspSpecError as exc:

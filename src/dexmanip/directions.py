@@ -31,10 +31,11 @@ def normalize_directions(directions: np.ndarray | Sequence[float], dim: int = 3)
         raise InvalidDirection(f"a direction must have {dim} components, got shape {p.shape}")
     if not np.all(np.isfinite(p)):
         raise InvalidDirection(f"direction has non-finite entries: {p.tolist() if p.size <= 12 else '...'}")
-    norm = np.linalg.norm(p, axis=-1, keepdims=True)
-    if np.any(norm <= 1e-12):
+    scale = np.max(np.abs(p), axis=-1, keepdims=True)  # scale first: no overflow, no absolute cut-off
+    if np.any(scale == 0.0):
         raise InvalidDirection("a direction of zero length has no direction; give a non-zero vector")
-    return p / norm
+    p = p / scale
+    return p / np.linalg.norm(p, axis=-1, keepdims=True)
 
 
 def direction(alpha: np.ndarray | float, beta: np.ndarray | float) -> np.ndarray:

@@ -163,6 +163,12 @@ class Grasp:
         for c in self.contacts:
             if not self.hand.model.existFrame(c.link):
                 raise FrameNotFound(c.link, self.hand.frame_names, kind="link/frame")
+            fid = self.hand.model.getFrameId(c.link)
+            if self.hand.model.frames[fid].parentJoint == 0:
+                raise ConfigurationError(
+                    f"contact {c.name!r} is on {c.link!r}, which no joint moves (it is fixed to the palm); "
+                    f"put it on a finger link, e.g. {', '.join(f.tip_frame for f in self.hand.fingers)}"
+                )
             p = check_finite(f"point of contact {c.name!r}", c.p_object).reshape(-1)
             if p.shape != (3,):
                 raise ConfigurationError(f"point of contact {c.name!r} must have 3 entries [m]")
@@ -236,7 +242,7 @@ class Grasp:
         for clearance in self._clearances:
             if clearance.depth > 1e-5:
                 ok = not clearance.penetrates(PENETRATION_TOLERANCE)
-                note = " (within the 0.2 mm contact tolerance)" if ok else ""
+                note = f" (within the {PENETRATION_TOLERANCE * 1e3:.1f} mm contact tolerance)" if ok else ""
                 self.warnings.append(f"{clearance.describe()} (link centre line){note}")
 
     # ------------------------------------------------------------------ queries

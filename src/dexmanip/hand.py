@@ -8,9 +8,13 @@ of the frame's origin [m/s per rad/s], w the angular velocity [rad/s per rad/s],
 
 from __future__ import annotations
 
+import contextlib
+import os
 import re
+import sys
+import tempfile
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -72,7 +76,11 @@ class Hand:
         self.visual_model = visual_model
         self.visual_data = visual_model.createData() if visual_model is not None else None
         self.source = source
+        if model.nv == 0:
+            raise ModelLoadError(f"{source}: the model has no actuated joint; a hand needs at least one")
         self.fingers: tuple[Finger, ...] = self._make_fingers(fingers)
+        if not self.fingers:
+            raise ModelLoadError(f"{source}: no finger found (no leaf frame moved by a joint); name them with fingers=")
         self.q = self.neutral()
         self.forward_kinematics(self.q)
 
@@ -253,7 +261,8 @@ class Hand:
         """
         fid = self.frame_id(frame)
         self._at(q)
-        return np.array(pin.getFrameJacobian(self.model, self.data, fid, LOCAL_WORLD_ALIGNED))
+        J = pin.getFrameJacobian(self.model, self.data, fid, LOCAL_WORLD_ALIGNED)
+        return np.array(J).reshape(6, self.nv)  # eigenpy returns a (6,) vector when n_v = 1
 
     def fingertip_positions(self, q: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """World position [m] of each finger's tip frame, keyed by finger name."""
@@ -517,16 +526,20 @@ def _hand_from_urdf_string(
             f"ancestors and {[str(d) for d in dirs]}); pass package_dirs or load_visuals=False"
         )
     resolved_xml = ET.tostring(root, encoding="unicode")
-    try:
-        model = pin.buildModelFromXML(resolved_xml)
-    except Exception as exc:  # Pinocchio raises RuntimeError / ValueError from urdfdom
-        raise ModelLoadError(f"{label}: Pinocchio could not build the model: {exc}") from exc
+    with _native_stderr() as native:
+        try:
+            model = pin.buildModelFromXML(resolved_xml)
+        except Exception as exc:  # Pinocchio raises RuntimeError / ValueError from urdfdom
+            raise ModelLoadError(f"{label}: Pinocchio could not build the model: {_first_line(exc)}") from exc
+    _raise_native_errors(native, label)
     visual = None
     if load_visuals:
-        try:
-            visual = pin.buildGeomFromUrdfString(model, resolved_xml, pin.GeometryType.VISUAL)
-        except Exception as exc:
-            raise ModelLoadError(f"{label}: could not build the visual geometry: {exc}") from exc
+        with _native_stderr() as native:
+            try:
+                visual = pin.buildGeomFromUrdfString(model, resolved_xml, pin.GeometryType.VISUAL)
+            except Exception as exc:
+                raise ModelLoadError(f"{label}: could not build the visual geometry: {_first_line(exc)}") from exc
+        _raise_native_errors(native, label)
     return Hand(model, visual, source=label, fingers=fingers)
 
 
@@ -552,11 +565,26 @@ def _check_urdf_structure(root: ET.Element, label: str) -> None:
                 raise ModelLoadError(
                     f"{label}: joint {jname!r} names {tag} link {el.attrib['link']!r}, which the URDF does not define"
                 )
-        children.add(joint.find("child").attrib["link"])  # type: ignore[union-attr]
+        parent_link = joint.find("parent").attrib["link"]  # type: ignore[union-attr]
+        child_link = joint.find("child").attrib["link"]  # type: ignore[union-attr]
+        if parent_link == child_link:
+            raise ModelLoadError(f"{label}: joint {jname!r} has link {child_link!r} as both parent and child")
+        if child_link in children:
+            raise ModelLoadError(f"{label}: link {child_link!r} is the child of more than one joint")
+        children.add(child_link)
+        axis = joint.find("axis")
+        if jtype in {"revolute", "continuous", "prismatic"} and axis is not None:
+            text = axis.attrib.get("xyz", "")
+            vals = text.split()
+            if len(vals) != 3 or not _is_numbers(text) or all(float(v) == 0.0 for v in vals):
+                raise ModelLoadError(f"{label}: joint {jname!r} has axis xyz={text!r}; expected a non-zero 3-vector")
         if jtype in {"revolute", "prismatic"}:
             lim = joint.find("limit")
             if lim is None or "lower" not in lim.attrib or "upper" not in lim.attrib:
                 raise ModelLoadError(f"{label}: {jtype} joint {jname!r} has no <limit lower upper>")
+            lo_text, hi_text = lim.attrib["lower"], lim.attrib["upper"]
+            if _is_numbers(lo_text) and _is_numbers(hi_text) and float(lo_text) > float(hi_text):
+                raise ModelLoadError(f"{label}: joint {jname!r} has lower limit {lo_text} > upper limit {hi_text}")
         for el in joint.iter():
             for attr in ("xyz", "rpy", "lower", "upper"):
                 if attr in el.attrib and not _is_numbers(el.attrib[attr]):
@@ -588,14 +616,60 @@ def _hand_from_mjcf(
         raise ModelLoadError(f"{label}: malformed XML: {exc}") from exc
     if root.tag != "mujoco":
         raise ModelLoadError(f"{label}: not an MJCF file (root element <{root.tag}>, expected <mujoco>)")
-    try:
-        model = pin.buildModelFromMJCF(str(path))
-    except Exception as exc:
-        raise ModelLoadError(f"{label}: Pinocchio could not build the MJCF model: {exc}") from exc
+    with _native_stderr() as native:
+        try:
+            model = pin.buildModelFromMJCF(str(path))
+        except Exception as exc:
+            raise ModelLoadError(f"{label}: Pinocchio could not build the MJCF model: {_first_line(exc)}") from exc
+    _raise_native_errors(native, label)
     visual = None
     if load_visuals:
-        try:
-            visual = pin.buildGeomFromMJCF(model, str(path), pin.GeometryType.VISUAL)
-        except Exception as exc:
-            raise ModelLoadError(f"{label}: could not build the MJCF visual geometry: {exc}") from exc
+        with _native_stderr() as native:
+            try:
+                visual = pin.buildGeomFromMJCF(model, str(path), pin.GeometryType.VISUAL)
+            except Exception as exc:
+                raise ModelLoadError(f"{label}: could not build the MJCF visual geometry: {_first_line(exc)}") from exc
+        _raise_native_errors(native, label)
     return Hand(model, visual, source=label, fingers=fingers)
+
+
+@contextlib.contextmanager
+def _native_stderr() -> Iterator[list[str]]:
+    """Capture what C++ code (urdfdom, assimp) writes to file descriptor 2 while the block runs."""
+    lines: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(tmp.read().decode(errors="replace").splitlines())
+
+
+def _raise_native_errors(lines: list[str], label: str) -> None:
+    """Turn native parser errors into a ModelLoadError; pass other native output on to stderr."""
+    errors = [ln.strip() for ln in lines if "error" in ln.lower() and ln.strip()]
+    if errors:
+        raise ModelLoadError(f"{label}: the model parser reported: {errors[0]}")
+    for ln in lines:
+        print(ln, file=sys.stderr)
+
+
+def _first_line(exc: BaseException) -> str:
+    """The informative part of a (possibly multi-line) native exception message, on one line.
+
+    Pinocchio/coal messages start with "From file: / in function: / at line:" headers; what follows
+    "message:" is what the user needs.
+    """
+    text = str(exc).strip()
+    if not text:
+        return type(exc).__name__
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    skip = ("from file:", "in function:", "at line:")
+    body = [ln for ln in lines if not ln.lower().startswith(skip)]
+    body = [ln[len("message:") :].strip() if ln.lower().startswith("message:") else ln for ln in body]
+    return " ".join(ln for ln in body if ln) or lines[0]

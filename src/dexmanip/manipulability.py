@@ -25,7 +25,8 @@ M_f(p) = 1 / (p^T Q^{-1} p); directions the form cannot move in are resisted wit
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -35,6 +36,8 @@ from .directions import normalize_directions
 RANK_RTOL = 1e-10
 #: Largest distance of a unit direction from the reachable subspace that still counts as inside it.
 SUBSPACE_TOL = 1e-9
+#: Relative difference below which two eigenvalues count as equal (an optimum shared by a plane).
+TIE_RTOL = 1e-8
 
 
 def _orth_complement(B: np.ndarray, d: int) -> np.ndarray:
@@ -65,21 +68,32 @@ class Form:
         Orthonormal basis of R, shape (d, k).
     cost_reduced
         Symmetric positive semi-definite cost in the coordinates of ``basis``, shape (k, k).
+    free
+        Orthonormal basis (d, z) of the directions of R produced at no cost (z = 0 for velocity forms).
+        They are kept explicitly, never guessed from small eigenvalues, so an ill-conditioned but
+        full-rank form keeps its exact values.
 
     Notes
     -----
     A velocity form (cost of producing x, per unit joint speed squared) has M(p) = 1 / c(p): 0 outside
-    R. A zero eigenvalue of ``cost_reduced`` is a direction produced at no cost: M = inf (this happens
-    for force forms, the duals of rank-deficient velocity forms).
+    R. A direction in ``free`` has M = inf: this happens for force forms, the duals of rank-deficient
+    velocity forms (the hand resists those directions with no torque).
     """
 
     basis: np.ndarray
     cost_reduced: np.ndarray
+    free: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    def __post_init__(self) -> None:
+        if self.free.shape[0] != self.basis.shape[0]:
+            object.__setattr__(self, "free", np.zeros((self.basis.shape[0], 0)))
 
     # -------------------------------------------------------------- construction
     @classmethod
     def from_constraints(cls, A: np.ndarray, S: np.ndarray) -> Form:
         """The form Q = S^T (A A^T)^{-1} S of ``A q_dot = S u`` (see the module docstring).
+
+        The only rank decision is on the singular values of A (relative tolerance ``RANK_RTOL``).
 
         Parameters
         ----------
@@ -102,9 +116,15 @@ class Form:
 
     @classmethod
     def from_matrix(cls, C: np.ndarray) -> Form:
-        """A form reachable everywhere with the symmetric PSD cost matrix C (d, d)."""
+        """A form reachable everywhere with the symmetric PSD cost matrix C (d, d).
+
+        Eigenvalues below ``RANK_RTOL`` times the largest count as zero (free directions).
+        """
         C = np.asarray(C, dtype=float)
-        return cls(basis=np.eye(C.shape[0]), cost_reduced=0.5 * (C + C.T))
+        C = 0.5 * (C + C.T)
+        w, V = np.linalg.eigh(C)
+        zero = w <= RANK_RTOL * max(float(np.abs(w).max(initial=0.0)), 1e-300)
+        return cls(basis=np.eye(C.shape[0]), cost_reduced=C, free=V[:, zero])
 
     # -------------------------------------------------------------- properties
     @property
@@ -118,33 +138,53 @@ class Form:
         return int(self.basis.shape[1])
 
     @property
+    def free_dim(self) -> int:
+        """Dimension of the subspace of R produced at no cost."""
+        return int(self.free.shape[1])
+
+    @property
     def cost_matrix(self) -> np.ndarray:
         """C = B C_R B^T, shape (d, d): the cost on R (meaningless outside R, where the cost is inf)."""
         return self.basis @ self.cost_reduced @ self.basis.T
 
+    def _costly_basis(self) -> np.ndarray:
+        """Orthonormal basis (d, k - z) of R minus its free directions."""
+        if self.free_dim == 0:
+            return self.basis
+        coords = self.basis.T @ self.free  # free directions in basis coordinates (k, z)
+        comp = _orth_complement(np.linalg.qr(coords)[0], self.reachable_dim)
+        return self.basis @ comp
+
     def eig(self) -> tuple[np.ndarray, np.ndarray]:
-        """Eigenvalues (ascending, k) and world-coordinate eigenvectors (d, k) of the cost on R."""
+        """Eigenvalues (ascending, k) and world-coordinate eigenvectors (d, k) of the cost on R.
+
+        Free directions come first with eigenvalue exactly 0; the others are the eigen-decomposition of
+        the cost restricted to the rest of R, without any thresholding.
+        """
         if self.reachable_dim == 0:
             return np.zeros(0), np.zeros((self.dim, 0))
-        w, v = np.linalg.eigh(self.cost_reduced)
-        wmax = max(float(np.abs(w).max()), 1e-300)
-        w = np.where(np.abs(w) <= RANK_RTOL * wmax, 0.0, w)
-        return w, self.basis @ v
+        Bc = self._costly_basis()
+        C = Bc.T @ self.cost_matrix @ Bc
+        w, v = np.linalg.eigh(0.5 * (C + C.T))
+        w = np.maximum(w, 0.0)
+        return np.concatenate([np.zeros(self.free_dim), w]), np.hstack([self.free, Bc @ v])
 
     # -------------------------------------------------------------- metrics
-    def metric(self, directions: np.ndarray) -> np.ndarray:
+    def metric(self, directions: np.ndarray | Sequence[float]) -> np.ndarray:
         """Directional metric M(p) = 1 / (p^T C p), vectorised over directions of shape (..., d).
 
-        Directions are normalised first; 0 outside the reachable subspace, inf where the cost is 0.
+        Directions are normalised first; 0 outside the reachable subspace, inf along free directions.
         """
         p = normalize_directions(directions, self.dim)
         B = self.basis
         coords = p @ B  # (..., k)
         outside = np.linalg.norm(p - coords @ B.T, axis=-1) > SUBSPACE_TOL
         cost = np.einsum("...i,ij,...j->...", coords, self.cost_reduced, coords)
-        w = np.linalg.eigvalsh(self.cost_reduced) if self.reachable_dim else np.zeros(1)
-        tiny = RANK_RTOL * max(float(np.abs(w).max()), 1e-300)
-        m = np.divide(1.0, cost, out=np.full(np.shape(cost), np.inf), where=cost > tiny)
+        free = np.zeros(cost.shape, dtype=bool)
+        if self.free_dim:
+            F = self.free
+            free = np.linalg.norm(p - (p @ F) @ F.T, axis=-1) <= SUBSPACE_TOL
+        m = np.divide(1.0, cost, out=np.full(np.shape(cost), np.inf), where=(cost > 0) & ~free)
         return np.where(outside, 0.0, m)
 
     # -------------------------------------------------------------- operations
@@ -155,27 +195,32 @@ class Form:
         """
         E = np.asarray(E, dtype=float)
         B = self.basis
-        off = E - B @ (B.T @ E)
-        N = _null_space(off, 1.0)
+        N = _null_space(E - B @ (B.T @ E), 1.0)  # z with E z in R
         W = B.T @ E @ N
         cost = W.T @ self.cost_reduced @ W
-        return Form(basis=N, cost_reduced=0.5 * (cost + cost.T))
+        free = np.zeros((E.shape[1], 0))
+        if self.free_dim and N.shape[1]:
+            F = self.free
+            EN = E @ N
+            Nf = _null_space(EN - F @ (F.T @ EN), 1.0)  # coordinates of N whose image is free
+            free = N @ Nf
+        return Form(basis=N, cost_reduced=0.5 * (cost + cost.T), free=free)
 
     def dual(self) -> Form:
         """The polar form: c*(f) = sup_x (f . x)^2 / c(x).
 
         For an invertible cost this is C^{-1} everywhere. Directions outside R get cost 0 in the dual
-        (M = inf); directions of zero cost in R become unreachable in the dual (M = 0).
+        (M = inf); free directions of R become unreachable in the dual (M = 0). Exact: no eigenvalue is
+        thresholded.
         """
         d = self.dim
-        w, V = self.eig()
-        zero = w == 0.0
-        V0 = V[:, zero]
-        Vp, wp = V[:, ~zero], w[~zero]
-        basis = _orth_complement(V0, d) if V0.shape[1] else np.eye(d)
-        C = (Vp / wp) @ Vp.T
-        cost = basis.T @ C @ basis
-        return Form(basis=basis, cost_reduced=0.5 * (cost + cost.T))
+        Bc = self._costly_basis()
+        C = Bc.T @ self.cost_matrix @ Bc
+        C_inv = Bc @ np.linalg.inv(0.5 * (C + C.T)) @ Bc.T if Bc.shape[1] else np.zeros((d, d))
+        basis = _orth_complement(self.free, d) if self.free_dim else np.eye(d)
+        cost = basis.T @ C_inv @ basis
+        free = _orth_complement(self.basis, d)  # outside R: no cost in the dual
+        return Form(basis=basis, cost_reduced=0.5 * (cost + cost.T), free=free)
 
     def project(self, E: np.ndarray) -> Form:
         """Project onto the coordinates z = E^T x (E of shape (d, m), orthonormal columns).
@@ -274,17 +319,15 @@ def extrema(form: Form) -> Extrema:
     if k == 0:
         e = np.eye(d)
         return Extrema(0.0, e[:, 0], 0.0, e[:, 0], 0, d, e, e)
-    scale = max(float(np.abs(w).max()), 1e-300)
-    tie = 1e-8 * scale
     lam_min = float(w[0])
-    max_span = V[:, np.abs(w - lam_min) <= tie]
+    max_span = V[:, np.abs(w - lam_min) <= TIE_RTOL * abs(lam_min)]
     max_m = np.inf if lam_min == 0.0 else 1.0 / lam_min
     if k < d:
         min_span = _orth_complement(form.basis, d)
         min_m = 0.0
     else:
         lam_max = float(w[-1])
-        min_span = V[:, np.abs(w - lam_max) <= tie]
+        min_span = V[:, np.abs(w - lam_max) <= TIE_RTOL * abs(lam_max)]
         min_m = np.inf if lam_max == 0.0 else 1.0 / lam_max
     return Extrema(
         max_m,

@@ -75,6 +75,7 @@ def analysis_report(result: GraspAnalysis) -> str:
     for kind in METRICS:
         name, unit = _MATRIX[kind]
         mat = result.summary(kind).matrix
+        mat = np.where(np.abs(mat) <= 1e-12 * np.abs(mat).max(initial=0.0), 0.0, mat) + 0.0  # round-off noise
         rows = [" ".join(f"{x: .6e}" for x in row) for row in mat]
         lines.append(f"  {name} [{unit}] = [{rows[0]}]")
         lines += [f"  {'':<{len(name) + len(unit) + 5}}  [{r}]" for r in rows[1:]]

@@ -308,6 +308,16 @@ class SweepProblem:
                 f"regions.{unknown[0]}",
                 f"the base grasp has no contact {unknown[0]!r}; contacts: {', '.join(names)}",
             )
+        # count before generating anything: Python ints, so a huge product cannot overflow
+        counts = {
+            name: math.prod(reg.grid) if reg.grid is not None else int(reg.samples or 0)
+            for name, reg in spec.regions.items()
+        }
+        total = math.prod(counts.values()) if counts else 1
+        if total > spec.max_candidates:
+            raise GraspSpecError(
+                path, "regions", f"{total} candidates exceed max_candidates = {spec.max_candidates}; shrink the regions"
+            )
         rng = np.random.default_rng(spec.seed)
         candidates, angles = [], []
         for c in base_grasp.contacts:
@@ -319,7 +329,7 @@ class SweepProblem:
             ang = sample_region(region, rng)
             candidates.append(surface_points(base_grasp.obj, np.radians(ang[:, 0]), np.radians(ang[:, 1])))
             angles.append(ang)
-        n = int(np.prod([len(c) for c in candidates]))
+        n = math.prod(len(c) for c in candidates)
         if n > spec.max_candidates:
             raise GraspSpecError(
                 path, "regions", f"{n} candidates exceed max_candidates = {spec.max_candidates}; shrink the regions"

@@ -150,8 +150,8 @@ def plot_surfaces(
     """
     if not kinds or any(k not in PLOT_KINDS for k in kinds):
         raise ConfigurationError(f"kinds must be a non-empty subset of {PLOT_KINDS}, got {kinds!r}")
-    if dpi <= 0:
-        raise ConfigurationError(f"dpi must be positive, got {dpi}")
+    if not 10 <= dpi <= 1200:
+        raise ConfigurationError(f"dpi must be between 10 and 1200, got {dpi}")
     grid = direction_grid(step_deg, paper_range=False)
     n = len(kinds)
     size = figsize or (5.2 * n, 9.6)
@@ -300,6 +300,8 @@ def plot_surfaces(
         fig.savefig(out, dpi=dpi)
     except OSError as exc:
         raise VisualizationError(f"cannot write {out}: {exc.strerror or exc}") from exc
+    except ValueError as exc:  # matplotlib: unknown file extension
+        raise VisualizationError(f"cannot write {out}: {exc}") from exc
     for kind in kinds:
         ax = info.axes[kind]["heatmap"]
         px = []
