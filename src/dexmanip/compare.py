@@ -727,6 +727,7 @@ def row_from_analysis(
         reason = "; ".join(c.describe() for c in colliding) + (f" (tolerance {penetration_tolerance * 1e3:.3f} mm)")
     elif summary.form.reachable_dim < 3 or math.isinf(ex.max):
         status = "singular"
+        warnings = [w for w in warnings if not w.startswith(f"{metric} metric: ")]  # the reason says it
         reason = (
             f"{metric} metric reaches only a {summary.form.reachable_dim}-D subspace of directions"
             if summary.form.reachable_dim < 3
