@@ -199,6 +199,7 @@ class AxisDisplay:
     value: float
     half_length: float
     visible: bool = True
+    multiplicity: int = 1
 
     def describe(self, short: bool = False) -> str:
         """One line: the metric's value along the axis and its (alpha, beta) angles."""
@@ -207,9 +208,10 @@ class AxisDisplay:
         a, b = axis_angles(self.direction)
         units = _METRIC_UNITS[self.kind]
         value = f"{_fmt(self.value)}{' ' + units if units else ''}"
+        shared = f" (one of a {self.multiplicity}-D family of equal axes)" if self.multiplicity > 1 else ""
         if short:
-            return f"{_SYMBOL[self.kind]} {value} at ({a:.0f}, {b:.0f}) deg"
-        return f"{_SYMBOL[self.kind]} {self.which} = {value} along (alpha, beta) = ({a:.1f}, {b:.1f}) deg"
+            return f"{_SYMBOL[self.kind]} {value} at ({a:.0f}, {b:.0f}) deg{shared}"
+        return f"{_SYMBOL[self.kind]} {self.which} = {value} along (alpha, beta) = ({a:.1f}, {b:.1f}) deg{shared}"
 
 
 @dataclass(frozen=True)
@@ -643,7 +645,10 @@ def _draw_grasp(
         if not visible:
             node.set_property("visible", False)
         ex = summary.extrema
-        for which, direction, value in (("max", ex.max_axis, ex.max), ("min", ex.min_axis, ex.min)):
+        for which, direction, value, mult in (
+            ("max", ex.max_axis, ex.max, ex.max_multiplicity),
+            ("min", ex.min_axis, ex.min, ex.min_multiplicity),
+        ):
             key = f"{kind}_{which}"
             apath = f"{paths['axes']}/{key}"
             half = _ARROW_LENGTH[kind] * target
@@ -663,6 +668,7 @@ def _draw_grasp(
                 value=float(value),
                 half_length=half,
                 visible=meaningful,
+                multiplicity=mult,
             )
         paths[f"ellipsoids/{kind}"] = epath
     for key in axes:
