@@ -17,6 +17,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -526,20 +527,17 @@ def _hand_from_urdf_string(
             f"ancestors and {[str(d) for d in dirs]}); pass package_dirs or load_visuals=False"
         )
     resolved_xml = ET.tostring(root, encoding="unicode")
-    with _native_stderr() as native:
-        try:
-            model = pin.buildModelFromXML(resolved_xml)
-        except Exception as exc:  # Pinocchio raises RuntimeError / ValueError from urdfdom
-            raise ModelLoadError(f"{label}: Pinocchio could not build the model: {_first_line(exc)}") from exc
-    _raise_native_errors(native, label)
+    model = _native_build(label, "Pinocchio could not build the model", pin.buildModelFromXML, resolved_xml)
     visual = None
     if load_visuals:
-        with _native_stderr() as native:
-            try:
-                visual = pin.buildGeomFromUrdfString(model, resolved_xml, pin.GeometryType.VISUAL)
-            except Exception as exc:
-                raise ModelLoadError(f"{label}: could not build the visual geometry: {_first_line(exc)}") from exc
-        _raise_native_errors(native, label)
+        visual = _native_build(
+            label,
+            "could not build the visual geometry",
+            pin.buildGeomFromUrdfString,
+            model,
+            resolved_xml,
+            pin.GeometryType.VISUAL,
+        )
     return Hand(model, visual, source=label, fingers=fingers)
 
 
@@ -616,21 +614,29 @@ def _hand_from_mjcf(
         raise ModelLoadError(f"{label}: malformed XML: {exc}") from exc
     if root.tag != "mujoco":
         raise ModelLoadError(f"{label}: not an MJCF file (root element <{root.tag}>, expected <mujoco>)")
-    with _native_stderr() as native:
-        try:
-            model = pin.buildModelFromMJCF(str(path))
-        except Exception as exc:
-            raise ModelLoadError(f"{label}: Pinocchio could not build the MJCF model: {_first_line(exc)}") from exc
-    _raise_native_errors(native, label)
+    model = _native_build(label, "Pinocchio could not build the MJCF model", pin.buildModelFromMJCF, str(path))
     visual = None
     if load_visuals:
-        with _native_stderr() as native:
-            try:
-                visual = pin.buildGeomFromMJCF(model, str(path), pin.GeometryType.VISUAL)
-            except Exception as exc:
-                raise ModelLoadError(f"{label}: could not build the MJCF visual geometry: {_first_line(exc)}") from exc
-        _raise_native_errors(native, label)
+        visual = _native_build(
+            label,
+            "could not build the MJCF visual geometry",
+            pin.buildGeomFromMJCF,
+            model,
+            str(path),
+            pin.GeometryType.VISUAL,
+        )
     return Hand(model, visual, source=label, fingers=fingers)
+
+
+def _native_build(label: str, what: str, build: Any, *args: Any) -> Any:
+    """Call a Pinocchio builder; its exceptions and the errors its C++ parsers print become ModelLoadError."""
+    with _native_stderr() as native:
+        try:
+            result = build(*args)
+        except Exception as exc:  # Pinocchio raises RuntimeError / ValueError from urdfdom, MJCF, assimp
+            raise ModelLoadError(f"{label}: {what}: {_first_line(exc)}") from exc
+    _raise_native_errors(native, label)
+    return result
 
 
 @contextlib.contextmanager
