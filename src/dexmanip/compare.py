@@ -68,7 +68,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, Field, ValidationError
 
 from .analysis import METRICS, UNITS, GraspAnalysis
 from .collision import PENETRATION_TOLERANCE
@@ -84,7 +84,15 @@ from .errors import (
 )
 from .grasp import Grasp
 from .hand import Hand, load_hand
-from .spec import GraspSpec, _resolve_hand_source, grasp_from_spec, parse_grasp_spec, read_yaml
+from .spec import (
+    GraspSpec,
+    StrictModel,
+    _resolve_hand_source,
+    grasp_from_spec,
+    parse_grasp_spec,
+    read_yaml,
+    validation_error,
+)
 
 STATUSES = ("ok", "singular", "colliding", "unreachable", "invalid")
 FORMATS = ("table", "markdown", "csv", "json")
@@ -116,11 +124,7 @@ _EXPECTED = {
 }
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=False)
-
-
-class SetSpec(_Strict):
+class SetSpec(StrictModel):
     """One entry of ``sets``: a grasp file and/or grasp fields replacing the base's."""
 
     name: str | None = None
@@ -135,7 +139,7 @@ class SetSpec(_Strict):
     ik_tolerance: Any = None
 
 
-class ComparisonSpec(_Strict):
+class ComparisonSpec(StrictModel):
     """A whole comparison file (``sets`` entries are validated one by one into :class:`SetSpec`)."""
 
     name: str | None = None
@@ -149,29 +153,8 @@ class ComparisonSpec(_Strict):
 
 
 def pydantic_error(path: str, exc: ValidationError, prefix: str, model: type[BaseModel]) -> GraspSpecError:
-    """A :class:`GraspSpecError` from the first pydantic error, its field prefixed with ``prefix``."""
-    err = exc.errors()[0]
-    parts = []
-    for p in err["loc"]:
-        if isinstance(p, int):
-            parts.append(f"[{p}]")
-        elif p in ("str", "float", "int", "list[float]", "dict[str,any]") or "[" in str(p):
-            continue
-        else:
-            parts.append(("." if parts else "") + str(p))
-    fld = "".join(parts)
-    full = f"{prefix}.{fld}" if prefix and fld else (prefix or fld or "(top level)")
-    names = [p for p in err["loc"] if isinstance(p, str) and p in _EXPECTED]
-    expected = _EXPECTED.get(names[-1]) if names else None
-    if err["type"] == "extra_forbidden":
-        reason = f"unknown key; expected one of: {', '.join(model.model_fields)}"
-    elif err["type"] == "missing":
-        reason = "required field is missing" + (f"; expected {expected}" if expected else "")
-    else:
-        got = err.get("input")
-        got_text = "a mapping" if isinstance(got, dict) else repr(got)
-        reason = f"{err['msg']} (got {got_text})" + (f"; expected {expected}" if expected else "")
-    return GraspSpecError(path, full, reason)
+    """A :class:`GraspSpecError` from the first pydantic error of a comparison or sweep file."""
+    return validation_error(path, exc, expected=_EXPECTED, models={"": model}, prefix=prefix)
 
 
 # ---------------------------------------------------------------------- the problem

@@ -20,6 +20,7 @@ what was expected.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -61,11 +62,13 @@ EXPECTED = {
 }
 
 
-class _Strict(BaseModel):
+class StrictModel(BaseModel):
+    """Base of every file schema: unknown keys are errors, NaN and inf are rejected."""
+
     model_config = ConfigDict(extra="forbid", strict=False, allow_inf_nan=False)
 
 
-class ObjectSpec(_Strict):
+class ObjectSpec(StrictModel):
     """The ``object`` field."""
 
     shape: Literal["sphere", "box", "cylinder"]
@@ -76,7 +79,7 @@ class ObjectSpec(_Strict):
     length: float | None = Field(default=None, gt=0)
 
 
-class ContactSpec(_Strict):
+class ContactSpec(StrictModel):
     """One entry of ``contacts``."""
 
     name: str
@@ -84,7 +87,7 @@ class ContactSpec(_Strict):
     point: Vec3
 
 
-class GraspSpec(_Strict):
+class GraspSpec(StrictModel):
     """A whole grasp file."""
 
     name: str | None = None
@@ -110,36 +113,62 @@ class GraspSpec(_Strict):
         return v
 
 
+_TYPE_TAGS = {"str", "float", "int", "bool"}
+
+
 def _field_path(loc: tuple[Any, ...]) -> str:
+    """'contacts[0].point' from a pydantic location, skipping pydantic's type tags."""
     out = ""
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif part in ("list[float]", "float", "literal['com']", "function-after[_unique_names()]"):
+        elif part in _TYPE_TAGS or "[" in str(part):  # list[float], literal['com'], function-after[...]
             continue
         else:
             out += ("." if out else "") + str(part)
-    return out or "(top level)"
+    return out
 
 
-def _spec_error(path: str, exc: ValidationError) -> GraspSpecError:
+def validation_error(
+    path: str,
+    exc: ValidationError,
+    *,
+    expected: Mapping[str, str],
+    models: Mapping[str, type[BaseModel]],
+    prefix: str = "",
+) -> GraspSpecError:
+    """A :class:`GraspSpecError` naming the file, the field and what was expected, from pydantic's first error.
+
+    Parameters
+    ----------
+    path
+        The file, for the message.
+    exc
+        pydantic's error.
+    expected
+        Field name -> what it should be (the last known name in the location is used).
+    models
+        Field name -> schema of that sub-mapping (key ``""``: the top level), to list the valid keys
+        when a key is unknown.
+    prefix
+        Field path of the validated mapping inside the file (e.g. ``"sets[1]"``).
+    """
     err = exc.errors()[0]
     loc = tuple(err["loc"])
-    field = _field_path(loc)
-    names = [p for p in loc if isinstance(p, str) and p in EXPECTED]
-    expected = EXPECTED.get(names[-1]) if names else None
+    fld = _field_path(loc)
+    field = f"{prefix}.{fld}" if prefix and fld else (prefix or fld or "(top level)")
+    names = [p for p in loc if isinstance(p, str) and p in expected]
+    want = expected.get(names[-1]) if names else None
     if err["type"] == "extra_forbidden":
-        parent = ".".join(str(p) for p in loc[:-1] if isinstance(p, str))
-        allowed = (
-            ObjectSpec if parent == "object" else ContactSpec if parent == "contacts" else GraspSpec
-        ).model_fields
-        reason = f"unknown key; expected one of: {', '.join(allowed)}"
+        parents = [p for p in loc[:-1] if isinstance(p, str) and p not in _TYPE_TAGS and "[" not in p]
+        schema = models.get(parents[-1] if parents else "", models[""])
+        reason = f"unknown key; expected one of: {', '.join(schema.model_fields)}"
     elif err["type"] == "missing":
-        reason = "required field is missing" + (f"; expected {expected}" if expected else "")
+        reason = "required field is missing" + (f"; expected {want}" if want else "")
     else:
         got = err.get("input")
-        got_text = repr(got) if not isinstance(got, dict) else "a mapping"
-        reason = f"{err['msg']} (got {got_text})" + (f"; expected {expected}" if expected else "")
+        got_text = "a mapping" if isinstance(got, dict) else repr(got)
+        reason = f"{err['msg']} (got {got_text})" + (f"; expected {want}" if want else "")
     return GraspSpecError(path, field, reason)
 
 
@@ -150,7 +179,8 @@ def parse_grasp_spec(data: object, path: str = "") -> GraspSpec:
     try:
         return GraspSpec.model_validate(data)
     except ValidationError as exc:
-        raise _spec_error(path, exc) from None
+        models: dict[str, type[BaseModel]] = {"": GraspSpec, "object": ObjectSpec, "contacts": ContactSpec}
+        raise validation_error(path, exc, expected=EXPECTED, models=models) from None
 
 
 def read_yaml(path: str | Path) -> object:

@@ -68,7 +68,7 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from .analysis import METRICS, UNITS
 from .collision import PENETRATION_TOLERANCE, finger_clearances
@@ -89,7 +89,7 @@ from .ik import solve_position_ik
 from .manipulability import RANK_RTOL, Form, extrema
 from .objects import GraspedObject
 from .resources import BUILTIN_HANDS
-from .spec import GraspSpec, _resolve_hand_source, grasp_from_spec, parse_grasp_spec, read_yaml
+from .spec import GraspSpec, StrictModel, _resolve_hand_source, grasp_from_spec, parse_grasp_spec, read_yaml
 
 STATUSES = ("ok", "unreachable", "colliding")
 #: A candidate takes the batched path when every singular value of A and every eigenvalue of its metric
@@ -101,11 +101,7 @@ _E_W = np.vstack([np.zeros((3, 3)), np.eye(3)])
 
 
 # ---------------------------------------------------------------------- the sweep file
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=False)
-
-
-class RegionSpec(_Strict):
+class RegionSpec(StrictModel):
     """A patch of directions from the object's CoM (object frame, degrees) and how to sample it."""
 
     azimuth_deg: list[float] = Field(min_length=2, max_length=2)
@@ -128,7 +124,7 @@ class RegionSpec(_Strict):
         return self
 
 
-class SweepSpec(_Strict):
+class SweepSpec(StrictModel):
     """A whole sweep file."""
 
     name: str | None = None
