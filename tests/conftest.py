@@ -24,6 +24,8 @@ S1_CONTACTS_OBJECT = np.array(
     ]
 )
 BASE_YAW = np.deg2rad([180.0, 240.0, 300.0])
+S1_FILE = MODELS / "grasps" / "paper_s1.yaml"
+S2_FILE = MODELS / "grasps" / "paper_s2.yaml"
 
 
 @pytest.fixture(scope="session")

@@ -14,14 +14,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import S1_FILE
 from PIL import Image
 
 from dexmanip import viz
 from dexmanip.grasp import Grasp
 from dexmanip.viz.browser import find_chromium, screenshot
 
-ROOT = Path(__file__).resolve().parents[1]
-S1 = ROOT / "models" / "grasps" / "paper_s1.yaml"
+S1 = S1_FILE
 W, H = 1000, 700
 CHROMIUM = find_chromium()
 

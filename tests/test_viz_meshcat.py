@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import umsgpack
 from click.testing import CliRunner
+from conftest import R_OBJECT, S1_FILE, S2_FILE
 
 import dexmanip
 from dexmanip import viz
@@ -23,16 +24,7 @@ from dexmanip.grasp import Grasp
 from dexmanip.objects import GraspedObject
 from dexmanip.viz.meshcat_view import CLIP_FACTOR, FLAT_FRACTION, ellipsoid_display
 
-#: Finger 1 stretched straight up (its tip moves only radially), fingers 2 and 3 as in S1.
-STRAIGHT_F1 = {
-    "f1": [0.0, np.pi / 2, 0.0],
-    "f2": [np.pi / 3, np.pi / 6, np.pi / 2],
-    "f3": [2 * np.pi / 3, np.pi / 6, np.pi / 2],
-}
-ROOT = Path(__file__).resolve().parents[1]
-S1 = ROOT / "models" / "grasps" / "paper_s1.yaml"
-S2 = ROOT / "models" / "grasps" / "paper_s2.yaml"
-R_OBJECT = 0.020
+S1, S2 = S1_FILE, S2_FILE
 
 
 @pytest.fixture(scope="module")

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import S1_FILE
 from PIL import Image
 
 import dexmanip
@@ -17,14 +16,7 @@ from dexmanip.directions import direction
 from dexmanip.grasp import Grasp
 from dexmanip.objects import GraspedObject
 
-#: Finger 1 stretched straight up (its tip moves only radially), fingers 2 and 3 as in S1.
-STRAIGHT_F1 = {
-    "f1": [0.0, np.pi / 2, 0.0],
-    "f2": [np.pi / 3, np.pi / 6, np.pi / 2],
-    "f3": [2 * np.pi / 3, np.pi / 6, np.pi / 2],
-}
-ROOT = Path(__file__).resolve().parents[1]
-S1 = ROOT / "models" / "grasps" / "paper_s1.yaml"
+S1 = S1_FILE
 MARKER_RGB = np.array([0xFF, 0x1F, 0x1F])
 
 

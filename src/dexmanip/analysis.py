@@ -27,6 +27,7 @@ import numpy as np
 
 from .directions import DirectionGrid, axis_angles, direction_grid
 from .errors import ConfigurationError
+from .formatting import json_matrix, json_number, json_vector
 from .grasp import ContactState, Grasp, grasp_matrix, object_jacobian
 from .manipulability import Ellipsoid, Extrema, Form, extrema
 
@@ -73,27 +74,27 @@ class MetricSummary:
         return {
             "units": self.units,
             "description": DESCRIPTIONS[self.kind],
-            "max": _num(ex.max),
-            "max_axis": _vec(ex.max_axis),
+            "max": json_number(ex.max),
+            "max_axis": json_vector(ex.max_axis),
             "max_alpha_deg": a_max,
             "max_beta_deg": b_max,
             "max_axis_angles_deg": [[a_max, b_max], [a_max + 180.0, b_max]],
             "max_multiplicity": ex.max_multiplicity,
-            "min": _num(ex.min),
-            "min_axis": _vec(ex.min_axis),
+            "min": json_number(ex.min),
+            "min_axis": json_vector(ex.min_axis),
             "min_alpha_deg": a_min,
             "min_beta_deg": b_min,
             "min_multiplicity": ex.min_multiplicity,
             "reachable_dim": ex.reachable_dim,
-            "reachable_basis": _mat(self.form.basis.T),
+            "reachable_basis": json_matrix(self.form.basis.T),
             "ellipsoid": {
-                "axes": _mat(el.axes.T),
-                "semi_axes": [_num(x) for x in el.semi_axes],
+                "axes": json_matrix(el.axes.T),
+                "semi_axes": [json_number(x) for x in el.semi_axes],
                 "semi_axes_units": {"velocity": "m", "angular": "1", "force": "m^-1"}[self.kind],
             },
-            "volume": _num(el.volume),
-            "isotropy": _num(el.isotropy),
-            "min_semi_axis": _num(el.min_semi_axis),
+            "volume": json_number(el.volume),
+            "isotropy": json_number(el.isotropy),
+            "min_semi_axis": json_number(el.min_semi_axis),
         }
 
 
@@ -200,30 +201,30 @@ class GraspAnalysis:
             "frame": "world = hand palm frame; twists [v; w], wrenches [f; m] at the reference point",
             "object": {
                 "shape": g.obj.shape,
-                "position": _vec(g.obj.position),
-                "rotation": _mat(g.obj.rotation),
+                "position": json_vector(g.obj.position),
+                "rotation": json_matrix(g.obj.rotation),
                 "radius": g.obj.radius,
-                "size": None if g.obj.size is None else _vec(g.obj.size),
+                "size": None if g.obj.size is None else json_vector(g.obj.size),
                 "length": g.obj.length,
             },
-            "reference_point": _vec(self.p_world_reference),
+            "reference_point": json_vector(self.p_world_reference),
             "joints": g.joints_by_finger(),
-            "q": _vec(self.q),
+            "q": json_vector(self.q),
             "contacts": [
                 {
                     "name": s.contact.name,
                     "link": s.contact.link,
-                    "point_object": _vec(s.contact.p_object),
-                    "position": _vec(s.p_world),
-                    "normal": _vec(s.normal_world),
+                    "point_object": json_vector(s.contact.p_object),
+                    "position": json_vector(s.p_world),
+                    "normal": json_vector(s.normal_world),
                     "surface_distance": s.surface_distance,
                     "ik_residual": s.ik_residual,
                 }
                 for s in self.contacts
             ],
-            "J_Cv": _mat(self.J_Cv),
-            "J_Cw": _mat(self.J_Cw),
-            "J_Cf": _mat(self.J_Cf),
+            "J_Cv": json_matrix(self.J_Cv),
+            "J_Cw": json_matrix(self.J_Cw),
+            "J_Cf": json_matrix(self.J_Cf),
             "velocity": self.velocity.to_dict(),
             "angular": self.angular.to_dict(),
             "force": self.force.to_dict(),
@@ -231,9 +232,9 @@ class GraspAnalysis:
             "warnings": list(self.warnings),
         }
         if self.G is not None and self.J is not None and self.Q is not None:
-            out["G"] = _mat(self.G)
-            out["J"] = _mat(self.J)
-            out["Q"] = _mat(self.Q)
+            out["G"] = json_matrix(self.G)
+            out["J"] = json_matrix(self.J)
+            out["Q"] = json_matrix(self.Q)
         return out
 
     def __repr__(self) -> str:
@@ -321,18 +322,3 @@ def analyze(
         Q=Q,
         warnings=tuple(warnings),
     )
-
-
-def _num(x: float) -> float | str:
-    x = float(x)
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return x
-
-
-def _vec(v: np.ndarray) -> list[float]:
-    return [float(x) for x in np.asarray(v).reshape(-1)]
-
-
-def _mat(m: np.ndarray) -> list[list[float]]:
-    return [[float(x) for x in row] for row in np.asarray(m)]

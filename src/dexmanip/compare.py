@@ -82,6 +82,7 @@ from .errors import (
     SingularGrasp,
     UnreachableContact,
 )
+from .formatting import csv_number, fmt_value, json_number, json_vector
 from .grasp import Grasp
 from .hand import Hand, load_hand
 from .spec import (
@@ -416,12 +417,12 @@ class ComparisonRow:
             "reason": self.reason,
             "metric": self.metric,
             "units": UNITS[self.metric],
-            "task_value": _num(self.task_value),
-            "max": _num(self.maximum),
-            "max_axis": _vec(self.max_axis),
-            "min": _num(self.minimum),
-            "min_axis": _vec(self.min_axis),
-            "isotropy": _num(self.isotropy),
+            "task_value": json_number(self.task_value),
+            "max": json_number(self.maximum),
+            "max_axis": json_vector(self.max_axis),
+            "min": json_number(self.minimum),
+            "min_axis": json_vector(self.min_axis),
+            "isotropy": json_number(self.isotropy),
             "reachable_dim": self.reachable_dim,
             "ik_residuals_m": dict(self.ik_residuals),
             "penetration_m": self.penetration,
@@ -434,8 +435,8 @@ class ComparisonRow:
             out["joints"] = self.analysis.grasp.joints_by_finger()
             out["maxima"] = {  # every metric's best axis, beside the chosen one
                 kind: {
-                    "max": _num(self.analysis.summary(kind).extrema.max),
-                    "max_axis": _vec(self.analysis.summary(kind).extrema.max_axis),
+                    "max": json_number(self.analysis.summary(kind).extrema.max),
+                    "max_axis": json_vector(self.analysis.summary(kind).extrema.max_axis),
                     "units": UNITS[kind],
                 }
                 for kind in METRICS
@@ -471,7 +472,7 @@ class ComparisonResult:
             "name": self.name,
             "metric": self.metric,
             "units": UNITS[self.metric],
-            "task_direction": _vec(self.task_direction),
+            "task_direction": json_vector(self.task_direction),
             "penetration_tolerance_m": self.penetration_tolerance,
             "frame": "world = hand palm frame",
             "rows": [r.to_dict() for r in self.rows],
@@ -507,7 +508,7 @@ class ComparisonResult:
     def _cells(self, r: ComparisonRow, note: str) -> list[str]:
         cells = ["" if r.rank is None else str(r.rank), r.name, r.status]
         if self.task_direction is not None:
-            cells.append(_fmt(r.task_value))
+            cells.append(fmt_value(r.task_value))
         if r.max_axis is not None:
             a, b = axis_angles(r.max_axis)
             ab = f"{a:.1f}, any" if abs(abs(a) - 90.0) < 1e-6 else f"{a:.1f}, {b:.1f}"
@@ -515,10 +516,10 @@ class ComparisonResult:
             ab = ""
         res = r.ik_residual
         cells += [
-            _fmt(r.maximum),
+            fmt_value(r.maximum),
             _fmt_axis(r.max_axis),
             ab,
-            _fmt(r.minimum),
+            fmt_value(r.minimum),
             "" if r.isotropy is None else f"{r.isotropy:.4f}",
             ("given" if r.analysed else "") if res is None else f"{res:.1e}",
             note,
@@ -594,15 +595,15 @@ class ComparisonResult:
                     r.status,
                     r.metric,
                     UNITS[r.metric],
-                    _csvnum(r.task_value),
-                    _csvnum(r.maximum),
-                    *(_csvnum(x) for x in (ax or [None] * 3)),
-                    _csvnum(r.minimum),
-                    *(_csvnum(x) for x in (mx or [None] * 3)),
-                    _csvnum(r.isotropy),
+                    csv_number(r.task_value),
+                    csv_number(r.maximum),
+                    *(csv_number(x) for x in (ax or [None] * 3)),
+                    csv_number(r.minimum),
+                    *(csv_number(x) for x in (mx or [None] * 3)),
+                    csv_number(r.isotropy),
                     "" if r.reachable_dim is None else r.reachable_dim,
-                    _csvnum(r.ik_residual),
-                    _csvnum(r.penetration),
+                    csv_number(r.ik_residual),
+                    csv_number(r.penetration),
                     r.reason,
                     " | ".join(r.warnings),
                 ]
@@ -786,33 +787,6 @@ def _hand_for(spec: GraspSpec, recipe: SetRecipe, hands: dict[tuple[Any, ...], H
 
 
 # ---------------------------------------------------------------------- small formatters
-def _num(x: float | None) -> float | str | None:
-    if x is None:
-        return None
-    x = float(x)
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return x
-
-
-def _vec(v: np.ndarray | None) -> list[float] | None:
-    return None if v is None else [float(x) for x in np.asarray(v).reshape(-1)]
-
-
-def _csvnum(x: float | None) -> str:
-    if x is None:
-        return ""
-    return "inf" if math.isinf(x) else repr(float(x))
-
-
-def _fmt(x: float | None) -> str:
-    if x is None:
-        return ""
-    if math.isinf(x):
-        return "inf"
-    return "0" if x == 0 else f"{x:.4e}"
-
-
 def _fmt_axis(v: np.ndarray | None) -> str:
     if v is None:
         return ""

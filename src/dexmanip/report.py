@@ -6,18 +6,10 @@ import numpy as np
 
 from .analysis import METRICS, UNITS, GraspAnalysis
 from .directions import axis_angles
+from .formatting import fmt_value
 
 _SYMBOL = {"velocity": "M_v", "angular": "M_w", "force": "M_f"}
 _MATRIX = {"velocity": ("J_Cv", "m^-2"), "angular": ("J_Cw", "1"), "force": ("J_Cf", "m^2")}
-
-
-def fmt_value(x: float) -> str:
-    """A metric value in engineering notation ('inf' and '0' spelled out)."""
-    if np.isinf(x):
-        return "inf"
-    if x == 0:
-        return "0"
-    return f"{x:.4e}"
 
 
 def fmt_axis(axis: np.ndarray) -> str:

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import GraspAnalysis
-from .directions import axis_angles
 from .grasp import Grasp, skew
 from .manipulability import Form, extrema
+from .report import fmt_axis, fmt_span
 from .resources import models_dir
 
 ERRATA = {
@@ -70,10 +70,8 @@ class Reproduction:
         for r in self.rows:
             ratio = "" if r.ratio is None else f"{r.ratio:.4g}"
             same = "yes" if r.agrees else "**no**"
-            note = f" {r.note}" if r.note else ""
-            out.append(
-                f"| {r.grasp} | {r.quantity} | {r.paper} | {r.dexmanip} | {ratio} | {same} | {r.erratum}{note} |"
-            )
+            explained = "; ".join(x for x in (r.erratum, r.note) if x)
+            out.append(f"| {r.grasp} | {r.quantity} | {r.paper} | {r.dexmanip} | {ratio} | {same} | {explained} |")
         cited = sorted({e.strip() for r in self.rows for e in r.erratum.split(",") if e.strip() in ERRATA})
         out += ["", "Errata (see shared paper-notes):", ""]
         out += [f"- **{e}** {ERRATA[e]}" for e in cited]
@@ -97,14 +95,7 @@ class Reproduction:
 
 
 def _axis_text(axis: np.ndarray, span: np.ndarray | None = None) -> str:
-    if span is not None and span.shape[1] == 2:
-        n = np.cross(span[:, 0], span[:, 1])
-        if abs(abs(n[2]) / np.linalg.norm(n) - 1.0) < 1e-9:
-            return "every horizontal axis (alpha = 0 / 180 deg, any beta)"
-    a, b = axis_angles(axis)
-    if abs(abs(a) - 90) < 1e-6:
-        return "vertical axis (alpha = 90 / 270 deg, every beta)"
-    return f"alpha = {a:.1f} / {a + 180:.1f} deg, beta = {b:.1f} deg"
+    return fmt_axis(axis) if span is None else fmt_span(span, axis)
 
 
 def _is_vertical(axis: np.ndarray) -> bool:

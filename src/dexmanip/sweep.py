@@ -83,6 +83,7 @@ from .errors import (
     InvalidDirection,
     ModelLoadError,
 )
+from .formatting import csv_number
 from .grasp import Grasp, contact_twist_map, object_jacobian, skew
 from .hand import LOCAL_WORLD_ALIGNED, Hand, load_hand
 from .ik import solve_position_ik
@@ -648,20 +649,20 @@ class SweepResult:
             w.writerow(cols)
             for i in range(len(self)):
                 ok = self.status[i] == "ok"
-                row: list[Any] = [i, int(self.rank[i]) or "", self.status[i], _num(self.score[i])]
-                row += [_num(x) for x in self.task_values[i]]
+                row: list[Any] = [i, int(self.rank[i]) or "", self.status[i], csv_number(self.score[i])]
+                row += [csv_number(x) for x in self.task_values[i]]
                 if ok:
-                    row += [_num(self.maximum[i]), *(_num(x) for x in self.max_axis[i])]
-                    row += [_num(self.minimum[i]), _num(self.isotropy[i]), int(self.reachable_dim[i])]
+                    row += [csv_number(self.maximum[i]), *(csv_number(x) for x in self.max_axis[i])]
+                    row += [csv_number(self.minimum[i]), csv_number(self.isotropy[i]), int(self.reachable_dim[i])]
                 else:
                     row += [""] * 7
-                row += [_num(self.ik_residual[i]), _num(self.penetration[i])]
+                row += [csv_number(self.ik_residual[i]), csv_number(self.penetration[i])]
                 pts = self.points_object(i)
                 for ci, j in enumerate(self.point_indices[i]):
                     az, el = p.angles_deg[ci][int(j)]
-                    row += [_num(az), _num(el), *(_num(x) for x in pts[ci])]
+                    row += [csv_number(az), csv_number(el), *(csv_number(x) for x in pts[ci])]
                 q = self.q(i)
-                row += [_num(q[p.hand.joint_q_index(j)]) for j in p.hand.joint_names]
+                row += [csv_number(q[p.hand.joint_q_index(j)]) for j in p.hand.joint_names]
                 row.append(self.reason(i))
                 w.writerow(row)
         return path
@@ -686,15 +687,6 @@ class SweepResult:
         lines.append("  ".join("-" * w for w in widths))
         lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in body]
         return "\n".join(lines)
-
-
-def _num(x: float) -> str:
-    x = float(x)
-    if math.isnan(x):
-        return ""
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return repr(x)
 
 
 # ---------------------------------------------------------------------- solving

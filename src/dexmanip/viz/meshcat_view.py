@@ -62,6 +62,7 @@ with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated zmq.eventl
 from ..analysis import GraspAnalysis
 from ..directions import axis_angles
 from ..errors import ConfigurationError, VisualizationError
+from ..formatting import fmt_value
 from ..objects import GraspedObject
 
 # ---------------------------------------------------------------------------- colours (0xRRGGBB)
@@ -180,7 +181,7 @@ class EllipsoidDisplay:
         extra = f"; {'; '.join(notes)}" if notes else ""
         hidden = "" if self.visible else " (hidden at first)"
         name = self.kind if short else f"{self.kind} ellipsoid"
-        values = ", ".join(_fmt(x) for x in semi)
+        values = ", ".join(fmt_value(x, ".4g") for x in semi)
         return f"{name}{hidden}: semi-axes sqrt({_SYMBOL[self.kind]}) = [{values}] {unit}, {scale}{extra}"
 
 
@@ -207,7 +208,7 @@ class AxisDisplay:
             return f"{_SYMBOL[self.kind]} = 0 in every direction (arrows hidden)"
         a, b = axis_angles(self.direction)
         units = _METRIC_UNITS[self.kind]
-        value = f"{_fmt(self.value)}{' ' + units if units else ''}"
+        value = f"{fmt_value(self.value, '.4g')}{' ' + units if units else ''}"
         shared = f" (one of a {self.multiplicity}-D family of equal axes)" if self.multiplicity > 1 else ""
         if short:
             return f"{_SYMBOL[self.kind]} {value} at ({a:.0f}, {b:.0f}) deg{shared}"
@@ -379,15 +380,6 @@ def _tint(color: int, amount: float) -> int:
     rgb = np.array([(color >> 16) & 255, (color >> 8) & 255, color & 255], float)
     mixed = np.round(rgb + (255.0 - rgb) * amount).astype(int)
     return int(mixed[0]) << 16 | int(mixed[1]) << 8 | int(mixed[2])
-
-
-def _fmt(x: float) -> str:
-    x = float(x)
-    if math.isinf(x):
-        return "inf"
-    if x == 0:
-        return "0"
-    return f"{x:.4g}"
 
 
 def _safe_name(name: str, taken: set[str]) -> str:

@@ -29,6 +29,7 @@ from matplotlib.figure import Figure
 from ..analysis import GraspAnalysis
 from ..directions import DirectionGrid, axis_angles, direction_grid
 from ..errors import ConfigurationError
+from ..formatting import fmt_value
 from .meshcat_view import VisualizationError
 
 #: Order and labels of the plotted metrics.
@@ -88,10 +89,6 @@ class PlotInfo:
     clipped: dict[str, int] = field(default_factory=dict)
     notes: dict[str, list[str]] = field(default_factory=dict)
     grid: DirectionGrid | None = None
-
-
-def _fmt(x: float) -> str:
-    return "inf" if math.isinf(x) else f"{x:.4g}"
 
 
 def _antipode(alpha: float, beta: float) -> tuple[float, float]:
@@ -280,7 +277,7 @@ def plot_surfaces(
         ax.set_ylabel("\u03b1 [deg]")
         ax.set_title(f"{symbol}(\u03b1, \u03b2), heat map", fontsize=11)
         lines = [
-            f"max {symbol} = {_fmt(ex.max)}{' ' + unit if unit else ''} at (\u03b1, \u03b2) = "
+            f"max {symbol} = {fmt_value(ex.max, '.4g')}{' ' + unit if unit else ''} at (\u03b1, \u03b2) = "
             f"({a_opt:.1f}\u00b0, {b_opt:.1f}\u00b0) \u2261 ({markers[1][0]:.1f}\u00b0, {markers[1][1]:.1f}\u00b0)"
         ]
         lines += [textwrap.fill(n, 62) for n in notes]

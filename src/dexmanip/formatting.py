@@ -1,0 +1,52 @@
+"""Numbers for people and for files: one spelling of inf, zero and missing values everywhere.
+
+JSON has no infinity, so an unbounded metric is the string ``"inf"``; CSV cells leave missing values empty.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def fmt_value(x: float | None, spec: str = ".4e") -> str:
+    """A metric value for a report: ``spec`` notation, with 'inf', '0' and '' (None) spelled out."""
+    if x is None:
+        return ""
+    x = float(x)
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    if x == 0:
+        return "0"
+    return f"{x:{spec}}"
+
+
+def json_number(x: float | None) -> float | str | None:
+    """A float for JSON: ``"inf"`` / ``"-inf"`` for infinities, None stays None."""
+    if x is None:
+        return None
+    x = float(x)
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return x
+
+
+def json_vector(v: np.ndarray | None) -> list[float] | None:
+    """A flat list of floats (None stays None)."""
+    return None if v is None else [float(x) for x in np.asarray(v, dtype=float).reshape(-1)]
+
+
+def json_matrix(m: np.ndarray) -> list[list[float]]:
+    """A list of rows of floats."""
+    return [[float(x) for x in row] for row in np.asarray(m, dtype=float)]
+
+
+def csv_number(x: float | None) -> str:
+    """A CSV cell: full precision (repr), 'inf' for infinities, empty for None or NaN."""
+    if x is None or math.isnan(float(x)):
+        return ""
+    x = float(x)
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return repr(x)
