@@ -27,6 +27,8 @@ from .objects import GraspedObject
 
 #: Default penetration tolerance [m]: a finger whose centre line goes deeper than this is colliding.
 PENETRATION_TOLERANCE = 2e-4
+#: A finger whose centre line is deeper than this [m] inside the object gets a warning.
+PENETRATION_WARNING = 1e-5
 #: Default sampling step along each link segment [m].
 SEGMENT_SPACING = 2.5e-4
 

@@ -109,8 +109,6 @@ SET_FIELDS = (
     "surface_tolerance",
     "ik_tolerance",
 )
-#: A link centre line deeper than this [m] (but within the tolerance) gets a warning.
-PENETRATION_WARNING = 1e-5
 
 _EXPECTED = {
     "name": "a string",
@@ -697,14 +695,10 @@ def row_from_analysis(
     ex = summary.extrema
     task_value = None if task_direction is None else float(summary(np.asarray(task_direction)))
     residuals = {s.contact.name: float(s.ik_residual) for s in analysis.contacts if s.ik_residual is not None}
-    # the grasp already warns of every finger whose link centre line enters the object
-    warnings = [w for w in analysis.warnings if "inside the object (link centre line)" not in w]
+    warnings = list(analysis.warnings)  # the grasp warns of every link centre line inside the object
     clearances = grasp.clearances
     deepest = max((c.depth for c in clearances), default=0.0)
     colliding = [c for c in clearances if c.penetrates(penetration_tolerance)]
-    for c in clearances:
-        if not c.penetrates(penetration_tolerance) and c.depth > PENETRATION_WARNING:
-            warnings.append(f"{c.describe()} (within the penetration tolerance {penetration_tolerance * 1e3:.3f} mm)")
     status, reason = "ok", ""
     if colliding:
         status = "colliding"

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .collision import PENETRATION_TOLERANCE, FingerClearance, finger_clearances
+from .collision import PENETRATION_WARNING, FingerClearance, finger_clearances
 from .contacts import CONTACT_MODELS, Contact, constraint_rows
 from .errors import ConfigurationError, FrameNotFound, UnreachableContact, check_finite
 from .hand import Hand
@@ -240,10 +240,8 @@ class Grasp:
         self._states = states
         self._clearances = finger_clearances(hand, obj, self.q)
         for clearance in self._clearances:
-            if clearance.depth > 1e-5:
-                ok = not clearance.penetrates(PENETRATION_TOLERANCE)
-                note = f" (within the {PENETRATION_TOLERANCE * 1e3:.1f} mm contact tolerance)" if ok else ""
-                self.warnings.append(f"{clearance.describe()} (link centre line){note}")
+            if clearance.depth > PENETRATION_WARNING:
+                self.warnings.append(f"{clearance.describe()} (link centre line)")
 
     # ------------------------------------------------------------------ queries
     @property
