@@ -22,14 +22,14 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .errors import (
+from ..errors import (
     ConfigurationError,
     FingerNotFound,
     FrameNotFound,
     ModelLoadError,
     check_finite,
 )
-from .resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
+from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
 
 LOCAL_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
