@@ -64,7 +64,7 @@ def test_metric_along_direction(runner):
     res = runner.invoke(cli, ["metric", S1, "--direction", "0", "0", "5"])
     assert res.exit_code == 0, res.output
     assert "M_v(p) = 2.0080e-04 m^2  (100.0% of the best axis)" in res.output
-    assert "M_w(p) = 3.3333e-01 dimensionless" in res.output
+    assert "M_w(k) = 3.3333e-01 dimensionless" in res.output
 
 
 def test_metric_zero_direction_is_one_line_exit_2(runner):

@@ -26,27 +26,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from .directions import DirectionGrid, axis_angles, direction_grid
-from .errors import ConfigurationError
 from .formatting import json_matrix, json_number, json_vector
-from .grasp import ContactState, Grasp, grasp_matrix, object_jacobian
+from .grasp import ContactState, Grasp
 from .manipulability import Ellipsoid, Extrema, Form, extrema
-
-METRICS = ("velocity", "angular", "force")
-UNITS = {"velocity": "m^2", "angular": "1", "force": "m^-2"}
-DESCRIPTIONS = {
-    "velocity": "M_v(p): squared CoM speed along p per squared joint-speed norm [m^2 per (rad/s)^2]",
-    "angular": "M_w(k): squared angular speed about k per squared joint-speed norm [dimensionless]",
-    "force": "M_f(p): squared resultant force along p per squared joint-torque norm [N^2/(N m)^2 = m^-2]",
-}
-_E_V = np.vstack([np.eye(3), np.zeros((3, 3))])
-_E_W = np.vstack([np.zeros((3, 3)), np.eye(3)])
+from .manipulability.assembly import assemble, constraint_rows, grasp_matrix, shift_jacobian
+from .vocabulary import ContactModel, Coupling, Metric
 
 
 @dataclass(frozen=True)
 class MetricSummary:
     """One directional metric of a grasp: its form, exact optimum (Problem 1) and ellipsoid."""
 
-    kind: str
+    kind: Metric
     form: Form
     extrema: Extrema
     ellipsoid: Ellipsoid
@@ -54,7 +45,7 @@ class MetricSummary:
     @property
     def units(self) -> str:
         """Units of the metric."""
-        return UNITS[self.kind]
+        return self.kind.units
 
     @property
     def matrix(self) -> np.ndarray:
@@ -73,7 +64,7 @@ class MetricSummary:
         el = self.ellipsoid
         return {
             "units": self.units,
-            "description": DESCRIPTIONS[self.kind],
+            "description": self.kind.description,
             "max": json_number(ex.max),
             "max_axis": json_vector(ex.max_axis),
             "max_alpha_deg": a_max,
@@ -90,7 +81,7 @@ class MetricSummary:
             "ellipsoid": {
                 "axes": json_matrix(el.axes.T),
                 "semi_axes": [json_number(x) for x in el.semi_axes],
-                "semi_axes_units": {"velocity": "m", "angular": "1", "force": "m^-1"}[self.kind],
+                "semi_axes_units": self.kind.semi_axis_units,
             },
             "volume": json_number(el.volume),
             "isotropy": json_number(el.isotropy),
@@ -119,7 +110,8 @@ class GraspAnalysis:
     velocity, angular, force
         The three directional metrics.
     twist
-        The 6-D twist form at A ([v; w], cost per unit joint speed squared).
+        The 6-D twist form at A ([v; w], cost per unit joint speed squared) of a standard model; None
+        under the paper model (which has no single twist form).
     G, J, Q
         Grasp matrix (6 x c), stacked contact Jacobian (c x n_v) and twist form matrix
         G (J J^T)^{-1} G^T (6 x 6) of a standard model; None under the paper model.
@@ -128,15 +120,15 @@ class GraspAnalysis:
     """
 
     grasp: Grasp
-    model: str
-    coupling: str
+    model: ContactModel
+    coupling: Coupling
     p_world_reference: np.ndarray
     contact_jacobians: np.ndarray
     object_jacobians: np.ndarray
     velocity: MetricSummary
     angular: MetricSummary
     force: MetricSummary
-    twist: Form
+    twist: Form | None
     G: np.ndarray | None
     J: np.ndarray | None
     Q: np.ndarray | None
@@ -173,17 +165,16 @@ class GraspAnalysis:
         """Force matrix (3 x 3) [m^2]."""
         return self.force.matrix
 
-    def summary(self, kind: str) -> MetricSummary:
+    def summary(self, kind: Metric | str) -> MetricSummary:
         """The metric ``velocity``, ``angular`` or ``force``."""
-        if kind not in METRICS:
-            raise ConfigurationError(f"unknown metric {kind!r}; expected one of {METRICS}")
-        return {"velocity": self.velocity, "angular": self.angular, "force": self.force}[kind]
+        metric = Metric.parse(kind, "metric")
+        return {Metric.VELOCITY: self.velocity, Metric.ANGULAR: self.angular, Metric.FORCE: self.force}[metric]
 
-    def metric(self, kind: str, directions: np.ndarray) -> np.ndarray:
+    def metric(self, kind: Metric | str, directions: np.ndarray) -> np.ndarray:
         """Directional metric ``kind`` along directions of shape (..., 3) (vectorised)."""
         return self.summary(kind)(directions)
 
-    def surface(self, kind: str, grid: DirectionGrid | None = None) -> tuple[DirectionGrid, np.ndarray]:
+    def surface(self, kind: Metric | str, grid: DirectionGrid | None = None) -> tuple[DirectionGrid, np.ndarray]:
         """M(alpha, beta) of ``kind`` on a grid (default: 2 deg, each direction once)."""
         grid = direction_grid() if grid is None else grid
         return grid, self.metric(kind, grid.directions)
@@ -195,9 +186,9 @@ class GraspAnalysis:
         out: dict[str, object] = {
             "name": g.name,
             "hand": g.hand.source,
-            "model": self.model,
-            "coupling": self.coupling if self.model != "paper" else None,
-            "units": {"length": "m", "angle": "rad (deg where the key says so)", **UNITS},
+            "model": str(self.model),
+            "coupling": str(self.coupling) if self.model is not ContactModel.PAPER else None,
+            "units": {"length": "m", "angle": "rad (deg where the key says so)", **{str(m): m.units for m in Metric}},
             "frame": "world = hand palm frame; twists [v; w], wrenches [f; m] at the reference point",
             "object": {
                 "shape": g.obj.shape,
@@ -228,7 +219,7 @@ class GraspAnalysis:
             "velocity": self.velocity.to_dict(),
             "angular": self.angular.to_dict(),
             "force": self.force.to_dict(),
-            "twist_reachable_dim": self.twist.reachable_dim,
+            "twist_reachable_dim": None if self.twist is None else self.twist.reachable_dim,
             "warnings": list(self.warnings),
         }
         if self.G is not None and self.J is not None and self.Q is not None:
@@ -239,7 +230,7 @@ class GraspAnalysis:
 
     def __repr__(self) -> str:
         return (
-            f"GraspAnalysis({self.name!r}, model={self.model!r}, "
+            f"GraspAnalysis({self.name!r}, model={str(self.model)!r}, "
             f"M_v max={self.velocity.extrema.max:.4e} m^2, "
             f"M_w max={self.angular.extrema.max:.4g}, M_f max={self.force.extrema.max:.4g} m^-2)"
         )
@@ -249,9 +240,11 @@ def analyze(
     grasp: Grasp,
     *,
     reference_point: str | Sequence[float] | np.ndarray | None = None,
-    coupling: str = "pure",
+    coupling: Coupling | str = Coupling.PURE,
 ) -> GraspAnalysis:
-    """Analyse a grasp at its posture.
+    """Analyse a grasp at its posture: the three directional metrics, Problem 1 and the ellipsoids.
+
+    The metrics come from the one assembly, :func:`dexmanip.manipulability.assembly.assemble` (N = 1).
 
     Parameters
     ----------
@@ -262,36 +255,24 @@ def analyze(
     coupling
         ``"pure"`` or ``"free"``; standard contact models only (see the module docstring).
     """
-    if coupling not in ("pure", "free"):
-        raise ConfigurationError(f"coupling must be 'pure' or 'free', got {coupling!r}")
+    coupling = Coupling.parse(coupling, "coupling")  # type: ignore[assignment]
+    model = ContactModel.parse(grasp.model, "contact model")
     p_ref = grasp.p_world_reference(reference_point)
     states = grasp.contact_states
     Js = grasp.contact_jacobians()
-    r = np.stack([s.p_world - p_ref for s in states])
-    JCs = np.stack([object_jacobian(J, ri) for J, ri in zip(Js, r, strict=True)])
-    k = len(states)
+    r = np.stack([s.p_world for s in states]) - p_ref
+    normals = np.stack([s.normal_world for s in states])
+    asm = assemble(Js, r, normals, model=model, coupling=coupling)
     warnings = list(grasp.warnings)
     G = J = Q = None
-    if grasp.model == "paper":
-        I3 = np.vstack([np.eye(3)] * k)
-        n = Js.shape[2]
-        vel = Form.from_constraints(JCs[:, :3].reshape(-1, n), I3)
-        ang = Form.from_constraints(JCs[:, 3:].reshape(-1, n), I3)
-        force = Form.from_constraints(Js[:, :3].reshape(-1, n), I3).dual()
-        twist = Form.from_constraints(JCs.reshape(-1, n), np.vstack([np.eye(6)] * k))
-    else:
-        normals = np.stack([s.normal_world for s in states])
-        G, rows = grasp_matrix(r, normals, grasp.model)
-        J = np.vstack([H @ Ji for H, Ji in zip(rows, Js, strict=True)])
-        twist = Form.from_constraints(J, G.T)
-        Q = twist.cost_matrix
-        if coupling == "pure":
-            vel, ang = twist.slice(_E_V), twist.slice(_E_W)
-        else:
-            vel, ang = twist.project(_E_V), twist.project(_E_W)
-        force = vel.dual()
+    twist = asm.twist_form(0)
+    if model is not ContactModel.PAPER:
+        G = grasp_matrix(r, normals, model)
+        J = (constraint_rows(model, normals) @ Js).reshape(-1, Js.shape[-1])
+        Q = twist.cost_matrix if twist is not None else None
     summaries = {}
-    for kind, form in (("velocity", vel), ("angular", ang), ("force", force)):
+    for kind in Metric:
+        form = asm[kind].form(0)
         ex = extrema(form)
         summaries[kind] = MetricSummary(kind=kind, form=form, extrema=ex, ellipsoid=form.ellipsoid())
         if form.reachable_dim < 3:
@@ -301,21 +282,20 @@ def analyze(
             )
         if math.isinf(ex.max):
             warnings.append(f"{kind} metric: unbounded along some direction (the hand resists it with no torque)")
-    if twist.reachable_dim < 6 and grasp.model != "paper":
+    if twist is not None and twist.reachable_dim < 6:
         warnings.append(
-            f"the object's 6-D twist is reachable only in a {twist.reachable_dim}-D subspace "
-            f"under the {grasp.model} model"
+            f"the object's 6-D twist is reachable only in a {twist.reachable_dim}-D subspace under the {model} model"
         )
     return GraspAnalysis(
         grasp=grasp,
-        model=grasp.model,
+        model=model,
         coupling=coupling,
         p_world_reference=p_ref,
         contact_jacobians=Js,
-        object_jacobians=JCs,
-        velocity=summaries["velocity"],
-        angular=summaries["angular"],
-        force=summaries["force"],
+        object_jacobians=shift_jacobian(Js, -r),
+        velocity=summaries[Metric.VELOCITY],
+        angular=summaries[Metric.ANGULAR],
+        force=summaries[Metric.FORCE],
         twist=twist,
         G=G,
         J=J,

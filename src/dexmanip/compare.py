@@ -70,7 +70,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, Field, ValidationError
 
-from .analysis import METRICS, UNITS, GraspAnalysis
+from .analysis import GraspAnalysis
 from .collision import PENETRATION_TOLERANCE
 from .directions import axis_angles, normalize_directions
 from .errors import (
@@ -94,6 +94,7 @@ from .spec import (
     read_yaml,
     validation_error,
 )
+from .vocabulary import Metric
 
 STATUSES = ("ok", "singular", "colliding", "unreachable", "invalid")
 FORMATS = ("table", "markdown", "csv", "json")
@@ -114,7 +115,7 @@ _EXPECTED = {
     "name": "a string",
     "description": "a string",
     "base": "a grasp file path (relative to this file) or a mapping of grasp fields",
-    "metric": f"one of {', '.join(METRICS)}",
+    "metric": f"one of {', '.join(Metric.choices())}",
     "task_direction": "3 numbers, not all zero (world frame)",
     "coupling": "pure or free",
     "penetration_tolerance": "a distance >= 0 [m]",
@@ -414,7 +415,7 @@ class ComparisonRow:
             "status": self.status,
             "reason": self.reason,
             "metric": self.metric,
-            "units": UNITS[self.metric],
+            "units": Metric(self.metric).units,
             "task_value": json_number(self.task_value),
             "max": json_number(self.maximum),
             "max_axis": json_vector(self.max_axis),
@@ -435,9 +436,9 @@ class ComparisonRow:
                 kind: {
                     "max": json_number(self.analysis.summary(kind).extrema.max),
                     "max_axis": json_vector(self.analysis.summary(kind).extrema.max_axis),
-                    "units": UNITS[kind],
+                    "units": Metric(kind).units,
                 }
-                for kind in METRICS
+                for kind in Metric.choices()
             }
         return out
 
@@ -469,7 +470,7 @@ class ComparisonResult:
         return {
             "name": self.name,
             "metric": self.metric,
-            "units": UNITS[self.metric],
+            "units": Metric(self.metric).units,
             "task_direction": json_vector(self.task_direction),
             "penetration_tolerance_m": self.penetration_tolerance,
             "frame": "world = hand palm frame",
@@ -488,7 +489,7 @@ class ComparisonResult:
 
     # ------------------------------------------------------------------ formatting
     def _columns(self) -> list[str]:
-        sym, unit = SYMBOLS[self.metric], UNITS[self.metric]
+        sym, unit = SYMBOLS[self.metric], Metric(self.metric).units
         cols = ["rank", "set", "status"]
         if self.task_direction is not None:
             cols.append(f"{sym}(p_task) [{unit}]")
@@ -526,7 +527,7 @@ class ComparisonResult:
 
     def _text(self, *, markdown: bool) -> str:
         sym = SYMBOLS[self.metric]
-        head = [f"Comparison {self.name!r}: metric {sym} ({self.metric}) [{UNITS[self.metric]}]"]
+        head = [f"Comparison {self.name!r}: metric {sym} ({self.metric}) [{Metric(self.metric).units}]"]
         if self.task_direction is not None:
             head.append(f"task direction p_task (world) = {_fmt_axis(self.task_direction)}; ranked by {sym}(p_task)")
         else:
@@ -592,7 +593,7 @@ class ComparisonResult:
                     r.name,
                     r.status,
                     r.metric,
-                    UNITS[r.metric],
+                    Metric(r.metric).units,
                     csv_number(r.task_value),
                     csv_number(r.maximum),
                     *(csv_number(x) for x in (ax or [None] * 3)),
@@ -634,8 +635,8 @@ def run_comparison(
     """
     cmp = comparison if isinstance(comparison, Comparison) else load_comparison(comparison)
     kind = cmp.metric if metric is None else metric
-    if kind not in METRICS:
-        raise DexmanipError(f"unknown metric {kind!r}; expected one of {', '.join(METRICS)}")
+    if kind not in Metric.choices():
+        raise DexmanipError(f"unknown metric {kind!r}; expected one of {', '.join(Metric.choices())}")
     p_task = cmp.task_direction if task_direction is None else normalize_directions(task_direction)
     hands: dict[tuple[Any, ...], Hand] = {}
     rows = []
@@ -671,8 +672,8 @@ def compare_grasps(
     name: str = "comparison",
 ) -> ComparisonResult:
     """Rank grasps (or analyses) already in memory by M(p_task); the one-line planner of the paper."""
-    if metric not in METRICS:
-        raise DexmanipError(f"unknown metric {metric!r}; expected one of {', '.join(METRICS)}")
+    if metric not in Metric.choices():
+        raise DexmanipError(f"unknown metric {metric!r}; expected one of {', '.join(Metric.choices())}")
     p_task = None if task_direction is None else normalize_directions(task_direction)
     rows = []
     for g in grasps:

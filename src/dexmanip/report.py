@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .analysis import METRICS, UNITS, GraspAnalysis
+from .analysis import GraspAnalysis
 from .directions import axis_angles
 from .formatting import fmt_value
-
-_SYMBOL = {"velocity": "M_v", "angular": "M_w", "force": "M_f"}
-_MATRIX = {"velocity": ("J_Cv", "m^-2"), "angular": ("J_Cw", "1"), "force": ("J_Cf", "m^2")}
+from .vocabulary import ContactModel, Metric
 
 
 def fmt_axis(axis: np.ndarray) -> str:
@@ -46,7 +44,7 @@ def analysis_report(result: GraspAnalysis) -> str:
     g = result.grasp
     lines = [
         f"Grasp {g.name!r}: hand {g.hand.source}, contact model {result.model}"
-        + (f" (coupling: {result.coupling})" if result.model != "paper" else ""),
+        + (f" (coupling: {result.coupling})" if result.model is not ContactModel.PAPER else ""),
         "  world frame = palm frame {B}; units SI; twists [v; w], wrenches [f; m] at the reference point",
         f"  object: {g.obj.describe()}",
         f"  reference point A (world) [mm]: {fmt_vec(result.p_world_reference, 1e3)}"
@@ -64,17 +62,17 @@ def analysis_report(result: GraspAnalysis) -> str:
             f"off surface {s.surface_distance * 1e3:+.4f} mm, {ik}"
         )
     lines += ["", "Matrices (M(p) = 1 / p^T X p on the reachable subspace):"]
-    for kind in METRICS:
-        name, unit = _MATRIX[kind]
+    for kind in Metric:
+        name, unit = kind.matrix_name, kind.matrix_units
         mat = result.summary(kind).matrix
         mat = np.where(np.abs(mat) <= 1e-12 * np.abs(mat).max(initial=0.0), 0.0, mat) + 0.0  # round-off noise
         rows = [" ".join(f"{x: .6e}" for x in row) for row in mat]
         lines.append(f"  {name} [{unit}] = [{rows[0]}]")
         lines += [f"  {'':<{len(name) + len(unit) + 5}}  [{r}]" for r in rows[1:]]
     lines += ["", "Directional manipulability, Problem 1 (exact, eigen-decomposition):"]
-    for kind in METRICS:
+    for kind in Metric:
         ex = result.summary(kind).extrema
-        lines.append(f"  {_SYMBOL[kind]} [{_unit_text(kind)}]  reachable subspace: {ex.reachable_dim}-D")
+        lines.append(f"  {kind.symbol} [{kind.units_text}]  reachable subspace: {ex.reachable_dim}-D")
         best = fmt_span(ex.max_span, ex.max_axis)
         lines.append(f"    best  {fmt_value(ex.max):>11}  on axis {fmt_vec(ex.max_axis)}  {best}")
         if ex.reachable_dim < ex.dim:
@@ -83,15 +81,16 @@ def analysis_report(result: GraspAnalysis) -> str:
             worst = fmt_span(ex.min_span, ex.min_axis)
         lines.append(f"    worst {fmt_value(ex.min):>11}  on axis {fmt_vec(ex.min_axis)}  {worst}")
     lines += ["", "Ellipsoids and global measures:"]
-    for kind in METRICS:
+    for kind in Metric:
         el = result.summary(kind).ellipsoid
-        unit = {"velocity": "m", "angular": "1", "force": "m^-1"}[kind]
+        unit = kind.semi_axis_units
         axes = ", ".join(fmt_value(x) for x in el.semi_axes)
         lines.append(
-            f"  {kind:<9} semi-axes [{unit}]: {axes}; volume {fmt_value(el.volume)}, "
+            f"  {kind.value:<9} semi-axes [{unit}]: {axes}; volume {fmt_value(el.volume)}, "
             f"isotropy {el.isotropy:.4f}, min semi-axis {fmt_value(el.min_semi_axis)}"
         )
-    lines.append(f"  6-D twist form: reachable subspace {result.twist.reachable_dim}-D")
+    if result.twist is not None:
+        lines.append(f"  6-D twist form: reachable subspace {result.twist.reachable_dim}-D")
     lines += ["", "Warnings:" if result.warnings else "Warnings: none"]
     lines += [f"  - {w}" for w in result.warnings]
     return "\n".join(lines)
@@ -101,13 +100,9 @@ def metric_report(result: GraspAnalysis, direction: np.ndarray) -> str:
     """M_v, M_w, M_f along one direction (normalised)."""
     p = np.asarray(direction, float) / np.linalg.norm(direction)
     lines = [f"Grasp {result.name!r}, direction p = {fmt_vec(p)} (world frame, normalised), {fmt_axis(p)}"]
-    for kind in METRICS:
+    for kind in Metric:
         m = float(result.metric(kind, p))
         best = result.summary(kind).extrema.max
         frac = "" if not np.isfinite(best) or best == 0 else f"  ({m / best:.1%} of the best axis)"
-        lines.append(f"  {_SYMBOL[kind]}(p) = {fmt_value(m)} {_unit_text(kind)}{frac}")
+        lines.append(f"  {kind.symbol}({kind.argument}) = {fmt_value(m)} {kind.units_text}{frac}")
     return "\n".join(lines)
-
-
-def _unit_text(kind: str) -> str:
-    return "dimensionless" if UNITS[kind] == "1" else UNITS[kind]

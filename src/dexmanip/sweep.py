@@ -70,7 +70,6 @@ import pinocchio as pin
 import yaml
 from pydantic import Field, ValidationError, model_validator
 
-from .analysis import METRICS, UNITS
 from .collision import PENETRATION_TOLERANCE, finger_clearances
 from .compare import pydantic_error
 from .contacts import Contact, constraint_rows
@@ -91,6 +90,7 @@ from .manipulability import RANK_RTOL, Form, extrema
 from .objects import GraspedObject
 from .resources import BUILTIN_HANDS
 from .spec import GraspSpec, StrictModel, _resolve_hand_source, grasp_from_spec, parse_grasp_spec, read_yaml
+from .vocabulary import Metric
 
 STATUSES = ("ok", "unreachable", "colliding")
 #: A candidate takes the batched path when every singular value of A and every eigenvalue of its metric
@@ -474,7 +474,7 @@ class SweepSummary:
         best = (
             "none"
             if self.best_score is None
-            else f"{self.best_score:.4e} {UNITS[metric]} (candidate {self.best_index})"
+            else f"{self.best_score:.4e} {Metric(metric).units} (candidate {self.best_index})"
         )
         return "\n".join(
             [
@@ -616,7 +616,7 @@ class SweepResult:
             header = (
                 f"# dexmanip sweep {p.name!r}: rank {r} of {int(np.sum(self.rank > 0))} candidates kept "
                 f"(candidate {int(i)}).\n"
-                f"# score ({p.metric} metric{dirs}) = {float(self.score[i]):.10e} {UNITS[p.metric]}; "
+                f"# score ({p.metric} metric{dirs}) = {float(self.score[i]):.10e} {Metric(p.metric).units}; "
                 f"max = {float(self.maximum[i]):.10e}; IK residual {float(self.ik_residual[i]):.1e} m.\n"
                 "# Joints are explicit: `dexmanip analyze` reproduces the sweep's numbers.\n"
             )
@@ -671,7 +671,7 @@ class SweepResult:
         """The top-k candidates as aligned text."""
         p = self.problem
         sym = {"velocity": "M_v", "angular": "M_w", "force": "M_f"}[p.metric]
-        cols = ["rank", "candidate", f"score [{UNITS[p.metric]}]", f"max {sym}", "max axis (world)", "isotropy"]
+        cols = ["rank", "candidate", f"score [{Metric(p.metric).units}]", f"max {sym}", "max axis (world)", "isotropy"]
         cols += [f"{c.name} (az, el) [deg]" for c in p.contacts]
         body = []
         for i in self.top(k):
@@ -738,8 +738,8 @@ def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> Swee
     if hand.nq != hand.nv:
         raise ConfigurationError(f"sweeps need n_q == n_v (revolute/prismatic joints); {hand.source} has not")
     kind, cmodel = p.metric, p.base.model
-    if kind not in METRICS:
-        raise DexmanipError(f"unknown metric {kind!r}; expected one of {', '.join(METRICS)}")
+    if kind not in Metric.choices():
+        raise DexmanipError(f"unknown metric {kind!r}; expected one of {', '.join(Metric.choices())}")
     contacts = p.contacts
     obj = p.obj
     p_ref = p.base_grasp.p_world_reference()

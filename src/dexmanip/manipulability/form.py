@@ -27,10 +27,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
-from .directions import normalize_directions
+from ..directions import normalize_directions
 
 #: Relative tolerance on singular values and eigenvalues below which they count as zero.
 RANK_RTOL = 1e-10
@@ -155,12 +156,29 @@ class Form:
         comp = _orth_complement(np.linalg.qr(coords)[0], self.reachable_dim)
         return self.basis @ comp
 
+    @classmethod
+    def well_conditioned(cls, C: np.ndarray, eigenvalues: np.ndarray, axes: np.ndarray) -> Form:
+        """A form reachable everywhere, with no free direction, from a cost C (d, d) already decomposed.
+
+        For the batched path of :mod:`dexmanip.manipulability.assembly`, which has checked that every
+        eigenvalue of C exceeds its ``FAST_RTOL`` times the largest: ``eigenvalues`` (ascending, d) and
+        ``axes`` (d, d, eigenvectors as columns) are kept, so :meth:`eig` costs nothing.
+        """
+        d = C.shape[0]
+        form = cls(basis=np.eye(d), cost_reduced=np.array(C, dtype=float), free=np.zeros((d, 0)))
+        form.__dict__["_eig"] = (np.array(eigenvalues, dtype=float), np.array(axes, dtype=float))
+        return form
+
     def eig(self) -> tuple[np.ndarray, np.ndarray]:
         """Eigenvalues (ascending, k) and world-coordinate eigenvectors (d, k) of the cost on R.
 
         Free directions come first with eigenvalue exactly 0; the others are the eigen-decomposition of
-        the cost restricted to the rest of R, without any thresholding.
+        the cost restricted to the rest of R, without any thresholding. Computed once per form.
         """
+        return self._eig
+
+    @cached_property
+    def _eig(self) -> tuple[np.ndarray, np.ndarray]:
         if self.reachable_dim == 0:
             return np.zeros(0), np.zeros((self.dim, 0))
         Bc = self._costly_basis()
@@ -354,12 +372,23 @@ def _tidy(span: np.ndarray) -> np.ndarray:
     return span[:, 0]
 
 
+def canonical_signs(V: np.ndarray) -> np.ndarray:
+    """Flip axes (..., d) so that the last entry of magnitude > 1e-12 (z, else y, else x) is positive.
+
+    Entries below 1e-12 in magnitude become exactly 0 and axes are renormalised; NaN rows stay NaN. Since
+    M(p) = M(-p), this picks one of the two unit vectors of an axis, the same way everywhere.
+    """
+    V = np.asarray(V, dtype=float)
+    V = np.where(np.abs(V) < 1e-12, 0.0, V)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        V = V / np.linalg.norm(V, axis=-1, keepdims=True)
+    big = np.abs(V) > 1e-12
+    last = V.shape[-1] - 1 - np.argmax(big[..., ::-1], axis=-1)
+    sign = np.sign(np.take_along_axis(V, last[..., None], axis=-1))
+    sign = np.where(sign == 0, 1.0, sign)
+    return V * sign + 0.0  # + 0.0: no negative zeros
+
+
 def _canonical_sign(v: np.ndarray) -> np.ndarray:
-    """Flip an axis so that its last non-zero entry (z, else y, else x) is positive."""
-    v = np.asarray(v, dtype=float)
-    v = np.where(np.abs(v) < 1e-12, 0.0, v)
-    v = v / np.linalg.norm(v)
-    for i in range(v.shape[0] - 1, -1, -1):
-        if abs(v[i]) > 1e-12:
-            return (v if v[i] > 0 else -v) + 0.0  # + 0.0: no negative zeros
-    return v
+    """One axis through :func:`canonical_signs`."""
+    return canonical_signs(np.asarray(v, dtype=float))

@@ -1,0 +1,446 @@
+"""The one metric assembly: from contact Jacobians to directional metrics, for N postures at once.
+
+Every command (``analyze``, ``compare``, ``sweep``, ``optimize``) computes its metrics here; nothing else
+assembles a metric.
+
+Step 1, constraints (:func:`metric_constraints`). For each posture, contact i contributes rows to the
+constraint ``A q_dot = S u`` that ties the joint motion to the object quantity u (see
+:mod:`dexmanip.manipulability.form`). With J_i the ``LOCAL_WORLD_ALIGNED`` Jacobian (6, n) of the contact
+point welded to its link, r_i the vector from the reference point A to the contact [m] and n_i the
+object's outward normal (world axes):
+
+- paper model: velocity A_i = J_iCv = J_iv + [r_i x] J_iw, S_i = I_3; angular A_i = J_iw, S_i = I_3;
+  force A_i = J_iv, S_i = I_3, dualised (each contact force adds to the resultant, G_if = I);
+- standard models (hard / soft finger, complete): A_i = H_i J_i, S_i = H_i G_i with H_i the model's
+  constraint rows and G_i = [[I, [r_i x]^T], [0, I]] (the 6-D twist u = [v; w] at A), then the metric's
+  half of the twist form: the slice (``pure``) or the projection (``free``, a Schur complement) onto v
+  for velocity and force, onto w for angular; force is the dual of the velocity form.
+
+Step 2, forms (:func:`constraint_cost`, :func:`finish`). The cost Q = S^T (A A^T)^{-1} S is computed
+for all postures at once from one batched SVD of A. A posture whose A is well conditioned (every singular
+value above ``FAST_RTOL`` times the largest) and whose reduced 3 x 3 cost is too takes this batched path;
+every other posture takes the exact path of :class:`~dexmanip.manipulability.form.Form` (explicit
+reachable subspace, no thresholded eigenvalue), posture by posture. Both paths give the same numbers where
+both apply (``tests/test_assembly.py``).
+
+Joint couplings enter through the Jacobians: pass J B (the Jacobian in the hand's independent
+coordinates z, ``q = q0 + B z``) and every metric is that of the coupled hand.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..vocabulary import ContactModel, Coupling, Metric
+from .form import RANK_RTOL, Ellipsoid, Extrema, Form, canonical_signs, extrema
+
+#: A posture takes the batched path when its smallest singular value (and its reduced cost's smallest
+#: eigenvalue) exceeds FAST_RTOL times the largest; otherwise the exact ``Form`` path decides ranks.
+FAST_RTOL = 1e3 * RANK_RTOL
+_V = slice(0, 3)
+_W = slice(3, 6)
+_E_V = np.vstack([np.eye(3), np.zeros((3, 3))])
+_E_W = np.vstack([np.zeros((3, 3)), np.eye(3)])
+
+
+def skew_batch(r: np.ndarray) -> np.ndarray:
+    """[r x] for vectors of shape (..., 3): matrices (..., 3, 3) with [r x] a = r x a."""
+    r = np.asarray(r, dtype=float)
+    K = np.zeros((*r.shape[:-1], 3, 3))
+    K[..., 0, 1], K[..., 0, 2] = -r[..., 2], r[..., 1]
+    K[..., 1, 0], K[..., 1, 2] = r[..., 2], -r[..., 0]
+    K[..., 2, 0], K[..., 2, 1] = -r[..., 1], r[..., 0]
+    return K
+
+
+def shift_jacobian(J: np.ndarray, r_from_to: np.ndarray) -> np.ndarray:
+    """The Jacobian (..., 6, n) of the point ``to`` rigidly attached to the body whose point ``from`` has J.
+
+    J_to = [J_v + [r x] J_w; J_w] with r from ``from`` to ``to`` [m] in world axes (``LOCAL_WORLD_ALIGNED``
+    rows [v; w]): v_to = v_from + w x r. Used to weld a contact point to a link frame, and to take the
+    object twist at the reference point A (J_iC = G_i^{-1} J_i).
+    """
+    J = np.asarray(J, dtype=float)
+    out = J.copy()
+    out[..., :3, :] = J[..., :3, :] - skew_batch(r_from_to) @ J[..., 3:, :]
+    return out
+
+
+def constraint_rows(model: ContactModel, normals_world: np.ndarray) -> np.ndarray:
+    """Rows H (..., c, 6) selecting the constrained components of a contact twist [v; w].
+
+    ``hard_finger``: [I 0] (c = 3); ``soft_finger``: [I 0; 0 n^T] (c = 4); ``complete``: I_6. The paper
+    model has no rows of its own (its metrics are assembled separately, see the module docstring).
+    """
+    n = np.asarray(normals_world, dtype=float)
+    lead = n.shape[:-1]
+    if model is ContactModel.HARD_FINGER:
+        return np.broadcast_to(np.hstack([np.eye(3), np.zeros((3, 3))]), (*lead, 3, 6)).copy()
+    if model is ContactModel.SOFT_FINGER:
+        H = np.zeros((*lead, 4, 6))
+        H[..., :3, :3] = np.eye(3)
+        H[..., 3, 3:] = n / np.linalg.norm(n, axis=-1, keepdims=True)
+        return H
+    if model is ContactModel.COMPLETE:
+        return np.broadcast_to(np.eye(6), (*lead, 6, 6)).copy()
+    raise ValueError(f"no constraint rows for contact model {model!r}")
+
+
+def contact_twist_maps(r_ref_contacts: np.ndarray) -> np.ndarray:
+    """G_i = [[I, [r_i x]^T], [0, I]] (..., 6, 6): object twist at A -> object twist at C_i = A + r_i."""
+    r = np.asarray(r_ref_contacts, dtype=float)
+    G = np.broadcast_to(np.eye(6), (*r.shape[:-1], 6, 6)).copy()
+    G[..., :3, 3:] = np.swapaxes(skew_batch(r), -1, -2)
+    return G
+
+
+def grasp_matrix(r_ref_contacts: np.ndarray, normals_world: np.ndarray, model: ContactModel) -> np.ndarray:
+    """Grasp matrix G (..., 6, c k) of a standard model: contact force components -> wrench [f; m] at A.
+
+    Column block i is (H_i G_i)^T: G^T u_A = H t stacks the constrained components of every contact twist.
+    """
+    H = constraint_rows(model, normals_world)  # (..., k, c, 6)
+    blocks = H @ contact_twist_maps(r_ref_contacts)  # (..., k, c, 6)
+    k, c = blocks.shape[-3], blocks.shape[-2]
+    return np.swapaxes(blocks.reshape(*blocks.shape[:-3], k * c, 6), -1, -2)
+
+
+# ---------------------------------------------------------------------- step 1: constraints
+def metric_constraints(
+    metric: Metric,
+    model: ContactModel,
+    J_contacts: np.ndarray,
+    r_ref_contacts: np.ndarray,
+    normals_world: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The constraint ``A q_dot = S u`` of a metric, stacked over contacts in their order.
+
+    Parameters
+    ----------
+    metric, model
+        Which metric, under which contact model (see the module docstring).
+    J_contacts
+        Contact-point Jacobians, ``LOCAL_WORLD_ALIGNED``, shape (..., k, 6, n) (n: joints, or independent
+        coordinates z when the caller passed J B).
+    r_ref_contacts
+        Vectors from the reference point A to each contact [m], world axes, shape (..., k, 3).
+    normals_world
+        Object's outward unit normal at each contact, world axes, shape (..., k, 3).
+
+    Returns
+    -------
+    A, S
+        Shapes (..., m, n) and (..., m, d): d = 3 under the paper model, 6 (the twist [v; w] at A)
+        under a standard model.
+    """
+    J = np.asarray(J_contacts, dtype=float)
+    *lead, k, _, n = J.shape
+    if model is ContactModel.PAPER:
+        if metric is Metric.VELOCITY:
+            rows = shift_jacobian(J, -np.asarray(r_ref_contacts, float))[..., :3, :]  # J_iCv
+        elif metric is Metric.ANGULAR:
+            rows = J[..., 3:, :]
+        else:
+            rows = J[..., :3, :]
+        S = np.broadcast_to(np.tile(np.eye(3), (k, 1)), (*lead, 3 * k, 3))
+        return rows.reshape(*lead, 3 * k, n), S
+    H = constraint_rows(model, normals_world)  # (..., k, c, 6)
+    c = H.shape[-2]
+    A = (H @ J).reshape(*lead, k * c, n)
+    S = (H @ contact_twist_maps(r_ref_contacts)).reshape(*lead, k * c, 6)
+    return A, S
+
+
+# ---------------------------------------------------------------------- step 2: forms
+def constraint_cost(A: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Q = S^T (A A^T)^{-1} S for N postures from one batched SVD of A, and where it is well conditioned.
+
+    Parameters
+    ----------
+    A, S
+        Shapes (N, m, n) and (N, m, d).
+
+    Returns
+    -------
+    Q, fast
+        Q (N, d, d) (NaN where A is rank deficient or ill conditioned) and the mask of postures whose A has
+        full row rank with s_min > ``FAST_RTOL`` s_max. The others need the exact path.
+    """
+    A = np.asarray(A, dtype=float)
+    S = np.asarray(S, dtype=float)
+    N, m, n = A.shape
+    d = S.shape[-1]
+    if m == 0 or m > n:
+        return np.full((N, d, d), np.nan), np.zeros(N, dtype=bool)
+    U, s, _ = np.linalg.svd(A, full_matrices=False)
+    fast = s[:, -1] > FAST_RTOL * s[:, 0]
+    W = np.swapaxes(U, 1, 2) @ S / np.where(fast[:, None], s, 1.0)[:, :, None]
+    Q = np.swapaxes(W, 1, 2) @ W
+    Q = 0.5 * (Q + np.swapaxes(Q, 1, 2))
+    Q[~fast] = np.nan
+    return Q, fast
+
+
+def _well_conditioned(w: np.ndarray) -> np.ndarray:
+    """Rows of ascending eigenvalues (N, d) whose smallest exceeds FAST_RTOL times the largest."""
+    return w[:, 0] > FAST_RTOL * w[:, -1]
+
+
+def _exact_form(metric: Metric, model: ContactModel, coupling: Coupling, A: np.ndarray, S: np.ndarray) -> Form:
+    """The metric's form of one posture through :class:`Form` (explicit subspaces)."""
+    form = Form.from_constraints(A, S)
+    if model is not ContactModel.PAPER:
+        E = _E_W if metric is Metric.ANGULAR else _E_V
+        form = form.slice(E) if coupling is Coupling.PURE else form.project(E)
+    return form.dual() if metric is Metric.FORCE else form
+
+
+@dataclass(frozen=True)
+class MetricBatch:
+    """One directional metric at N postures: its 3 x 3 cost where batched, exact forms elsewhere.
+
+    M(p) = 1 / (p^T C p) on the reachable subspace (0 outside it, inf along a free direction).
+
+    Attributes
+    ----------
+    metric
+        Which metric.
+    cost
+        C (N, 3, 3) of the batched postures (NaN on the exact ones): J_Cv [m^-2], J_Cw [1] or J_Cf [m^2].
+    batched
+        (N,) True where ``cost`` holds the metric; False where ``exact_forms`` does.
+    eigenvalues, axes
+        Ascending eigenvalues (N, 3) of ``cost`` and their unit eigenvectors (N, 3, 3) as columns (NaN on
+        the exact postures).
+    exact_forms
+        The :class:`Form` of each posture taken by the exact path, by posture index.
+    maximum, max_axis, minimum, min_axis, isotropy, reachable_dim
+        Problem 1 at every posture: max M along ``max_axis`` (N, 3), min M along ``min_axis``, M_min / M_max
+        and the dimension of the reachable subspace. Axes have the canonical sign of
+        :func:`~dexmanip.manipulability.form.extrema` (M(p) = M(-p)).
+    """
+
+    metric: Metric
+    cost: np.ndarray
+    batched: np.ndarray
+    eigenvalues: np.ndarray
+    axes: np.ndarray
+    exact_forms: dict[int, Form]
+    maximum: np.ndarray
+    max_axis: np.ndarray
+    minimum: np.ndarray
+    min_axis: np.ndarray
+    isotropy: np.ndarray
+    reachable_dim: np.ndarray
+    _forms: dict[int, Form] = field(default_factory=dict, repr=False, compare=False)
+
+    def __len__(self) -> int:
+        return int(self.batched.shape[0])
+
+    @property
+    def n_exact(self) -> int:
+        """How many postures took the exact path."""
+        return len(self.exact_forms)
+
+    def form(self, i: int) -> Form:
+        """The exact :class:`Form` of posture i (built from the batched cost when i was batched)."""
+        if i in self.exact_forms:
+            return self.exact_forms[i]
+        if i not in self._forms:
+            self._forms[i] = Form.well_conditioned(self.cost[i], self.eigenvalues[i], self.axes[i])
+        return self._forms[i]
+
+    def values(self, directions: np.ndarray | Sequence[float]) -> np.ndarray:
+        """M along unit directions (m, 3) [or (3,)] at every posture: shape (N, m) [or (N,)]."""
+        from ..directions import normalize_directions
+
+        p = normalize_directions(directions, 3)
+        single = p.ndim == 1
+        P = p.reshape(-1, 3)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = 1.0 / np.einsum("ji,nik,jk->nj", P, self.cost, P)
+        for i, form in self.exact_forms.items():
+            with np.errstate(over="ignore"):
+                out[i] = form.metric(P)
+        return out[:, 0] if single else out
+
+
+def finish(
+    metric: Metric,
+    model: ContactModel,
+    coupling: Coupling,
+    Q: np.ndarray,
+    fast: np.ndarray,
+    exact_constraints: Callable[[int], tuple[np.ndarray, np.ndarray]],
+) -> MetricBatch:
+    """From the unreduced costs Q (N, d, d) to the metric at every posture.
+
+    The batched postures are reduced in closed form (paper: Q itself; pure: the block Q_vv or Q_ww; free:
+    the Schur complement Q_vv - Q_vw Q_ww^{-1} Q_wv; force: the inverse of the velocity cost) and
+    eigen-decomposed together; a posture whose reduced cost is ill conditioned joins the exact path, which
+    rebuilds its :class:`Form` from ``exact_constraints(i) -> (A, S)``.
+    """
+    fast = np.array(fast, dtype=bool)
+    if model is ContactModel.PAPER:
+        C = Q
+    else:
+        keep, other = (_W, _V) if metric is Metric.ANGULAR else (_V, _W)
+        C = Q[:, keep, keep]
+        if coupling is Coupling.FREE:
+            Qoo = np.where(fast[:, None, None], Q[:, other, other], np.eye(3))
+            w_o = np.linalg.eigvalsh(Qoo)
+            fast &= _well_conditioned(w_o)
+            Qko = Q[:, keep, other]
+            X = np.linalg.solve(np.where(fast[:, None, None], Qoo, np.eye(3)), np.swapaxes(Qko, 1, 2))
+            C = C - Qko @ X
+    C = np.where(fast[:, None, None], 0.5 * (C + np.swapaxes(C, 1, 2)), np.eye(3))
+    w, V = np.linalg.eigh(C)
+    fast &= _well_conditioned(w)
+    if metric is Metric.FORCE:  # the dual: cost C^{-1}, eigenvalues 1 / w in reverse order, same axes
+        w, V = 1.0 / w[:, ::-1], V[:, :, ::-1]
+        C = V @ (w[:, :, None] * np.swapaxes(V, 1, 2))
+    cost = np.where(fast[:, None, None], C, np.nan)
+    w = np.where(fast[:, None], w, np.nan)
+    V = np.where(fast[:, None, None], V, np.nan)
+    with np.errstate(invalid="ignore"):
+        maximum = 1.0 / w[:, 0]
+        minimum = 1.0 / w[:, 2]
+        isotropy = w[:, 0] / w[:, 2]
+    max_axis = canonical_signs(V[:, :, 0])
+    min_axis = canonical_signs(V[:, :, 2])
+    reachable = np.where(fast, 3, 0)
+    exact: dict[int, Form] = {}
+    for i in np.flatnonzero(~fast):
+        form = _exact_form(metric, model, coupling, *exact_constraints(int(i)))
+        exact[int(i)] = form
+        ex = extrema(form)
+        maximum[i], minimum[i] = ex.max, ex.min
+        max_axis[i], min_axis[i] = ex.max_axis, ex.min_axis
+        isotropy[i] = form.ellipsoid().isotropy
+        reachable[i] = form.reachable_dim
+    return MetricBatch(
+        metric=metric,
+        cost=cost,
+        batched=fast,
+        eigenvalues=w,
+        axes=V,
+        exact_forms=exact,
+        maximum=maximum,
+        max_axis=max_axis,
+        minimum=minimum,
+        min_axis=min_axis,
+        isotropy=isotropy,
+        reachable_dim=reachable,
+    )
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """The metrics of N postures of one grasp set-up (contact model, coupling, reference point).
+
+    Attributes
+    ----------
+    model, coupling
+        Contact model and coupling (``coupling`` is None under the paper model).
+    metrics
+        The requested metrics, by :class:`~dexmanip.vocabulary.Metric`.
+    twist_cost, twist_batched
+        Under a standard model, the 6-D twist form Q = G (J J^T)^{-1} G^T (N, 6, 6) [v; w] at A and where
+        it was batched (None under the paper model).
+    twist_constraints
+        ``i -> (A, S)`` of the twist form (standard models): the exact path's input.
+    """
+
+    model: ContactModel
+    coupling: Coupling | None
+    metrics: dict[Metric, MetricBatch]
+    twist_cost: np.ndarray | None = None
+    twist_batched: np.ndarray | None = None
+    twist_constraints: Callable[[int], tuple[np.ndarray, np.ndarray]] | None = field(default=None, repr=False)
+
+    def __getitem__(self, metric: Metric | str) -> MetricBatch:
+        return self.metrics[Metric.parse(metric, "metric")]  # type: ignore[index]
+
+    def twist_form(self, i: int) -> Form | None:
+        """The exact 6-D twist form of posture i (standard models; None under the paper model)."""
+        if self.twist_cost is None or self.twist_batched is None or self.twist_constraints is None:
+            return None
+        if self.twist_batched[i]:
+            return Form(basis=np.eye(6), cost_reduced=self.twist_cost[i])
+        return Form.from_constraints(*self.twist_constraints(i))
+
+
+def assemble(
+    J_contacts: np.ndarray,
+    r_ref_contacts: np.ndarray,
+    normals_world: np.ndarray,
+    *,
+    model: ContactModel | str = ContactModel.PAPER,
+    coupling: Coupling | str = Coupling.PURE,
+    metrics: Sequence[Metric | str] = tuple(Metric),
+) -> Assembly:
+    """Every requested metric at N postures: the one assembly behind analyze, compare, sweep and optimize.
+
+    Parameters
+    ----------
+    J_contacts
+        Contact-point Jacobians in ``LOCAL_WORLD_ALIGNED``, shape (N, k, 6, n) or (k, 6, n) for one posture.
+    r_ref_contacts
+        From the reference point A to each contact [m], world axes, (N, k, 3) or (k, 3).
+    normals_world
+        Object's outward unit normals at the contacts, world axes, (N, k, 3) or (k, 3).
+    model, coupling
+        Contact model and, for the standard models, ``pure`` or ``free`` (see the module docstring).
+    metrics
+        Which metrics to compute.
+    """
+    model = ContactModel.parse(model, "contact model")  # type: ignore[assignment]
+    coupling = Coupling.parse(coupling, "coupling")  # type: ignore[assignment]
+    assert isinstance(model, ContactModel) and isinstance(coupling, Coupling)
+    J = np.asarray(J_contacts, dtype=float)
+    r = np.asarray(r_ref_contacts, dtype=float)
+    nrm = np.asarray(normals_world, dtype=float)
+    if J.ndim == 3:
+        J, r, nrm = J[None], r[None], nrm[None]
+    wanted = [Metric.parse(m, "metric") for m in metrics]
+    out: dict[Metric, MetricBatch] = {}
+    if model is ContactModel.PAPER:
+        for m in wanted:
+            assert isinstance(m, Metric)
+            A, S = metric_constraints(m, model, J, r, nrm)
+            Q, fast = constraint_cost(A, S)
+            out[m] = finish(m, model, coupling, Q, fast, lambda i, A=A, S=S: (A[i], S[i]))
+        return Assembly(model=model, coupling=None, metrics=out)
+    A, S = metric_constraints(Metric.VELOCITY, model, J, r, nrm)
+    Q, fast = constraint_cost(A, S)
+
+    def rows(i: int) -> tuple[np.ndarray, np.ndarray]:
+        return A[i], S[i]
+
+    for m in wanted:
+        assert isinstance(m, Metric)
+        out[m] = finish(m, model, coupling, Q, fast, rows)
+    return Assembly(
+        model=model, coupling=coupling, metrics=out, twist_cost=Q, twist_batched=fast, twist_constraints=rows
+    )
+
+
+__all__ = [
+    "FAST_RTOL",
+    "Assembly",
+    "Ellipsoid",
+    "Extrema",
+    "MetricBatch",
+    "assemble",
+    "constraint_cost",
+    "constraint_rows",
+    "contact_twist_maps",
+    "finish",
+    "grasp_matrix",
+    "metric_constraints",
+    "shift_jacobian",
+    "skew_batch",
+]

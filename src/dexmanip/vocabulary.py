@@ -1,0 +1,191 @@
+"""The words dexmanip uses, named once: metrics, contact models, couplings, statuses, object shapes.
+
+Every table, label, JSON key and CLI choice reads from these enums. Each member is a ``str`` (its value
+is what files and the command line say), so ``Metric("velocity") is Metric.VELOCITY`` and members compare
+equal to their values.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+
+class _Word(str, Enum):
+    """A vocabulary word: a str enum whose value is its spelling in files and on the command line."""
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+    @classmethod
+    def parse(cls, value: object, what: str | None = None) -> _Word:
+        """The member spelled ``value``; raises ``ConfigurationError`` listing the valid spellings."""
+        if isinstance(value, cls):
+            return value
+        try:
+            return cls(value)
+        except ValueError:
+            from .errors import ConfigurationError
+
+            raise ConfigurationError(
+                f"{what or cls.__name__} {value!r} unknown; expected one of {', '.join(cls.choices())}"
+            ) from None
+
+    @classmethod
+    def choices(cls) -> list[str]:
+        """Every valid spelling, in declaration order."""
+        return [m.value for m in cls]
+
+
+class Metric(_Word):
+    """A directional manipulability metric.
+
+    ``VELOCITY``: M_v(p) = squared object speed along p per squared joint-speed norm [m^2 per (rad/s)^2].
+    ``ANGULAR``: M_w(k) = squared angular speed about k per squared joint-speed norm [dimensionless].
+    ``FORCE``: M_f(p) = squared resultant force along p per squared joint-torque norm [N^2/(N m)^2 = m^-2].
+    """
+
+    VELOCITY = "velocity"
+    ANGULAR = "angular"
+    FORCE = "force"
+
+    @property
+    def symbol(self) -> str:
+        """Short symbol: M_v, M_w or M_f."""
+        return {"velocity": "M_v", "angular": "M_w", "force": "M_f"}[self.value]
+
+    @property
+    def argument(self) -> str:
+        """The direction's letter in the paper: p for translations and forces, k for rotations."""
+        return "k" if self is Metric.ANGULAR else "p"
+
+    @property
+    def units(self) -> str:
+        """Units of the metric: m^2, 1 or m^-2."""
+        return {"velocity": "m^2", "angular": "1", "force": "m^-2"}[self.value]
+
+    @property
+    def semi_axis_units(self) -> str:
+        """Units of the ellipsoid's semi-axes (the square root of the metric's): m, 1 or m^-1."""
+        return {"velocity": "m", "angular": "1", "force": "m^-1"}[self.value]
+
+    @property
+    def matrix_name(self) -> str:
+        """The paper's name of the metric matrix: J_Cv, J_Cw or J_Cf."""
+        return {"velocity": "J_Cv", "angular": "J_Cw", "force": "J_Cf"}[self.value]
+
+    @property
+    def matrix_units(self) -> str:
+        """Units of the metric matrix (the inverse of the metric's): m^-2, 1 or m^2."""
+        return {"velocity": "m^-2", "angular": "1", "force": "m^2"}[self.value]
+
+    @property
+    def units_text(self) -> str:
+        """Units for prose: ``dimensionless`` for the angular metric."""
+        return "dimensionless" if self.units == "1" else self.units
+
+    @property
+    def description(self) -> str:
+        """One line: what the metric measures, with units."""
+        return {
+            "velocity": "M_v(p): squared CoM speed along p per squared joint-speed norm [m^2 per (rad/s)^2]",
+            "angular": "M_w(k): squared angular speed about k per squared joint-speed norm [dimensionless]",
+            "force": "M_f(p): squared resultant force along p per squared joint-torque norm [N^2/(N m)^2 = m^-2]",
+        }[self.value]
+
+    @property
+    def label(self) -> str:
+        """Axis label for plots and tables, e.g. ``M_v(p) [m^2]``."""
+        return f"{self.symbol}({self.argument}) [{self.units_text}]"
+
+
+class ContactModel(_Word):
+    """How a contact constrains the relative twist of finger and object.
+
+    ``PAPER``: the seed paper's model (the object moves rigidly with every fingertip frame, with separate
+    linear, angular and force ellipsoids); ``HARD_FINGER``: point contact with friction (3 linear rows);
+    ``SOFT_FINGER``: plus the torsion about the normal (4 rows); ``COMPLETE``: all 6 components.
+    """
+
+    PAPER = "paper"
+    HARD_FINGER = "hard_finger"
+    SOFT_FINGER = "soft_finger"
+    COMPLETE = "complete"
+
+    @property
+    def description(self) -> str:
+        """One line."""
+        return {
+            "paper": "the seed paper's model: the object turns and moves with every fingertip",
+            "hard_finger": "point contact with friction: 3 linear components constrained",
+            "soft_finger": "hard finger plus torsion about the contact normal: 4 components",
+            "complete": "welded contact: all 6 components constrained",
+        }[self.value]
+
+
+class Coupling(_Word):
+    """How the other half of the object's twist behaves in a standard contact model's metrics.
+
+    ``PURE``: pure translation (w = 0) for M_v, pure rotation for M_w (the slice of the twist form);
+    ``FREE``: the other half moves freely (the projection: a Schur complement). The paper model has
+    neither: it is reported as no coupling.
+    """
+
+    PURE = "pure"
+    FREE = "free"
+
+    @property
+    def description(self) -> str:
+        """One line."""
+        return {
+            "pure": "pure translation / pure rotation (the slice of the twist form)",
+            "free": "the other half of the twist moves freely (the Schur complement)",
+        }[self.value]
+
+
+class Status(_Word):
+    """The outcome for one grasp of a comparison, sweep, optimisation or study."""
+
+    OK = "ok"
+    SINGULAR = "singular"
+    COLLIDING = "colliding"
+    UNREACHABLE = "unreachable"
+    INVALID = "invalid"
+    FAILED = "failed"
+
+    @property
+    def description(self) -> str:
+        """One line."""
+        return {
+            "ok": "analysed and ranked",
+            "singular": "the metric is zero along the task direction (outside the reachable subspace)",
+            "colliding": "a finger enters the object or another finger beyond the tolerance",
+            "unreachable": "inverse kinematics cannot bring a contact onto the object",
+            "invalid": "the grasp could not be built (file, hand or field error)",
+            "failed": "an unexpected error while solving (the reason says which)",
+        }[self.value]
+
+
+class Shape(_Word):
+    """A grasped object's shape."""
+
+    SPHERE = "sphere"
+    BOX = "box"
+    CYLINDER = "cylinder"
+
+    @property
+    def description(self) -> str:
+        """One line with the parameters it takes."""
+        return {
+            "sphere": "sphere of radius r [m]",
+            "box": "box of edge lengths size = [x, y, z] [m]",
+            "cylinder": "cylinder of radius r and length l [m] along its z axis",
+        }[self.value]
+
+
+class OutputFormat(_Word):
+    """How a command prints its results."""
+
+    TABLE = "table"
+    MARKDOWN = "markdown"
+    CSV = "csv"
+    JSON = "json"
