@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -109,6 +110,14 @@ def grasp_matrix(r_ref_contacts: np.ndarray, normals_world: np.ndarray, model: C
 
 
 # ---------------------------------------------------------------------- step 1: constraints
+@lru_cache(maxsize=32)
+def _stacked_identity(k: int) -> np.ndarray:
+    """S = [I_3; ...; I_3] (3 k, 3), read-only (shared between calls)."""
+    S = np.tile(np.eye(3), (k, 1))
+    S.flags.writeable = False
+    return S
+
+
 def metric_constraints(
     metric: Metric,
     model: ContactModel,
@@ -134,7 +143,8 @@ def metric_constraints(
     -------
     A, S
         Shapes (..., m, n) and (..., m, d): d = 3 under the paper model, 6 (the twist [v; w] at A)
-        under a standard model.
+        under a standard model. Under the paper model S = [I; ...; I] is the same for every posture and
+        comes as one (m, d) array (it broadcasts).
     """
     J = np.asarray(J_contacts, dtype=float)
     *lead, k, _, n = J.shape
@@ -145,8 +155,7 @@ def metric_constraints(
             rows = J[..., 3:, :]
         else:
             rows = J[..., :3, :]
-        S = np.broadcast_to(np.tile(np.eye(3), (k, 1)), (*lead, 3 * k, 3))
-        return rows.reshape(*lead, 3 * k, n), S
+        return rows.reshape(*lead, 3 * k, n), _stacked_identity(k)
     H = constraint_rows(model, normals_world)  # (..., k, c, 6)
     c = H.shape[-2]
     A = (H @ J).reshape(*lead, k * c, n)
@@ -161,7 +170,7 @@ def constraint_cost(A: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarra
     Parameters
     ----------
     A, S
-        Shapes (N, m, n) and (N, m, d).
+        Shapes (N, m, n) and (N, m, d) (or (m, d), shared by every posture).
 
     Returns
     -------
@@ -169,18 +178,16 @@ def constraint_cost(A: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarra
         Q (N, d, d) (NaN where A is rank deficient or ill conditioned) and the mask of postures whose A has
         full row rank with s_min > ``FAST_RTOL`` s_max. The others need the exact path.
     """
-    A = np.asarray(A, dtype=float)
-    S = np.asarray(S, dtype=float)
     N, m, n = A.shape
     d = S.shape[-1]
     if m == 0 or m > n:
         return np.full((N, d, d), np.nan), np.zeros(N, dtype=bool)
     U, s, _ = np.linalg.svd(A, full_matrices=False)
     fast = s[:, -1] > FAST_RTOL * s[:, 0]
-    W = np.swapaxes(U, 1, 2) @ S / np.where(fast[:, None], s, 1.0)[:, :, None]
-    Q = np.swapaxes(W, 1, 2) @ W
-    Q = 0.5 * (Q + np.swapaxes(Q, 1, 2))
-    Q[~fast] = np.nan
+    W = (np.swapaxes(U, 1, 2) @ S) / np.where(fast[:, None], s, 1.0)[:, :, None]
+    Q = np.swapaxes(W, 1, 2) @ W  # W^T W is symmetric to rounding: eigh reads one triangle
+    if not fast.all():
+        Q[~fast] = np.nan
     return Q, fast
 
 
@@ -217,10 +224,10 @@ class MetricBatch:
         the exact postures).
     exact_forms
         The :class:`Form` of each posture taken by the exact path, by posture index.
-    maximum, max_axis, minimum, min_axis, isotropy, reachable_dim
-        Problem 1 at every posture: max M along ``max_axis`` (N, 3), min M along ``min_axis``, M_min / M_max
-        and the dimension of the reachable subspace. Axes have the canonical sign of
-        :func:`~dexmanip.manipulability.form.extrema` (M(p) = M(-p)).
+
+    Problem 1 at every posture (computed on first use): ``maximum`` along ``max_axis`` (N, 3), ``minimum``
+    along ``min_axis``, ``isotropy`` = M_min / M_max and ``reachable_dim``. Axes have the canonical sign of
+    :func:`~dexmanip.manipulability.form.extrema` (M(p) = M(-p)).
     """
 
     metric: Metric
@@ -229,13 +236,6 @@ class MetricBatch:
     eigenvalues: np.ndarray
     axes: np.ndarray
     exact_forms: dict[int, Form]
-    maximum: np.ndarray
-    max_axis: np.ndarray
-    minimum: np.ndarray
-    min_axis: np.ndarray
-    isotropy: np.ndarray
-    reachable_dim: np.ndarray
-    _forms: dict[int, Form] = field(default_factory=dict, repr=False, compare=False)
 
     def __len__(self) -> int:
         return int(self.batched.shape[0])
@@ -249,9 +249,7 @@ class MetricBatch:
         """The exact :class:`Form` of posture i (built from the batched cost when i was batched)."""
         if i in self.exact_forms:
             return self.exact_forms[i]
-        if i not in self._forms:
-            self._forms[i] = Form.well_conditioned(self.cost[i], self.eigenvalues[i], self.axes[i])
-        return self._forms[i]
+        return Form.well_conditioned(self.cost[i], self.eigenvalues[i], self.axes[i])
 
     def values(self, directions: np.ndarray | Sequence[float]) -> np.ndarray:
         """M along unit directions (m, 3) [or (3,)] at every posture: shape (N, m) [or (N,)]."""
@@ -260,12 +258,59 @@ class MetricBatch:
         p = normalize_directions(directions, 3)
         single = p.ndim == 1
         P = p.reshape(-1, 3)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            out = 1.0 / np.einsum("ji,nik,jk->nj", P, self.cost, P)
+        cost = np.einsum("ji,nik,jk->nj", P, np.where(self.batched[:, None, None], self.cost, np.eye(3)), P)
+        out = 1.0 / cost
         for i, form in self.exact_forms.items():
-            with np.errstate(over="ignore"):
-                out[i] = form.metric(P)
+            out[i] = form.metric(P)
         return out[:, 0] if single else out
+
+    @cached_property
+    def _problem1(self) -> tuple[np.ndarray, ...]:
+        fast = self.batched
+        w = np.where(fast[:, None], self.eigenvalues, 1.0)
+        maximum = np.where(fast, 1.0 / w[:, 0], np.nan)
+        minimum = np.where(fast, 1.0 / w[:, 2], np.nan)
+        isotropy = np.where(fast, w[:, 0] / w[:, 2], np.nan)
+        max_axis = canonical_signs(self.axes[:, :, 0])
+        min_axis = canonical_signs(self.axes[:, :, 2])
+        reachable = np.where(fast, 3, 0)
+        for i, form in self.exact_forms.items():
+            ex = extrema(form)
+            maximum[i], minimum[i] = ex.max, ex.min
+            max_axis[i], min_axis[i] = ex.max_axis, ex.min_axis
+            isotropy[i] = form.ellipsoid().isotropy
+            reachable[i] = form.reachable_dim
+        return maximum, max_axis, minimum, min_axis, isotropy, reachable
+
+    @property
+    def maximum(self) -> np.ndarray:
+        """max_p M(p) at each posture, (N,)."""
+        return self._problem1[0]
+
+    @property
+    def max_axis(self) -> np.ndarray:
+        """The best axis at each posture (world frame), (N, 3)."""
+        return self._problem1[1]
+
+    @property
+    def minimum(self) -> np.ndarray:
+        """min_p M(p) at each posture (0 when the reachable subspace is not the whole space), (N,)."""
+        return self._problem1[2]
+
+    @property
+    def min_axis(self) -> np.ndarray:
+        """The worst axis at each posture (world frame), (N, 3)."""
+        return self._problem1[3]
+
+    @property
+    def isotropy(self) -> np.ndarray:
+        """M_min / M_max in [0, 1] at each posture, (N,)."""
+        return self._problem1[4]
+
+    @property
+    def reachable_dim(self) -> np.ndarray:
+        """Dimension of the reachable subspace at each posture, (N,)."""
+        return self._problem1[5]
 
 
 def finish(
@@ -284,57 +329,30 @@ def finish(
     rebuilds its :class:`Form` from ``exact_constraints(i) -> (A, S)``.
     """
     fast = np.array(fast, dtype=bool)
+    eye = np.eye(3)
     if model is ContactModel.PAPER:
         C = Q
     else:
         keep, other = (_W, _V) if metric is Metric.ANGULAR else (_V, _W)
         C = Q[:, keep, keep]
         if coupling is Coupling.FREE:
-            Qoo = np.where(fast[:, None, None], Q[:, other, other], np.eye(3))
-            w_o = np.linalg.eigvalsh(Qoo)
-            fast &= _well_conditioned(w_o)
+            Qoo = np.where(fast[:, None, None], Q[:, other, other], eye)
+            fast &= _well_conditioned(np.linalg.eigvalsh(Qoo))
             Qko = Q[:, keep, other]
-            X = np.linalg.solve(np.where(fast[:, None, None], Qoo, np.eye(3)), np.swapaxes(Qko, 1, 2))
+            X = np.linalg.solve(np.where(fast[:, None, None], Qoo, eye), np.swapaxes(Qko, 1, 2))
             C = C - Qko @ X
-    C = np.where(fast[:, None, None], 0.5 * (C + np.swapaxes(C, 1, 2)), np.eye(3))
+    C = np.where(fast[:, None, None], 0.5 * (C + np.swapaxes(C, 1, 2)), eye)
     w, V = np.linalg.eigh(C)
     fast &= _well_conditioned(w)
     if metric is Metric.FORCE:  # the dual: cost C^{-1}, eigenvalues 1 / w in reverse order, same axes
         w, V = 1.0 / w[:, ::-1], V[:, :, ::-1]
         C = V @ (w[:, :, None] * np.swapaxes(V, 1, 2))
-    cost = np.where(fast[:, None, None], C, np.nan)
-    w = np.where(fast[:, None], w, np.nan)
-    V = np.where(fast[:, None, None], V, np.nan)
-    with np.errstate(invalid="ignore"):
-        maximum = 1.0 / w[:, 0]
-        minimum = 1.0 / w[:, 2]
-        isotropy = w[:, 0] / w[:, 2]
-    max_axis = canonical_signs(V[:, :, 0])
-    min_axis = canonical_signs(V[:, :, 2])
-    reachable = np.where(fast, 3, 0)
-    exact: dict[int, Form] = {}
-    for i in np.flatnonzero(~fast):
-        form = _exact_form(metric, model, coupling, *exact_constraints(int(i)))
-        exact[int(i)] = form
-        ex = extrema(form)
-        maximum[i], minimum[i] = ex.max, ex.min
-        max_axis[i], min_axis[i] = ex.max_axis, ex.min_axis
-        isotropy[i] = form.ellipsoid().isotropy
-        reachable[i] = form.reachable_dim
-    return MetricBatch(
-        metric=metric,
-        cost=cost,
-        batched=fast,
-        eigenvalues=w,
-        axes=V,
-        exact_forms=exact,
-        maximum=maximum,
-        max_axis=max_axis,
-        minimum=minimum,
-        min_axis=min_axis,
-        isotropy=isotropy,
-        reachable_dim=reachable,
-    )
+    if not fast.all():
+        C = np.where(fast[:, None, None], C, np.nan)
+        w = np.where(fast[:, None], w, np.nan)
+        V = np.where(fast[:, None, None], V, np.nan)
+    exact = {int(i): _exact_form(metric, model, coupling, *exact_constraints(int(i))) for i in np.flatnonzero(~fast)}
+    return MetricBatch(metric=metric, cost=C, batched=fast, eigenvalues=w, axes=V, exact_forms=exact)
 
 
 @dataclass(frozen=True)
@@ -412,7 +430,7 @@ def assemble(
             assert isinstance(m, Metric)
             A, S = metric_constraints(m, model, J, r, nrm)
             Q, fast = constraint_cost(A, S)
-            out[m] = finish(m, model, coupling, Q, fast, lambda i, A=A, S=S: (A[i], S[i]))
+            out[m] = finish(m, model, coupling, Q, fast, lambda i, A=A, S=S: (A[i], S if S.ndim == 2 else S[i]))
         return Assembly(model=model, coupling=None, metrics=out)
     A, S = metric_constraints(Metric.VELOCITY, model, J, r, nrm)
     Q, fast = constraint_cost(A, S)

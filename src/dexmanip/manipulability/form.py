@@ -110,7 +110,7 @@ class Form:
         r = int(np.sum(s > RANK_RTOL * max(smax, 1e-300)))
         Ur = u[:, :r]
         off_range = S - Ur @ (Ur.T @ S)  # component of S u outside range(A)
-        B = _null_space(off_range, float(np.linalg.norm(S, 2)))
+        B = _null_space(off_range, float(np.sqrt(np.sum(S * S))))  # Frobenius norm: the scale of S
         W = (Ur.T @ S @ B) / s[:r, None]
         cost = W.T @ W
         return cls(basis=B, cost_reduced=0.5 * (cost + cost.T))
@@ -252,11 +252,12 @@ class Form:
     def ellipsoid(self) -> Ellipsoid:
         """Principal axes and semi-axis lengths of {x : c(x) <= 1} (0 outside R, inf at zero cost)."""
         w, V = self.eig()
-        with np.errstate(divide="ignore"):
-            lengths = np.where(w > 0, 1.0 / np.sqrt(np.where(w > 0, w, 1.0)), np.inf)
-        comp = _orth_complement(self.basis, self.dim)
-        axes = np.hstack([V, comp])
-        lengths = np.concatenate([lengths, np.zeros(comp.shape[1])])
+        lengths = np.where(w > 0, 1.0 / np.sqrt(np.where(w > 0, w, 1.0)), np.inf)
+        if self.reachable_dim < self.dim:
+            comp = _orth_complement(self.basis, self.dim)
+            V = np.hstack([V, comp])
+            lengths = np.concatenate([lengths, np.zeros(comp.shape[1])])
+        axes = V
         order = np.argsort(-lengths, kind="stable")
         return Ellipsoid(axes=axes[:, order], semi_axes=lengths[order])
 
@@ -360,16 +361,19 @@ def extrema(form: Form) -> Extrema:
 
 
 def _tidy(span: np.ndarray) -> np.ndarray:
-    """A representative unit axis of a span: its member closest to a coordinate axis (z, y, x first)."""
+    """A representative unit axis of a span: its member closest to a coordinate axis (z, y, x first).
+
+    The projections of the coordinate axes e_i onto the span are the columns of P = span span^T; the last
+    one longer than 1e-6 (z before y before x) is taken.
+    """
     if span.shape[1] == 1:
         return span[:, 0]
-    d = span.shape[0]
-    for i in range(d - 1, -1, -1):
-        e = np.eye(d)[i]
-        proj = span @ (span.T @ e)
-        if np.linalg.norm(proj) > 1e-6:
-            return proj / np.linalg.norm(proj)
-    return span[:, 0]
+    P = span @ span.T
+    lengths = np.sqrt(np.sum(P * P, axis=0))
+    big = np.flatnonzero(lengths > 1e-6)
+    if big.size == 0:
+        return span[:, 0]
+    return P[:, big[-1]] / lengths[big[-1]]
 
 
 def canonical_signs(V: np.ndarray) -> np.ndarray:
@@ -380,15 +384,20 @@ def canonical_signs(V: np.ndarray) -> np.ndarray:
     """
     V = np.asarray(V, dtype=float)
     V = np.where(np.abs(V) < 1e-12, 0.0, V)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        V = V / np.linalg.norm(V, axis=-1, keepdims=True)
+    norm = np.sqrt(np.sum(V * V, axis=-1, keepdims=True))
+    V = np.divide(V, norm, out=np.full_like(V, np.nan), where=norm > 0)
     big = np.abs(V) > 1e-12
     last = V.shape[-1] - 1 - np.argmax(big[..., ::-1], axis=-1)
     sign = np.sign(np.take_along_axis(V, last[..., None], axis=-1))
-    sign = np.where(sign == 0, 1.0, sign)
-    return V * sign + 0.0  # + 0.0: no negative zeros
+    return V * np.where(sign == 0, 1.0, sign) + 0.0  # + 0.0: no negative zeros
 
 
 def _canonical_sign(v: np.ndarray) -> np.ndarray:
-    """One axis through :func:`canonical_signs`."""
-    return canonical_signs(np.asarray(v, dtype=float))
+    """One axis (d,), the rule of :func:`canonical_signs` (written for one short vector: no array calls)."""
+    vals = [0.0 if abs(x) < 1e-12 else float(x) for x in np.asarray(v, dtype=float).tolist()]
+    norm = sum(x * x for x in vals) ** 0.5
+    if norm == 0.0:
+        return np.array(vals)
+    vals = [x / norm for x in vals]
+    sign = next((1.0 if x > 0 else -1.0 for x in reversed(vals) if abs(x) > 1e-12), 1.0)
+    return np.array([x * sign + 0.0 for x in vals])
