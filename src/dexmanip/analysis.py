@@ -26,10 +26,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .directions import DirectionGrid, axis_angles, direction_grid
+from .errors import ConfigurationError
 from .formatting import json_matrix, json_number, json_vector
-from .grasp import ContactState, Grasp
+from .grasp import ContactState, Grasp, PlacedGrasp, place
 from .manipulability import Ellipsoid, Extrema, Form, extrema
-from .manipulability.assembly import assemble, constraint_rows, grasp_matrix, shift_jacobian
+from .manipulability.assembly import Assembly, assemble, constraint_rows, grasp_matrix, shift_jacobian
 from .vocabulary import ContactModel, Coupling, Metric
 
 
@@ -96,7 +97,7 @@ class GraspAnalysis:
     Attributes
     ----------
     grasp
-        The analysed grasp (hand, object, contacts, posture).
+        The analysed grasp, placed (hand, object, contacts, posture).
     model
         Contact model used.
     coupling
@@ -119,7 +120,7 @@ class GraspAnalysis:
         Everything the user should know (contacts off the surface, unreachable directions, ...).
     """
 
-    grasp: Grasp
+    grasp: PlacedGrasp
     model: ContactModel
     coupling: Coupling
     p_world_reference: np.ndarray
@@ -143,10 +144,10 @@ class GraspAnalysis:
     @property
     def q(self) -> np.ndarray:
         """Joint configuration [rad], shape (n_q,)."""
-        return self.grasp.configuration
+        return self.grasp.q
 
     @property
-    def contacts(self) -> list[ContactState]:
+    def contacts(self) -> tuple[ContactState, ...]:
         """Contacts at the grasp's posture."""
         return self.grasp.contact_states
 
@@ -186,6 +187,7 @@ class GraspAnalysis:
         out: dict[str, object] = {
             "name": g.name,
             "hand": g.hand.source,
+            "world_frame": "the hand model's world frame (for a fixed-base hand, its root link: the palm)",
             "model": str(self.model),
             "coupling": str(self.coupling) if self.model is not ContactModel.PAPER else None,
             "units": {"length": "m", "angle": "rad (deg where the key says so)", **{str(m): m.units for m in Metric}},
@@ -237,7 +239,7 @@ class GraspAnalysis:
 
 
 def analyze(
-    grasp: Grasp,
+    grasp: Grasp | PlacedGrasp,
     *,
     reference_point: str | Sequence[float] | np.ndarray | None = None,
     coupling: Coupling | str = Coupling.PURE,
@@ -249,14 +251,16 @@ def analyze(
     Parameters
     ----------
     grasp
-        The grasp.
+        The grasp; a :class:`~dexmanip.grasp.Grasp` is placed first (:func:`~dexmanip.grasp.place`).
     reference_point
         Override the grasp's reference point A: ``"com"`` or a point in the object frame [m].
     coupling
         ``"pure"`` or ``"free"``; standard contact models only (see the module docstring).
     """
     coupling = Coupling.parse(coupling, "coupling")  # type: ignore[assignment]
-    model = ContactModel.parse(grasp.model, "contact model")
+    if isinstance(grasp, Grasp):
+        grasp = place(grasp)
+    model = grasp.model
     p_ref = grasp.p_world_reference(reference_point)
     states = grasp.contact_states
     Js = grasp.contact_jacobians()
@@ -302,3 +306,84 @@ def analyze(
         Q=Q,
         warnings=tuple(warnings),
     )
+
+
+def contact_kinematics_many(
+    grasp: PlacedGrasp, configurations: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Contact-point Jacobians, positions and object normals at N postures, contacts fixed on their links.
+
+    Each contact stays at its point ``p_link`` of its link (where the placed grasp put it); the object and
+    the reference point stay where they are. One Pinocchio pass per posture (``computeJointJacobians``,
+    frame placements, one frame Jacobian per contact); the shift to the contact points is vectorised.
+
+    Returns
+    -------
+    J, p_world, normals
+        ``LOCAL_WORLD_ALIGNED`` Jacobians (N, k, 6, n_v), contact positions (N, k, 3) [m] and the object's
+        outward normals there (N, k, 3), world axes.
+    """
+    import pinocchio as pin
+
+    from .hand import LOCAL_WORLD_ALIGNED
+
+    hand = grasp.hand
+    Q = np.asarray(configurations, dtype=float)
+    if Q.ndim != 2 or Q.shape[1] != hand.nq:
+        raise ConfigurationError(f"configurations must have shape (N, {hand.nq}), got {Q.shape}")
+    if not np.all(np.isfinite(Q)):
+        raise ConfigurationError("configurations have non-finite entries")
+    model, data = hand.model, hand.model.createData()
+    fids = [hand.frame_id(s.contact.link) for s in grasp.contact_states]
+    p_link = np.stack([s.p_link for s in grasp.contact_states])  # (k, 3)
+    N, k, n = Q.shape[0], len(fids), hand.nv
+    J = np.empty((N, k, 6, n))
+    R = np.empty((N, k, 3, 3))
+    t = np.empty((N, k, 3))
+    for i in range(N):
+        pin.computeJointJacobians(model, data, Q[i])
+        pin.updateFramePlacements(model, data)
+        for c, fid in enumerate(fids):
+            J[i, c] = pin.getFrameJacobian(model, data, fid, LOCAL_WORLD_ALIGNED).reshape(6, n)
+            oMf = data.oMf[fid]
+            R[i, c] = oMf.rotation
+            t[i, c] = oMf.translation
+    r = np.einsum("nkij,kj->nki", R, p_link)  # frame origin -> contact point, world axes
+    J = shift_jacobian(J, r)
+    p_world = t + r
+    return J, p_world, grasp.obj.normals(p_world)
+
+
+def analyze_many(
+    grasp: Grasp | PlacedGrasp,
+    configurations: np.ndarray,
+    *,
+    metrics: Sequence[Metric | str] = (Metric.VELOCITY,),
+    coupling: Coupling | str = Coupling.PURE,
+    reference_point: str | Sequence[float] | np.ndarray | None = None,
+) -> Assembly:
+    """The metrics of a grasp at N postures at once (contacts fixed on their links): batched :func:`assemble`.
+
+    Parameters
+    ----------
+    grasp
+        The grasp (placed first if needed): its contacts, object, model and reference point.
+    configurations
+        Joint configurations (N, n_q) [rad].
+    metrics
+        Which metrics to compute.
+    coupling
+        ``pure`` or ``free`` (standard contact models).
+    reference_point
+        Override the grasp's reference point A (``"com"`` or a point in the object frame [m]).
+
+    Returns
+    -------
+    Assembly
+        ``result[Metric.VELOCITY]`` is a :class:`~dexmanip.manipulability.assembly.MetricBatch`: costs,
+        Problem 1 at every posture (``maximum``, ``max_axis``, ...) and ``values(directions)``.
+    """
+    placed = place(grasp) if isinstance(grasp, Grasp) else grasp
+    J, p_world, normals = contact_kinematics_many(placed, configurations)
+    r = p_world - placed.p_world_reference(reference_point)
+    return assemble(J, r, normals, model=placed.model, coupling=coupling, metrics=metrics)

@@ -1,36 +1,138 @@
-"""The ``dexmanip`` command line: a thin layer over the Python API.
+"""The ``dexmanip`` command line: a thin layer over the Python API (:mod:`dexmanip.api`).
 
-Every user error (:class:`dexmanip.DexmanipError`) becomes a one-line message on stderr and exit code 2.
+The same option means the same thing on every command: ``--model``, ``--coupling``, ``--task-direction``,
+``--metric``, ``--format``, ``-o FILE`` (one output file), ``--out-dir DIR`` (a folder of outputs),
+``--package-dir`` and ``--force``. Every user error (:class:`dexmanip.DexmanipError`) becomes a one-line
+message on stderr and exit code 2. Only click is imported to print ``--help``; each command imports what
+it needs.
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from functools import wraps
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
-
-from .errors import DexmanipError
 
 if TYPE_CHECKING:
     from .analysis import GraspAnalysis
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+# The vocabulary's spellings, repeated here so that `--help` imports click alone (tests/test_cli.py checks
+# that these equal dexmanip.vocabulary's choices).
+MODELS = ("paper", "hard_finger", "soft_finger", "complete")
+COUPLINGS = ("pure", "free")
+METRICS = ("velocity", "angular", "force")
+FORMATS = ("table", "markdown", "csv", "json")
+
 
 def _user_errors(func: F) -> F:
     @wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        from .errors import DexmanipError
+
         try:
             return func(*args, **kwargs)
         except DexmanipError as exc:
             message = " ".join(str(exc).split())  # one line, whatever the underlying parser printed
             click.echo(f"dexmanip: error: {message}", err=True)
             sys.exit(2)
+        except MemoryError:
+            click.echo("dexmanip: error: out of memory; reduce the problem size or raise no budget", err=True)
+            sys.exit(2)
+        except RecursionError:
+            click.echo("dexmanip: error: input nested too deeply", err=True)
+            sys.exit(2)
 
     return wrapper  # type: ignore[return-value]
+
+
+# ---------------------------------------------------------------------- shared options
+def _opt_model(f: F) -> F:
+    return click.option(
+        "--model",
+        type=click.Choice(MODELS),
+        default=None,
+        help="Contact model, overriding the file's: paper (the seed paper's), hard_finger, soft_finger, complete.",
+    )(f)
+
+
+def _opt_coupling(f: F) -> F:
+    return click.option(
+        "--coupling",
+        type=click.Choice(COUPLINGS),
+        default="pure",
+        show_default=True,
+        help="Standard models: pure translation/rotation (slice), or the other half of the twist free (Schur).",
+    )(f)
+
+
+def _opt_format(f: F) -> F:
+    return click.option(
+        "--format",
+        "fmt",
+        type=click.Choice(FORMATS),
+        default="table",
+        show_default=True,
+        help="How to print the results: aligned text, a Markdown table, CSV or JSON.",
+    )(f)
+
+
+def _opt_output(f: F) -> F:
+    return click.option(
+        "-o",
+        "--output",
+        type=click.Path(dir_okay=False),
+        default=None,
+        help="Write the output to this FILE (atomically; never over an input) instead of stdout.",
+    )(f)
+
+
+def _opt_force(f: F) -> F:
+    return click.option("--force", is_flag=True, help="Overwrite an existing output file that dexmanip did not write.")(
+        f
+    )
+
+
+def _opt_package_dir(f: F) -> F:
+    return click.option(
+        "--package-dir",
+        "package_dirs",
+        multiple=True,
+        type=click.Path(file_okay=False),
+        help="Folder holding ROS packages, for package:// paths (repeatable; ROS_PACKAGE_PATH is read too).",
+    )(f)
+
+
+def _opt_task_direction(multiple: bool = False) -> Callable[[F], F]:
+    def deco(f: F) -> F:
+        return click.option(
+            "--task-direction",
+            "task_direction",
+            nargs=3,
+            type=float,
+            multiple=multiple,
+            default=None,
+            metavar="X Y Z",
+            help="Task direction p in the world frame (normalised; not zero)"
+            + ("; repeat it for a path of directions (score: the smallest M over them)." if multiple else "."),
+        )(f)
+
+    return deco
+
+
+def _opt_metric(f: F) -> F:
+    return click.option(
+        "--metric",
+        "metric_kind",
+        type=click.Choice(METRICS),
+        default=None,
+        help="Metric to rank by, overriding the file's: velocity (M_v), angular (M_w) or force (M_f).",
+    )(f)
 
 
 def _parse_xacro_args(pairs: tuple[str, ...]) -> dict[str, str]:
@@ -43,113 +145,176 @@ def _parse_xacro_args(pairs: tuple[str, ...]) -> dict[str, str]:
     return out
 
 
+def _emit(text: str, output: str | None, inputs: Sequence[str], force: bool, what: str) -> None:
+    """Print ``text``, or write it atomically to ``output`` (never over an input file)."""
+    if output is None:
+        click.echo(text)
+        return
+    from .io.outputs import atomic_write
+
+    atomic_write(Path(output), text if text.endswith("\n") else text + "\n", inputs=inputs, force=force)
+    click.echo(f"{what} written to {output}", err=True)
+
+
+def _load_analysis(
+    path: str, model: str | None, coupling: str = "pure", package_dirs: Sequence[str] = ()
+) -> GraspAnalysis:
+    from .analysis import analyze
+    from .io.files import load_grasp
+
+    grasp = load_grasp(path, package_dirs=tuple(package_dirs), model=model)
+    return analyze(grasp, coupling=coupling)
+
+
+# ---------------------------------------------------------------------- commands
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="dexmanip")
 def cli() -> None:
-    """Directional manipulability of multi-fingered grasps (SI units, world = palm frame)."""
+    """Directional manipulability of multi-fingered grasps (SI units, world = the hand model's world frame)."""
 
 
 @cli.command()
 @click.argument("source")
-@click.option("--arg", "xacro_args", multiple=True, metavar="NAME=VALUE", help="xacro argument.")
+@click.option("--arg", "xacro_args", multiple=True, metavar="NAME=VALUE", help="xacro argument (repeatable).")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON (n_q, n_v, fingers, joints, frames).")
+@_opt_package_dir
 @_user_errors
-def info(source: str, xacro_args: tuple[str, ...]) -> None:
+def info(source: str, xacro_args: tuple[str, ...], as_json: bool, package_dirs: tuple[str, ...]) -> None:
     """Print a hand's joints (with limits), fingers with their tip frames, and frames.
 
     SOURCE is a built-in name (three_finger, allegro_right, allegro_left) or a .urdf/.xacro/.xml path.
     """
     from .hand import load_hand
 
-    hand = load_hand(source, xacro_args=_parse_xacro_args(xacro_args))
-    click.echo(hand.describe())
-
-
-_MODEL_CHOICE = click.Choice(["paper", "hard_finger", "soft_finger", "complete"])
-
-
-def _load_analysis(path: str, model: str | None, coupling: str = "pure") -> GraspAnalysis:
-    from .grasp import Grasp
-
-    overrides = {} if model is None else {"model": model}
-    return Grasp.from_file(path, **overrides).analyze(coupling=coupling)
-
-
-@cli.command()
-@click.argument("grasp_file", type=click.Path(dir_okay=False))
-@click.option("--json", "as_json", is_flag=True, help="Print plain JSON instead of the report.")
-@click.option("--model", type=_MODEL_CHOICE, default=None, help="Override the file's contact model.")
-@click.option(
-    "--coupling",
-    type=click.Choice(["pure", "free"]),
-    default="pure",
-    show_default=True,
-    help="Standard models: pure translation/rotation, or the other part free (Schur complement).",
-)
-@_user_errors
-def analyze(grasp_file: str, as_json: bool, model: str | None, coupling: str) -> None:
-    """Analyse a grasp file: matrices, directional metrics, optima, ellipsoids, warnings."""
-    import json
-
-    from .report import analysis_report
-
-    result = _load_analysis(grasp_file, model, coupling)
+    hand = load_hand(source, xacro_args=_parse_xacro_args(xacro_args), package_dirs=package_dirs)
     if as_json:
-        click.echo(json.dumps(result.to_dict(), indent=2))
+        import json
+
+        click.echo(json.dumps(hand.to_dict(), indent=2))
     else:
-        click.echo(analysis_report(result))
+        click.echo(hand.describe())
+
+
+@cli.command()
+@click.argument("grasp_file", type=click.Path(dir_okay=False))
+@_opt_model
+@_opt_coupling
+@click.option("--json", "as_json", is_flag=True, help="Same as --format json.")
+@_opt_format
+@_opt_output
+@_opt_force
+@_opt_package_dir
+@_user_errors
+def analyze(
+    grasp_file: str,
+    model: str | None,
+    coupling: str,
+    as_json: bool,
+    fmt: str,
+    output: str | None,
+    force: bool,
+    package_dirs: tuple[str, ...],
+) -> None:
+    """Analyse a grasp file: matrices, directional metrics, optima, ellipsoids, warnings."""
+    result = _load_analysis(grasp_file, model, coupling, package_dirs)
+    if as_json or fmt == "json":
+        import json
+
+        text = json.dumps(result.to_dict(), indent=2)
+    else:
+        from .report import analysis_report
+
+        text = analysis_report(result)
+    _emit(text, output, [grasp_file], force, "analysis")
 
 
 @cli.command()
 @click.argument("grasp_file", type=click.Path(dir_okay=False))
 @click.option(
+    "--task-direction",
     "--direction",
+    "direction",
     nargs=3,
     type=float,
     required=True,
     metavar="X Y Z",
-    help="Direction in the world frame (normalised; not zero).",
+    help="Direction p (or rotation axis k) in the world frame (normalised; not zero).",
 )
-@click.option("--model", type=_MODEL_CHOICE, default=None, help="Override the file's contact model.")
+@_opt_model
+@_opt_coupling
+@_opt_format
+@_opt_output
+@_opt_force
+@_opt_package_dir
 @_user_errors
-def metric(grasp_file: str, direction: tuple[float, float, float], model: str | None) -> None:
-    """Print M_v, M_w and M_f of a grasp along one direction."""
+def metric(
+    grasp_file: str,
+    direction: tuple[float, float, float],
+    model: str | None,
+    coupling: str,
+    fmt: str,
+    output: str | None,
+    force: bool,
+    package_dirs: tuple[str, ...],
+) -> None:
+    """Print M_v(p), M_w(k) and M_f(p) of a grasp along one direction."""
     from .directions import normalize_directions
-    from .report import metric_report
+    from .report import metric_report, metric_values
 
     p = normalize_directions(direction)
-    click.echo(metric_report(_load_analysis(grasp_file, model), p))
+    result = _load_analysis(grasp_file, model, coupling, package_dirs)
+    if fmt == "table":
+        text = metric_report(result, p)
+    else:
+        from .present import render_records
+
+        text = render_records(metric_values(result, p), fmt)
+    _emit(text, output, [grasp_file], force, "metrics")
 
 
 @cli.command()
 @click.option(
-    "--json-out",
+    "-o",
+    "--output",
     type=click.Path(dir_okay=False),
     default="out/reproduction.json",
     show_default=True,
     help="Where to write the JSON version of the table.",
 )
+@_opt_format
+@_opt_force
 @_user_errors
-def reproduce(json_out: str) -> None:
+def reproduce(output: str, fmt: str, force: bool) -> None:
     """The seed paper's S1/S2 table beside dexmanip's numbers, with the erratum for each difference."""
+    import json
+
+    from .io.outputs import atomic_write
     from .reproduce import reproduce_paper
 
     report = reproduce_paper()
-    click.echo(report.markdown())
-    report.write_json(json_out)
-    click.echo(f"\nJSON written to {json_out}")
+    if fmt == "json":
+        click.echo(json.dumps(report.to_dict(), indent=2))
+    else:
+        click.echo(report.markdown())
+    Path(output).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(Path(output), json.dumps(report.to_dict(), indent=2) + "\n", force=True)
+    click.echo(f"\nJSON written to {output}", err=fmt == "json")
 
 
 @cli.command()
 @click.argument("grasp_files", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option(
+    "-o",
+    "--output",
     "--html",
     "html_out",
     type=click.Path(dir_okay=False),
     default=None,
-    help="Write the scene as one standalone HTML file (opens in any browser, no server) and exit.",
+    help="Write the scene as one standalone HTML FILE (opens in any browser, no server) and exit.",
 )
 @click.option("--no-browser", is_flag=True, help="Do not open a web browser (headless server).")
-@click.option("--model", type=_MODEL_CHOICE, default=None, help="Override the files' contact model.")
+@_opt_model
+@_opt_coupling
 @click.option(
     "--scale",
     "fraction",
@@ -158,9 +323,18 @@ def reproduce(json_out: str) -> None:
     show_default=True,
     help="Display scale: each ellipsoid's longest finite semi-axis is drawn this many object sizes.",
 )
+@_opt_force
+@_opt_package_dir
 @_user_errors
 def view(
-    grasp_files: tuple[str, ...], html_out: str | None, no_browser: bool, model: str | None, fraction: float
+    grasp_files: tuple[str, ...],
+    html_out: str | None,
+    no_browser: bool,
+    model: str | None,
+    coupling: str,
+    fraction: float,
+    force: bool,
+    package_dirs: tuple[str, ...],
 ) -> None:
     """Show grasps in meshcat: hand, object, contacts, reference point, ellipsoids, best/worst axes.
 
@@ -170,9 +344,9 @@ def view(
 
     from .viz import export_html, show
 
-    results = [_load_analysis(path, model) for path in grasp_files]
+    results = [_load_analysis(path, model, coupling, package_dirs) for path in grasp_files]
     if html_out is not None:
-        info = export_html(results, html_out, fraction=fraction)
+        info = export_html(results, html_out, fraction=fraction, inputs=grasp_files, force=force)
         click.echo("\n".join(info.legend_lines()))
         click.echo(f"scene written to {html_out} (standalone: open it in any browser)")
         return
@@ -193,18 +367,55 @@ def view(
     click.echo("viewer stopped")
 
 
+#: Most grid points a plot may evaluate unless --max-grid-points raises it.
+MAX_GRID_POINTS = 4_000_000
+
+
 @cli.command()
 @click.argument("grasp_file", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Output PNG file.")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Output PNG FILE.")
 @click.option("--step", "step_deg", type=float, default=2.0, show_default=True, help="Grid step [deg].")
-@click.option("--dpi", type=int, default=100, show_default=True, help="Resolution of the PNG.")
-@click.option("--model", type=_MODEL_CHOICE, default=None, help="Override the file's contact model.")
+@click.option("--dpi", type=int, default=100, show_default=True, help="Resolution of the PNG [dots per inch].")
+@click.option(
+    "--max-grid-points",
+    type=int,
+    default=MAX_GRID_POINTS,
+    show_default=True,
+    help="Budget: the most (alpha, beta) grid points the plot may evaluate.",
+)
+@_opt_model
+@_opt_coupling
+@_opt_force
+@_opt_package_dir
 @_user_errors
-def plot(grasp_file: str, output: str, step_deg: float, dpi: int, model: str | None) -> None:
+def plot(
+    grasp_file: str,
+    output: str,
+    step_deg: float,
+    dpi: int,
+    max_grid_points: int,
+    model: str | None,
+    coupling: str,
+    force: bool,
+    package_dirs: tuple[str, ...],
+) -> None:
     """Plot M_v, M_f and M_w over (alpha, beta): 3-D surfaces and heat maps with the exact optimum."""
+    from .errors import ConfigurationError
+
+    if not (step_deg > 0) or step_deg > 90:
+        raise ConfigurationError(f"--step must be in (0, 90] degrees, got {step_deg}")
+    points = (180.0 / step_deg + 1) * (360.0 / step_deg + 1)
+    if points > max_grid_points:
+        raise ConfigurationError(
+            f"--step {step_deg} deg gives {points:.3g} grid points, over the budget of {max_grid_points}; "
+            "use a coarser step or raise --max-grid-points"
+        )
+    if not (10 <= dpi <= 1200):
+        raise ConfigurationError(f"--dpi must be within [10, 1200], got {dpi}")
     from .viz.plots import plot_surfaces
 
-    info = plot_surfaces(_load_analysis(grasp_file, model), output, step_deg=step_deg, dpi=dpi)
+    result = _load_analysis(grasp_file, model, coupling, package_dirs)
+    info = plot_surfaces(result, output, step_deg=step_deg, dpi=dpi, inputs=[grasp_file], force=force)
     width, height = info.size_px
     click.echo(f"surfaces written to {output} ({width} x {height} px)")
     for kind, (alpha, beta) in info.optimum_deg.items():
@@ -213,98 +424,122 @@ def plot(grasp_file: str, output: str, step_deg: float, dpi: int, model: str | N
             click.echo(f"    note: {note}")
 
 
-_METRIC_CHOICE = click.Choice(["velocity", "force", "angular"])
-
-
 @cli.command()
 @click.argument("comparison_file", type=click.Path(dir_okay=False))
-@click.option(
-    "--task-direction",
-    nargs=3,
-    type=float,
-    default=None,
-    metavar="X Y Z",
-    help="Task direction in the world frame (overrides the file's); rows are ranked by M along it.",
-)
-@click.option("--metric", "metric_kind", type=_METRIC_CHOICE, default=None, help="Override the file's metric.")
-@click.option(
-    "--format",
-    "fmt",
-    type=click.Choice(["table", "markdown", "csv", "json"]),
-    default="table",
-    show_default=True,
-)
-@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None, help="Write here instead of stdout.")
+@_opt_task_direction()
+@_opt_metric
+@_opt_coupling
+@_opt_format
+@_opt_output
+@_opt_force
+@_opt_package_dir
 @_user_errors
 def compare(
     comparison_file: str,
     task_direction: tuple[float, float, float] | None,
     metric_kind: str | None,
+    coupling: str,
     fmt: str,
     output: str | None,
+    force: bool,
+    package_dirs: tuple[str, ...],
 ) -> None:
     """Compare contact sets: one row per set (M along the task direction, maxima, isotropy, IK, status)."""
-    from pathlib import Path
+    from .api import compare as compare_sets
 
-    from .compare import run_comparison
-
-    result = run_comparison(comparison_file, task_direction=task_direction, metric=metric_kind)
-    text = result.render(fmt)
-    if output is None:
-        click.echo(text)
-    else:
-        Path(output).parent.mkdir(parents=True, exist_ok=True)
-        Path(output).write_text(text if text.endswith("\n") else text + "\n")
-        click.echo(f"comparison written to {output}", err=True)
+    result = compare_sets(
+        comparison_file,
+        task_direction=task_direction,
+        metric=metric_kind,
+        coupling=coupling,
+        package_dirs=package_dirs,
+    )
+    _emit(result.render(fmt), output, [comparison_file], force, "comparison")
 
 
 @cli.command()
 @click.argument("sweep_file", type=click.Path(dir_okay=False))
+@_opt_task_direction(multiple=True)
+@_opt_metric
+@_opt_coupling
+@click.option("--top-k", type=click.IntRange(min=0), default=None, help="How many best candidates to write.")
+@click.option("--seed", type=click.IntRange(min=0), default=None, help="Override the file's seed (samples, IK).")
 @click.option(
-    "--task-direction",
-    nargs=3,
-    type=float,
-    multiple=True,
-    metavar="X Y Z",
-    help="Task direction (world frame), overrides the file's; repeat it: the score is the smallest M over them.",
-)
-@click.option("--metric", "metric_kind", type=_METRIC_CHOICE, default=None, help="Override the file's metric.")
-@click.option("--top-k", type=int, default=None, help="How many best candidates to write as grasp files.")
-@click.option("--seed", type=int, default=None, help="Override the file's seed (random samples, IK restarts).")
-@click.option(
-    "-o",
     "--out-dir",
+    "-o",
+    "out_dir",
     type=click.Path(file_okay=False),
     default=None,
-    help="Folder for candidates.csv and the top-k grasp files [default: out/sweeps/<sweep name>].",
+    help="Folder for the candidate table, top-k grasp files and summary [default: out/sweeps/<sweep name>].",
+)
+@click.option(
+    "--table",
+    "table_format",
+    type=click.Choice(["parquet", "csv"]),
+    default="parquet",
+    show_default=True,
+    help="Candidate table format: Parquet (columnar, compact) or CSV.",
+)
+@_opt_format
+@click.option(
+    "--max-candidates",
+    type=click.IntRange(min=1),
+    default=2_000_000,
+    show_default=True,
+    help="Budget: the most candidates a sweep file may ask for.",
+)
+@click.option(
+    "--max-ik-restarts",
+    type=click.IntRange(min=0),
+    default=64,
+    show_default=True,
+    help="Budget: the most IK restarts a sweep file may ask for.",
 )
 @click.option("--no-progress", is_flag=True, help="No progress bar (it is shown only on a terminal anyway).")
+@_opt_force
+@_opt_package_dir
 @_user_errors
 def sweep(
     sweep_file: str,
     task_direction: tuple[tuple[float, float, float], ...],
     metric_kind: str | None,
+    coupling: str,
     top_k: int | None,
     seed: int | None,
     out_dir: str | None,
+    table_format: str,
+    fmt: str,
+    max_candidates: int,
+    max_ik_restarts: int,
     no_progress: bool,
+    force: bool,
+    package_dirs: tuple[str, ...],
 ) -> None:
-    """Sweep candidate contacts: IK, discard unreachable/colliding, rank, write CSV and top-k grasp files."""
-    from pathlib import Path
+    """Sweep candidate contacts: IK, discard unreachable/colliding, rank, write the table and top-k grasp files."""
+    import json
 
-    from .sweep import SweepProblem, solve_sweep
+    from .io.outputs import safe_name
+    from .io.sweeps import load_sweep
+    from .io.tables import sweep_summary, write_sweep
+    from .studies.sweep import solve_sweep
 
-    problem = SweepProblem.from_file(
+    problem = load_sweep(
         sweep_file,
+        max_candidates=max_candidates,
+        max_ik_restarts=max_ik_restarts,
+        coupling=coupling,
+        package_dirs=package_dirs,
         metric=metric_kind,
         task_direction=[list(d) for d in task_direction] or None,
         top_k=top_k,
         seed=seed,
     )
     result = solve_sweep(problem, progress=False if no_progress else None)
-    out = Path(out_dir) if out_dir is not None else Path("out") / "sweeps" / problem.name
-    csv_path = result.write_csv(out / "candidates.csv")
-    top = result.write_top_k(out)
+    out = Path(out_dir) if out_dir is not None else Path("out") / "sweeps" / safe_name(problem.name)
+    paths = write_sweep(result, out, fmt=table_format, top_k=top_k, inputs=(sweep_file,), force=force)
+    if fmt == "json":
+        click.echo(json.dumps({**sweep_summary(result), "files": [str(p) for p in paths]}, indent=2))
+        return
     click.echo(f"Sweep {problem.name!r}: {problem.metric} metric, hand {problem.hand.source}")
     if problem.task_directions is not None:
         dirs = ", ".join("[" + " ".join(f"{x:+.3f}" for x in d) + "]" for d in problem.task_directions)
@@ -312,13 +547,14 @@ def sweep(
     else:
         click.echo("no task direction: score = the metric's minimum over all directions")
     click.echo(result.summary.describe())
-    if len(top):
+    if len(result.top()):
         click.echo("")
         click.echo(result.table())
     click.echo("")
-    click.echo(f"all candidates: {csv_path}")
-    for path in top:
+    click.echo(f"all candidates: {paths[0]}")
+    for path in paths[1:-1]:
         click.echo(f"top grasp file: {path}")
+    click.echo(f"summary: {paths[-1]}")
 
 
 def main() -> None:

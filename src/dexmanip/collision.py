@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .hand import Finger, Hand
+from .hand import Finger
+from .hand.configuration import Configuration
 from .objects import GraspedObject
 
 #: Default penetration tolerance [m]: a finger whose centre line goes deeper than this is colliding.
@@ -71,25 +72,22 @@ class FingerClearance:
         return f"finger {self.finger!r}: clearance {self.clearance * 1e3:.3f} mm (segment {a} -> {b})"
 
 
-def chain_points(hand: Hand, finger: Finger) -> tuple[list[str], np.ndarray]:
-    """Names and world positions [m] of the origins along a finger's chain at the hand's current q.
+def chain_points(conf: Configuration, finger: Finger) -> tuple[list[str], np.ndarray]:
+    """Names and world positions [m] of the origins along a finger's chain at a configuration.
 
     Returns the origin of each joint of the finger, then of the tip frame: shape (n_joints + 1, 3). The
     palm (what the first joint hangs from) is not part of the finger, so an object resting on the palm
-    does not count as a finger penetrating it. Call :meth:`Hand.forward_kinematics` first.
+    does not count as a finger penetrating it.
     """
-    model, data = hand.model, hand.data
-    jids = [model.getJointId(n) for n in finger.joint_names]
     names = [*finger.joint_names, finger.tip_frame]
-    points = [*(data.oMi[j].translation for j in jids)]
-    points.append(data.oMf[hand.frame_id(finger.tip_frame)].translation)
+    points = [conf.joint_position(j) for j in finger.joint_names]
+    points.append(conf.position(finger.tip_frame))
     return names, np.array(points, dtype=float)
 
 
 def finger_clearances(
-    hand: Hand,
+    conf: Configuration,
     obj: GraspedObject,
-    q: np.ndarray | None = None,
     *,
     fingers: Sequence[str] | None = None,
     spacing: float = SEGMENT_SPACING,
@@ -98,12 +96,10 @@ def finger_clearances(
 
     Parameters
     ----------
-    hand
-        The hand; its kinematics are updated to ``q`` when given.
+    conf
+        The hand's kinematics at the posture.
     obj
         The object.
-    q
-        Configuration (n_q,) [rad]; default: the hand's current q.
     fingers
         Names of the fingers to check (default: all).
     spacing
@@ -114,14 +110,12 @@ def finger_clearances(
     list of FingerClearance
         One per finger, in the hand's finger order.
     """
-    if q is not None:
-        hand.forward_kinematics(q)
     wanted = None if fingers is None else set(fingers)
     out = []
-    for finger in hand.fingers:
+    for finger in conf.hand.fingers:
         if wanted is not None and finger.name not in wanted:
             continue
-        names, pts = chain_points(hand, finger)
+        names, pts = chain_points(conf, finger)
         starts, ends = pts[:-1], pts[1:]
         lengths = np.linalg.norm(ends - starts, axis=1)
         n = int(max(2, np.ceil(lengths.max(initial=0.0) / spacing) + 1))
@@ -138,16 +132,3 @@ def finger_clearances(
             )
         )
     return out
-
-
-def penetrations(
-    hand: Hand,
-    obj: GraspedObject,
-    q: np.ndarray | None = None,
-    *,
-    tolerance: float = PENETRATION_TOLERANCE,
-    fingers: Sequence[str] | None = None,
-    spacing: float = SEGMENT_SPACING,
-) -> list[FingerClearance]:
-    """The fingers whose link centre lines enter the object deeper than ``tolerance`` [m] (empty: none)."""
-    return [c for c in finger_clearances(hand, obj, q, fingers=fingers, spacing=spacing) if c.penetrates(tolerance)]

@@ -17,8 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-CONTACT_MODELS = ("paper", "hard_finger", "soft_finger", "complete")
-
 
 @dataclass(frozen=True)
 class Contact:
@@ -32,26 +30,13 @@ class Contact:
         Hand frame (a link or a tip frame) the contact is attached to.
     p_object
         Contact point in the object frame [m], shape (3,).
+    offset
+        The point of the link that touches, in the link's frame [m] (a fingertip pad), or None: then IK
+        brings the link frame's origin to the contact, and with joints given the contact is attached to
+        the link wherever the object point is.
     """
 
     name: str
     link: str
     p_object: np.ndarray
-
-
-def constraint_rows(model: str, normal_world: np.ndarray) -> np.ndarray:
-    """Rows H (c, 6) selecting the constrained components of a twist [v; w] at a contact.
-
-    ``hard_finger``: [I 0] (3 rows); ``soft_finger``: [I 0; 0 n^T] (4 rows); ``complete``: I_6.
-    """
-    if model == "hard_finger":
-        return np.hstack([np.eye(3), np.zeros((3, 3))])
-    if model == "soft_finger":
-        n = np.asarray(normal_world, float).reshape(3)
-        H = np.zeros((4, 6))
-        H[:3, :3] = np.eye(3)
-        H[3, 3:] = n / np.linalg.norm(n)
-        return H
-    if model == "complete":
-        return np.eye(6)
-    raise ValueError(f"no constraint rows for contact model {model!r}")
+    offset: np.ndarray | None = None

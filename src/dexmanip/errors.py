@@ -105,3 +105,85 @@ def check_finite(name: str, value: np.ndarray | Sequence[float] | float) -> np.n
         idx = [int(i) for i in np.flatnonzero(bad)[:6]]
         raise ConfigurationError(f"{name} has non-finite entries (NaN or inf) at index {idx}")
     return arr
+
+
+# ---------------------------------------------------------------------- files at the edge (dexmanip.io)
+def _printable(text: str, limit: int = 200) -> str:
+    """``text`` with control and other non-printable characters as ``?``, cut to ``limit`` characters."""
+    clean = "".join(c if c.isprintable() else "?" for c in text)
+    return clean if len(clean) <= limit else clean[: limit - 3] + "..."
+
+
+class InputFileError(DexmanipError):
+    """A file that could not be read or parsed safely: unreadable, too large, not UTF-8, malformed, over a limit.
+
+    Raised by :mod:`dexmanip.io.safe` as one of its two subclasses, so that existing handlers keep working:
+    :class:`ModelFileError` (also a :class:`ModelLoadError`) for hand models, :class:`DataFileError` (also a
+    :class:`GraspSpecError`, field ``"(file)"``) for grasp, comparison and sweep files. Catch this class for
+    both. The message is one line, ``"<what> <path>:<line>:<column>: <reason>"`` (line and column when known,
+    1-based), and never quotes more than a short, sanitised piece of the file.
+
+    Attributes
+    ----------
+    path
+        The file (or the label the caller gave for text that came from elsewhere).
+    reason
+        What is wrong, without the location.
+    what
+        What the file is meant to be (``"grasp file"``, ``"URDF"``), or ``""``.
+    line, column
+        1-based location of the problem, or ``None``.
+    """
+
+    def __init__(
+        self, path: object, reason: str, *, what: str = "", line: int | None = None, column: int | None = None
+    ) -> None:
+        self.path = str(path)
+        self.reason = reason
+        self.what = what
+        self.line = line
+        self.column = column
+        where = _printable(self.path, 300)
+        if line is not None:
+            where += f":{line}" + (f":{column}" if column is not None else "")
+        # DexmanipError.__init__ directly: the subclasses also derive from classes with other signatures.
+        DexmanipError.__init__(self, f"{what} {where}: {reason}" if what else f"{where}: {reason}")
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (_rebuild_input_error, (type(self), self.path, self.reason, self.what, self.line, self.column))
+
+
+def _rebuild_input_error(
+    cls: type[InputFileError], path: str, reason: str, what: str, line: int | None, column: int | None
+) -> InputFileError:
+    return cls(path, reason, what=what, line=line, column=column)
+
+
+class ModelFileError(InputFileError, ModelLoadError):
+    """A hand model file (URDF, xacro, MJCF) that could not be read or parsed safely."""
+
+
+class DataFileError(InputFileError, GraspSpecError):
+    """A grasp, comparison or sweep file that could not be read or parsed safely (``field`` is ``"(file)"``)."""
+
+    field = "(file)"
+
+
+class OutputError(DexmanipError):
+    """An output that dexmanip refuses to write, or cannot write.
+
+    Attributes
+    ----------
+    path
+        The file or folder that was to be written.
+    reason
+        Why not, and what to do.
+    """
+
+    def __init__(self, path: object, reason: str) -> None:
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"cannot write {_printable(self.path, 300)}: {reason}")
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (type(self), (self.path, self.reason))

@@ -2,9 +2,11 @@
 
 The problem solved is
 
-    min_q  sum_i || p_world_frame_i(q) - p_world_target_i ||^2    subject to  q_lower <= q <= q_upper,
+    min_q  sum_i || p_world_point_i(q) - p_world_target_i ||^2    subject to  q_lower <= q <= q_upper,
 
-with Pinocchio's forward kinematics and ``LOCAL_WORLD_ALIGNED`` linear Jacobians, by a bounded
+where point i is a point fixed in frame i (its origin by default: a contact on a fingertip pad is a point
+offset from the tip link's origin), with Pinocchio's forward kinematics and ``LOCAL_WORLD_ALIGNED`` linear
+Jacobians of those points, by a bounded
 Levenberg-Marquardt (damped least-squares) iteration: dq = -J_F^T (J_F J_F^T + mu I)^{-1} e over the free
 joints F (a joint at a limit whose step points outward is frozen), mu adapted to the cost decrease.
 Damped least squares converges quadratically on redundant fingers, where scipy's bounded trust-region
@@ -19,10 +21,35 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import OptimizeResult
+import pinocchio as pin
 
 from .errors import ConfigurationError, UnreachableContact, check_finite
-from .hand import Hand
+from .hand import LOCAL_WORLD_ALIGNED, Hand
+
+
+@dataclass(frozen=True)
+class IKRun:
+    """The raw record of one damped least-squares run (the fields of a scipy ``OptimizeResult``).
+
+    Attributes
+    ----------
+    x
+        Configuration reached, (n_q,).
+    fun
+        Residual vector p_world_point - p_world_target at ``x``, stacked (3 m,) [m].
+    cost
+        0.5 ||fun||^2 [m^2].
+    nit
+        Iterations.
+    message
+        Why the run stopped.
+    """
+
+    x: np.ndarray
+    fun: np.ndarray
+    cost: float
+    nit: int
+    message: str
 
 
 @dataclass(frozen=True)
@@ -38,13 +65,13 @@ class IKResult:
     tolerance
         Distance [m] below which a target counts as reached.
     raw
-        A :class:`scipy.optimize.OptimizeResult` of the best run (``x``, ``fun``, ``nit``, ``message``).
+        The best run (``x``, ``fun``, ``nit``, ``message``).
     """
 
     q: np.ndarray
     residuals: dict[str, float]
     tolerance: float
-    raw: OptimizeResult = field(repr=False)
+    raw: IKRun = field(repr=False)
 
     @property
     def max_residual(self) -> float:
@@ -61,6 +88,7 @@ def solve_position_ik(
     targets: Mapping[str, Sequence[float] | np.ndarray],
     q0: Sequence[float] | np.ndarray | None = None,
     *,
+    points: Mapping[str, Sequence[float] | np.ndarray] | None = None,
     tolerance: float = 1e-6,
     restarts: int = 8,
     seed: int = 0,
@@ -71,11 +99,14 @@ def solve_position_ik(
     Parameters
     ----------
     hand
-        The hand (its current q is left at the solution).
+        The hand (not modified).
     targets
         Frame name -> target position in the world frame [m], shape (3,).
     q0
-        Starting configuration (default: the hand's current q), clipped into the limits.
+        Starting configuration (default: the hand's neutral configuration), clipped into the limits.
+    points
+        Frame name -> the point of that frame [m, frame coordinates] to bring to the target (default: the
+        frame's origin).
     tolerance
         Largest accepted frame-to-target distance [m].
     restarts
@@ -102,19 +133,38 @@ def solve_position_ik(
     goal = np.stack([check_finite(f"IK target of {n!r}", targets[n]).reshape(-1) for n in names])
     if goal.shape[1] != 3:
         raise ConfigurationError(f"IK targets must be 3-vectors [m], got shape {goal.shape}")
+    local = np.zeros((len(names), 3))
+    for i, n in enumerate(names):
+        if points is not None and n in points:
+            pt = check_finite(f"IK point of {n!r}", points[n]).reshape(-1)
+            if pt.shape != (3,):
+                raise ConfigurationError(f"IK point of {n!r} must have 3 entries [m]")
+            local[i] = pt
     lo, hi = hand.lower_limits, hand.upper_limits
     lo_b = np.where(np.isfinite(lo), lo, -np.inf)
     hi_b = np.where(np.isfinite(hi), hi, np.inf)
-    start = hand.q.copy() if q0 is None else hand.check_q(q0).copy()
+    start = hand.neutral() if q0 is None else hand.check_q(q0).copy()
+    model, data = hand.model, hand.model.createData()  # this solve's own kinematics: the hand is untouched
+    state = {"q": None}
+
+    def kinematics(q: np.ndarray) -> None:
+        if state["q"] is None or not np.array_equal(q, state["q"]):
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            state["q"] = q.copy()
 
     def residual(q: np.ndarray) -> np.ndarray:
-        hand.forward_kinematics(q)
-        return np.concatenate([hand.data.oMf[f].translation for f in fids]) - goal.reshape(-1)
+        kinematics(q)
+        return np.concatenate([data.oMf[f].act(p) for f, p in zip(fids, local, strict=True)]) - goal.reshape(-1)
 
     def jacobian(q: np.ndarray) -> np.ndarray:
-        if not np.array_equal(q, hand.q):
-            hand.forward_kinematics(q)
-        return np.vstack([hand.frame_jacobian(n)[:3] for n in names])
+        kinematics(q)
+        rows = []
+        for f, p in zip(fids, local, strict=True):
+            J = np.array(pin.getFrameJacobian(model, data, f, LOCAL_WORLD_ALIGNED)).reshape(6, hand.nv)
+            r = data.oMf[f].rotation @ p
+            rows.append(J[:3] + np.cross(J[3:].T, r).T)
+        return np.vstack(rows)
 
     rng = np.random.default_rng(seed)
     finite_lo = np.where(np.isfinite(lo), lo, -np.pi)
@@ -129,7 +179,6 @@ def solve_position_ik(
             break
     assert best is not None  # restarts >= 0 gives at least one run
     sol, dist = best.raw, best.distances
-    hand.forward_kinematics(sol.x)
     result = IKResult(
         q=np.array(sol.x),
         residuals={n: float(d) for n, d in zip(names, dist, strict=True)},
@@ -144,7 +193,7 @@ def solve_position_ik(
 
 @dataclass
 class _Run:
-    raw: OptimizeResult
+    raw: IKRun
     distances: np.ndarray
 
 
@@ -194,6 +243,6 @@ def _levenberg_marquardt(
             if mu > 1e6:
                 message = "no descent direction (local minimum or unreachable target)"
                 break
-    e = residual(q)  # leaves the hand's kinematics at q
-    raw = OptimizeResult(x=q, fun=e, cost=0.5 * float(e @ e), nit=it, message=message)
+    e = residual(q)
+    raw = IKRun(x=q, fun=e, cost=0.5 * float(e @ e), nit=it, message=message)
     return _Run(raw=raw, distances=np.linalg.norm(e.reshape(-1, 3), axis=1))

@@ -124,6 +124,28 @@ class GraspedObject:
         """Outward unit normal in world axes at the surface point nearest ``p_world``."""
         return self.rotation @ self.normal_object(self.to_object(p_world))
 
+    def normals(self, p_world: np.ndarray) -> np.ndarray:
+        """Outward unit normals in world axes at many points (..., 3), vectorised.
+
+        The gradient of the signed distance: exact for a sphere, central differences (step 1e-7 m) for a
+        box or cylinder (exact away from edges). A point at a sphere's centre gets NaN.
+        """
+        p = self.to_object(np.asarray(p_world, dtype=float))
+        if self.shape == "sphere":
+            n = p
+        else:
+            h = 1e-7
+            n = np.stack(
+                [
+                    (self.signed_distance_object(p + h * e) - self.signed_distance_object(p - h * e)) / (2 * h)
+                    for e in np.eye(3)
+                ],
+                axis=-1,
+            )
+        norm = np.linalg.norm(n, axis=-1, keepdims=True)
+        n = np.divide(n, norm, out=np.full_like(n, np.nan), where=norm > 1e-12)
+        return n @ self.rotation.T
+
     def describe(self) -> str:
         """One-line summary with dimensions in millimetres."""
         c = ", ".join(f"{x * 1e3:.3f}" for x in self.position)

@@ -106,3 +106,28 @@ def metric_report(result: GraspAnalysis, direction: np.ndarray) -> str:
         frac = "" if not np.isfinite(best) or best == 0 else f"  ({m / best:.1%} of the best axis)"
         lines.append(f"  {kind.symbol}({kind.argument}) = {fmt_value(m)} {kind.units_text}{frac}")
     return "\n".join(lines)
+
+
+def metric_values(result: GraspAnalysis, direction: np.ndarray) -> list[dict[str, object]]:
+    """M_v, M_w, M_f along one direction as records (for CSV, Markdown and JSON output)."""
+    from .formatting import json_number
+
+    p = np.asarray(direction, float) / np.linalg.norm(direction)
+    rows: list[dict[str, object]] = []
+    for kind in Metric:
+        m = float(result.metric(kind, p))
+        best = result.summary(kind).extrema.max
+        rows.append(
+            {
+                "metric": str(kind),
+                "symbol": f"{kind.symbol}({kind.argument})",
+                "value": json_number(m),
+                "units": kind.units,
+                "best": json_number(best),
+                "fraction_of_best": None if not np.isfinite(best) or best == 0 else m / best,
+                "direction_x": float(p[0]),
+                "direction_y": float(p[1]),
+                "direction_z": float(p[2]),
+            }
+        )
+    return rows

@@ -14,9 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import GraspAnalysis
-from .grasp import Grasp, skew
+from .analysis import GraspAnalysis, analyze
+from .hand.configuration import Configuration
+from .io.files import load_grasp
 from .manipulability import Form, extrema
+from .manipulability.assembly import skew_batch
 from .report import fmt_axis, fmt_span
 from .resources import models_dir
 
@@ -106,7 +108,8 @@ def _velocity_form_variant(result: GraspAnalysis, *, printed_jacobian: bool, pri
     """M_v form of S1 with the paper's printed Jacobian (E1) and/or printed G_i sign (E2)."""
     grasp = result.grasp
     hand = grasp.hand
-    q = grasp.configuration
+    q = grasp.q
+    conf = grasp.configuration
     n = hand.nv
     blocks = []
     for s, J in zip(result.contacts, result.contact_jacobians, strict=True):
@@ -115,28 +118,28 @@ def _velocity_form_variant(result: GraspAnalysis, *, printed_jacobian: bool, pri
         if printed_jacobian:
             finger = next(f for f in hand.fingers if f.tip_frame == s.contact.link)
             t1, t2, t3 = q[list(finger.idx_q)]
-            l2, l3 = _link_lengths(hand, finger.name)
-            R = hand.frame_placement(f"{finger.name}_base", q).rotation
+            l2, l3 = _link_lengths(conf, finger.name)
+            R = conf.placement(f"{finger.name}_base").rotation
             Jb = R.T @ Jv[:, list(finger.idx_v)]
             Jb[0, 1] = -(l3 * np.cos(t2 + t3) + l2 * np.sin(t2)) * np.cos(t1)
             Jv[:, list(finger.idx_v)] = R @ Jb
         sign = -1.0 if printed_sign else 1.0
-        blocks.append(Jv + sign * skew(r) @ Jw)
+        blocks.append(Jv + sign * skew_batch(r) @ Jw)
     return Form.from_constraints(np.vstack(blocks).reshape(-1, n), np.vstack([np.eye(3)] * len(blocks)))
 
 
-def _link_lengths(hand, finger: str) -> tuple[float, float]:
-    p2 = hand.frame_position(f"{finger}_link2")
-    p3 = hand.frame_position(f"{finger}_link3")
-    tip = hand.frame_position(f"{finger}_tip")
+def _link_lengths(conf: Configuration, finger: str) -> tuple[float, float]:
+    p2 = conf.position(f"{finger}_link2")
+    p3 = conf.position(f"{finger}_link3")
+    tip = conf.position(f"{finger}_tip")
     return float(np.linalg.norm(p3 - p2)), float(np.linalg.norm(tip - p3))
 
 
 def reproduce_paper(grasp_dir: str | Path | None = None) -> Reproduction:
     """Analyse S1 and S2 and lay the paper's printed results beside dexmanip's."""
     folder = Path(grasp_dir) if grasp_dir is not None else models_dir() / "grasps"
-    s1 = Grasp.from_file(str(folder / "paper_s1.yaml")).analyze()
-    s2 = Grasp.from_file(str(folder / "paper_s2.yaml")).analyze()
+    s1 = analyze(load_grasp(folder / "paper_s1.yaml"))
+    s2 = analyze(load_grasp(folder / "paper_s2.yaml"))
     rows: list[Row] = []
     nums: dict[str, float] = {}
 

@@ -8,6 +8,9 @@ equal to their values.
 from __future__ import annotations
 
 from enum import Enum
+from typing import TypeVar
+
+W = TypeVar("W", bound="_Word")
 
 
 class _Word(str, Enum):
@@ -17,7 +20,7 @@ class _Word(str, Enum):
         return str(self.value)
 
     @classmethod
-    def parse(cls, value: object, what: str | None = None) -> _Word:
+    def parse(cls: type[W], value: object, what: str | None = None) -> W:
         """The member spelled ``value``; raises ``ConfigurationError`` listing the valid spellings."""
         if isinstance(value, cls):
             return value

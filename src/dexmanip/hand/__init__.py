@@ -1,5 +1,6 @@
 """Hands: loading a model (URDF, xacro, MJCF), its fingers, couplings and kinematics."""
 
-from .model import LOCAL_WORLD_ALIGNED, Finger, Hand, load_hand
+from .configuration import LOCAL_WORLD_ALIGNED, Configuration
+from .model import Finger, Hand, HandOrigin, load_hand
 
-__all__ = ["LOCAL_WORLD_ALIGNED", "Finger", "Hand", "load_hand"]
+__all__ = ["LOCAL_WORLD_ALIGNED", "Configuration", "Finger", "Hand", "HandOrigin", "load_hand"]

@@ -30,8 +30,7 @@ from ..errors import (
     check_finite,
 )
 from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
-
-LOCAL_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+from .configuration import Configuration
 
 
 @dataclass(frozen=True)
@@ -58,10 +57,11 @@ class Finger:
 
 
 class Hand:
-    """A multi-fingered hand: Pinocchio model and data, visual geometry, fingers.
+    """A multi-fingered hand: its Pinocchio model, geometry and fingers. Immutable.
 
-    Build one with :func:`load_hand`. The hand keeps a current configuration ``q`` (set by
-    :meth:`forward_kinematics`); kinematic queries with ``q=None`` use it.
+    Build one with :func:`load_hand`. A hand holds no configuration: kinematics at a q live in a
+    :class:`~dexmanip.hand.configuration.Configuration` (:meth:`configuration`), and no query changes the
+    hand or its Pinocchio model.
     """
 
     def __init__(
@@ -73,17 +73,14 @@ class Hand:
         fingers: Mapping[str, str] | Sequence[str] | None = None,
     ) -> None:
         self.model = model
-        self.data = model.createData()
         self.visual_model = visual_model
-        self.visual_data = visual_model.createData() if visual_model is not None else None
         self.source = source
         if model.nv == 0:
             raise ModelLoadError(f"{source}: the model has no actuated joint; a hand needs at least one")
+        self.origin = HandOrigin(source=source)
         self.fingers: tuple[Finger, ...] = self._make_fingers(fingers)
         if not self.fingers:
             raise ModelLoadError(f"{source}: no finger found (no leaf frame moved by a joint); name them with fingers=")
-        self.q = self.neutral()
-        self.forward_kinematics(self.q)
 
     # ------------------------------------------------------------------ structure
     @property
@@ -154,19 +151,6 @@ class Hand:
         q[finite] = np.clip(q[finite], lo[finite], hi[finite])
         return q
 
-    def copy(self) -> Hand:
-        """An independent copy (own model, data and geometry), e.g. to add frames without side effects."""
-        new = Hand.__new__(Hand)
-        new.model = pin.Model(self.model)
-        new.data = new.model.createData()
-        new.visual_model = self.visual_model.copy() if self.visual_model is not None else None
-        new.visual_data = new.visual_model.createData() if new.visual_model is not None else None
-        new.source = self.source
-        new.fingers = self.fingers
-        new.q = self.q.copy()
-        new.forward_kinematics(new.q)
-        return new
-
     # ------------------------------------------------------------------ configurations
     def check_q(self, q: Sequence[float] | np.ndarray, *, enforce_limits: bool = False) -> np.ndarray:
         """Validate a configuration: length n_q, finite, and (optionally) within the joint limits.
@@ -230,78 +214,30 @@ class Hand:
         return q
 
     # ------------------------------------------------------------------ kinematics
-    def forward_kinematics(self, q: Sequence[float] | np.ndarray) -> None:
-        """Run forward kinematics and joint Jacobians at q, and update every frame placement.
+    def configuration(self, q: Sequence[float] | np.ndarray) -> Configuration:
+        """Kinematics at q (forward kinematics and joint Jacobians computed once, read-only)."""
+        return Configuration(self, np.asarray(q, dtype=float))
 
-        After this, :meth:`frame_placement` and :meth:`frame_jacobian` with ``q=None`` are cheap.
-        """
-        qv = self.check_q(q)
-        pin.computeJointJacobians(self.model, self.data, qv)
-        pin.updateFramePlacements(self.model, self.data)
-        self.q = qv.copy()
+    def frame_placement(self, frame: str, q: Sequence[float] | np.ndarray) -> pin.SE3:
+        """Placement ``oMf`` of ``frame`` in the world frame at q."""
+        return self.configuration(q).placement(frame)
 
-    def _at(self, q: Sequence[float] | np.ndarray | None) -> None:
-        if q is not None:
-            self.forward_kinematics(q)
+    def frame_position(self, frame: str, q: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Position [m] of ``frame``'s origin in the world frame at q, shape (3,)."""
+        return self.configuration(q).position(frame)
 
-    def frame_placement(self, frame: str, q: np.ndarray | None = None) -> pin.SE3:
-        """Placement ``oMf`` of ``frame`` in the world frame at q (or the current q)."""
-        fid = self.frame_id(frame)
-        self._at(q)
-        return pin.SE3(self.data.oMf[fid])
-
-    def frame_position(self, frame: str, q: np.ndarray | None = None) -> np.ndarray:
-        """Position of ``frame``'s origin in the world frame [m], shape (3,)."""
-        return np.array(self.frame_placement(frame, q).translation)
-
-    def frame_jacobian(self, frame: str, q: np.ndarray | None = None) -> np.ndarray:
-        """Frame Jacobian in ``LOCAL_WORLD_ALIGNED``, shape (6, n_v).
+    def frame_jacobian(self, frame: str, q: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Frame Jacobian in ``LOCAL_WORLD_ALIGNED`` at q, shape (6, n_v).
 
         Rows [v; w]: v = d(p_world_frame)/dt, w the frame's angular velocity, both in world axes, so
         that [v; w] = J q_dot.
         """
-        fid = self.frame_id(frame)
-        self._at(q)
-        J = pin.getFrameJacobian(self.model, self.data, fid, LOCAL_WORLD_ALIGNED)
-        return np.array(J).reshape(6, self.nv)  # eigenpy returns a (6,) vector when n_v = 1
+        return self.configuration(q).jacobian(frame)
 
-    def fingertip_positions(self, q: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """World position [m] of each finger's tip frame, keyed by finger name."""
-        self._at(q)
-        return {f.name: self.frame_position(f.tip_frame) for f in self.fingers}
-
-    def add_frame(
-        self,
-        name: str,
-        parent_frame: str,
-        placement: pin.SE3 | None = None,
-        *,
-        p_world_point: Sequence[float] | np.ndarray | None = None,
-    ) -> int:
-        """Add an operational frame (Pinocchio ``OP_FRAME``) rigidly attached to ``parent_frame``'s link.
-
-        Give either ``placement`` (relative to ``parent_frame``) or ``p_world_point``, a point in the world
-        frame [m] at the current q: the new frame then sits at that point, axes parallel to the parent's.
-        Returns the new frame's index. The hand's data is rebuilt; the current q is kept.
-        """
-        if self.model.existFrame(name):
-            raise ConfigurationError(f"frame {name!r} already exists")
-        pid = self.frame_id(parent_frame)
-        parent = self.model.frames[pid]
-        if (placement is None) == (p_world_point is None):
-            raise ConfigurationError("add_frame needs exactly one of placement or p_world_point")
-        if p_world_point is not None:
-            p = check_finite(f"point of frame {name!r}", p_world_point).reshape(-1)
-            if p.shape != (3,):
-                raise ConfigurationError(f"point of frame {name!r} must have 3 entries")
-            oMp = self.data.oMf[pid]
-            placement = pin.SE3(np.eye(3), oMp.actInv(p))
-        joint_placement = parent.placement * placement
-        frame = pin.Frame(name, parent.parentJoint, pid, joint_placement, pin.FrameType.OP_FRAME)
-        fid = self.model.addFrame(frame, False)
-        self.data = self.model.createData()
-        self.forward_kinematics(self.q)
-        return int(fid)
+    def fingertip_positions(self, q: Sequence[float] | np.ndarray) -> dict[str, np.ndarray]:
+        """World position [m] of each finger's tip frame at q, keyed by finger name."""
+        conf = self.configuration(q)
+        return {f.name: conf.position(f.tip_frame) for f in self.fingers}
 
     # ------------------------------------------------------------------ fingers
     def _make_fingers(self, fingers: Mapping[str, str] | Sequence[str] | None) -> tuple[Finger, ...]:
@@ -365,6 +301,32 @@ class Hand:
             f"frames={len(self.model.frames)}, fingers=[{fingers}])"
         )
 
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able description: sizes, joints with limits, fingers with their tip frames, frames."""
+        lo, hi = self.lower_limits, self.upper_limits
+        joints = []
+        for name in self.joint_names:
+            j = self.model.getJointId(name)
+            iq = int(self.model.idx_qs[j])
+            joints.append(
+                {
+                    "name": name,
+                    "type": self.model.joints[j].shortname(),
+                    "lower": float(lo[iq]) if np.isfinite(lo[iq]) else None,
+                    "upper": float(hi[iq]) if np.isfinite(hi[iq]) else None,
+                }
+            )
+        return {
+            "source": self.source,
+            "n_q": self.nq,
+            "n_v": self.nv,
+            "palm_frame": self.palm_frame,
+            "units": {"length": "m", "angle": "rad", "pad_point": "m, in the tip link's frame"},
+            "joints": joints,
+            "fingers": [{"name": f.name, "tip_link": f.tip_frame, "joints": list(f.joint_names)} for f in self.fingers],
+            "frames": [str(f.name) for f in self.model.frames],
+        }
+
     def describe(self) -> str:
         """Multi-line description: joints with limits, fingers and tips, frames."""
         lines = [f"hand: {self.source}", f"  n_q = {self.nq}, n_v = {self.nv}, palm frame: {self.palm_frame}"]
@@ -388,16 +350,48 @@ def _finger_name_from_tip(tip: str) -> str:
 
 
 # ---------------------------------------------------------------------- loading
+@dataclass(frozen=True)
+class HandOrigin:
+    """Where a hand came from, to write it back into a grasp file and to cache it.
+
+    Attributes
+    ----------
+    source
+        A built-in name or the model file's path, as given to :func:`load_hand`.
+    xacro_args
+        xacro arguments, sorted (name, value as text).
+    fingers
+        The finger specification given (finger name -> tip frame), sorted, or None (automatic).
+    package_dirs
+        Extra package folders given.
+    """
+
+    source: str
+    xacro_args: tuple[tuple[str, str], ...] = ()
+    fingers: tuple[tuple[str, str], ...] | None = None
+    package_dirs: tuple[str, ...] = ()
+
+    @property
+    def is_builtin(self) -> bool:
+        """True for a built-in hand name."""
+        return self.source in BUILTIN_HANDS
+
+
+_CACHE: dict[tuple[Any, ...], Hand] = {}
+_CACHE_SIZE = 16
+
+
 def load_hand(
     source: str | Path,
     *,
     fingers: Mapping[str, str] | Sequence[str] | None = None,
     package_dirs: Sequence[str | Path] = (),
-    load_visuals: bool = True,
+    load_visuals: bool = False,
     xacro_args: Mapping[str, object] | None = None,
+    cache: bool = True,
     **more_xacro_args: object,
 ) -> Hand:
-    """Load a hand into Pinocchio.
+    """Load a hand into Pinocchio (cached: the same source and arguments give the same immutable hand).
 
     Parameters
     ----------
@@ -412,16 +406,63 @@ def load_hand(
         Extra folders to resolve ``package://`` mesh URIs against. The model file's own folder, its
         ancestors and example-robot-data's share folder are always searched.
     load_visuals
-        Build the visual geometry model (needed for meshcat views).
+        Build the visual geometry model (only the viewer needs it; analyses never load meshes).
     xacro_args, **more_xacro_args
         xacro arguments, e.g. ``l2=0.040``; only for xacro sources.
+    cache
+        Reuse a hand loaded before with the same source file (same size and modification time) and the
+        same arguments. Hands are immutable, so sharing one is safe.
 
     Raises
     ------
     ModelLoadError
         Missing file, malformed XML, xacro error, unresolvable mesh, or a model Pinocchio rejects.
     """
-    xacro_args = {**(xacro_args or {}), **more_xacro_args}
+    args = {**(xacro_args or {}), **more_xacro_args}
+    name = str(source)
+    finger_key: tuple[Any, ...] | None
+    if fingers is None:
+        finger_key = None
+    elif isinstance(fingers, Mapping):
+        finger_key = tuple(sorted((str(k), str(v)) for k, v in fingers.items()))
+    else:
+        finger_key = tuple(str(f) for f in fingers)
+    origin = HandOrigin(
+        source=name,
+        xacro_args=tuple(sorted((str(k), str(v)) for k, v in args.items())),
+        fingers=None if fingers is None or not isinstance(fingers, Mapping) else finger_key,  # type: ignore[arg-type]
+        package_dirs=tuple(str(d) for d in package_dirs),
+    )
+    stamp: tuple[Any, ...] = ()
+    if name not in BUILTIN_HANDS:
+        try:
+            st = Path(name).expanduser().stat()
+            stamp = (str(Path(name).expanduser().resolve()), st.st_mtime_ns, st.st_size)
+        except OSError:
+            stamp = ()
+    key = (name, stamp, origin.xacro_args, finger_key, origin.package_dirs, bool(load_visuals))
+    if cache and key in _CACHE:
+        return _CACHE[key]
+    hand = _load_hand_uncached(
+        source, fingers=fingers, package_dirs=package_dirs, load_visuals=load_visuals, xacro_args=args
+    )
+    hand.origin = origin
+    if cache:
+        if len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = hand
+    return hand
+
+
+def _load_hand_uncached(
+    source: str | Path,
+    *,
+    fingers: Mapping[str, str] | Sequence[str] | None = None,
+    package_dirs: Sequence[str | Path] = (),
+    load_visuals: bool = True,
+    xacro_args: Mapping[str, object],
+) -> Hand:
+    """load_hand without the cache."""
     name = str(source)
     if name in BUILTIN_HANDS:
         path, builtin_fingers = builtin_path(name)

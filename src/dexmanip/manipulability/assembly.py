@@ -391,6 +391,15 @@ class Assembly:
         return Form.from_constraints(*self.twist_constraints(i))
 
 
+def _row_getter(A: np.ndarray, S: np.ndarray) -> Callable[[int], tuple[np.ndarray, np.ndarray]]:
+    """``i -> (A[i], S[i])`` (S shared by every posture when it is 2-D)."""
+
+    def rows(i: int) -> tuple[np.ndarray, np.ndarray]:
+        return A[i], (S if S.ndim == 2 else S[i])
+
+    return rows
+
+
 def assemble(
     J_contacts: np.ndarray,
     r_ref_contacts: np.ndarray,
@@ -415,9 +424,8 @@ def assemble(
     metrics
         Which metrics to compute.
     """
-    model = ContactModel.parse(model, "contact model")  # type: ignore[assignment]
-    coupling = Coupling.parse(coupling, "coupling")  # type: ignore[assignment]
-    assert isinstance(model, ContactModel) and isinstance(coupling, Coupling)
+    model = ContactModel.parse(model, "contact model")
+    coupling = Coupling.parse(coupling, "coupling")
     J = np.asarray(J_contacts, dtype=float)
     r = np.asarray(r_ref_contacts, dtype=float)
     nrm = np.asarray(normals_world, dtype=float)
@@ -430,13 +438,11 @@ def assemble(
             assert isinstance(m, Metric)
             A, S = metric_constraints(m, model, J, r, nrm)
             Q, fast = constraint_cost(A, S)
-            out[m] = finish(m, model, coupling, Q, fast, lambda i, A=A, S=S: (A[i], S if S.ndim == 2 else S[i]))
+            out[m] = finish(m, model, coupling, Q, fast, _row_getter(A, S))
         return Assembly(model=model, coupling=None, metrics=out)
     A, S = metric_constraints(Metric.VELOCITY, model, J, r, nrm)
     Q, fast = constraint_cost(A, S)
-
-    def rows(i: int) -> tuple[np.ndarray, np.ndarray]:
-        return A[i], S[i]
+    rows = _row_getter(A, S)
 
     for m in wanted:
         assert isinstance(m, Metric)

@@ -63,6 +63,7 @@ from ..analysis import GraspAnalysis
 from ..directions import axis_angles
 from ..errors import ConfigurationError, VisualizationError
 from ..formatting import fmt_value
+from ..hand import Hand
 from ..objects import GraspedObject
 
 # ---------------------------------------------------------------------------- colours (0xRRGGBB)
@@ -554,8 +555,28 @@ def _draw_arrow(node: meshcat.Visualizer, half_length: float, radius: float, col
     node["head_neg"].set_transform(_transform(flip, np.array([0.0, -(half_length - head / 2), 0.0])))
 
 
+def _with_visuals(hand: Hand) -> Hand:
+    """The same hand with its visual meshes (loaded here: only the viewer needs them)."""
+    if hand.visual_model is not None:
+        return hand
+    from ..errors import ModelLoadError
+    from ..hand import load_hand
+
+    o = hand.origin
+    try:
+        return load_hand(
+            o.source,
+            fingers=None if o.fingers is None else dict(o.fingers),
+            xacro_args=dict(o.xacro_args),
+            package_dirs=o.package_dirs,
+            load_visuals=True,
+        )
+    except ModelLoadError:  # meshes missing: the skeleton is drawn instead
+        return hand
+
+
 def _draw_hand(vis: meshcat.Visualizer, result: GraspAnalysis, path: str) -> None:
-    hand = result.grasp.hand
+    hand = _with_visuals(result.grasp.hand)
     if hand.visual_model is None:  # no visual geometry: a skeleton of rods between the frames' origins
         model, data = hand.model, hand.model.createData()
         pin.forwardKinematics(model, data, result.q)
@@ -798,8 +819,12 @@ def export_html(
     path: str | os.PathLike[str],
     *,
     fraction: float = ELLIPSOID_FRACTION,
+    inputs: Sequence[str | os.PathLike[str]] = (),
+    force: bool = False,
 ) -> SceneInfo:
     """Write the scene as one standalone HTML file that any browser opens with no server.
+
+    Written atomically; never over one of ``inputs`` nor over an existing file unless ``force``.
 
     Parameters
     ----------
@@ -810,12 +835,10 @@ def export_html(
     fraction
         Display scale (see :func:`build_scene`).
     """
+    from ..io.outputs import atomic_write
+
     page, info = scene_html(results, fraction=fraction)
-    out = Path(path)
-    try:
-        out.write_text(page, encoding="utf-8")
-    except OSError as exc:
-        raise VisualizationError(f"cannot write {out}: {exc.strerror or exc}") from exc
+    atomic_write(Path(path), page, inputs=inputs, force=force)
     return info
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import os
 import textwrap
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -122,6 +123,8 @@ def plot_surfaces(
     kinds: tuple[str, ...] = PLOT_KINDS,
     dpi: int = 100,
     figsize: tuple[float, float] | None = None,
+    inputs: Sequence[str | os.PathLike[str]] = (),
+    force: bool = False,
 ) -> PlotInfo:
     """Plot M(alpha, beta) of each metric as a 3-D surface and a heat map, and save a PNG.
 
@@ -294,7 +297,13 @@ def plot_surfaces(
         info.axes[kind] = {"surface": ax3, "heatmap": ax}
     out = Path(path)
     try:
-        fig.savefig(out, dpi=dpi)
+        import io as _io
+
+        from ..io.outputs import atomic_write
+
+        buf = _io.BytesIO()
+        fig.savefig(buf, dpi=dpi, format=out.suffix.lstrip(".").lower() or "png")
+        atomic_write(out, buf.getvalue(), inputs=inputs, force=force)
     except OSError as exc:
         raise VisualizationError(f"cannot write {out}: {exc.strerror or exc}") from exc
     except ValueError as exc:  # matplotlib: unknown file extension

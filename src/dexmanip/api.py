@@ -1,0 +1,138 @@
+"""The Python API of every command: load, place, analyse, compare and sweep in a few lines.
+
+Each function takes objects or files and returns the result objects the command line prints::
+
+    import dexmanip as dm
+
+    grasp = dm.load_grasp("models/grasps/paper_s1.yaml")     # a description: nothing solved yet
+    result = dm.analyze(grasp)                               # IK if needed, then every metric
+    ranking = dm.compare("models/comparisons/paper_s1_vs_s2.yaml", task_direction=[1, 0, 0])
+    print(ranking.render("markdown"))
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .grasp import Grasp, PlacedGrasp
+from .io.comparisons import comparison_of_files, load_comparison
+from .io.files import load_grasp
+from .io.sweeps import MAX_CANDIDATES, MAX_IK_RESTARTS, load_sweep
+from .io.tables import write_sweep
+from .studies.compare import ComparisonResult, SetFailure
+from .studies.compare import compare as compare_grasps
+from .studies.sweep import SweepProblem, SweepResult, solve_sweep
+from .vocabulary import Coupling, Metric
+
+__all__ = ["compare", "load_grasp", "sweep"]
+
+
+def compare(
+    source: str | Path | Sequence[str | Path | Grasp | PlacedGrasp | Any],
+    *,
+    task_direction: Sequence[float] | np.ndarray | None = None,
+    metric: Metric | str | None = None,
+    coupling: Coupling | str | None = None,
+    penetration_tolerance: float | None = None,
+    package_dirs: tuple[str, ...] = (),
+    name: str | None = None,
+) -> ComparisonResult:
+    """Rank contact sets by M(p_task): a comparison file, or grasps (files or objects) given directly.
+
+    Parameters
+    ----------
+    source
+        A comparison file (see :mod:`dexmanip.io.comparisons`), or a list of grasp files,
+        :class:`~dexmanip.grasp.Grasp`, :class:`~dexmanip.grasp.PlacedGrasp` or analyses.
+    task_direction, metric, coupling, penetration_tolerance
+        Override the file's values (defaults without a file: no direction, velocity, pure, 0.2 mm).
+    package_dirs
+        Extra folders for ``package://`` paths of the hands.
+    name
+        The comparison's name (default: the file's).
+
+    Returns
+    -------
+    ComparisonResult
+        One row per set, ranked by M(p_task) when there is a task direction; ``render(fmt)`` prints it.
+    """
+    if isinstance(source, str | Path):
+        cmp = load_comparison(source)
+    elif all(isinstance(s, str | Path) for s in source):
+        cmp = comparison_of_files([Path(str(s)) for s in source], name=name or "comparison")
+    else:
+        items: list[Any] = []
+        for s in source:
+            items.append(load_grasp(s, package_dirs=package_dirs) if isinstance(s, str | Path) else s)
+        return compare_grasps(
+            items,
+            task_direction=task_direction,
+            metric=metric or Metric.VELOCITY,
+            coupling=coupling or Coupling.PURE,
+            penetration_tolerance=2e-4 if penetration_tolerance is None else penetration_tolerance,
+            name=name or "comparison",
+        )
+    entries: list[Grasp | SetFailure] = cmp.build(package_dirs)
+    return compare_grasps(
+        entries,
+        task_direction=cmp.task_direction if task_direction is None else task_direction,
+        metric=cmp.metric if metric is None else metric,
+        coupling=cmp.coupling if coupling is None else coupling,
+        penetration_tolerance=cmp.penetration_tolerance if penetration_tolerance is None else penetration_tolerance,
+        name=name or cmp.name,
+        names=[r.name for r in cmp.recipes],
+    )
+
+
+def sweep(
+    source: str | Path | SweepProblem,
+    *,
+    out_dir: str | Path | None = None,
+    table_format: str = "parquet",
+    top_k: int | None = None,
+    task_directions: Sequence[Sequence[float]] | np.ndarray | None = None,
+    metric: Metric | str | None = None,
+    seed: int | None = None,
+    coupling: Coupling | str = Coupling.PURE,
+    max_candidates: int = MAX_CANDIDATES,
+    max_ik_restarts: int = MAX_IK_RESTARTS,
+    package_dirs: tuple[str, ...] = (),
+    progress: bool | None = False,
+    force: bool = False,
+) -> SweepResult:
+    """Solve a sweep (a sweep file or a built problem) and, with ``out_dir``, write its results.
+
+    The folder gets ``candidates.parquet`` (or ``.csv`` with ``table_format="csv"``), the top-k grasp
+    files with explicit joints and ``summary.json``, through a claimed output folder (atomic files, a
+    manifest; a second concurrent run into the same folder is refused).
+
+    Returns
+    -------
+    SweepResult
+        Status and metrics of every candidate, ranked.
+    """
+    if isinstance(source, SweepProblem):
+        problem = source
+        inputs: tuple[str | Path, ...] = ()
+    else:
+        dirs = None if task_directions is None else [list(map(float, d)) for d in np.atleast_2d(task_directions)]
+        problem = load_sweep(
+            source,
+            max_candidates=max_candidates,
+            max_ik_restarts=max_ik_restarts,
+            coupling=coupling,
+            package_dirs=package_dirs,
+            metric=None if metric is None else str(metric),
+            task_direction=dirs,
+            top_k=top_k,
+            seed=seed,
+        )
+        inputs = (source,)
+    result = solve_sweep(problem, progress=progress)
+    if out_dir is not None:
+        write_sweep(result, out_dir, fmt=table_format, top_k=top_k, inputs=inputs, force=force)
+    return result

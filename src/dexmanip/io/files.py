@@ -1,0 +1,272 @@
+"""Grasp files: reading them into :class:`~dexmanip.grasp.Grasp` objects and writing grasps back.
+
+.. code-block:: yaml
+
+    name: paper_s1                  # optional, defaults to the file's stem
+    hand: three_finger              # built-in name or a path (.urdf, .xacro, .xml), relative to this file
+    hand_args: {}                   # xacro args
+    package_dirs: []                # folders holding ROS packages, for package:// paths (relative to this file)
+    object: {shape: sphere, radius: 0.020, position: [0, 0, 0.0523205081], orientation_rpy: [0, 0, 0]}
+    contacts:                       # one entry per contact, in order
+      - {name: c1, link: f1_tip, point: [-0.020, 0, 0]}   # point on the object, object frame [m]
+    joints:                         # optional: by finger (a list) or by joint name (a number) [rad]
+      f1: [0, 0.5235988, 1.5707963]
+    ik_start: {}                    # optional: where IK starts when joints are omitted
+    model: paper                    # paper | hard_finger | soft_finger | complete
+    reference_point: com            # or [x, y, z] in the object frame [m]
+
+This module is the only place that reads or writes grasp files: comparisons, sweeps and optimisations
+read their bases through :func:`grasp_from_data` and write their results through :func:`grasp_to_data`
+and :func:`dump_grasp`. Every problem is a one-line :class:`~dexmanip.errors.GraspSpecError` naming the
+file, the field and what was expected.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..contacts import Contact
+from ..errors import ConfigurationError, FrameNotFound, GraspSpecError, ModelLoadError
+from ..grasp import Grasp, PlacedGrasp
+from ..hand import Hand, load_hand
+from ..objects import GraspedObject
+from ..resources import BUILTIN_HANDS
+from .safe import load_yaml_file
+from .schemas import EXPECTED, GraspSpec, validate
+
+
+def read_data_file(path: str | Path) -> Any:
+    """Read a YAML data file (grasp, comparison, sweep), naming the file in every error."""
+    p = Path(path)
+    if not p.is_file():
+        raise GraspSpecError(str(path), "(file)", "file not found")
+    return load_yaml_file(p, what="data file")
+
+
+def resolve_path(value: str, base_dir: Path) -> Path:
+    """A path from a file, relative to that file's folder (``~`` expanded)."""
+    p = Path(value).expanduser()
+    return p if p.is_absolute() else base_dir / p
+
+
+def resolve_hand_source(hand: str, base_dir: Path | None) -> str:
+    """A grasp file's ``hand`` field as :func:`~dexmanip.hand.load_hand` takes it (built-in or a path)."""
+    if hand in BUILTIN_HANDS or base_dir is None:
+        return hand
+    return str(resolve_path(hand, base_dir))
+
+
+def resolve_base(value: str | Mapping[str, Any], here: Path, path: str) -> tuple[dict[str, Any], Path, str, str]:
+    """A ``base:`` field, a grasp file or an inline mapping: (data, its folder, its label, field prefix)."""
+    if isinstance(value, str):
+        base_file = resolve_path(value, here)
+        if not base_file.is_file():
+            raise GraspSpecError(path, "base", f"grasp file {value!r} not found (relative to {path})")
+        data = read_data_file(base_file)
+        if not isinstance(data, dict):
+            raise GraspSpecError(str(base_file), "(top level)", "expected a mapping of grasp fields")
+        return dict(data), base_file.resolve().parent, str(base_file), ""
+    return dict(value), here, path, "base"
+
+
+def hand_for(spec: GraspSpec, path: str, base_dir: Path | None, package_dirs: tuple[str, ...] = ()) -> Hand:
+    """The hand of a grasp spec, loaded once (cached) without visual meshes."""
+    dirs = [str(resolve_path(d, base_dir or Path.cwd())) for d in spec.package_dirs] + list(package_dirs)
+    try:
+        return load_hand(
+            resolve_hand_source(spec.hand, base_dir),
+            fingers=spec.fingers,
+            xacro_args=spec.hand_args,
+            package_dirs=dirs,
+        )
+    except (ModelLoadError, FrameNotFound) as exc:
+        raise GraspSpecError(path, "hand", str(exc)) from exc
+
+
+def grasp_from_data(
+    data: object,
+    path: str = "",
+    *,
+    base_dir: Path | None = None,
+    hand: Hand | None = None,
+    package_dirs: tuple[str, ...] = (),
+) -> Grasp:
+    """Validate grasp-file data and build the :class:`Grasp` (``hand`` reuses a loaded hand)."""
+    spec: GraspSpec = validate(GraspSpec, data, path)
+    return grasp_from_spec(spec, path, base_dir=base_dir, hand=hand, package_dirs=package_dirs)
+
+
+def grasp_from_spec(
+    spec: GraspSpec,
+    path: str = "",
+    *,
+    base_dir: Path | None = None,
+    hand: Hand | None = None,
+    package_dirs: tuple[str, ...] = (),
+) -> Grasp:
+    """Build a :class:`Grasp` from a validated spec (``hand`` reuses an already loaded hand)."""
+    if hand is None:
+        hand = hand_for(spec, path, base_dir, package_dirs)
+    o = spec.object
+    needs = {"sphere": ("radius",), "cylinder": ("radius", "length"), "box": ("size",)}[o.shape]
+    for key in needs:
+        if getattr(o, key) is None:
+            raise GraspSpecError(path, f"object.{key}", f"a {o.shape} needs {key}: {EXPECTED[key]}")
+    try:
+        obj = GraspedObject(
+            shape=o.shape,
+            position=np.array(o.position),
+            rotation=GraspedObject.rotation_from_rpy(np.array(o.orientation_rpy)),
+            radius=o.radius or 0.0,
+            size=None if o.size is None else np.array(o.size),
+            length=o.length or 0.0,
+        )
+    except ConfigurationError as exc:
+        raise GraspSpecError(path, "object", str(exc)) from None
+    contacts = []
+    for i, c in enumerate(spec.contacts):
+        if not hand.model.existFrame(c.link):
+            tips = [f.tip_frame for f in hand.fingers]
+            raise GraspSpecError(
+                path,
+                f"contacts[{i}].link",
+                f"the hand has no frame {c.link!r}; fingertips: {', '.join(tips)} "
+                f"(`dexmanip info {spec.hand}` lists every frame)",
+            )
+        offset = None if c.offset is None else np.array(c.offset)
+        contacts.append(Contact(name=c.name, link=c.link, p_object=np.array(c.point), offset=offset))
+    q = ik_start = None
+    for key in ("joints", "ik_start"):
+        value = getattr(spec, key)
+        if value is None:
+            continue
+        try:
+            qq = hand.q_from_fingers(value)
+        except (FrameNotFound, ConfigurationError) as exc:
+            raise GraspSpecError(path, key, str(exc)) from exc
+        if key == "joints":
+            q = qq
+        else:
+            ik_start = qq
+    ref: str | np.ndarray = "com" if isinstance(spec.reference_point, str) else np.array(spec.reference_point)
+    name = spec.name or (Path(path).stem if path else "grasp")
+    try:
+        return Grasp(
+            hand=hand,
+            obj=obj,
+            contacts=contacts,
+            q=q,
+            model=spec.model,
+            reference_point=ref,
+            name=name,
+            ik_start=ik_start,
+            surface_tolerance=spec.surface_tolerance,
+            ik_tolerance=spec.ik_tolerance,
+        )
+    except ConfigurationError as exc:
+        raise GraspSpecError(
+            path, "joints" if q is not None and "joint" in str(exc) else "contacts", str(exc)
+        ) from None
+
+
+def load_grasp(path: str | Path, *, package_dirs: tuple[str, ...] = (), **overrides: object) -> Grasp:
+    """Read a grasp file into a :class:`Grasp` (nothing is solved yet: see :func:`dexmanip.place`).
+
+    ``overrides`` replace top-level fields before validation (e.g. ``model="hard_finger"``).
+    """
+    data = read_data_file(path)
+    if isinstance(data, dict):
+        data = {**data, **{k: v for k, v in overrides.items() if v is not None}}
+    return grasp_from_data(data, str(path), base_dir=Path(path).resolve().parent, package_dirs=package_dirs)
+
+
+# ---------------------------------------------------------------------- writing
+def grasp_to_data(grasp: Grasp | PlacedGrasp, *, out_dir: Path | None = None, name: str | None = None) -> dict:
+    """Grasp-file data of a grasp; a placed grasp is written with its explicit joints.
+
+    Hand paths are written relative to ``out_dir`` (the folder the file goes to), so the file reads back
+    to the same grasp from there.
+    """
+    placed = grasp if isinstance(grasp, PlacedGrasp) else None
+    g = grasp.grasp if isinstance(grasp, PlacedGrasp) else grasp
+    hand = g.hand
+    origin = hand.origin
+    hand_field = origin.source
+    if not origin.is_builtin:
+        src = Path(origin.source).resolve()
+        hand_field = str(src) if out_dir is None else os.path.relpath(src, Path(out_dir).resolve())
+    data: dict[str, Any] = {"name": name or g.name, "hand": hand_field}
+    if origin.xacro_args:
+        data["hand_args"] = {k: _yaml_scalar(v) for k, v in origin.xacro_args}
+    if origin.fingers is not None:
+        data["fingers"] = dict(origin.fingers)
+    obj = g.obj
+    o: dict[str, Any] = {"shape": str(obj.shape), "position": [float(x) for x in obj.position]}
+    rpy = _rpy(obj.rotation)
+    if np.any(rpy != 0):
+        o["orientation_rpy"] = [float(x) for x in rpy]
+    if obj.shape in ("sphere", "cylinder"):
+        o["radius"] = float(obj.radius)
+    if obj.shape == "cylinder":
+        o["length"] = float(obj.length)
+    if obj.shape == "box" and obj.size is not None:
+        o["size"] = [float(x) for x in obj.size]
+    data["object"] = o
+    contacts = []
+    for c in g.contacts:
+        entry: dict[str, Any] = {"name": c.name, "link": c.link, "point": [float(x) for x in c.p_object]}
+        if c.offset is not None:
+            entry["offset"] = [float(x) for x in c.offset]
+        contacts.append(entry)
+    data["contacts"] = contacts
+    q = placed.q if placed is not None else g.q
+    if q is not None:
+        data["joints"] = _joints(hand, q)
+    elif g.ik_start is not None:
+        data["ik_start"] = _joints(hand, g.ik_start)
+    data["model"] = str(g.model)
+    ref = g.reference_point
+    data["reference_point"] = "com" if isinstance(ref, str) else [float(x) for x in np.asarray(ref).reshape(3)]
+    data["surface_tolerance"] = float(g.surface_tolerance)
+    data["ik_tolerance"] = float(g.ik_tolerance)
+    return data
+
+
+def dump_grasp_text(grasp: Grasp | PlacedGrasp, *, out_dir: Path | None = None, header: str = "", **kw: Any) -> str:
+    """A grasp file's text (YAML, with an optional ``#`` comment header)."""
+    import yaml
+
+    lines = "".join(f"# {ln}\n" if ln else "#\n" for ln in header.splitlines())
+    body = yaml.safe_dump(grasp_to_data(grasp, out_dir=out_dir, **kw), sort_keys=False, default_flow_style=None)
+    return lines + body
+
+
+def _joints(hand: Hand, q: np.ndarray) -> dict[str, Any]:
+    """Joints by finger (lists) plus joints of no finger by name."""
+    joints: dict[str, Any] = {f.name: [float(q[j]) for j in f.idx_q] for f in hand.fingers}
+    covered = {j for f in hand.fingers for j in f.idx_q}
+    for jname in hand.joint_names:
+        jid = hand.model.getJointId(jname)
+        iq = int(hand.model.idx_qs[jid])
+        if hand.model.nqs[jid] == 1 and iq not in covered:
+            joints[jname] = float(q[iq])
+    return joints
+
+
+def _rpy(R: np.ndarray) -> np.ndarray:
+    import pinocchio as pin
+
+    rpy = np.array(pin.rpy.matrixToRpy(np.asarray(R, dtype=float)))
+    return np.where(np.abs(rpy) < 1e-15, 0.0, rpy)
+
+
+def _yaml_scalar(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text

@@ -1,0 +1,117 @@
+"""Sweep files: a base grasp and regions of candidate contact points, read into a sweep problem.
+
+.. code-block:: yaml
+
+    name: s1_heights
+    base: ../grasps/paper_s1.yaml      # grasp file (relative to this file) or an inline mapping
+    metric: velocity                   # velocity | angular | force
+    task_direction: [0, 0, 1]          # one direction, or a list of them (world frame)
+    seed: 0                            # seeds the random samples and the IK restarts
+    top_k: 5
+    ik_restarts: 4                     # seeded random IK restarts after the first start fails
+    penetration_tolerance: 2.0e-4      # [m]
+    regions:                           # by contact name; contacts not listed keep their base point
+      c1: {azimuth_deg: [150, 210], elevation_deg: [-30, 40], grid: [7, 8]}
+      c2: {azimuth_deg: [270, 330], elevation_deg: [-30, 40], samples: 20}
+
+The file cannot raise its own budgets: the number of candidates and of IK restarts are bounded by the
+caller (``--max-candidates``, ``--max-ik-restarts`` on the command line), checked before anything is
+sampled. See :mod:`dexmanip.studies.sweep` for what a region is and how candidates are scored.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..directions import normalize_directions
+from ..errors import ConfigurationError, GraspSpecError, InvalidDirection
+from ..studies.sweep import Region, SweepProblem, sweep_problem
+from ..vocabulary import Coupling
+from .files import grasp_from_data, read_data_file, resolve_base
+from .schemas import SweepSpec, validate
+
+#: Default budgets (raised on the command line, never by the file).
+MAX_CANDIDATES = 2_000_000
+MAX_IK_RESTARTS = 64
+
+
+def directions_array(value: Any) -> np.ndarray:
+    """Task directions (m, 3), unit, from one 3-vector or a list of them."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[0] == 0:
+        raise InvalidDirection(f"expected [x, y, z] or a list of them, got shape {arr.shape}")
+    return normalize_directions(arr)
+
+
+def load_sweep(
+    path: str | Path,
+    *,
+    max_candidates: int = MAX_CANDIDATES,
+    max_ik_restarts: int = MAX_IK_RESTARTS,
+    coupling: Coupling | str = Coupling.PURE,
+    package_dirs: tuple[str, ...] = (),
+    **overrides: Any,
+) -> SweepProblem:
+    """Read a sweep file into a :class:`~dexmanip.studies.sweep.SweepProblem`.
+
+    ``overrides`` replace top-level fields (e.g. ``seed=3``, ``task_direction=[1, 0, 0]``).
+
+    Raises
+    ------
+    GraspSpecError
+        Naming the file, the field and what was expected (also when a budget is exceeded).
+    """
+    label = str(path)
+    data = read_data_file(path)
+    if isinstance(data, dict):
+        data = {**data, **{k: v for k, v in overrides.items() if v is not None}}
+    spec: SweepSpec = validate(SweepSpec, data, label)
+    if spec.ik_restarts > max_ik_restarts:
+        raise GraspSpecError(
+            label, "ik_restarts", f"{spec.ik_restarts} exceeds the budget of {max_ik_restarts}; raise --max-ik-restarts"
+        )
+    dirs = None
+    if spec.task_direction is not None:
+        try:
+            dirs = directions_array(spec.task_direction)
+        except InvalidDirection as exc:
+            raise GraspSpecError(label, "task_direction", str(exc)) from None
+    here = Path(path).resolve().parent
+    base_data, base_dir, base_label, prefix = resolve_base(spec.base, here, label)
+    try:
+        base = grasp_from_data(base_data, base_label, base_dir=base_dir, package_dirs=package_dirs)
+    except GraspSpecError as exc:
+        if not prefix:
+            raise
+        raise GraspSpecError(label, f"{prefix}.{exc.field}", exc.reason) from None
+    regions = {
+        name: Region(
+            azimuth_deg=(r.azimuth_deg[0], r.azimuth_deg[1]),
+            elevation_deg=(r.elevation_deg[0], r.elevation_deg[1]),
+            grid=None if r.grid is None else (r.grid[0], r.grid[1]),
+            samples=r.samples,
+        )
+        for name, r in spec.regions.items()
+    }
+    try:
+        return sweep_problem(
+            base,
+            regions,
+            name=spec.name or Path(path).stem,
+            metric=spec.metric,
+            task_directions=dirs,
+            seed=spec.seed,
+            top_k=spec.top_k,
+            ik_restarts=spec.ik_restarts,
+            penetration_tolerance=spec.penetration_tolerance,
+            coupling=coupling,
+            max_candidates=max_candidates,
+            source=label,
+        )
+    except ConfigurationError as exc:
+        raise GraspSpecError(label, "regions", str(exc)) from None

@@ -1,0 +1,1 @@
+"""Studies of many grasps: comparisons of contact sets, sweeps, optimisation. They take objects, never files."""

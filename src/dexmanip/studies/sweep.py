@@ -1,0 +1,691 @@
+"""Sweeps: candidate contact sets on the object's surface, solved, filtered and ranked.
+
+A sweep bounds, for some contacts of a base grasp, a region of the object's surface; every combination of
+one candidate point per contact is a candidate grasp. Each candidate is solved by inverse kinematics,
+discarded when a contact is unreachable or a finger's link centre line enters the object
+(:mod:`dexmanip.collision`), and ranked by a directional metric along the task direction(s). Sweep files
+are read by :mod:`dexmanip.io.sweeps`; results are written by :mod:`dexmanip.io.tables`.
+
+A :class:`Region` is a patch of directions seen from the object's CoM, in the *object frame*:
+d(az, el) = (cos el cos az, cos el sin az, sin el), and the candidate point is where the ray from the CoM
+along d leaves the surface (sphere: R d; box and cylinder: the first face hit). ``grid = (n_az, n_el)``
+takes evenly spaced angles, both ends included (n = 1 takes the middle of the range; a full azimuth
+circle leaves out its duplicate end); ``samples = n`` draws n seeded random directions, uniform in solid
+angle on the patch.
+
+Score. With task directions p_1..p_m the score is min_j M(p_j), the bottleneck along a task that needs
+all of them (M(p_task) for one direction). Without a task direction it is the metric's minimum over
+all directions (the worst-direction guarantee). Candidates are ranked by score, largest first (ties
+keep candidate order). The metric is that of :func:`dexmanip.analysis.analyze` with the problem's coupling:
+both come from :func:`dexmanip.manipulability.assembly.finish` (tests/test_sweep.py checks every top-k
+grasp against ``analyze``). For redundant fingers (the Allegro hand) it is the metric of the minimum-norm
+joint motion.
+
+Statuses: ``ok``; ``unreachable`` (a contact's IK residual exceeds the base grasp's ``ik_tolerance``
+after ``ik_restarts`` seeded restarts); ``colliding`` (a finger's link centre line is deeper than
+``penetration_tolerance`` inside the object). Only ``ok`` candidates are ranked. The IK of a candidate
+starts from the base's ``ik_start`` (else the base grasp's joints, else the neutral posture).
+
+How the work is shared. Contacts are grouped by shared joints (one group per finger when the hand has
+no wrist); each group's IK is solved once per tuple of its candidate points, with its kinematics, contact
+Jacobians and collision check. The constraint Jacobian A of the metric is block-diagonal over groups, so
+the unreduced cost Q = S^T (A A^T)^{-1} S is the sum of per-group costs Q_g (each from
+:func:`~dexmanip.manipulability.assembly.constraint_cost`, batched over the group's tuples); a candidate's
+Q is a sum of cached blocks, and :func:`~dexmanip.manipulability.assembly.finish` reduces, decomposes and,
+where a block is rank deficient, takes the exact path on the stacked blocks.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..collision import PENETRATION_TOLERANCE, finger_clearances
+from ..errors import ConfigurationError
+from ..grasp import Grasp
+from ..hand import Hand
+from ..ik import solve_position_ik
+from ..manipulability.assembly import constraint_cost, finish, metric_constraints
+from ..objects import GraspedObject
+from ..vocabulary import ContactModel, Coupling, Metric, Status
+
+_CHUNK = 65536
+_CODES = (Status.OK, Status.UNREACHABLE, Status.COLLIDING)
+
+
+# ---------------------------------------------------------------------- candidates
+@dataclass(frozen=True)
+class Region:
+    """A patch of directions from the object's CoM (object frame, degrees) and how to sample it.
+
+    Exactly one of ``grid`` (n_azimuth, n_elevation) and ``samples`` is given.
+    """
+
+    azimuth_deg: tuple[float, float]
+    elevation_deg: tuple[float, float]
+    grid: tuple[int, int] | None = None
+    samples: int | None = None
+
+    @property
+    def count(self) -> int:
+        """How many candidate points the region gives (a Python int: no overflow)."""
+        return math.prod(self.grid) if self.grid is not None else int(self.samples or 0)
+
+
+def surface_points(obj: GraspedObject, azimuth: np.ndarray, elevation: np.ndarray) -> np.ndarray:
+    """Object-frame points [m] where rays from the CoM along d(az, el) leave the surface, shape (..., 3).
+
+    d = (cos el cos az, cos el sin az, sin el), angles [rad] in the object frame. Sphere: R d; box: the
+    first face hit, t = min_i (size_i / 2) / |d_i|; cylinder (axis z): t = min(R / |d_xy|, (L / 2) / |d_z|).
+    """
+    az, el = np.broadcast_arrays(np.asarray(azimuth, float), np.asarray(elevation, float))
+    d = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    with np.errstate(divide="ignore"):
+        if obj.shape == "sphere":
+            t = np.full(az.shape, obj.radius)
+        elif obj.shape == "box":
+            size = np.asarray(obj.size, dtype=float)
+            t = np.min((size / 2.0) / np.abs(d), axis=-1)
+        else:
+            t = np.minimum(obj.radius / np.linalg.norm(d[..., :2], axis=-1), (obj.length / 2.0) / np.abs(d[..., 2]))
+    return d * t[..., None]
+
+
+def sample_region(region: Region, rng: np.random.Generator) -> np.ndarray:
+    """(azimuth, elevation) pairs [deg] of a region's candidates, shape (n, 2) (grid or seeded random)."""
+    a0, a1 = region.azimuth_deg
+    e0, e1 = region.elevation_deg
+    if region.grid is not None:
+        na, ne = region.grid
+        full = a1 - a0 >= 360.0 - 1e-9
+        az = np.array([(a0 + a1) / 2]) if na == 1 else np.linspace(a0, a1, na, endpoint=not full)
+        el = np.array([(e0 + e1) / 2]) if ne == 1 else np.linspace(e0, e1, ne)
+        A, E = np.meshgrid(az, el, indexing="ij")
+        return np.stack([A.ravel(), E.ravel()], axis=1)
+    n = int(region.samples or 0)
+    az = rng.uniform(a0, a1, n)
+    s = rng.uniform(np.sin(np.radians(e0)), np.sin(np.radians(e1)), n)
+    return np.stack([az, np.degrees(np.arcsin(s))], axis=1)
+
+
+# ---------------------------------------------------------------------- the problem
+@dataclass(frozen=True)
+class SweepProblem:
+    """A sweep, built: the base grasp, candidate points per contact, what to rank by.
+
+    Build one with :func:`sweep_problem` (or read a sweep file with :func:`dexmanip.io.sweeps.load_sweep`);
+    solve it with :func:`solve_sweep`.
+
+    Attributes
+    ----------
+    name
+        Sweep name (prefix of the top-k grasp names).
+    base
+        The base grasp (hand, object, contacts, model, tolerances).
+    candidates
+        Per contact of the base, candidate points in the object frame [m], shape (n_i, 3).
+    angles_deg
+        Per contact, (azimuth, elevation) [deg] of each candidate (NaN for a fixed contact), (n_i, 2).
+    metric
+        The metric ranked by.
+    task_directions
+        Unit task directions (m, 3), world frame, or None.
+    q_start
+        Where each IK starts, shape (n_q,).
+    coupling
+        ``pure`` or ``free`` (standard contact models).
+    """
+
+    name: str
+    base: Grasp
+    candidates: tuple[np.ndarray, ...]
+    angles_deg: tuple[np.ndarray, ...]
+    metric: Metric = Metric.VELOCITY
+    task_directions: np.ndarray | None = None
+    q_start: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    seed: int = 0
+    top_k: int = 5
+    ik_restarts: int = 4
+    penetration_tolerance: float = PENETRATION_TOLERANCE
+    coupling: Coupling = Coupling.PURE
+    source: str = ""
+
+    @property
+    def hand(self) -> Hand:
+        """The hand."""
+        return self.base.hand
+
+    @property
+    def obj(self) -> GraspedObject:
+        """The grasped object."""
+        return self.base.obj
+
+    @property
+    def contacts(self) -> tuple:
+        """The base grasp's contacts (their links; points come from ``candidates``)."""
+        return tuple(self.base.contacts)
+
+    @property
+    def n_candidates(self) -> int:
+        """Number of contact-set candidates: the product of the per-contact counts."""
+        return math.prod(len(c) for c in self.candidates)
+
+
+def sweep_problem(
+    base: Grasp,
+    regions: dict[str, Region],
+    *,
+    name: str = "sweep",
+    metric: Metric | str = Metric.VELOCITY,
+    task_directions: np.ndarray | None = None,
+    seed: int = 0,
+    top_k: int = 5,
+    ik_restarts: int = 4,
+    penetration_tolerance: float = PENETRATION_TOLERANCE,
+    coupling: Coupling | str = Coupling.PURE,
+    max_candidates: int = 2_000_000,
+    source: str = "",
+) -> SweepProblem:
+    """Build a sweep: sample each region (seeded), place the candidate points on the object's surface.
+
+    The candidate count is checked against ``max_candidates`` before anything is sampled.
+
+    Raises
+    ------
+    ConfigurationError
+        An unknown contact in ``regions``, or more candidates than ``max_candidates``.
+    """
+    names = [c.name for c in base.contacts]
+    unknown = sorted(set(regions) - set(names))
+    if unknown:
+        raise ConfigurationError(
+            f"regions.{unknown[0]}: the base grasp has no contact {unknown[0]!r}; contacts: {names}"
+        )
+    total = math.prod(r.count for r in regions.values())
+    if total > max_candidates:
+        raise ConfigurationError(
+            f"{total} candidates exceed the budget of {max_candidates}; shrink the regions or raise --max-candidates"
+        )
+    rng = np.random.default_rng(seed)
+    candidates, angles = [], []
+    for c in base.contacts:
+        region = regions.get(c.name)
+        if region is None:
+            candidates.append(np.asarray(c.p_object, float).reshape(1, 3))
+            angles.append(np.full((1, 2), np.nan))
+            continue
+        ang = sample_region(region, rng)
+        candidates.append(surface_points(base.obj, np.radians(ang[:, 0]), np.radians(ang[:, 1])))
+        angles.append(ang)
+    if base.ik_start is not None:
+        q_start = np.array(base.ik_start)
+    elif base.q is not None:
+        q_start = np.array(base.q)
+    else:
+        q_start = base.hand.neutral()
+    dirs = None if task_directions is None else np.atleast_2d(np.asarray(task_directions, dtype=float))
+    return SweepProblem(
+        name=name,
+        base=base,
+        candidates=tuple(candidates),
+        angles_deg=tuple(angles),
+        metric=Metric.parse(metric, "metric"),  # type: ignore[arg-type]
+        task_directions=dirs,
+        q_start=q_start,
+        seed=seed,
+        top_k=top_k,
+        ik_restarts=ik_restarts,
+        penetration_tolerance=penetration_tolerance,
+        coupling=Coupling.parse(coupling, "coupling"),  # type: ignore[arg-type]
+        source=source,
+    )
+
+
+# ---------------------------------------------------------------------- per-group tables
+@dataclass
+class _GroupTable:
+    """IK, Jacobian blocks and collision results of one group of contacts, one entry per point tuple."""
+
+    contacts: list[int]  # indices into the problem's contacts
+    idx_q: np.ndarray  # q indices the group's IK moves
+    idx_v: np.ndarray
+    fingers: list[str]
+    tuples: np.ndarray  # (T, len(contacts)): point index of each contact of the group
+    code: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))  # index into _CODES
+    reason: list[str] = field(default_factory=list)
+    residual: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    depth: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    q: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (T, len(idx_q))
+    A: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (T, m_g, len(idx_v))
+    S: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (T, m_g, d)
+    Q: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (T, d, d), NaN unless fast
+    fast: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+
+def contact_groups(hand: Hand, contacts: Sequence) -> list[list[int]]:
+    """Contacts grouped by shared joints (connected components), in contact order."""
+    model = hand.model
+    joint_sets = []
+    for c in contacts:
+        j = model.frames[hand.frame_id(c.link)].parentJoint
+        joint_sets.append({int(i) for i in model.supports[j] if i > 0 and model.nvs[i] > 0})
+    parent = list(range(len(contacts)))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i, j in itertools.combinations(range(len(contacts)), 2):
+        if joint_sets[i] & joint_sets[j]:
+            parent[find(j)] = find(i)
+    groups: dict[int, list[int]] = {}
+    for i in range(len(contacts)):
+        groups.setdefault(find(i), []).append(i)
+    return list(groups.values())
+
+
+def _solve_group(p: SweepProblem, table: _GroupTable, p_ref: np.ndarray, progress: Callable[[], None]) -> None:
+    """IK of one group at every tuple of its points, then its Jacobian blocks, costs and collision checks."""
+    hand, obj, base = p.hand, p.obj, p.base
+    contacts = [p.contacts[c] for c in table.contacts]
+    T, k = table.tuples.shape
+    n = hand.nv
+    J = np.zeros((T, k, 6, n))
+    r = np.zeros((T, k, 3))
+    normals = np.tile(np.array([0.0, 0.0, 1.0]), (T, k, 1))
+    code = np.zeros(T, dtype=np.int8)
+    residual = np.zeros(T)
+    depth = np.zeros(T)
+    qs = np.zeros((T, len(table.idx_q)))
+    reasons = [""] * T
+    points = {c.link: np.asarray(c.offset, float) for c in contacts if c.offset is not None}
+    for t in range(T):
+        p_world = [obj.to_world(p.candidates[ci][j]) for ci, j in zip(table.contacts, table.tuples[t], strict=True)]
+        targets = {c.link: pw for c, pw in zip(contacts, p_world, strict=True)}
+        res = solve_position_ik(
+            hand,
+            targets,
+            p.q_start,
+            points=points,
+            tolerance=base.ik_tolerance,
+            restarts=p.ik_restarts,
+            seed=p.seed,
+            raise_on_failure=False,
+        )
+        q = np.array(p.q_start, dtype=float)
+        q[table.idx_q] = res.q[table.idx_q]
+        qs[t] = q[table.idx_q]
+        residual[t] = res.max_residual
+        progress()
+        if not res.is_feasible():
+            worst = max(res.residuals, key=lambda name: res.residuals[name])
+            who = next(c.name for c in contacts if c.link == worst)
+            code[t] = 1
+            reasons[t] = (
+                f"contact {who!r} (link {worst}) unreachable: best distance {res.residuals[worst]:.3e} m "
+                f"> tolerance {base.ik_tolerance:.1e} m"
+            )
+            continue
+        conf = hand.configuration(q)
+        for i, (c, pw) in enumerate(zip(contacts, p_world, strict=True)):
+            J[t, i] = conf.point_jacobian(c.link, conf.point_in_frame(c.link, pw))
+            r[t, i] = pw - p_ref
+            normals[t, i] = obj.normal(pw)
+        clear = finger_clearances(conf, obj, fingers=table.fingers)
+        bad = [c for c in clear if c.penetrates(p.penetration_tolerance)]
+        depth[t] = max((c.depth for c in clear), default=0.0)
+        if bad:
+            code[t] = 2
+            reasons[t] = "; ".join(c.describe() for c in bad)
+    model = ContactModel.parse(base.model)
+    A, S = metric_constraints(p.metric, model, J, r, normals)  # type: ignore[arg-type]
+    A = A[:, :, table.idx_v]
+    S = np.broadcast_to(S, (T, *S.shape[-2:])) if S.ndim == 2 else S
+    Q, fast = constraint_cost(A, S)
+    table.code, table.reason, table.residual, table.depth, table.q = code, reasons, residual, depth, qs
+    table.A, table.S, table.Q, table.fast = A, S, Q, fast & (code == 0)
+
+
+# ---------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class SweepSummary:
+    """Counts and timing of a sweep."""
+
+    evaluated: int
+    ok: int
+    unreachable: int
+    colliding: int
+    best_score: float | None
+    best_index: int | None
+    ik_solves: int
+    seconds_ik: float
+    seconds_metrics: float
+    exact_path: int
+    metric: Metric = Metric.VELOCITY
+
+    @property
+    def seconds(self) -> float:
+        """Total solve time [s]."""
+        return self.seconds_ik + self.seconds_metrics
+
+    @property
+    def candidates_per_second(self) -> float:
+        """Evaluated candidates per second of solve time."""
+        return self.evaluated / self.seconds if self.seconds > 0 else math.inf
+
+    def describe(self) -> str:
+        """A few lines for the terminal."""
+        best = (
+            "none"
+            if self.best_score is None
+            else f"{self.best_score:.4e} {self.metric.units} (candidate {self.best_index})"
+        )
+        return "\n".join(
+            [
+                f"evaluated {self.evaluated} candidates: {self.ok} ok, {self.unreachable} unreachable, "
+                f"{self.colliding} colliding",
+                f"best score: {best}",
+                f"{self.ik_solves} IK solves (one per group and point tuple) in {self.seconds_ik:.2f} s; metrics in "
+                f"{self.seconds_metrics:.3f} s ({self.exact_path} on the exact path); "
+                f"{self.candidates_per_second:.0f} candidates/s",
+            ]
+        )
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Every candidate of a sweep with its status and metrics (arrays over candidates, shape (N, ...)).
+
+    Attributes
+    ----------
+    problem
+        The sweep.
+    point_indices
+        Candidate point index of each contact, (N, k).
+    status_code
+        Index into (ok, unreachable, colliding) per candidate, (N,) int8; :attr:`status` spells it.
+    ik_residual
+        Largest IK distance [m] over the contacts, (N,).
+    penetration
+        Deepest link centre line inside the object [m] (0: none), (N,).
+    task_values
+        M along each task direction, (N, m) (NaN unless ok; m = 0 without task directions).
+    score
+        min_j M(p_j), or the metric's minimum without task directions; NaN unless ok.
+    maximum, max_axis, minimum, min_axis, isotropy, reachable_dim
+        The metric's extrema (axes (N, 3), world frame), M_min / M_max and reachable dimension.
+    rank
+        1 for the best candidate, 0 for candidates not ranked.
+    """
+
+    problem: SweepProblem
+    point_indices: np.ndarray
+    status_code: np.ndarray
+    ik_residual: np.ndarray
+    penetration: np.ndarray
+    task_values: np.ndarray
+    score: np.ndarray
+    maximum: np.ndarray
+    max_axis: np.ndarray
+    minimum: np.ndarray
+    min_axis: np.ndarray
+    isotropy: np.ndarray
+    reachable_dim: np.ndarray
+    rank: np.ndarray
+    summary: SweepSummary
+    groups: tuple[_GroupTable, ...] = field(repr=False)
+    group_index: np.ndarray = field(repr=False)  # (N, G) tuple index of each group
+
+    def __len__(self) -> int:
+        return int(self.status_code.shape[0])
+
+    @property
+    def status(self) -> np.ndarray:
+        """Status of each candidate (``ok``, ``unreachable``, ``colliding``), (N,) strings."""
+        return np.array([str(s) for s in _CODES])[self.status_code]
+
+    def top(self, k: int | None = None) -> np.ndarray:
+        """Candidate indices of the k best (default: the sweep's top_k), best first."""
+        k = self.problem.top_k if k is None else k
+        ranked = np.flatnonzero(self.rank > 0)
+        return ranked[np.argsort(self.rank[ranked])][:k]
+
+    def joint_configurations(self, idx: np.ndarray | None = None) -> np.ndarray:
+        """Joint configurations [rad] of candidates ``idx`` (default: all), shape (n, n_q)."""
+        idx = np.arange(len(self)) if idx is None else np.asarray(idx)
+        q = np.tile(np.asarray(self.problem.q_start, dtype=float), (len(idx), 1))
+        for g, table in enumerate(self.groups):
+            q[:, table.idx_q] = table.q[self.group_index[idx, g]]
+        return q
+
+    def q(self, i: int) -> np.ndarray:
+        """Joint configuration [rad] of candidate i, shape (n_q,)."""
+        return self.joint_configurations(np.array([i]))[0]
+
+    def points_object(self, i: int) -> np.ndarray:
+        """Contact points [m] of candidate i in the object frame, shape (k, 3)."""
+        return np.stack([c[int(j)] for c, j in zip(self.problem.candidates, self.point_indices[i], strict=True)])
+
+    def reason(self, i: int) -> str:
+        """Why candidate i is unreachable or colliding (empty when ok)."""
+        msgs = [t.reason[int(self.group_index[i, g])] for g, t in enumerate(self.groups)]
+        return "; ".join(m for m in msgs if m)
+
+    def grasp(self, i: int, name: str | None = None) -> Grasp:
+        """Candidate i as a :class:`Grasp` with its explicit joints (what the top-k files hold)."""
+        from dataclasses import replace as dc_replace
+
+        base = self.problem.base
+        pts = self.points_object(i)
+        contacts = [dc_replace(c, p_object=np.array(pt)) for c, pt in zip(base.contacts, pts, strict=True)]
+        return dc_replace(
+            base,
+            contacts=contacts,
+            q=self.q(i),
+            ik_start=None,
+            name=name or f"{self.problem.name}_candidate{i}",
+        )
+
+    def table(self, k: int | None = None) -> str:
+        """The top-k candidates as aligned text."""
+        p = self.problem
+        sym = p.metric.symbol
+        cols = ["rank", "candidate", f"score [{p.metric.units}]", f"max {sym}", "max axis (world)", "isotropy"]
+        cols += [f"{c.name} (az, el) [deg]" for c in p.contacts]
+        body = []
+        for i in self.top(k):
+            ax = " ".join(f"{x:+.3f}" for x in np.where(np.abs(self.max_axis[i]) < 5e-4, 0.0, self.max_axis[i]))
+            row = [str(int(self.rank[i])), str(int(i)), f"{self.score[i]:.4e}", f"{self.maximum[i]:.4e}", f"[{ax}]"]
+            row.append(f"{self.isotropy[i]:.4f}")
+            for c in range(len(p.contacts)):
+                az, el = p.angles_deg[c][int(self.point_indices[i, c])]
+                row.append("fixed" if np.isnan(az) else f"{az:.1f}, {el:.1f}")
+            body.append(row)
+        widths = [max(len(c), *(len(r[j]) for r in body)) if body else len(c) for j, c in enumerate(cols)]
+        lines = ["  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True)).rstrip()]
+        lines.append("  ".join("-" * w for w in widths))
+        lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in body]
+        return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- solving
+def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> SweepResult:
+    """Evaluate every candidate of a sweep (see the module docstring for how the work is shared).
+
+    Parameters
+    ----------
+    problem
+        The sweep.
+    progress
+        Show tqdm progress bars on stderr: True, False, or None (only on a terminal).
+
+    Returns
+    -------
+    SweepResult
+        Status and metrics of every candidate, ranked.
+    """
+    from tqdm import tqdm
+
+    p = problem
+    hand = p.hand
+    if hand.nq != hand.nv:
+        raise ConfigurationError(f"sweeps need n_q == n_v (revolute/prismatic joints); {hand.source} has not")
+    model = ContactModel.parse(p.base.model)
+    assert isinstance(model, ContactModel)
+    contacts = p.contacts
+    p_ref = p.base.p_world_reference()
+    groups = contact_groups(hand, contacts)
+    for members in groups:
+        links = [contacts[c].link for c in members]
+        if len(set(links)) != len(links):
+            raise ConfigurationError(
+                f"two contacts on one link among {[contacts[c].name for c in members]}: IK cannot bring one point to "
+                "two places; sweep one of them only"
+            )
+    tables = []
+    mdl = hand.model
+    for members in groups:
+        jids = sorted(
+            {
+                int(i)
+                for c in members
+                for i in mdl.supports[mdl.frames[hand.frame_id(contacts[c].link)].parentJoint]
+                if i > 0 and mdl.nvs[i] > 0
+            }
+        )
+        idx_q = np.array([int(mdl.idx_qs[j]) for j in jids], dtype=int)
+        idx_v = np.array([int(mdl.idx_vs[j]) for j in jids], dtype=int)
+        fingers = [f.name for f in hand.fingers if set(f.idx_v) & set(idx_v.tolist())]
+        tuples = np.array(list(itertools.product(*(range(len(p.candidates[c])) for c in members))), dtype=int)
+        tables.append(_GroupTable(contacts=members, idx_q=idx_q, idx_v=idx_v, fingers=fingers, tuples=tuples))
+    grouped = {f for t in tables for f in t.fingers}
+    static = [f.name for f in hand.fingers if f.name not in grouped]
+    static_reason = ""
+    if static:
+        conf0 = hand.configuration(p.q_start)
+        pen = [c for c in finger_clearances(conf0, p.obj, fingers=static) if c.penetrates(p.penetration_tolerance)]
+        static_reason = "; ".join(c.describe() for c in pen)
+
+    # ---- per-group IK, kinematics, blocks, collisions (once per group and point tuple)
+    t0 = time.perf_counter()
+    n_solves = sum(len(t.tuples) for t in tables)
+    bar = tqdm(total=n_solves, desc="IK + Jacobians", unit="solve", file=sys.stderr, disable=_disable(progress))
+    for table in tables:
+        _solve_group(p, table, p_ref, lambda: bar.update(1))
+    bar.close()
+    t1 = time.perf_counter()
+
+    # ---- combinations
+    shape = tuple(len(t.tuples) for t in tables)
+    N = math.prod(shape)
+    gidx = np.indices(shape).reshape(len(shape), -1).T  # (N, G), last group fastest
+    point_idx = np.zeros((N, len(contacts)), dtype=int)
+    code = np.zeros(N, dtype=np.int8)
+    residual = np.zeros(N)
+    depth = np.zeros(N)
+    for g, table in enumerate(tables):
+        point_idx[:, table.contacts] = table.tuples[gidx[:, g]]
+        st = table.code[gidx[:, g]]
+        code = np.where(st == 1, 1, np.where((st == 2) & (code == 0), 2, code)).astype(np.int8)
+        residual = np.maximum(residual, table.residual[gidx[:, g]])
+        depth = np.maximum(depth, table.depth[gidx[:, g]])
+    if static_reason:
+        code = np.where(code == 0, 2, code).astype(np.int8)
+        for t in tables:
+            t.reason = [r or f"a finger without contact collides: {static_reason}" for r in t.reason]
+    n_dir = 0 if p.task_directions is None else p.task_directions.shape[0]
+    task_values = np.full((N, n_dir), np.nan)
+    maximum, minimum, isotropy = np.full(N, np.nan), np.full(N, np.nan), np.full(N, np.nan)
+    max_axis, min_axis = np.full((N, 3), np.nan), np.full((N, 3), np.nan)
+    reachable = np.zeros(N, dtype=np.int8)
+    ok_idx = np.flatnonzero(code == 0)
+    n_exact = 0
+    bar = tqdm(total=len(ok_idx), desc="metrics", unit="cand", file=sys.stderr, disable=_disable(progress))
+    for start in range(0, len(ok_idx), _CHUNK):
+        idx = ok_idx[start : start + _CHUNK]
+        gi = gidx[idx]
+        Q = sum(t.Q[gi[:, g]] for g, t in enumerate(tables))
+        fast = np.logical_and.reduce([t.fast[gi[:, g]] for g, t in enumerate(tables)])
+
+        def stacked(i: int, gi: np.ndarray = gi) -> tuple[np.ndarray, np.ndarray]:
+            return _stacked_constraints(tables, gi[i], len(contacts), hand.nv)
+
+        batch = finish(p.metric, model, p.coupling, np.asarray(Q), fast, stacked)
+        maximum[idx], minimum[idx], isotropy[idx] = batch.maximum, batch.minimum, batch.isotropy
+        max_axis[idx], min_axis[idx] = batch.max_axis, batch.min_axis
+        reachable[idx] = batch.reachable_dim
+        if n_dir:
+            assert p.task_directions is not None
+            task_values[idx] = batch.values(p.task_directions)
+        n_exact += batch.n_exact
+        bar.update(len(idx))
+    bar.close()
+    t2 = time.perf_counter()
+
+    score = np.full(N, np.nan)
+    score[ok_idx] = task_values[ok_idx].min(axis=1) if n_dir else minimum[ok_idx]
+    rank = np.zeros(N, dtype=np.int64)
+    if len(ok_idx):
+        order = ok_idx[np.lexsort((ok_idx, -score[ok_idx]))]
+        rank[order] = np.arange(1, len(order) + 1)
+    best = int(np.flatnonzero(rank == 1)[0]) if len(ok_idx) else None
+    summary = SweepSummary(
+        evaluated=N,
+        ok=int(np.sum(code == 0)),
+        unreachable=int(np.sum(code == 1)),
+        colliding=int(np.sum(code == 2)),
+        best_score=None if best is None else float(score[best]),
+        best_index=best,
+        ik_solves=n_solves,
+        seconds_ik=t1 - t0,
+        seconds_metrics=t2 - t1,
+        exact_path=n_exact,
+        metric=p.metric,
+    )
+    return SweepResult(
+        problem=p,
+        point_indices=point_idx,
+        status_code=code,
+        ik_residual=residual,
+        penetration=depth,
+        task_values=task_values,
+        score=score,
+        maximum=maximum,
+        max_axis=max_axis,
+        minimum=minimum,
+        min_axis=min_axis,
+        isotropy=isotropy,
+        reachable_dim=reachable,
+        rank=rank,
+        summary=summary,
+        groups=tuple(tables),
+        group_index=gidx,
+    )
+
+
+def _stacked_constraints(
+    tables: Sequence[_GroupTable], gi: np.ndarray, n_contacts: int, nv: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The full (A, S) of one candidate, in contact order, from its groups' cached blocks (exact path)."""
+    rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for g, table in enumerate(tables):
+        t = int(gi[g])
+        m_c = table.A.shape[1] // len(table.contacts)
+        for j, c in enumerate(table.contacts):
+            A_c = np.zeros((m_c, nv))
+            A_c[:, table.idx_v] = table.A[t, j * m_c : (j + 1) * m_c]
+            rows[c] = (A_c, table.S[t, j * m_c : (j + 1) * m_c])
+    A = np.vstack([rows[c][0] for c in range(n_contacts)])
+    S = np.vstack([rows[c][1] for c in range(n_contacts)])
+    return A, S
+
+
+def _disable(progress: bool | None) -> bool | None:
+    return None if progress is None else not progress
