@@ -2,8 +2,9 @@
 # Units: metres and radians. World frame = the hand's palm frame (palm_link): the fingers extend along +z
 # and flex towards +x, the palm faces +x.
 #
-# The contacts are the tip frames link_N_tip, which sit at the centres of the 12 mm-radius fingertip
-# pads. The sphere below (radius 47 mm) is therefore the locus of the pad centres on a ball of radius
+# The contacts are the tip frames link_N_tip (`offset: [0, 0, 0]`: the frame's origin touches, not the
+# pad point dexmanip would find on the fingertip geometry), which sit at the centres of the 12 mm-radius
+# fingertip pads. The sphere below (radius 47 mm) is therefore the locus of the pad centres on a ball of radius
 # 35 mm: a pad centre on it means the pad touches the ball. Checking the fingers' link centre lines against
 # this 47 mm sphere keeps them about a pad radius away from the real ball (dexmanip.collision); they do
 # stay outside it (the closest approach is the fingertip itself). The ball clears the palm by 42 mm.
@@ -21,10 +22,10 @@ object:
   position: [0.060, 0.0, 0.060]
   orientation_rpy: [0.0, 0.0, 0.0]
 contacts:                                  # points on the object, object frame [m]
-  - {name: index, link: link_3.0_tip, point: [0.0, 0.0468211508103, 0.00409631990914]}
-  - {name: middle, link: link_7.0_tip, point: [-0.0269580925085, 0.0, 0.0385001460816]}
-  - {name: ring, link: link_11.0_tip, point: [-0.0145688494033, -0.040027584763, 0.0198630583018]}
-  - {name: thumb, link: link_15.0_tip, point: [0.00577102678654, 0.00577102678654, -0.0462859643916]}
+  - {name: index, link: link_3.0_tip, point: [0.0, 0.0468211508103, 0.00409631990914], offset: [0, 0, 0]}
+  - {name: middle, link: link_7.0_tip, point: [-0.0269580925085, 0.0, 0.0385001460816], offset: [0, 0, 0]}
+  - {name: ring, link: link_11.0_tip, point: [-0.0145688494033, -0.040027584763, 0.0198630583018], offset: [0, 0, 0]}
+  - {name: thumb, link: link_15.0_tip, point: [0.00577102678654, 0.00577102678654, -0.0462859643916], offset: [0, 0, 0]}
 ik_start:                                  # [rad], by finger, in chain order
   index: [0.0, 0.1, 1.1, 1.1]
   middle: [0.0, -0.1, 0.5, 1.6]

@@ -105,7 +105,8 @@ class GraspAnalysis:
     p_world_reference
         The reference point A in the world frame [m].
     contact_jacobians
-        J_i, shape (k, 6, n_v), ``LOCAL_WORLD_ALIGNED`` at each contact.
+        J_i, shape (k, 6, n_z), ``LOCAL_WORLD_ALIGNED`` at each contact, in the hand's independent
+        coordinates (n_z = n_v for a hand without couplings).
     object_jacobians
         J_iC = G_i^{-1} J_i, shape (k, 6, n_v): twist at A of a body welded to each contact link.
     velocity, angular, force
@@ -320,8 +321,8 @@ def contact_kinematics_many(
     Returns
     -------
     J, p_world, normals
-        ``LOCAL_WORLD_ALIGNED`` Jacobians (N, k, 6, n_v), contact positions (N, k, 3) [m] and the object's
-        outward normals there (N, k, 3), world axes.
+        ``LOCAL_WORLD_ALIGNED`` Jacobians in the hand's independent coordinates (N, k, 6, n_z), contact
+        positions (N, k, 3) [m] and the object's outward normals there (N, k, 3), world axes.
     """
     import pinocchio as pin
 
@@ -350,6 +351,8 @@ def contact_kinematics_many(
             t[i, c] = oMf.translation
     r = np.einsum("nkij,kj->nki", R, p_link)  # frame origin -> contact point, world axes
     J = shift_jacobian(J, r)
+    if hand.is_coupled:
+        J = J @ hand.coupling_map.B
     p_world = t + r
     return J, p_world, grasp.obj.normals(p_world)
 

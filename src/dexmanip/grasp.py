@@ -227,8 +227,13 @@ class PlacedGrasp:
         return self.grasp.p_world_reference(reference_point)
 
     def contact_jacobians(self) -> np.ndarray:
-        """Contact-point Jacobians J_i in ``LOCAL_WORLD_ALIGNED``, shape (k, 6, n_v)."""
-        return np.stack([s.jacobian for s in self.contact_states])
+        """Contact-point Jacobians in the hand's independent coordinates, ``LOCAL_WORLD_ALIGNED``, (k, 6, n_z).
+
+        J_z,i = J_i B with q = q0 + B z (:mod:`dexmanip.hand.couplings`): the joints' Jacobian itself
+        (n_z = n_v, B = I) for a hand without coupled or locked joints. Every metric is computed from these.
+        """
+        J = np.stack([s.jacobian for s in self.contact_states])
+        return J @ self.hand.coupling_map.B if self.hand.is_coupled else J
 
     def joints_by_finger(self) -> dict[str, list[float]]:
         """Joint angles [rad] of each finger at the grasp."""
@@ -246,27 +251,36 @@ def place(grasp: Grasp) -> PlacedGrasp:
     says when that point is far from the link frame's origin). Without joints, IK brings each contact's
     point on its link (``Contact.offset`` in the link frame, default its origin) to its point on the object.
 
+    A contact on a finger's tip link with no ``offset`` touches with the finger's pad
+    (:attr:`~dexmanip.hand.model.Finger.pad_point`, found from the model: a declared pad frame or site,
+    else the tip link's collision geometry), not with the link's origin; the built-in hand has point tips.
+    On a hand with coupled joints IK moves the independent coordinates, and given joints must satisfy
+    the couplings.
+
     Raises
     ------
     UnreachableContact
         Naming the contact and its best distance, when IK cannot reach it.
+    ConfigurationError
+        Given joints that break a coupling of the hand (the joints and the size of the violation named).
     """
     hand, obj = grasp.hand, grasp.obj
+    offsets = [contact_offset(hand, c) for c in grasp.contacts]
     p_world = [obj.to_world(c.p_object) for c in grasp.contacts]
     residuals: list[float | None] = [None] * len(grasp.contacts)
     ik = None
     if grasp.q is None:
         targets: dict[str, np.ndarray] = {}
         points: dict[str, np.ndarray] = {}
-        for c, p in zip(grasp.contacts, p_world, strict=True):
+        for c, p, off in zip(grasp.contacts, p_world, offsets, strict=True):
+            if off is not None:
+                points[c.link] = off
             if c.link in targets:
                 raise ConfigurationError(
                     f"two contacts on link {c.link!r} with joints omitted: IK cannot bring one point to "
                     "two places; give the joint angles"
                 )
             targets[c.link] = p
-            if c.offset is not None:
-                points[c.link] = np.asarray(c.offset, dtype=float)
         start = hand.neutral() if grasp.ik_start is None else grasp.ik_start
         try:
             ik = solve_position_ik(
@@ -279,12 +293,23 @@ def place(grasp: Grasp) -> PlacedGrasp:
         residuals = [ik.residuals[c.link] for c in grasp.contacts]
     else:
         q = grasp.q
+        if hand.is_coupled:
+            violation = hand.coupling_map.residual(q)
+            worst = int(np.argmax(np.abs(violation)))
+            if abs(float(violation[worst])) > 1e-9:
+                names = [c.follower for c in hand.coupling_map.couplings] + [n for n, _ in hand.coupling_map.locks]
+                raise ConfigurationError(
+                    f"the given joints break the hand's couplings by {abs(float(violation[worst])):.3g} rad "
+                    f"(coupled or locked joints: {', '.join(names[:8])}); give joints that satisfy them, "
+                    "e.g. from `dexmanip place` or IK"
+                )
     conf = hand.configuration(q)
     warnings: list[str] = []
     states = []
-    for c, p, res in zip(grasp.contacts, p_world, residuals, strict=True):
+    for c, p, res, off in zip(grasp.contacts, p_world, residuals, offsets, strict=True):
         p_link = conf.point_in_frame(c.link, p)
-        offset = float(np.linalg.norm(conf.position(c.link) - p))
+        touching = conf.position(c.link) if off is None else conf.point_position(c.link, off)
+        offset = float(np.linalg.norm(touching - p))
         dist = float(obj.signed_distance(p))
         if abs(dist) > grasp.surface_tolerance:
             where = "outside" if dist > 0 else "inside"
@@ -292,9 +317,10 @@ def place(grasp: Grasp) -> PlacedGrasp:
                 f"contact {c.name!r} is {abs(dist) * 1e3:.3f} mm {where} the object's surface "
                 f"(tolerance {grasp.surface_tolerance * 1e3:.3f} mm)"
             )
-        if res is None and c.offset is None and offset > grasp.surface_tolerance:
+        if res is None and offset > grasp.surface_tolerance:
+            where = "the origin of link frame" if off is None else "the touching point (pad) of link"
             warnings.append(
-                f"contact {c.name!r} is {offset * 1e3:.3f} mm from the origin of link frame {c.link!r} "
+                f"contact {c.name!r} is {offset * 1e3:.3f} mm from {where} {c.link!r} "
                 "at the given joints; it is attached rigidly to that link at the contact point"
             )
         states.append(
@@ -321,3 +347,11 @@ def place(grasp: Grasp) -> PlacedGrasp:
         warnings=tuple(warnings),
         ik=ik,
     )
+
+
+def contact_offset(hand: Hand, contact: Contact) -> np.ndarray | None:
+    """The point of the contact's link that touches [m, link frame]: its ``offset``, else the finger's pad."""
+    if contact.offset is not None:
+        return np.asarray(contact.offset, dtype=float)
+    finger = hand.finger_of_frame(contact.link)
+    return None if finger is None or finger.pad_point is None else np.array(finger.pad_point)

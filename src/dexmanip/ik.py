@@ -140,35 +140,41 @@ def solve_position_ik(
             if pt.shape != (3,):
                 raise ConfigurationError(f"IK point of {n!r} must have 3 entries [m]")
             local[i] = pt
-    lo, hi = hand.lower_limits, hand.upper_limits
-    lo_b = np.where(np.isfinite(lo), lo, -np.inf)
-    hi_b = np.where(np.isfinite(hi), hi, np.inf)
-    start = hand.neutral() if q0 is None else hand.check_q(q0).copy()
+    cmap = hand.coupling_map
+    coupled = hand.is_coupled
+    lo_b, hi_b = z_bounds(hand)
+    start_q = hand.neutral() if q0 is None else hand.check_q(q0).copy()
+    start = cmap.z(start_q) if coupled else start_q
     model, data = hand.model, hand.model.createData()  # this solve's own kinematics: the hand is untouched
-    state = {"q": None}
+    state: dict[str, np.ndarray | None] = {"q": None}
 
-    def kinematics(q: np.ndarray) -> None:
+    def to_q(x: np.ndarray) -> np.ndarray:
+        return cmap.q(x) if coupled else x
+
+    def kinematics(x: np.ndarray) -> None:
+        q = to_q(x)
         if state["q"] is None or not np.array_equal(q, state["q"]):
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
             state["q"] = q.copy()
 
-    def residual(q: np.ndarray) -> np.ndarray:
-        kinematics(q)
+    def residual(x: np.ndarray) -> np.ndarray:
+        kinematics(x)
         return np.concatenate([data.oMf[f].act(p) for f, p in zip(fids, local, strict=True)]) - goal.reshape(-1)
 
-    def jacobian(q: np.ndarray) -> np.ndarray:
-        kinematics(q)
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        kinematics(x)
         rows = []
         for f, p in zip(fids, local, strict=True):
             J = np.array(pin.getFrameJacobian(model, data, f, LOCAL_WORLD_ALIGNED)).reshape(6, hand.nv)
             r = data.oMf[f].rotation @ p
             rows.append(J[:3] + np.cross(J[3:].T, r).T)
-        return np.vstack(rows)
+        J_all = np.vstack(rows)
+        return J_all @ cmap.B if coupled else J_all
 
     rng = np.random.default_rng(seed)
-    finite_lo = np.where(np.isfinite(lo), lo, -np.pi)
-    finite_hi = np.where(np.isfinite(hi), hi, np.pi)
+    finite_lo = np.where(np.isfinite(lo_b), lo_b, -np.pi)
+    finite_hi = np.where(np.isfinite(hi_b), hi_b, np.pi)
     best: _Run | None = None
     for attempt in range(restarts + 1):
         x0 = start if attempt == 0 else rng.uniform(finite_lo, finite_hi)
@@ -180,7 +186,7 @@ def solve_position_ik(
     assert best is not None  # restarts >= 0 gives at least one run
     sol, dist = best.raw, best.distances
     result = IKResult(
-        q=np.array(sol.x),
+        q=np.array(to_q(sol.x)),
         residuals={n: float(d) for n, d in zip(names, dist, strict=True)},
         tolerance=tolerance,
         raw=sol,
@@ -189,6 +195,37 @@ def solve_position_ik(
         worst = int(np.argmax(dist))
         raise UnreachableContact(names[worst], goal[worst], float(dist[worst]), tolerance)
     return result
+
+
+def z_bounds(hand: Hand) -> tuple[np.ndarray, np.ndarray]:
+    """Box bounds on the hand's independent coordinates z implied by every joint's limits.
+
+    A joint driven by one coordinate, q_j = q0_j + B_jc z_c, bounds z_c to [(lo_j - q0_j) / B_jc,
+    (hi_j - q0_j) / B_jc] (swapped when B_jc < 0); each z_c gets the intersection over its joints (the
+    leader's and its followers' limits). Joints driven by several coordinates (synergies) bound nothing
+    here; the result is clipped into the joint limits by the caller's checks. Uncoupled hands: the joint
+    limits themselves.
+    """
+    lo, hi = hand.lower_limits, hand.upper_limits
+    lo = np.where(np.isfinite(lo), lo, -np.inf)
+    hi = np.where(np.isfinite(hi), hi, np.inf)
+    if not hand.is_coupled:
+        return lo, hi
+    cmap = hand.coupling_map
+    B, q0 = cmap.B, cmap.q0
+    n_z = B.shape[1]
+    zlo, zhi = np.full(n_z, -np.inf), np.full(n_z, np.inf)
+    for j in range(B.shape[0]):
+        cols = np.flatnonzero(np.abs(B[j]) > 0)
+        if cols.size != 1:
+            continue
+        c, b = int(cols[0]), float(B[j, cols[0]])
+        a1, a2 = (lo[j] - q0[j]) / b, (hi[j] - q0[j]) / b
+        zlo[c] = max(zlo[c], min(a1, a2))
+        zhi[c] = min(zhi[c], max(a1, a2))
+    bad = zlo > zhi
+    mid = 0.5 * (zlo + zhi)
+    return np.where(bad, mid, zlo), np.where(bad, mid, zhi)
 
 
 @dataclass

@@ -48,7 +48,7 @@ import numpy as np
 
 from ..collision import PENETRATION_TOLERANCE, finger_clearances
 from ..errors import ConfigurationError
-from ..grasp import Grasp
+from ..grasp import Grasp, contact_offset
 from ..hand import Hand
 from ..ik import solve_position_ik
 from ..manipulability.assembly import constraint_cost, finish, metric_constraints
@@ -255,6 +255,7 @@ class _GroupTable:
     contacts: list[int]  # indices into the problem's contacts
     idx_q: np.ndarray  # q indices the group's IK moves
     idx_v: np.ndarray
+    idx_cols: np.ndarray  # Jacobian columns of the group: v indices, or z indices on a coupled hand
     fingers: list[str]
     tuples: np.ndarray  # (T, len(contacts)): point index of each contact of the group
     code: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))  # index into _CODES
@@ -305,7 +306,8 @@ def _solve_group(p: SweepProblem, table: _GroupTable, p_ref: np.ndarray, progres
     depth = np.zeros(T)
     qs = np.zeros((T, len(table.idx_q)))
     reasons = [""] * T
-    points = {c.link: np.asarray(c.offset, float) for c in contacts if c.offset is not None}
+    offsets = {c.link: contact_offset(hand, c) for c in contacts}
+    points = {link: off for link, off in offsets.items() if off is not None}
     for t in range(T):
         p_world = [obj.to_world(p.candidates[ci][j]) for ci, j in zip(table.contacts, table.tuples[t], strict=True)]
         targets = {c.link: pw for c, pw in zip(contacts, p_world, strict=True)}
@@ -345,8 +347,10 @@ def _solve_group(p: SweepProblem, table: _GroupTable, p_ref: np.ndarray, progres
             code[t] = 2
             reasons[t] = "; ".join(c.describe() for c in bad)
     model = ContactModel.parse(base.model)
-    A, S = metric_constraints(p.metric, model, J, r, normals)  # type: ignore[arg-type]
-    A = A[:, :, table.idx_v]
+    if hand.is_coupled:  # the metric lives in the hand's independent coordinates z (q = q0 + B z)
+        J = J @ hand.coupling_map.B
+    A, S = metric_constraints(p.metric, model, J, r, normals)
+    A = A[:, :, table.idx_cols]
     S = np.broadcast_to(S, (T, *S.shape[-2:])) if S.ndim == 2 else S
     Q, fast = constraint_cost(A, S)
     table.code, table.reason, table.residual, table.depth, table.q = code, reasons, residual, depth, qs
@@ -564,7 +568,10 @@ def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> Swee
         idx_v = np.array([int(mdl.idx_vs[j]) for j in jids], dtype=int)
         fingers = [f.name for f in hand.fingers if set(f.idx_v) & set(idx_v.tolist())]
         tuples = np.array(list(itertools.product(*(range(len(p.candidates[c])) for c in members))), dtype=int)
-        tables.append(_GroupTable(contacts=members, idx_q=idx_q, idx_v=idx_v, fingers=fingers, tuples=tuples))
+        cols = np.flatnonzero(np.abs(hand.coupling_map.B[idx_v]).sum(axis=0) > 0) if hand.is_coupled else idx_v
+        tables.append(
+            _GroupTable(contacts=members, idx_q=idx_q, idx_v=idx_v, idx_cols=cols, fingers=fingers, tuples=tuples)
+        )
     grouped = {f for t in tables for f in t.fingers}
     static = [f.name for f in hand.fingers if f.name not in grouped]
     static_reason = ""
@@ -615,7 +622,7 @@ def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> Swee
         fast = np.logical_and.reduce([t.fast[gi[:, g]] for g, t in enumerate(tables)])
 
         def stacked(i: int, gi: np.ndarray = gi) -> tuple[np.ndarray, np.ndarray]:
-            return _stacked_constraints(tables, gi[i], len(contacts), hand.nv)
+            return _stacked_constraints(tables, gi[i], len(contacts), hand.n_independent)
 
         batch = finish(p.metric, model, p.coupling, np.asarray(Q), fast, stacked)
         maximum[idx], minimum[idx], isotropy[idx] = batch.maximum, batch.minimum, batch.isotropy
@@ -673,14 +680,17 @@ def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> Swee
 def _stacked_constraints(
     tables: Sequence[_GroupTable], gi: np.ndarray, n_contacts: int, nv: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The full (A, S) of one candidate, in contact order, from its groups' cached blocks (exact path)."""
+    """The full (A, S) of one candidate, in contact order, from its groups' cached blocks (exact path).
+
+    ``nv`` is the number of Jacobian columns (joints, or independent coordinates of a coupled hand).
+    """
     rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for g, table in enumerate(tables):
         t = int(gi[g])
         m_c = table.A.shape[1] // len(table.contacts)
         for j, c in enumerate(table.contacts):
             A_c = np.zeros((m_c, nv))
-            A_c[:, table.idx_v] = table.A[t, j * m_c : (j + 1) * m_c]
+            A_c[:, table.idx_cols] = table.A[t, j * m_c : (j + 1) * m_c]
             rows[c] = (A_c, table.S[t, j * m_c : (j + 1) * m_c])
     A = np.vstack([rows[c][0] for c in range(n_contacts)])
     S = np.vstack([rows[c][1] for c in range(n_contacts)])

@@ -497,32 +497,55 @@ class _SceneRecorder:
 
 
 class _Window:
-    """A meshcat window that records every command (for static HTML) and forwards it to a live server."""
+    """A meshcat window that records every command (for static HTML) and forwards it to a live server.
 
-    def __init__(self, zmq_url: str | None = None) -> None:
+    Every command sent to the server starts with the session token frame (:mod:`dexmanip.viz._server`);
+    a reply other than ``ok`` (the server refused the command) or no reply within ``timeout`` seconds is a
+    :class:`VisualizationError`.
+    """
+
+    def __init__(
+        self, zmq_url: str | None = None, token: bytes = b"", web_url: str | None = None, timeout: float = 30.0
+    ) -> None:
         self.recorder = _SceneRecorder()
         self.live: Any = None
-        self.web_url: str | None = None
+        self.web_url: str | None = web_url
+        self.token = token
+        self.timeout = timeout
         if zmq_url is not None:
-            from meshcat.visualizer import ViewerWindow
+            import zmq
 
-            with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
-                self.live = ViewerWindow(zmq_url=zmq_url, start_server=False, server_args=[])
-            self.web_url = self.live.web_url
+            socket = zmq.Context.instance().socket(zmq.REQ)
+            socket.setsockopt(zmq.LINGER, 0)
+            socket.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
+            socket.setsockopt(zmq.SNDTIMEO, int(timeout * 1000))
+            socket.connect(zmq_url)
+            self.live = socket
+
+    def _request(self, frames: list[bytes]) -> bytes:
+        import zmq
+
+        try:
+            self.live.send_multipart([self.token, *frames])
+            reply = bytes(self.live.recv())
+        except zmq.Again as exc:
+            self.close()
+            raise VisualizationError(f"the meshcat server did not answer within {self.timeout:.0f} s") from exc
+        if reply.startswith(b"error"):
+            raise VisualizationError(f"the meshcat server refused a command: {reply.decode('utf-8', 'replace')}")
+        return reply
 
     def send(self, command: Any) -> None:
         data = command.lower()
         frames = [data["type"].encode("utf-8"), data["path"].encode("utf-8"), umsgpack.packb(data)]
         self.recorder.handle(frames)
         if self.live is not None:
-            self.live.zmq_socket.send_multipart(frames)
-            self.live.zmq_socket.recv()
+            self._request(frames)
 
     def send_raw(self, frames: list[bytes]) -> bytes:
         if self.live is None:
             return b""
-        self.live.zmq_socket.send_multipart(frames)
-        return bytes(self.live.zmq_socket.recv())
+        return self._request(frames)
 
     def get_scene(self) -> str:
         return self.recorder.static_html()
@@ -533,7 +556,7 @@ class _Window:
 
     def close(self) -> None:
         if self.live is not None:
-            self.live.zmq_socket.close(linger=0)
+            self.live.close(linger=0)
             self.live = None
 
 
@@ -931,8 +954,12 @@ def _stop(process: subprocess.Popen[bytes]) -> None:
         process.stdout.close()
 
 
-def _start_server(timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str]:
-    """Start :mod:`dexmanip.viz._server`; return the process and its ZeroMQ URL."""
+def _start_server(timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str, str, bytes]:
+    """Start :mod:`dexmanip.viz._server`; return the process, its ZeroMQ URL, its web URL and the token.
+
+    The token arrives on the server's stdout pipe, which only this process reads; it never appears on a
+    command line or in the environment.
+    """
     log: IO[bytes] = tempfile.TemporaryFile()
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
@@ -945,14 +972,13 @@ def _start_server(timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str]:
     )
     assert proc.stdout is not None
     deadline = time.monotonic() + timeout
-    zmq_url = None
+    found: dict[str, str] = {}
     try:
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and "web_url" not in found:
             line = proc.stdout.readline().decode("utf-8", "replace").strip()
-            if line.startswith("zmq_url="):
-                zmq_url = line.split("=", 1)[1]
-            elif line.startswith("web_url="):
-                break
+            key, sep, value = line.partition("=")
+            if sep and key in ("token", "zmq_url", "web_url"):
+                found[key] = value
             if not line and proc.poll() is not None:
                 log.seek(0)
                 tail = log.read().decode("utf-8", "replace").strip().splitlines()[-5:]
@@ -960,14 +986,14 @@ def _start_server(timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str]:
                     "the meshcat server exited at start-up (exit code "
                     f"{proc.returncode}): {' | '.join(tail) or 'no output'}"
                 )
-        if zmq_url is None:
+        if not {"token", "zmq_url", "web_url"} <= found.keys():
             raise VisualizationError(f"the meshcat server did not start within {timeout:.0f} s")
     except BaseException:
         _stop(proc)
         raise
     finally:
         log.close()
-    return proc, zmq_url
+    return proc, found["zmq_url"], found["web_url"], found["token"].encode("ascii")
 
 
 def show(
@@ -993,12 +1019,12 @@ def show(
         ``.url``, ``.scene``; ``.wait()`` blocks until Ctrl-C, ``.close()`` stops the server.
     """
     items = _as_list(results)
-    proc, zmq_url = _start_server()
+    proc, zmq_url, web_url, token = _start_server()
     atexit.register(_stop, proc)
     try:
-        window = _Window(zmq_url)
+        window = _Window(zmq_url, token, web_url)
         vis = meshcat.Visualizer(window=window)
-        info = build_scene(vis, items, fraction=fraction)
+        info = build_scene(vis, items, fraction=fraction, trust_model=trust_model)
         window.send_raw([b"dexmanip_overlay", info.overlay_html().encode("utf-8")])
         view = MeshcatView(proc, window, info, zmq_url)
     except BaseException:

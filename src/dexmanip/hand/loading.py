@@ -1,0 +1,452 @@
+"""Loading a hand: built-in names, URDF, xacro and MJCF files, into an immutable :class:`Hand`.
+
+- URDF and xacro: the XML is read with the limits of :mod:`dexmanip.io.safe`, checked structurally (the
+  mistakes urdfdom reports obscurely), ``<mimic>`` tags become joint couplings
+  (:mod:`dexmanip.hand.couplings`), mesh paths are resolved (``package://`` against the model's folder
+  and its ancestors, ``package_dirs``, ``ROS_PACKAGE_PATH``, ``AMENT_PREFIX_PATH`` and example-robot-data),
+  and Pinocchio builds the model. Collision geometry is loaded when its meshes resolve (it gives the
+  fingertip pads); visual meshes only on request (the viewer).
+- MJCF: MuJoCo's own compiler reads the file (includes, defaults, several roots, sites, the root pose);
+  the Pinocchio model is built from what MuJoCo compiled (:mod:`dexmanip.hand.mjcf`).
+
+Hands are cached: the same source file (same size and modification time) and the same arguments give the
+same immutable object.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import pinocchio as pin
+
+from ..errors import (
+    ModelLoadError,
+)
+from ..io.safe import parse_xml, read_text
+from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
+from .couplings import urdf_couplings
+from .model import Hand, HandOrigin
+
+_CACHE: dict[tuple[Any, ...], Hand] = {}
+_CACHE_SIZE = 16
+
+
+def load_hand(
+    source: str | Path,
+    *,
+    fingers: Mapping[str, str] | Sequence[str] | None = None,
+    package_dirs: Sequence[str | Path] = (),
+    load_visuals: bool = False,
+    xacro_args: Mapping[str, object] | None = None,
+    locked_joints: Mapping[str, float] | None = None,
+    cache: bool = True,
+    **more_xacro_args: object,
+) -> Hand:
+    """Load a hand into Pinocchio (cached: the same source and arguments give the same immutable hand).
+
+    Parameters
+    ----------
+    source
+        A built-in name (``"three_finger"``, ``"allegro_right"``, ``"allegro_left"``) or a path to a
+        ``.urdf``, a ``.xacro`` / ``.urdf.xacro`` (processed with the ``xacro`` package, ``xacro_args``
+        passed as its args) or an MJCF ``.xml``.
+    fingers
+        Finger names mapped to their tip frames, or a list of tip frames. Default: one finger per leaf
+        body frame of the kinematic tree (the built-in hands name theirs).
+    package_dirs
+        Extra folders to resolve ``package://`` mesh URIs against. The model file's own folder, its
+        ancestors and example-robot-data's share folder are always searched.
+    load_visuals
+        Build the visual geometry model (only the viewer needs it; analyses never load meshes).
+    xacro_args, **more_xacro_args
+        xacro arguments, e.g. ``l2=0.040``; only for xacro sources.
+    locked_joints
+        Joints held at a value [rad or m] (an arm's joints when the hand is part of a robot): they leave
+        the hand's independent coordinates z.
+    cache
+        Reuse a hand loaded before with the same source file (same size and modification time) and the
+        same arguments. Hands are immutable, so sharing one is safe.
+
+    Raises
+    ------
+    ModelLoadError
+        Missing file, malformed XML, xacro error, unresolvable mesh, or a model Pinocchio rejects.
+    """
+    args = {**(xacro_args or {}), **more_xacro_args}
+    name = str(source)
+    finger_key: tuple[Any, ...] | None
+    if fingers is None:
+        finger_key = None
+    elif isinstance(fingers, Mapping):
+        finger_key = tuple(sorted((str(k), str(v)) for k, v in fingers.items()))
+    else:
+        finger_key = tuple(str(f) for f in fingers)
+    origin = HandOrigin(
+        source=name,
+        xacro_args=tuple(sorted((str(k), str(v)) for k, v in args.items())),
+        fingers=None if fingers is None or not isinstance(fingers, Mapping) else finger_key,  # type: ignore[arg-type]
+        package_dirs=tuple(str(d) for d in package_dirs),
+    )
+    stamp: tuple[Any, ...] = ()
+    if name not in BUILTIN_HANDS:
+        try:
+            st = Path(name).expanduser().stat()
+            stamp = (str(Path(name).expanduser().resolve()), st.st_mtime_ns, st.st_size)
+        except OSError:
+            stamp = ()
+    locks = tuple(sorted((str(k), float(v)) for k, v in (locked_joints or {}).items()))
+    key = (name, stamp, origin.xacro_args, finger_key, origin.package_dirs, bool(load_visuals), locks)
+    if cache and key in _CACHE:
+        return _CACHE[key]
+    hand = _load_hand_uncached(
+        source,
+        fingers=fingers,
+        package_dirs=package_dirs,
+        load_visuals=load_visuals,
+        xacro_args=args,
+        locked_joints=dict(locks),
+    )
+    hand.origin = origin
+    if cache:
+        if len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = hand
+    return hand
+
+
+def _load_hand_uncached(
+    source: str | Path,
+    *,
+    fingers: Mapping[str, str] | Sequence[str] | None = None,
+    package_dirs: Sequence[str | Path] = (),
+    load_visuals: bool = True,
+    xacro_args: Mapping[str, object],
+    locked_joints: Mapping[str, float],
+) -> Hand:
+    """load_hand without the cache."""
+    name = str(source)
+    # the built-in hand of the seed paper has point fingertips at its fN_tip frames
+    opts: dict[str, Any] = {"locked_joints": locked_joints, "point_tips": name == "three_finger"}
+    if name in BUILTIN_HANDS:
+        path, builtin_fingers = builtin_path(name)
+        if fingers is None:
+            fingers = builtin_fingers
+        label = name
+    else:
+        path = Path(source).expanduser()
+        label = str(source)
+        if not path.is_file():
+            known = ", ".join(BUILTIN_HANDS)
+            raise ModelLoadError(f"hand model {label!r} not found: not a file, nor a built-in hand ({known})")
+    suffix = path.name.lower()
+    if xacro_args and not suffix.endswith(".xacro"):
+        raise ModelLoadError(f"{label}: xacro args {sorted(xacro_args)} given, but the model is not a xacro file")
+    if suffix.endswith(".xacro"):
+        xml = _process_xacro(path, label, xacro_args)
+        return _hand_from_urdf_string(xml, path, label, fingers, package_dirs, load_visuals, opts)
+    if suffix.endswith(".urdf"):
+        xml = read_text(path, what="URDF", kind="model")
+        return _hand_from_urdf_string(xml, path, label, fingers, package_dirs, load_visuals, opts)
+    if suffix.endswith(".xml") or suffix.endswith(".mjcf"):
+        return _hand_from_mjcf(path, label, fingers, load_visuals, opts)
+    raise ModelLoadError(f"{label}: unknown model type; expected .urdf, .xacro / .urdf.xacro or an MJCF .xml")
+
+
+def _process_xacro(path: Path, label: str, args: Mapping[str, object]) -> str:
+    import xacro
+
+    mappings = {str(k): str(v) for k, v in args.items()}
+    root = parse_xml(read_text(path, what="xacro file", kind="model"), label=label, what="xacro file")
+    declared = {el.attrib["name"] for el in root.iter() if el.tag.split("}")[-1] == "arg" and "name" in el.attrib}
+    unknown = sorted(set(mappings) - declared)
+    if unknown:
+        raise ModelLoadError(
+            f"{label}: unknown xacro arg(s) {unknown}; the file declares: {', '.join(sorted(declared))}"
+        )
+    try:
+        with _time_budget(XACRO_SECONDS, f"{label}: xacro expansion took longer than {XACRO_SECONDS:g} s"):
+            doc = xacro.process_file(str(path), mappings=mappings)
+    except ModelLoadError:
+        raise
+    except RecursionError:
+        raise ModelLoadError(f"{label}: xacro failed: macros nested too deeply") from None
+    except Exception as exc:  # xacro raises many exception types (XacroException, ParseError, ...)
+        raise ModelLoadError(f"{label}: xacro failed: {_first_line(exc)[:300]}") from exc
+    return str(doc.toxml())
+
+
+#: Longest a xacro expansion may take [s] (a macro that expands 2^39 times would otherwise hang).
+XACRO_SECONDS = 30.0
+
+
+@contextlib.contextmanager
+def _time_budget(seconds: float, message: str) -> Iterator[None]:
+    """Raise ModelLoadError(message) if the block runs longer than ``seconds`` (main thread, POSIX)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "setitimer"):
+        yield
+        return
+
+    def _expired(signum: int, frame: object) -> None:
+        raise ModelLoadError(message)
+
+    previous = signal.signal(signal.SIGALRM, _expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def package_search_dirs(package_dirs: Sequence[str | Path] = ()) -> list[Path]:
+    """Where ``package://NAME/...`` is looked for: ``package_dirs``, then ``ROS_PACKAGE_PATH`` (folders that
+    hold packages), then ``AMENT_PREFIX_PATH`` (install prefixes: ``PREFIX/share``), then example-robot-data.
+    """
+    dirs = [Path(d) for d in package_dirs]
+    for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+        if entry:
+            dirs.append(Path(entry))
+    for entry in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if entry:
+            dirs.append(Path(entry) / "share")
+    try:
+        dirs.append(example_robot_data_share())
+    except ModelLoadError:
+        pass
+    return dirs
+
+
+def _resolve_mesh(uri: str, model_dir: Path, package_dirs: Sequence[Path]) -> Path | None:
+    if uri.startswith("package://"):
+        rest = uri[len("package://") :]
+        pkg, _, rel = rest.partition("/")
+        candidates = [d / pkg / rel for d in package_dirs]
+        for anc in [model_dir, *model_dir.parents]:
+            if anc.name == pkg:
+                candidates.append(anc / rel)
+            candidates.append(anc / pkg / rel)
+        for c in candidates:
+            if c.is_file():
+                return c.resolve()
+        return None
+    if uri.startswith("file://"):
+        uri = uri[len("file://") :]
+    p = Path(uri)
+    p = p if p.is_absolute() else model_dir / p
+    return p.resolve() if p.is_file() else None
+
+
+def _hand_from_urdf_string(
+    xml: str,
+    path: Path,
+    label: str,
+    fingers: Mapping[str, str] | Sequence[str] | None,
+    package_dirs: Sequence[str | Path],
+    load_visuals: bool,
+    opts: Mapping[str, Any],
+) -> Hand:
+    root = parse_xml(xml, label=label, what="URDF")
+    if root.tag != "robot":
+        raise ModelLoadError(f"{label}: not a URDF (root element <{root.tag}>, expected <robot>)")
+    _check_urdf_structure(root, label)
+    couplings = urdf_couplings(root, label)
+    dirs = package_search_dirs(package_dirs)
+    missing = []
+    for mesh in root.iter("mesh"):
+        uri = mesh.attrib.get("filename", "")
+        resolved = _resolve_mesh(uri, path.parent.resolve(), dirs)
+        if resolved is None:
+            missing.append(uri)
+        else:
+            mesh.attrib["filename"] = str(resolved)
+    if missing and load_visuals:
+        raise ModelLoadError(
+            f"{label}: cannot find mesh file(s) {missing[:3]} (searched the model's folder, its "
+            f"ancestors and {[str(d) for d in dirs]}); pass --package-dir / package_dirs, or set ROS_PACKAGE_PATH"
+        )
+    # couplings are applied by dexmanip (q = q0 + B z) on the plain model: every joint its own column
+    plain = ET.fromstring(ET.tostring(root, encoding="unicode"))
+    for joint in plain.iter("joint"):
+        for m in joint.findall("mimic"):
+            joint.remove(m)
+    resolved_xml = ET.tostring(plain, encoding="unicode")
+    model = _native_build(label, "Pinocchio could not build the model", pin.buildModelFromXML, resolved_xml)
+    if model.nv > MAX_JOINTS:
+        raise ModelLoadError(f"{label}: {model.nv} joints exceed the budget of {MAX_JOINTS} (raise MAX_JOINTS)")
+    collision = None
+    collision_missing = any(
+        m.attrib.get("filename", "") in missing for c in root.iter("collision") for m in c.iter("mesh")
+    )
+    if not collision_missing:
+        with contextlib.suppress(ModelLoadError):
+            collision = _native_build(
+                label,
+                "could not build the collision geometry",
+                pin.buildGeomFromUrdfString,
+                model,
+                resolved_xml,
+                pin.GeometryType.COLLISION,
+            )
+    visual = None
+    if load_visuals:
+        visual = _native_build(
+            label,
+            "could not build the visual geometry",
+            pin.buildGeomFromUrdfString,
+            model,
+            resolved_xml,
+            pin.GeometryType.VISUAL,
+        )
+    return Hand(model, visual, source=label, fingers=fingers, collision_model=collision, couplings=couplings, **opts)
+
+
+#: Most joints a hand may have (a 2,000-joint URDF would need gigabytes of Pinocchio data).
+MAX_JOINTS = 200
+
+
+def _check_urdf_structure(root: ET.Element, label: str) -> None:
+    """Name the culprit in the mistakes urdfdom reports obscurely (dangling links, missing tags)."""
+    links = [el.attrib.get("name") for el in root.findall("link")]
+    if not links:
+        raise ModelLoadError(f"{label}: URDF has no <link>")
+    if any(not n for n in links):
+        raise ModelLoadError(f"{label}: a <link> has no name attribute")
+    linkset = set(links)
+    children = set()
+    for joint in root.findall("joint"):
+        jname = joint.attrib.get("name", "?")
+        jtype = joint.attrib.get("type")
+        if jtype not in {"revolute", "continuous", "prismatic", "fixed", "floating", "planar"}:
+            raise ModelLoadError(f"{label}: joint {jname!r} has invalid type {jtype!r}")
+        for tag in ("parent", "child"):
+            el = joint.find(tag)
+            if el is None or "link" not in el.attrib:
+                raise ModelLoadError(f"{label}: joint {jname!r} has no <{tag} link=...>")
+            if el.attrib["link"] not in linkset:
+                raise ModelLoadError(
+                    f"{label}: joint {jname!r} names {tag} link {el.attrib['link']!r}, which the URDF does not define"
+                )
+        parent_link = joint.find("parent").attrib["link"]  # type: ignore[union-attr]
+        child_link = joint.find("child").attrib["link"]  # type: ignore[union-attr]
+        if parent_link == child_link:
+            raise ModelLoadError(f"{label}: joint {jname!r} has link {child_link!r} as both parent and child")
+        if child_link in children:
+            raise ModelLoadError(f"{label}: link {child_link!r} is the child of more than one joint")
+        children.add(child_link)
+        axis = joint.find("axis")
+        if jtype in {"revolute", "continuous", "prismatic"} and axis is not None:
+            text = axis.attrib.get("xyz", "")
+            vals = text.split()
+            if len(vals) != 3 or not _is_numbers(text) or all(float(v) == 0.0 for v in vals):
+                raise ModelLoadError(f"{label}: joint {jname!r} has axis xyz={text!r}; expected a non-zero 3-vector")
+        if jtype in {"revolute", "prismatic"}:
+            lim = joint.find("limit")
+            if lim is None or "lower" not in lim.attrib or "upper" not in lim.attrib:
+                raise ModelLoadError(f"{label}: {jtype} joint {jname!r} has no <limit lower upper>")
+            lo_text, hi_text = lim.attrib["lower"], lim.attrib["upper"]
+            if _is_numbers(lo_text) and _is_numbers(hi_text) and float(lo_text) > float(hi_text):
+                raise ModelLoadError(f"{label}: joint {jname!r} has lower limit {lo_text} > upper limit {hi_text}")
+        for el in joint.iter():
+            for attr in ("xyz", "rpy", "lower", "upper"):
+                if attr in el.attrib and not _is_numbers(el.attrib[attr]):
+                    raise ModelLoadError(
+                        f"{label}: joint {jname!r}: attribute {attr}={el.attrib[attr]!r} is not numeric"
+                    )
+    roots = [n for n in links if n not in children]
+    if len(roots) != 1:
+        raise ModelLoadError(f"{label}: URDF must have exactly one root link, found {roots}")
+
+
+_NUMBER = re.compile(r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*$")
+
+
+def _is_numbers(text: str) -> bool:
+    parts = text.split()
+    return bool(parts) and all(_NUMBER.match(p) for p in parts)
+
+
+def _hand_from_mjcf(
+    path: Path,
+    label: str,
+    fingers: Mapping[str, str] | Sequence[str] | None,
+    load_visuals: bool,
+    opts: Mapping[str, Any],
+) -> Hand:
+    from .mjcf import build_from_mjcf
+
+    built = build_from_mjcf(path, label=label, load_visuals=load_visuals)
+    if built.model.nv > MAX_JOINTS:
+        raise ModelLoadError(f"{label}: {built.model.nv} joints exceed the budget of {MAX_JOINTS}")
+    return Hand(
+        built.model,
+        built.visual_model,
+        source=label,
+        fingers=fingers,
+        collision_model=built.collision_model,
+        couplings=built.couplings,
+        **opts,
+    )
+
+
+def _native_build(label: str, what: str, build: Any, *args: Any) -> Any:
+    """Call a Pinocchio builder; its exceptions and the errors its C++ parsers print become ModelLoadError."""
+    with _native_stderr() as native:
+        try:
+            result = build(*args)
+        except Exception as exc:  # Pinocchio raises RuntimeError / ValueError from urdfdom, MJCF, assimp
+            raise ModelLoadError(f"{label}: {what}: {_first_line(exc)}") from exc
+    _raise_native_errors(native, label)
+    return result
+
+
+@contextlib.contextmanager
+def _native_stderr() -> Iterator[list[str]]:
+    """Capture what C++ code (urdfdom, assimp) writes to file descriptor 2 while the block runs."""
+    lines: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(tmp.read().decode(errors="replace").splitlines())
+
+
+def _raise_native_errors(lines: list[str], label: str) -> None:
+    """Turn native parser errors into a ModelLoadError; pass other native output on to stderr."""
+    errors = [ln.strip() for ln in lines if "error" in ln.lower() and ln.strip()]
+    if errors:
+        raise ModelLoadError(f"{label}: the model parser reported: {errors[0]}")
+    for ln in lines:
+        print(ln, file=sys.stderr)
+
+
+def _first_line(exc: BaseException) -> str:
+    """The informative part of a (possibly multi-line) native exception message, on one line.
+
+    Pinocchio/coal messages start with "From file: / in function: / at line:" headers; what follows
+    "message:" is what the user needs.
+    """
+    text = str(exc).strip()
+    if not text:
+        return type(exc).__name__
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    skip = ("from file:", "in function:", "at line:")
+    body = [ln for ln in lines if not ln.lower().startswith(skip)]
+    body = [ln[len("message:") :].strip() if ln.lower().startswith("message:") else ln for ln in body]
+    return " ".join(ln for ln in body if ln) or lines[0]
