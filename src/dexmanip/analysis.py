@@ -19,9 +19,9 @@ translation; pure force to free rotation).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -36,12 +36,23 @@ from .vocabulary import ContactModel, Coupling, Metric
 
 @dataclass(frozen=True)
 class MetricSummary:
-    """One directional metric of a grasp: its form, exact optimum (Problem 1) and ellipsoid."""
+    """One directional metric of a grasp: its form, exact optimum (Problem 1) and ellipsoid.
+
+    ``extrema`` and ``ellipsoid`` are computed from the form on first use, once.
+    """
 
     kind: Metric
     form: Form
-    extrema: Extrema
-    ellipsoid: Ellipsoid
+
+    @cached_property
+    def extrema(self) -> Extrema:
+        """Problem 1 solved exactly: the best and worst axes (:func:`~dexmanip.manipulability.extrema`)."""
+        return extrema(self.form)
+
+    @cached_property
+    def ellipsoid(self) -> Ellipsoid:
+        """Principal axes and semi-axes of the metric's ellipsoid."""
+        return self.form.ellipsoid()
 
     @property
     def units(self) -> str:
@@ -107,8 +118,6 @@ class GraspAnalysis:
     contact_jacobians
         J_i, shape (k, 6, n_z), ``LOCAL_WORLD_ALIGNED`` at each contact, in the hand's independent
         coordinates (n_z = n_v for a hand without couplings).
-    object_jacobians
-        J_iC = G_i^{-1} J_i, shape (k, 6, n_v): twist at A of a body welded to each contact link.
     velocity, angular, force
         The three directional metrics.
     twist
@@ -126,7 +135,6 @@ class GraspAnalysis:
     coupling: Coupling
     p_world_reference: np.ndarray
     contact_jacobians: np.ndarray
-    object_jacobians: np.ndarray
     velocity: MetricSummary
     angular: MetricSummary
     force: MetricSummary
@@ -151,6 +159,12 @@ class GraspAnalysis:
     def contacts(self) -> tuple[ContactState, ...]:
         """Contacts at the grasp's posture."""
         return self.grasp.contact_states
+
+    @property
+    def object_jacobians(self) -> np.ndarray:
+        """J_iC = G_i^{-1} J_i, shape (k, 6, n_z): the twist at A of a body welded to each contact link."""
+        r = np.stack([s.p_world for s in self.contacts]) - self.p_world_reference
+        return shift_jacobian(self.contact_jacobians, -r)
 
     @property
     def J_Cv(self) -> np.ndarray:
@@ -278,14 +292,13 @@ def analyze(
     summaries = {}
     for kind in Metric:
         form = asm[kind].form(0)
-        ex = extrema(form)
-        summaries[kind] = MetricSummary(kind=kind, form=form, extrema=ex, ellipsoid=form.ellipsoid())
+        summaries[kind] = MetricSummary(kind=kind, form=form)
         if form.reachable_dim < 3:
             warnings.append(
                 f"{kind} metric: only a {form.reachable_dim}-D subspace of directions is reachable; "
                 "every other direction has M = 0"
             )
-        if math.isinf(ex.max):
+        if form.free_dim > 0:  # directions produced at no cost: max M = inf
             warnings.append(f"{kind} metric: unbounded along some direction (the hand resists it with no torque)")
     if twist is not None and twist.reachable_dim < 6:
         warnings.append(
@@ -297,7 +310,6 @@ def analyze(
         coupling=coupling,
         p_world_reference=p_ref,
         contact_jacobians=Js,
-        object_jacobians=shift_jacobian(Js, -r),
         velocity=summaries[Metric.VELOCITY],
         angular=summaries[Metric.ANGULAR],
         force=summaries[Metric.FORCE],

@@ -56,7 +56,6 @@ class HandOrigin:
         return self.source in BUILTIN_HANDS
 
 
-
 @dataclass(frozen=True)
 class Finger:
     """A kinematic chain from the palm to a leaf frame (its tip).
@@ -435,5 +434,3 @@ _NOT_A_FINGER = re.compile(
 
 def _finger_name_from_tip(tip: str) -> str:
     return tip[: -len("_tip")] if tip.endswith("_tip") and len(tip) > 4 else tip
-
-

@@ -170,7 +170,7 @@ def grasp_from_spec(
         )
     except ConfigurationError as exc:
         raise GraspSpecError(
-            path, "joints" if q is not None and "joint" in str(exc) else "contacts", str(exc)
+            path, "joints" if q is not None and str(exc).startswith("joint") else "contacts", str(exc)
         ) from None
 
 

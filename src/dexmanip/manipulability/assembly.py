@@ -32,6 +32,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -178,17 +179,25 @@ def constraint_cost(A: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarra
         Q (N, d, d) (NaN where A is rank deficient or ill conditioned) and the mask of postures whose A has
         full row rank with s_min > ``FAST_RTOL`` s_max. The others need the exact path.
     """
+    Q, fast, _ = _constraint_cost_svd(A, S)
+    return Q, fast
+
+
+def _constraint_cost_svd(
+    A: np.ndarray, S: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+    """:func:`constraint_cost` and the SVD factors (U, s) it computed (None when it computed none)."""
     N, m, n = A.shape
     d = S.shape[-1]
     if m == 0 or m > n:
-        return np.full((N, d, d), np.nan), np.zeros(N, dtype=bool)
+        return np.full((N, d, d), np.nan), np.zeros(N, dtype=bool), None
     U, s, _ = np.linalg.svd(A, full_matrices=False)
     fast = s[:, -1] > FAST_RTOL * s[:, 0]
     W = (np.swapaxes(U, 1, 2) @ S) / np.where(fast[:, None], s, 1.0)[:, :, None]
     Q = np.swapaxes(W, 1, 2) @ W  # W^T W is symmetric to rounding: eigh reads one triangle
     if not fast.all():
         Q[~fast] = np.nan
-    return Q, fast
+    return Q, fast, (U, s)
 
 
 def _well_conditioned(w: np.ndarray) -> np.ndarray:
@@ -196,9 +205,16 @@ def _well_conditioned(w: np.ndarray) -> np.ndarray:
     return w[:, 0] > FAST_RTOL * w[:, -1]
 
 
-def _exact_form(metric: Metric, model: ContactModel, coupling: Coupling, A: np.ndarray, S: np.ndarray) -> Form:
+def _exact_form(
+    metric: Metric,
+    model: ContactModel,
+    coupling: Coupling,
+    A: np.ndarray,
+    S: np.ndarray,
+    svd: tuple[np.ndarray, np.ndarray] | None = None,
+) -> Form:
     """The metric's form of one posture through :class:`Form` (explicit subspaces)."""
-    form = Form.from_constraints(A, S)
+    form = Form.from_constraints(A, S, svd)
     if model is not ContactModel.PAPER:
         E = _E_W if metric is Metric.ANGULAR else _E_V
         form = form.slice(E) if coupling is Coupling.PURE else form.project(E)
@@ -319,14 +335,14 @@ def finish(
     coupling: Coupling,
     Q: np.ndarray,
     fast: np.ndarray,
-    exact_constraints: Callable[[int], tuple[np.ndarray, np.ndarray]],
+    exact_constraints: Callable[[int], tuple[Any, ...]],
 ) -> MetricBatch:
     """From the unreduced costs Q (N, d, d) to the metric at every posture.
 
     The batched postures are reduced in closed form (paper: Q itself; pure: the block Q_vv or Q_ww; free:
     the Schur complement Q_vv - Q_vw Q_ww^{-1} Q_wv; force: the inverse of the velocity cost) and
     eigen-decomposed together; a posture whose reduced cost is ill conditioned joins the exact path, which
-    rebuilds its :class:`Form` from ``exact_constraints(i) -> (A, S)``.
+    rebuilds its :class:`Form` from ``exact_constraints(i) -> (A, S)`` (or ``(A, S, (U, s))`` with A's SVD).
     """
     fast = np.array(fast, dtype=bool)
     eye = np.eye(3)
@@ -341,17 +357,23 @@ def finish(
             Qko = Q[:, keep, other]
             X = np.linalg.solve(np.where(fast[:, None, None], Qoo, eye), np.swapaxes(Qko, 1, 2))
             C = C - Qko @ X
-    C = np.where(fast[:, None, None], 0.5 * (C + np.swapaxes(C, 1, 2)), eye)
-    w, V = np.linalg.eigh(C)
+    all_fast = bool(fast.all())
+    if not all_fast:
+        C = np.where(fast[:, None, None], C, eye)
+    w, V = np.linalg.eigh(C)  # reads one triangle: C is symmetric to rounding
     fast &= _well_conditioned(w)
+    all_fast = bool(fast.all())
     if metric is Metric.FORCE:  # the dual: cost C^{-1}, eigenvalues 1 / w in reverse order, same axes
         w, V = 1.0 / w[:, ::-1], V[:, :, ::-1]
-        C = V @ (w[:, :, None] * np.swapaxes(V, 1, 2))
-    if not fast.all():
+        C = (V * w[:, None, :]) @ np.swapaxes(V, 1, 2)
+    if not all_fast:
         C = np.where(fast[:, None, None], C, np.nan)
         w = np.where(fast[:, None], w, np.nan)
         V = np.where(fast[:, None, None], V, np.nan)
-    exact = {int(i): _exact_form(metric, model, coupling, *exact_constraints(int(i))) for i in np.flatnonzero(~fast)}
+    exact = {}
+    if not all_fast:
+        for i in np.flatnonzero(~fast):
+            exact[int(i)] = _exact_form(metric, model, coupling, *exact_constraints(int(i)))
     return MetricBatch(metric=metric, cost=C, batched=fast, eigenvalues=w, axes=V, exact_forms=exact)
 
 
@@ -377,7 +399,7 @@ class Assembly:
     metrics: dict[Metric, MetricBatch]
     twist_cost: np.ndarray | None = None
     twist_batched: np.ndarray | None = None
-    twist_constraints: Callable[[int], tuple[np.ndarray, np.ndarray]] | None = field(default=None, repr=False)
+    twist_constraints: Callable[[int], tuple[Any, ...]] | None = field(default=None, repr=False)
 
     def __getitem__(self, metric: Metric | str) -> MetricBatch:
         return self.metrics[Metric.parse(metric, "metric")]  # type: ignore[index]
@@ -391,11 +413,14 @@ class Assembly:
         return Form.from_constraints(*self.twist_constraints(i))
 
 
-def _row_getter(A: np.ndarray, S: np.ndarray) -> Callable[[int], tuple[np.ndarray, np.ndarray]]:
-    """``i -> (A[i], S[i])`` (S shared by every posture when it is 2-D)."""
+def _row_getter(
+    A: np.ndarray, S: np.ndarray, svd: tuple[np.ndarray, np.ndarray] | None = None
+) -> Callable[[int], tuple[Any, ...]]:
+    """``i -> (A[i], S[i], (U[i], s[i]))`` (S shared by every posture when it is 2-D; no SVD when None)."""
 
-    def rows(i: int) -> tuple[np.ndarray, np.ndarray]:
-        return A[i], (S if S.ndim == 2 else S[i])
+    def rows(i: int) -> tuple[np.ndarray, ...]:
+        Si = S if S.ndim == 2 else S[i]
+        return (A[i], Si) if svd is None else (A[i], Si, (svd[0][i], svd[1][i]))
 
     return rows
 
@@ -433,16 +458,20 @@ def assemble(
         J, r, nrm = J[None], r[None], nrm[None]
     wanted = [Metric.parse(m, "metric") for m in metrics]
     out: dict[Metric, MetricBatch] = {}
-    if model is ContactModel.PAPER:
-        for m in wanted:
-            assert isinstance(m, Metric)
-            A, S = metric_constraints(m, model, J, r, nrm)
-            Q, fast = constraint_cost(A, S)
-            out[m] = finish(m, model, coupling, Q, fast, _row_getter(A, S))
+    if model is ContactModel.PAPER:  # one constraint per metric, all of the same shape: one batched SVD
+        N = J.shape[0]
+        stacked = [metric_constraints(m, model, J, r, nrm) for m in wanted]
+        A = np.concatenate([a for a, _ in stacked]) if len(stacked) > 1 else stacked[0][0]
+        S = stacked[0][1]
+        Q, fast, svd = _constraint_cost_svd(A, S)
+        for j, m in enumerate(wanted):
+            sl = slice(j * N, (j + 1) * N)
+            part = None if svd is None else (svd[0][sl], svd[1][sl])
+            out[m] = finish(m, model, coupling, Q[sl], fast[sl], _row_getter(A[sl], S, part))
         return Assembly(model=model, coupling=None, metrics=out)
     A, S = metric_constraints(Metric.VELOCITY, model, J, r, nrm)
-    Q, fast = constraint_cost(A, S)
-    rows = _row_getter(A, S)
+    Q, fast, svd = _constraint_cost_svd(A, S)
+    rows = _row_getter(A, S, svd)
 
     for m in wanted:
         assert isinstance(m, Metric)

@@ -91,7 +91,7 @@ class Form:
 
     # -------------------------------------------------------------- construction
     @classmethod
-    def from_constraints(cls, A: np.ndarray, S: np.ndarray) -> Form:
+    def from_constraints(cls, A: np.ndarray, S: np.ndarray, svd: tuple[np.ndarray, np.ndarray] | None = None) -> Form:
         """The form Q = S^T (A A^T)^{-1} S of ``A q_dot = S u`` (see the module docstring).
 
         The only rank decision is on the singular values of A (relative tolerance ``RANK_RTOL``).
@@ -102,10 +102,14 @@ class Form:
             Constraint Jacobian, shape (m, n_v).
         S
             Selection, shape (m, d), full column rank.
+        svd
+            A's thin SVD factors (U, s) when the caller has them already (the batched assembly does).
         """
-        A = np.asarray(A, dtype=float)
         S = np.asarray(S, dtype=float)
-        u, s, _ = np.linalg.svd(A, full_matrices=False)
+        if svd is None:
+            u, s, _ = np.linalg.svd(np.asarray(A, dtype=float), full_matrices=False)
+        else:
+            u, s = svd
         smax = float(s[0]) if s.size else 0.0
         r = int(np.sum(s > RANK_RTOL * max(smax, 1e-300)))
         Ur = u[:, :r]

@@ -57,7 +57,10 @@ REFUSED = b"error: refused (no valid session token)"
 
 
 def allowed_hosts(port: int) -> frozenset[str]:
-    """The ``Host`` values the viewer on ``port`` answers: ``127.0.0.1:<port>``, ``localhost:<port>``, ``[::1]:<port>``."""
+    """The ``Host`` values the viewer on ``port`` answers: ``127.0.0.1:<port>``, ``localhost:<port>``, ``[::1]:<port>``.
+
+    Only 127.0.0.1 is listened on; the other two names are accepted because they name the same machine.
+    """
     return frozenset(f"{name}:{port}" for name in LOCAL_NAMES)
 
 

@@ -22,9 +22,15 @@ Coordinates: the scene is the first grasp's world (palm) frame [m]; grasp i is t
 orbit centre, the viewer's origin, is the middle of the scene); :class:`Camera` is given in scene
 coordinates.
 
-The live viewer runs meshcat's server bound to 127.0.0.1 only (:mod:`dexmanip.viz._server`). Static HTML
-is produced without any server: the commands are replayed into meshcat's own scene tree and turned into
-its standalone page (what ``meshcat.Visualizer.static_html()`` returns), with a legend added.
+The live viewer runs meshcat's server bound to 127.0.0.1 only (:mod:`dexmanip.viz._server`): it answers
+only requests whose ``Host`` (and ``Origin``) name it, and takes scene commands only with the secret token
+that it gives this process. Static HTML is produced without any server: the commands are replayed into
+meshcat's own scene tree and turned into its standalone page (what ``meshcat.Visualizer.static_html()``
+returns), with a legend added.
+
+What a page embeds: ids are random (:func:`random_ids`, not meshcat's MAC-carrying ``uuid1``), and mesh
+files come only from the model's folder and the declared package folders (:func:`check_mesh_files`) unless
+``trust_model`` is given.
 """
 
 from __future__ import annotations
@@ -32,7 +38,6 @@ from __future__ import annotations
 import atexit
 import contextlib
 import html
-import io
 import itertools
 import math
 import os
@@ -41,9 +46,11 @@ import subprocess
 import sys
 import tempfile
 import time
+import types
+import uuid
 import warnings
 import webbrowser
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -61,7 +68,7 @@ with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated zmq.eventl
 
 from ..analysis import GraspAnalysis
 from ..directions import axis_angles
-from ..errors import ConfigurationError, VisualizationError
+from ..errors import ConfigurationError, DexmanipError, VisualizationError
 from ..formatting import fmt_value
 from ..hand import Hand
 from ..objects import GraspedObject
@@ -515,7 +522,7 @@ class _Window:
         if zmq_url is not None:
             import zmq
 
-            socket = zmq.Context.instance().socket(zmq.REQ)
+            socket: Any = zmq.Context.instance().socket(zmq.REQ)
             socket.setsockopt(zmq.LINGER, 0)
             socket.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
             socket.setsockopt(zmq.SNDTIMEO, int(timeout * 1000))
@@ -560,6 +567,117 @@ class _Window:
             self.live = None
 
 
+# ---------------------------------------------------------------------------- what a page may embed
+_COLLADA_NS = "{http://www.collada.org/2005/11/COLLADASchema}"
+#: The mesh files Pinocchio's MeshcatVisualizer reads and embeds as they are.
+_MESH_SUFFIXES = (".dae", ".obj", ".stl")
+
+
+def mesh_roots(hand: Hand) -> list[Path]:
+    """Folders whose files the hand's meshes may come from when they are embedded in a page (resolved).
+
+    The model file's folder; the ROS package holding it (the nearest folder above it with a
+    ``package.xml``); the package folders the user declared (``package_dirs`` / ``--package-dir``,
+    ``ROS_PACKAGE_PATH``, ``AMENT_PREFIX_PATH``'s ``share`` folders); and example-robot-data's own folder
+    (the built-in Allegro hands). Nothing a model file says can add to this list.
+    """
+    from ..hand.loading import package_search_dirs
+    from ..resources import builtin_path, example_robot_data_share
+
+    o = hand.origin
+    source = builtin_path(o.source)[0] if o.is_builtin else Path(o.source).expanduser()
+    model_dir = source.resolve().parent
+    roots = [model_dir]
+    package = next((d for d in (model_dir, *model_dir.parents) if (d / "package.xml").is_file()), None)
+    if package is not None:
+        roots.append(package)
+    try:
+        erd: Path | None = example_robot_data_share()
+    except DexmanipError:
+        erd = None
+    for d in package_search_dirs(o.package_dirs):
+        d = d.expanduser().resolve()
+        roots.append(d / "example-robot-data" if erd is not None and d == erd.resolve() else d)
+    return list(dict.fromkeys(roots))
+
+
+def _inside(path: Path, roots: Sequence[Path]) -> bool:
+    return any(path.is_relative_to(root) for root in roots)
+
+
+def _collada_images(dae: Path) -> list[Path]:
+    """The texture files a COLLADA mesh names (what Pinocchio's ``DaeMeshGeometry`` would embed), resolved."""
+    import defusedxml.ElementTree as DET
+
+    try:
+        root = DET.parse(str(dae)).getroot()
+    except Exception:  # unreadable or malformed: Pinocchio fails on it too, and embeds nothing
+        return []
+    library = root.find(f"{_COLLADA_NS}library_images")
+    if library is None:
+        return []
+    images = []
+    for element in library.iter():
+        if "init_from" in element.tag and element.text:
+            image = Path(element.text.strip())
+            images.append((image if image.is_absolute() else dae.parent / image).resolve())
+    return images
+
+
+def check_mesh_files(hand: Hand) -> None:
+    """Refuse to embed a mesh (or a COLLADA texture) from outside :func:`mesh_roots`.
+
+    Pinocchio's ``MeshcatVisualizer`` reads each visual's ``meshPath`` (and the images a ``.dae`` names)
+    and ships the bytes in the scene, so a model saying ``package://../../secret/x.stl``, ``file:///...``
+    or ``../../x.stl`` would put that file into the HTML page a user shares. Symbolic links are followed
+    before the check.
+
+    Raises
+    ------
+    VisualizationError
+        Naming the file, the visual and the allowed folders, and how to allow it (``--trust-model``).
+    """
+    if hand.visual_model is None:
+        return
+    import coal
+
+    roots = mesh_roots(hand)
+    for geom in hand.visual_model.geometryObjects:
+        # primitives carry a marker ("BOX", "CYLINDER") as meshPath, and are drawn without reading a file
+        primitive = (
+            isinstance(geom.geometry, coal.ShapeBase) and Path(geom.meshPath).suffix.lower() not in _MESH_SUFFIXES
+        )
+        if not geom.meshPath or primitive:
+            continue
+        mesh = Path(geom.meshPath).resolve()
+        files = [mesh, *(_collada_images(mesh) if mesh.suffix.lower() == ".dae" else [])]
+        for f in files:
+            if not _inside(f, roots):
+                what = "mesh file" if f == mesh else f"texture (named by {mesh.name})"
+                raise VisualizationError(
+                    f"{hand.origin.source}: {what} {f} of visual {geom.name!r} is outside the model's folder and "
+                    f"the declared package folders ({', '.join(str(r) for r in roots)}), and would be embedded "
+                    "in the page; move it inside, declare its folder with --package-dir, or pass --trust-model "
+                    "(trust_model=True) if you trust the model"
+                )
+
+
+@contextlib.contextmanager
+def random_ids() -> Iterator[None]:
+    """Within the block, meshcat names geometries, materials and objects with random UUIDs (version 4).
+
+    meshcat's ``SceneElement`` calls ``uuid.uuid1()``, whose last 12 hex digits are the machine's MAC
+    address and whose first ones the time: every exported page would carry them. This swaps the ``uuid``
+    module that ``meshcat.geometry`` sees (and only that) for one whose ``uuid1`` is ``uuid.uuid4``.
+    """
+    original = mg.uuid
+    setattr(mg, "uuid", types.SimpleNamespace(uuid1=uuid.uuid4, uuid4=uuid.uuid4))  # noqa: B010
+    try:
+        yield
+    finally:
+        setattr(mg, "uuid", original)  # noqa: B010
+
+
 # ---------------------------------------------------------------------------- drawing
 def _material(color: int, opacity: float = 1.0, wireframe: bool = False) -> mg.MeshPhongMaterial:
     return mg.MeshPhongMaterial(color=color, opacity=opacity, wireframe=wireframe, shininess=40)
@@ -598,7 +716,7 @@ def _with_visuals(hand: Hand) -> Hand:
         return hand
 
 
-def _draw_hand(vis: meshcat.Visualizer, result: GraspAnalysis, path: str) -> None:
+def _draw_hand(vis: meshcat.Visualizer, result: GraspAnalysis, path: str, trust_model: bool = False) -> None:
     hand = _with_visuals(result.grasp.hand)
     if hand.visual_model is None:  # no visual geometry: a skeleton of rods between the frames' origins
         model, data = hand.model, hand.model.createData()
@@ -624,6 +742,8 @@ def _draw_hand(vis: meshcat.Visualizer, result: GraspAnalysis, path: str) -> Non
                     _transform(translation=b)
                 )
         return
+    if not trust_model:
+        check_mesh_files(hand)
     from pinocchio.visualize import MeshcatVisualizer
 
     viz = MeshcatVisualizer(hand.model, None, hand.visual_model)
@@ -633,7 +753,12 @@ def _draw_hand(vis: meshcat.Visualizer, result: GraspAnalysis, path: str) -> Non
 
 
 def _draw_grasp(
-    vis: meshcat.Visualizer, result: GraspAnalysis, group: str, offset: np.ndarray, fraction: float
+    vis: meshcat.Visualizer,
+    result: GraspAnalysis,
+    group: str,
+    offset: np.ndarray,
+    fraction: float,
+    trust_model: bool = False,
 ) -> GraspLayer:
     obj = result.grasp.obj
     size = object_size(obj)
@@ -643,7 +768,7 @@ def _draw_grasp(
     g.set_transform(_transform(translation=offset))
     paths = {name: f"{group}/{name}" for name in ("hand", "object", "contacts", "reference", "ellipsoids", "axes")}
 
-    _draw_hand(vis, result, paths["hand"])
+    _draw_hand(vis, result, paths["hand"], trust_model)
 
     geom, T = _object_geometry(obj)
     vis[paths["object"]].set_object(geom, _material(OBJECT_COLOR, OPACITY["object"]))
@@ -771,8 +896,12 @@ def build_scene(
     results: GraspAnalysis | Sequence[GraspAnalysis],
     *,
     fraction: float = ELLIPSOID_FRACTION,
+    trust_model: bool = False,
 ) -> SceneInfo:
     """Draw analysed grasps into a meshcat visualizer, side by side, and set the camera.
+
+    Every geometry drawn here gets a random (version 4) id (:func:`random_ids`), and no mesh file from
+    outside the model's folder and the declared package folders is embedded (:func:`check_mesh_files`).
 
     Parameters
     ----------
@@ -782,15 +911,27 @@ def build_scene(
         One analysis or a list (from :meth:`dexmanip.grasp.Grasp.analyze`).
     fraction
         Display scale: the longest finite semi-axis of each ellipsoid is drawn ``fraction`` x object size.
+    trust_model
+        Embed mesh files from anywhere the model names (``--trust-model``).
 
     Returns
     -------
     SceneInfo
         The layers' paths, offsets, display scales, and the camera (scene coordinates, [m]).
+
+    Raises
+    ------
+    VisualizationError
+        A visual mesh (or COLLADA texture) outside the allowed folders, unless ``trust_model``.
     """
     items = _as_list(results)
     if not (np.isfinite(fraction) and fraction > 0):
         raise ConfigurationError(f"ellipsoid display fraction must be > 0, got {fraction}")
+    with random_ids():
+        return _build_scene(vis, items, fraction, trust_model)
+
+
+def _build_scene(vis: meshcat.Visualizer, items: list[GraspAnalysis], fraction: float, trust_model: bool) -> SceneInfo:
     vis["/Background"].set_property("top_color", BACKGROUND[0])
     vis["/Background"].set_property("bottom_color", BACKGROUND[1])
     vis["/Grid"].set_property("visible", False)
@@ -800,7 +941,7 @@ def build_scene(
     layers = []
     for r, off in zip(items, _layout_offsets(items, fraction), strict=True):
         group = f"dexmanip/{_safe_name(r.name, taken)}"
-        layers.append(_draw_grasp(vis, r, group, off, fraction))
+        layers.append(_draw_grasp(vis, r, group, off, fraction, trust_model))
     lo = np.min([g.bounds[0] for g in layers], axis=0)
     hi = np.max([g.bounds[1] for g in layers], axis=0)
     centre = (lo + hi) / 2.0
@@ -828,12 +969,15 @@ def _page(info: SceneInfo, page: str) -> str:
 
 # ---------------------------------------------------------------------------- public API
 def scene_html(
-    results: GraspAnalysis | Sequence[GraspAnalysis], *, fraction: float = ELLIPSOID_FRACTION
+    results: GraspAnalysis | Sequence[GraspAnalysis], *, fraction: float = ELLIPSOID_FRACTION, trust_model: bool = False
 ) -> tuple[str, SceneInfo]:
-    """The standalone HTML page of the scene (no server needed to view it) and what it shows."""
+    """The standalone HTML page of the scene (no server needed to view it) and what it shows.
+
+    ``trust_model``: see :func:`build_scene`.
+    """
     window = _Window()
     vis = meshcat.Visualizer(window=window)
-    info = build_scene(vis, results, fraction=fraction)
+    info = build_scene(vis, results, fraction=fraction, trust_model=trust_model)
     return _page(info, vis.static_html()), info
 
 
@@ -844,6 +988,7 @@ def export_html(
     fraction: float = ELLIPSOID_FRACTION,
     inputs: Sequence[str | os.PathLike[str]] = (),
     force: bool = False,
+    trust_model: bool = False,
 ) -> SceneInfo:
     """Write the scene as one standalone HTML file that any browser opens with no server.
 
@@ -857,10 +1002,12 @@ def export_html(
         Output file (``.html``).
     fraction
         Display scale (see :func:`build_scene`).
+    trust_model
+        Embed mesh files from anywhere the model names (see :func:`build_scene`).
     """
     from ..io.outputs import atomic_write
 
-    page, info = scene_html(results, fraction=fraction)
+    page, info = scene_html(results, fraction=fraction, trust_model=trust_model)
     atomic_write(Path(path), page, inputs=inputs, force=force)
     return info
 
@@ -873,11 +1020,14 @@ class MeshcatView:
     url
         The viewer's address, ``http://127.0.0.1:<port>/static/``.
     zmq_url
-        The server's ZeroMQ address (``tcp://127.0.0.1:<port>``), for other meshcat clients.
+        The server's ZeroMQ address (``ipc://`` in a private folder, or ``tcp://127.0.0.1:<port>``). The
+        server refuses commands that do not start with this session's secret token, which only
+        ``visualizer`` holds: other meshcat clients cannot drive it.
     scene
         What was drawn (:class:`SceneInfo`).
     visualizer
-        The ``meshcat.Visualizer``, to add to the scene.
+        The ``meshcat.Visualizer``, to add to the scene. Geometry created outside :func:`build_scene`
+        carries meshcat's default ``uuid1`` ids; wrap it in :func:`random_ids` before exporting a page.
     """
 
     def __init__(self, process: subprocess.Popen[bytes], window: _Window, scene: SceneInfo, zmq_url: str) -> None:
@@ -1001,8 +1151,12 @@ def show(
     *,
     open_browser: bool = True,
     fraction: float = ELLIPSOID_FRACTION,
+    trust_model: bool = False,
 ) -> MeshcatView:
     """Start a meshcat server on 127.0.0.1, draw the grasps, and return the live view.
+
+    The server answers only requests that name it (``Host`` / ``Origin`` 127.0.0.1, localhost or [::1] with
+    its port) and takes scene commands only from this process (see :mod:`dexmanip.viz._server`).
 
     Parameters
     ----------
@@ -1012,6 +1166,8 @@ def show(
         Open the viewer in the default web browser (False: headless server).
     fraction
         Display scale (see :func:`build_scene`).
+    trust_model
+        Embed mesh files from anywhere the model names (see :func:`build_scene`).
 
     Returns
     -------

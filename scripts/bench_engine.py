@@ -1,0 +1,134 @@
+"""Benchmark the one engine: analyze, analyze_many, start-up, grasp loading and a 1M-candidate sweep.
+
+Prints the figures of issue 9's "Done when", each measured in this one run (ratios between numbers of
+this run only). Usage: python scripts/bench_engine.py [--repeat N] [--postures N] [--skip-sweep]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+GRASPS = ROOT / "models" / "grasps"
+DEXMANIP = [sys.executable, "-m", "dexmanip.cli"]
+
+
+def best_of(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def wall(cmd: list[str], repeat: int, **kw) -> float:
+    return best_of(lambda: subprocess.run(cmd, check=True, capture_output=True, **kw), repeat)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--postures", type=int, default=10_000)
+    parser.add_argument("--skip-sweep", action="store_true")
+    args = parser.parse_args()
+
+    import pinocchio as pin
+
+    import dexmanip as dm
+    from dexmanip.hand import LOCAL_WORLD_ALIGNED
+
+    print(f"cores: {os.cpu_count()}, numpy {np.__version__}, pinocchio {pin.__version__}")
+
+    # ---- analyze() on S1 (placed once: analyze is the metric work)
+    s1 = dm.place(dm.load_grasp(GRASPS / "paper_s1.yaml"))
+    n = 500
+    t = best_of(lambda: [dm.analyze(s1) for _ in range(n)], args.repeat)
+    print(f"analyze(S1, placed):                 {t / n * 1e6:8.1f} us per grasp   (target <= 200 us)")
+    g = dm.load_grasp(GRASPS / "paper_s1.yaml")
+    t = best_of(lambda: [dm.analyze(g) for _ in range(n)], args.repeat)
+    print(f"analyze(S1, place + analyze):        {t / n * 1e6:8.1f} us per grasp")
+
+    # ---- analyze_many over N postures, beside the bare Pinocchio Jacobian loop of the same postures
+    hand = s1.hand
+    rng = np.random.default_rng(0)
+    lo, hi = hand.lower_limits, hand.upper_limits
+    Q = rng.uniform(lo, hi, size=(args.postures, hand.nq))
+    t_many = best_of(lambda: dm.analyze_many(s1, Q).metrics[dm.Metric.VELOCITY].maximum, max(1, args.repeat // 2))
+    model, data = hand.model, hand.model.createData()
+    fids = [hand.frame_id(c.contact.link) for c in s1.contact_states]
+
+    def pinocchio_loop() -> None:
+        for q in Q:
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            for f in fids:
+                pin.getFrameJacobian(model, data, f, LOCAL_WORLD_ALIGNED)
+
+    t_pin = best_of(pinocchio_loop, max(1, args.repeat // 2))
+    N = args.postures
+    print(
+        f"analyze_many ({N} postures, M_v + Problem 1): {t_many / N * 1e6:6.2f} us per posture   (target <= 25 us); "
+        f"Pinocchio Jacobian loop alone {t_pin / N * 1e6:.2f} us per posture; ratio {t_many / t_pin:.1f}x "
+        "(target <= 10x)"
+    )
+
+    # ---- start-up and the analyze command, wall clock
+    t = wall([sys.executable, "-m", "dexmanip.cli", "--help"], args.repeat)
+    print(f"dexmanip --help:                     {t:8.3f} s wall   (target <= 0.15 s)")
+    t = wall([*DEXMANIP, "analyze", str(GRASPS / "paper_s1.yaml")], args.repeat)
+    print(f"dexmanip analyze paper_s1.yaml:      {t:8.3f} s wall   (target <= 0.5 s)")
+
+    # ---- loading the Allegro grasp (the old Grasp.from_file): cached, and cold in a fresh process
+    allegro = GRASPS / "allegro_sphere.yaml"
+    dm.load_grasp(allegro)
+    t = best_of(lambda: dm.load_grasp(allegro), args.repeat)
+    print(f"load_grasp(allegro), hand cached:    {t * 1e3:8.2f} ms   (target <= 10 ms)")
+    code = (
+        "import time, dexmanip as dm; from dexmanip.io.files import load_grasp; import pinocchio;"
+        f"t=time.perf_counter(); load_grasp({str(allegro)!r}); print(time.perf_counter()-t)"
+    )
+    colds = [
+        float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
+        for _ in range(args.repeat)
+    ]
+    print(f"load_grasp(allegro), cold process:   {min(colds) * 1e3:8.2f} ms   (target <= 30 ms; imports excluded)")
+
+    # ---- a 1M-candidate sweep, end to end with its Parquet table
+    if args.skip_sweep:
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        sweep = Path(tmp) / "million.yaml"
+        sweep.write_text(
+            f"name: million\nbase: {GRASPS / 'paper_s1.yaml'}\nmetric: velocity\ntask_direction: [1, 0, 0]\n"
+            "top_k: 5\nik_restarts: 0\nregions:\n"
+            "  c1: {azimuth_deg: [150, 210], elevation_deg: [-30, 30], grid: [10, 10]}\n"
+            "  c2: {azimuth_deg: [270, 330], elevation_deg: [-30, 30], grid: [10, 10]}\n"
+            "  c3: {azimuth_deg: [30, 90], elevation_deg: [-30, 30], grid: [10, 10]}\n"
+        )
+        for table in ("parquet", "csv"):
+            out = Path(tmp) / f"out_{table}"
+            t0 = time.perf_counter()
+            subprocess.run(
+                [*DEXMANIP, "sweep", str(sweep), "--out-dir", str(out), "--no-progress", "--table", table],
+                check=True,
+                capture_output=True,
+            )
+            t = time.perf_counter() - t0
+            size = (out / f"candidates.{table}").stat().st_size / 1e6
+            print(
+                f"dexmanip sweep, 1,000,000 candidates, {table:<7}: {t:6.2f} s wall end to end -> "
+                f"{1e6 / t:9.0f} candidates/s (target >= 200,000/s), table {size:.0f} MB"
+            )
+
+
+if __name__ == "__main__":
+    main()
