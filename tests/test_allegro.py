@@ -14,32 +14,25 @@ import itertools
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import MODELS
+from conftest import ALLEGRO_FILE, ALLEGRO_TIPS, fk
 
-from dexmanip import Hand, load_hand
+from dexmanip import Hand, analyze, load_grasp, load_hand, place
 from dexmanip.collision import finger_clearances
-from dexmanip.grasp import Grasp
+from dexmanip.grasp import Grasp, PlacedGrasp
 from dexmanip.objects import GraspedObject
 
-ALLEGRO = MODELS / "grasps" / "allegro_sphere.yaml"
-TIPS = {"index": "link_3.0_tip", "middle": "link_7.0_tip", "ring": "link_11.0_tip", "thumb": "link_15.0_tip"}
+ALLEGRO = ALLEGRO_FILE
+TIPS = ALLEGRO_TIPS
 
 
 @pytest.fixture(scope="module")
-def grasp() -> Grasp:
-    return Grasp.from_file(str(ALLEGRO))
+def grasp() -> PlacedGrasp:
+    return place(load_grasp(ALLEGRO))
 
 
 @pytest.fixture(scope="module")
 def analysis(grasp):
-    return grasp.analyze()
-
-
-def fk(model: pin.Model, q: np.ndarray) -> pin.Data:
-    data = model.createData()
-    pin.forwardKinematics(model, data, q)
-    pin.updateFramePlacements(model, data)
-    return data
+    return analyze(grasp)
 
 
 def with_com_frames(model: pin.Model, q: np.ndarray, p_com: np.ndarray) -> tuple[pin.Model, list[int]]:
@@ -71,20 +64,20 @@ def rotated_hand(hand: Hand, T: pin.SE3) -> Hand:
 
 # ---------------------------------------------------------------------- the shipped grasp
 def test_fingertips_reach_their_contacts(grasp):
-    model = load_hand("allegro_right", load_visuals=False).model
-    data = fk(model, grasp.configuration)
+    model = load_hand("allegro_right").model
+    data = fk(model, grasp.q)
     for s in grasp.contact_states:
         tip = data.oMf[model.getFrameId(s.contact.link)].translation
         assert np.linalg.norm(tip - grasp.obj.to_world(s.contact.p_object)) < 1e-6
         assert s.ik_residual < 1e-6
         assert abs(np.linalg.norm(s.p_world - grasp.obj.position) - 0.047) < 1e-9  # on the sphere
     lo, hi = grasp.hand.lower_limits, grasp.hand.upper_limits
-    assert np.all(grasp.configuration >= lo) and np.all(grasp.configuration <= hi)
+    assert np.all(grasp.q >= lo) and np.all(grasp.q <= hi)
 
 
 def test_no_finger_link_enters_the_sphere(grasp):
-    model = load_hand("allegro_right", load_visuals=False).model
-    data = fk(model, grasp.configuration)
+    model = load_hand("allegro_right").model
+    data = fk(model, grasp.q)
     c, R = grasp.obj.position, grasp.obj.radius
     for tip in TIPS.values():
         fid = model.getFrameId(tip)
@@ -94,7 +87,7 @@ def test_no_finger_link_enters_the_sphere(grasp):
             d = p1 - p0
             t = np.clip((c - p0) @ d / (d @ d), 0.0, 1.0) if d @ d > 0 else 0.0
             assert np.linalg.norm(p0 + t * d - c) - R > -1e-6
-    assert all(cl.clearance > -1e-6 for cl in finger_clearances(grasp.hand, grasp.obj, grasp.configuration))
+    assert all(cl.clearance > -1e-6 for cl in finger_clearances(grasp.configuration, grasp.obj))
 
 
 def test_metrics_are_finite(analysis):
@@ -109,8 +102,8 @@ def test_metrics_are_finite(analysis):
 
 # ---------------------------------------------------------------------- redundancy: minimum-norm motion
 def test_metric_is_the_minimum_norm_joint_motion_by_finite_differences(grasp, analysis, rng):
-    hand = load_hand("allegro_right", load_visuals=False)
-    q = grasp.configuration
+    hand = load_hand("allegro_right")
+    q = grasp.q
     c = grasp.obj.position
     model, frames = with_com_frames(hand.model, q, c)
     data = model.createData()
@@ -154,18 +147,18 @@ def test_metric_is_the_minimum_norm_joint_motion_by_finite_differences(grasp, an
 def test_rotation_of_the_whole_scene(grasp, analysis):
     T = pin.SE3(pin.rpy.rpyToMatrix(0.3, -0.7, 1.1), np.array([0.05, -0.02, 0.10]))
     R = T.rotation
-    hand_rot = rotated_hand(load_hand("allegro_right", load_visuals=False), T)
+    hand_rot = rotated_hand(load_hand("allegro_right"), T)
     obj = grasp.obj
     obj_rot = GraspedObject("sphere", T.act(obj.position), R @ obj.rotation, radius=obj.radius)
     # the rotated model is the original placed at T
-    q = grasp.configuration
+    q = grasp.q
     d0, d1 = fk(grasp.hand.model, q), fk(hand_rot.model, q)
     for tip in TIPS.values():
         np.testing.assert_allclose(
             d1.oMf[hand_rot.frame_id(tip)].translation, T.act(d0.oMf[grasp.hand.frame_id(tip)].translation), atol=1e-14
         )
-    same_q = Grasp(hand=hand_rot, obj=obj_rot, contacts=grasp.contacts, q=q).analyze()
-    by_ik = Grasp(hand=hand_rot, obj=obj_rot, contacts=grasp.contacts, ik_start=grasp.ik_start).analyze()
+    same_q = analyze(Grasp(hand=hand_rot, obj=obj_rot, contacts=grasp.contacts, q=q))
+    by_ik = analyze(Grasp(hand=hand_rot, obj=obj_rot, contacts=grasp.contacts, ik_start=grasp.grasp.ik_start))
     np.testing.assert_allclose(by_ik.q, q, atol=1e-6)  # IK is equivariant: same joints
     for rot in (same_q, by_ik):
         for kind in ("velocity", "force"):

@@ -1,27 +1,41 @@
-"""Directional manipulability against independent derivations and invariances."""
+"""Directional manipulability (dexmanip.analysis) against independent derivations and invariances."""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import H_CENTRE, R_OBJECT, S1_CONTACTS_OBJECT, S1_JOINTS, s1_grasp, wrapped_three_finger_urdf
+from conftest import (
+    BASE_YAW,
+    H_CENTRE,
+    R_OBJECT,
+    S1_CONTACTS_OBJECT,
+    S1_JOINTS,
+    analytic_angular_jacobian,
+    analytic_linear_jacobian,
+    fk,
+    random_grasp,
+    rot_z,
+    s1_grasp,
+    skew,
+    unit_sphere_directions,
+    wrapped_three_finger_urdf,
+)
 
 import dexmanip
+from dexmanip import analyze
 from dexmanip.contacts import Contact
 from dexmanip.directions import axis_angles, direction, direction_grid
-from dexmanip.grasp import Grasp, skew
+from dexmanip.grasp import Grasp, PlacedGrasp
 from dexmanip.objects import GraspedObject
+from dexmanip.vocabulary import ContactModel, Coupling
 
 
 @pytest.fixture(scope="module")
 def s1():
-    return s1_grasp().analyze()
-
-
-def unit_sphere_directions(n, rng):
-    d = rng.normal(size=(n, 3))
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
+    return analyze(s1_grasp())
 
 
 # ---------------------------------------------------------------- the paper's S1 grasp
@@ -73,19 +87,9 @@ def test_zero_direction_is_an_error(s1):
 
 
 # ---------------------------------------------------------------- stacked form == paper block sums
-def _random_grasp(rng, hand, model="paper"):
-    """Random posture; contacts at the fingertips; a sphere centred near them (contacts need not touch)."""
-    q = rng.uniform(hand.lower_limits, hand.upper_limits)
-    tips = hand.fingertip_positions(q)
-    centre = np.mean(list(tips.values()), axis=0) + rng.normal(0, 0.005, 3)
-    obj = GraspedObject.sphere(0.02, centre)
-    contacts = [Contact(f"c{i}", f.tip_frame, obj.to_object(tips[f.name])) for i, f in enumerate(hand.fingers)]
-    return Grasp(hand, obj, contacts, q=q, model=model, surface_tolerance=1.0)
-
-
 def test_stacked_form_equals_paper_block_sums(three_finger, rng):
     for _ in range(20):
-        res = _random_grasp(rng, three_finger).analyze()
+        res = analyze(random_grasp(rng, three_finger))
         J_Cv = sum(np.linalg.inv(JC[:3] @ JC[:3].T) for JC in res.object_jacobians)
         J_Cf = np.linalg.inv(sum(np.linalg.inv(J[:3] @ J[:3].T) for J in res.contact_jacobians))
         assert res.velocity.extrema.reachable_dim == 3
@@ -105,7 +109,7 @@ def test_shared_wrist_joint_matches_least_norm_solution(tmp_path, rng):
     hand = dexmanip.load_hand(wrapped_three_finger_urdf(tmp_path, wrist=True))
     assert hand.nv == 10 and all("root_joint" in f.joint_names for f in hand.fingers)
     for _ in range(10):
-        res = _random_grasp(rng, hand).analyze()
+        res = analyze(random_grasp(rng, hand))
         A = res.object_jacobians[:, :3].reshape(-1, hand.nv)
         S = np.vstack([np.eye(3)] * 3)
         for p in unit_sphere_directions(5, rng):
@@ -119,29 +123,36 @@ def test_shared_wrist_joint_matches_least_norm_solution(tmp_path, rng):
 
 # ---------------------------------------------------------------- kinematic meaning of J_iCv
 def test_coupling_term_sign_from_frame_welded_at_com(s1):
-    """A frame welded at the CoM to each fingertip link moves with J_iCv q_dot (pins the sign of G_i)."""
-    hand = s1.grasp.hand.copy()
+    """A frame welded at the CoM to each fingertip link moves with J_iCv q_dot (pins the sign of G_i).
+
+    The frame is added to a copy of the Pinocchio model (raw Pinocchio, not dexmanip's kinematics).
+    """
     q = s1.q
-    hand.forward_kinematics(q)
     com = s1.grasp.obj.position
     rng = np.random.default_rng(3)
-    qdot = rng.normal(size=hand.nv)
+    qdot = rng.normal(size=s1.grasp.hand.nv)
     for s, JC in zip(s1.contacts, s1.object_jacobians, strict=True):
-        name = f"com_on_{s.contact.link}"
-        hand.add_frame(name, s.contact.link, p_world_point=com)
-        v_pin = hand.frame_jacobian(name)[:3] @ qdot
+        model = pin.Model(s1.grasp.hand.model)
+        link = model.getFrameId(s.contact.link)
+        jid = model.frames[link].parentJoint
+        placement = pin.SE3(np.eye(3), fk(model, q).oMi[jid].actInv(com))
+        fid = model.addFrame(pin.Frame("com_on_link", jid, link, placement, pin.FrameType.OP_FRAME))
+        data = model.createData()
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        np.testing.assert_allclose(data.oMf[fid].translation, com, atol=1e-15)
+        v_pin = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3] @ qdot
         np.testing.assert_allclose(JC[:3] @ qdot, v_pin, atol=1e-15)
         # and by finite differences of forward kinematics
         eps = 1e-7
-        p_plus = hand.frame_position(name, pin.integrate(hand.model, q, eps * qdot))
-        p_minus = hand.frame_position(name, pin.integrate(hand.model, q, -eps * qdot))
+        p_plus = fk(model, pin.integrate(model, q, eps * qdot)).oMf[fid].translation
+        p_minus = fk(model, pin.integrate(model, q, -eps * qdot)).oMf[fid].translation
         np.testing.assert_allclose((p_plus - p_minus) / (2 * eps), JC[:3] @ qdot, atol=1e-9)
-        hand.forward_kinematics(q)
 
 
 # ---------------------------------------------------------------- reference point
 def test_reference_point_changes_linear_not_angular(s1):
-    moved = s1.grasp.analyze(reference_point=[0.0, 0.0, 0.015])
+    moved = analyze(s1.grasp, reference_point=[0.0, 0.0, 0.015])
     assert not np.allclose(moved.J_Cv, s1.J_Cv, rtol=1e-3)
     np.testing.assert_allclose(moved.J_Cw, s1.J_Cw, atol=1e-12)
     np.testing.assert_allclose(moved.J_Cf, s1.J_Cf, rtol=1e-12)  # G_if = I: independent of the point
@@ -159,8 +170,8 @@ def test_world_rotation_rotates_axes_and_keeps_maxima(tmp_path, s1, rng):
     hand = dexmanip.load_hand(wrapped_three_finger_urdf(tmp_path, rpy=rpy, xyz=shift))
     obj = GraspedObject("sphere", shift + R @ np.array([0, 0, H_CENTRE]), R, radius=R_OBJECT)
     contacts = [Contact(f"c{i + 1}", f"f{i + 1}_tip", S1_CONTACTS_OBJECT[i]) for i in range(3)]
-    rot = Grasp(hand, obj, contacts, q=hand.q_from_fingers(S1_JOINTS)).analyze()
-    assert not rot.warnings[0].startswith("contact")  # contacts still on the surface
+    rot = analyze(Grasp(hand, obj, contacts, q=hand.q_from_fingers(S1_JOINTS)))
+    assert not any(w.startswith("contact") for w in rot.warnings)  # contacts still on the surface
     for kind in ("velocity", "force"):
         a, b = s1.summary(kind).extrema, rot.summary(kind).extrema
         assert b.max == pytest.approx(a.max, rel=1e-9)
@@ -183,7 +194,7 @@ def test_scaling_link_lengths(s, s1):
     hand = dexmanip.load_hand("three_finger", l1=0.02 * s, l2=0.03 * s, l3=0.02 * s, r_object=0.02 * s)
     obj = GraspedObject.sphere(R_OBJECT * s, [0, 0, H_CENTRE * s])
     contacts = [Contact(f"c{i + 1}", f"f{i + 1}_tip", S1_CONTACTS_OBJECT[i] * s) for i in range(3)]
-    res = Grasp(hand, obj, contacts, q=hand.q_from_fingers(S1_JOINTS)).analyze()
+    res = analyze(Grasp(hand, obj, contacts, q=hand.q_from_fingers(S1_JOINTS)))
     assert not res.grasp.warnings
     assert res.velocity.extrema.max == pytest.approx(s**2 * s1.velocity.extrema.max, rel=1e-10)
     assert res.velocity.extrema.min == pytest.approx(s**2 * s1.velocity.extrema.min, rel=1e-10)
@@ -196,7 +207,7 @@ def test_scaling_link_lengths(s, s1):
 def test_closed_form_optimum_equals_grid_optimum(model, coupling, three_finger, rng):
     checked: list[float] = []
     for _ in range(5):
-        res = _random_grasp(rng, three_finger, model).analyze(coupling=coupling)
+        res = analyze(random_grasp(rng, three_finger, model), coupling=coupling)
         for kind in ("velocity", "force"):
             ex = res.summary(kind).extrema
             if ex.reachable_dim < 3 or not np.isfinite(ex.max):
@@ -239,7 +250,7 @@ def test_axis_angles_roundtrip(rng):
 # ---------------------------------------------------------------- standard contact models
 def test_hard_finger_force_velocity_duality(three_finger, rng):
     for _ in range(5):
-        res = _random_grasp(rng, three_finger, "hard_finger").analyze()
+        res = analyze(random_grasp(rng, three_finger, "hard_finger"))
         assert res.twist.reachable_dim == 6
         # the 6-D twist and wrench ellipsoids: same axes, inverse lengths
         tw = res.twist.ellipsoid()
@@ -259,7 +270,7 @@ def test_hard_finger_force_velocity_duality(three_finger, rng):
 
 
 def test_hard_finger_matrices_from_literature(three_finger, rng):
-    res = _random_grasp(rng, three_finger, "hard_finger").analyze()
+    res = analyze(random_grasp(rng, three_finger, "hard_finger"))
     G, J, Q = res.G, res.J, res.Q
     assert G.shape == (6, 9) and J.shape == (9, three_finger.nv)
     for i, s in enumerate(res.contacts):
@@ -269,7 +280,7 @@ def test_hard_finger_matrices_from_literature(three_finger, rng):
     np.testing.assert_allclose(Q, G @ np.linalg.inv(J @ J.T) @ G.T, rtol=1e-9, atol=1e-9 * np.abs(Q).max())
     # pure translation: the linear block; free rotation: the Schur complement
     np.testing.assert_allclose(res.J_Cv, Q[:3, :3], rtol=1e-9, atol=1e-9 * np.abs(Q).max())
-    free = res.grasp.analyze(coupling="free")
+    free = analyze(res.grasp, coupling="free")
     schur = Q[:3, :3] - Q[:3, 3:] @ np.linalg.inv(Q[3:, 3:]) @ Q[3:, :3]
     np.testing.assert_allclose(free.J_Cv, schur, rtol=1e-8, atol=1e-8 * np.abs(schur).max())
     p = unit_sphere_directions(10, rng)
@@ -277,7 +288,7 @@ def test_hard_finger_matrices_from_literature(three_finger, rng):
 
 
 def test_soft_finger_rows_add_torsion(three_finger, rng):
-    res = _random_grasp(rng, three_finger, "soft_finger").analyze()
+    res = analyze(random_grasp(rng, three_finger, "soft_finger"))
     assert res.G.shape == (6, 12) and res.J.shape == (12, three_finger.nv)
     for i, s in enumerate(res.contacts):
         n = s.normal_world
@@ -286,7 +297,7 @@ def test_soft_finger_rows_add_torsion(three_finger, rng):
 
 
 def test_complete_constraint_s1_cannot_move(three_finger):
-    res = s1_grasp(model="complete").analyze()
+    res = analyze(s1_grasp(model="complete"))
     assert res.twist.reachable_dim == 0
     assert res.velocity.extrema.max == 0.0
     assert np.isinf(res.force.extrema.max)
@@ -296,9 +307,6 @@ def test_complete_constraint_s1_cannot_move(three_finger):
 
 def test_s1_matrices_from_the_finger_equations_alone(s1):
     """J_Cv, J_Cw, J_Cf of S1 from the analytic finger Jacobians (no Pinocchio), with the corrected E1/E2."""
-    from conftest import BASE_YAW, rot_z
-    from test_hand import analytic_linear_jacobian
-
     centre = np.array([0.0, 0.0, H_CENTRE])
     J_Cv = np.zeros((3, 3))
     J_Cf_inv = np.zeros((3, 3))
@@ -306,8 +314,7 @@ def test_s1_matrices_from_the_finger_equations_alone(s1):
     for i, theta in enumerate(S1_JOINTS.values()):
         R = rot_z(BASE_YAW[i])
         Jv = R @ analytic_linear_jacobian(np.array(theta))
-        a = R @ rot_z(theta[0]) @ np.array([0.0, -1.0, 0.0])
-        Jw = np.column_stack([[0.0, 0.0, 1.0], a, a])
+        Jw = analytic_angular_jacobian(np.array(theta), BASE_YAW[i])
         r = S1_CONTACTS_OBJECT[i]  # from the CoM to the contact (object axes = world axes)
         JCv = Jv + skew(r) @ Jw
         J_Cv += np.linalg.inv(JCv @ JCv.T)
@@ -322,3 +329,37 @@ def test_s1_matrices_from_the_finger_equations_alone(s1):
     assert s1.force.extrema.max == pytest.approx(1.0 / (z @ J_Cf @ z), rel=1e-12)
     # the common range of the angular Jacobians is the z axis; there the restricted pseudo-inverse applies
     assert float(s1.angular(z)) == pytest.approx(1.0 / (z @ P_w @ z), rel=1e-12)
+
+
+# ---------------------------------------------------------------- the result object
+def test_analyze_places_a_description_and_reuses_a_placed_grasp(s1):
+    assert isinstance(s1.grasp, PlacedGrasp)
+    again = analyze(s1.grasp)
+    assert again.grasp is s1.grasp
+    np.testing.assert_array_equal(again.J_Cv, s1.J_Cv)
+    np.testing.assert_array_equal(s1.q, s1.grasp.q)
+    assert s1.contacts is s1.grasp.contact_states
+
+
+def test_model_and_coupling_are_vocabulary_words(s1, three_finger, rng):
+    assert s1.model is ContactModel.PAPER and s1.model == "paper"
+    assert s1.twist is None and s1.G is None and s1.J is None and s1.Q is None
+    hard = analyze(random_grasp(rng, three_finger, "hard_finger"), coupling="free")
+    assert hard.model == "hard_finger" and hard.coupling is Coupling.FREE and hard.coupling == "free"
+    assert hard.twist is not None and hard.twist.dim == 6
+    d = json.loads(json.dumps(hard.to_dict()))
+    assert d["model"] == "hard_finger" and d["coupling"] == "free" and len(d["G"]) == 6
+    assert json.loads(json.dumps(s1.to_dict()))["coupling"] is None
+    with pytest.raises(dexmanip.ConfigurationError, match="coupling 'loose' unknown; expected one of pure, free"):
+        analyze(s1.grasp, coupling="loose")
+
+
+def test_to_dict_numbers_are_the_analysis_numbers(s1):
+    d = json.loads(json.dumps(s1.to_dict()))
+    np.testing.assert_array_equal(np.array(d["J_Cv"]), s1.J_Cv)
+    assert d["velocity"]["max"] == s1.velocity.extrema.max
+    assert d["velocity"]["units"] == "m^2" and d["force"]["units"] == "m^-2"
+    assert d["angular"]["reachable_dim"] == 1
+    a, b = axis_angles(s1.velocity.extrema.max_axis)
+    assert d["velocity"]["max_axis_angles_deg"] == [[a, b], [a + 180.0, b]]
+    assert d["joints"] == {k: pytest.approx(v) for k, v in S1_JOINTS.items()}

@@ -1,22 +1,34 @@
-"""The command line: reports, JSON, one-line errors with exit code 2."""
+"""The command line (dexmanip.cli): reports, JSON, the shared flags, outputs, one-line errors with exit code 2."""
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 
 import pytest
+import yaml
 from click.testing import CliRunner
-from conftest import MODELS
+from conftest import S1_FILE, S1_VS_S2_FILE, S2_FILE
 
-from dexmanip.cli import cli
+from dexmanip import analyze, load_grasp
+from dexmanip.cli import COUPLINGS, FORMATS, METRICS, MODELS, cli
+from dexmanip.vocabulary import ContactModel, Coupling, Metric, OutputFormat
 
-S1 = str(MODELS / "grasps" / "paper_s1.yaml")
-S2 = str(MODELS / "grasps" / "paper_s2.yaml")
+S1 = str(S1_FILE)
+S2 = str(S2_FILE)
 
 
 @pytest.fixture()
 def runner():
     return CliRunner()
+
+
+def test_cli_choices_are_the_vocabulary():
+    assert list(MODELS) == ContactModel.choices()
+    assert list(COUPLINGS) == Coupling.choices()
+    assert list(METRICS) == Metric.choices()
+    assert list(FORMATS) == OutputFormat.choices()
 
 
 def test_analyze_report(runner):
@@ -43,28 +55,55 @@ def test_analyze_json_keys(runner):
     assert set(d["joints"]) == {"f1", "f2", "f3"}
     assert [c["name"] for c in d["contacts"]] == ["c1", "c2", "c3"]
     assert "warnings" in d and "G" not in d
+    # --format json is the same document
+    same = runner.invoke(cli, ["analyze", S1, "--format", "json"])
+    assert same.exit_code == 0 and json.loads(same.output) == d
 
 
 def test_analyze_json_standard_model_has_G_J_Q(runner):
-    res = runner.invoke(cli, ["analyze", S1, "--json", "--model", "hard_finger"])
+    res = runner.invoke(cli, ["analyze", S1, "--json", "--model", "hard_finger", "--coupling", "free"])
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)
+    assert d["model"] == "hard_finger" and d["coupling"] == "free"
     assert len(d["G"]) == 6 and len(d["G"][0]) == 9
     assert len(d["J"]) == 9 and len(d["J"][0]) == 9
     assert len(d["Q"]) == 6 and len(d["Q"][0]) == 6
+    ref = analyze(load_grasp(S1, model="hard_finger"), coupling="free")
+    assert d["velocity"]["max"] == pytest.approx(ref.velocity.extrema.max, rel=1e-12)
 
 
 def test_analyze_s2_reports_ik_residuals(runner):
     res = runner.invoke(cli, ["analyze", S2, "--json"])
+    assert res.exit_code == 0, res.output
     d = json.loads(res.output)
-    assert all(c["ik_residual"] < 1e-9 for c in d["contacts"])
+    assert all(c["ik_residual"] is not None and c["ik_residual"] < 1e-9 for c in d["contacts"])
 
 
 def test_metric_along_direction(runner):
-    res = runner.invoke(cli, ["metric", S1, "--direction", "0", "0", "5"])
+    res = runner.invoke(cli, ["metric", S1, "--task-direction", "0", "0", "5"])
     assert res.exit_code == 0, res.output
     assert "M_v(p) = 2.0080e-04 m^2  (100.0% of the best axis)" in res.output
     assert "M_w(k) = 3.3333e-01 dimensionless" in res.output
+    alias = runner.invoke(cli, ["metric", S1, "--direction", "0", "0", "5"])
+    assert alias.exit_code == 0 and alias.output == res.output
+
+
+def test_metric_csv_and_json_carry_the_numbers(runner):
+    ref = analyze(load_grasp(S1))
+    p = [0.6, 0.0, 0.8]
+    res = runner.invoke(cli, ["metric", S1, "--task-direction", "3", "0", "4", "--format", "csv"])
+    assert res.exit_code == 0, res.output
+    rows = {r["metric"]: r for r in csv.DictReader(io.StringIO(res.output))}
+    assert set(rows) == {"velocity", "angular", "force"}
+    for kind, r in rows.items():
+        assert float(r["value"]) == pytest.approx(float(ref.metric(kind, p)), rel=1e-12)
+        assert r["units"] == Metric(kind).units
+        assert [float(r[f"direction_{a}"]) for a in "xyz"] == pytest.approx(p)
+    res = runner.invoke(cli, ["metric", S1, "--task-direction", "3", "0", "4", "--format", "json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert [r["metric"] for r in d] == ["velocity", "angular", "force"]
+    assert d[0]["value"] == pytest.approx(float(ref.metric("velocity", p)), rel=1e-12)
 
 
 def test_metric_zero_direction_is_one_line_exit_2(runner):
@@ -83,10 +122,96 @@ def test_bad_grasp_file_is_one_line_exit_2(runner, tmp_path):
     assert "bad.yaml" in res.output and "object.radius" in res.output
 
 
+def test_output_file_is_written_and_never_over_an_input_or_a_user_file(runner, tmp_path):
+    out = tmp_path / "s1.json"
+    res = runner.invoke(cli, ["analyze", S1, "--json", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert json.loads(out.read_text())["velocity"]["max"] == pytest.approx(2.0080e-4, rel=1e-4)
+    before = out.read_text()
+    res = runner.invoke(cli, ["analyze", S1, "-o", str(out)])  # exists: refused without --force
+    assert res.exit_code == 2 and "the file exists; pass --force" in res.output
+    assert out.read_text() == before
+    res = runner.invoke(cli, ["analyze", S1, "--output", str(out), "--force"])
+    assert res.exit_code == 0 and out.read_text().startswith("Grasp 'paper_s1'")
+    # the input itself is refused even with --force
+    copy = tmp_path / "g.yaml"
+    copy.write_text(S1_FILE.read_text())
+    res = runner.invoke(cli, ["metric", str(copy), "--direction", "0", "0", "1", "-o", str(copy), "--force"])
+    assert res.exit_code == 2 and "it is an input of this run" in res.output
+    assert copy.read_text() == S1_FILE.read_text()
+
+
+def test_info_text_and_json(runner):
+    res = runner.invoke(cli, ["info", "three_finger"])
+    assert res.exit_code == 0, res.output
+    assert "fingers (3):" in res.output and "tip frame f1_tip" in res.output
+    res = runner.invoke(cli, ["info", "three_finger", "--json", "--arg", "l2=0.04"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert d["source"] == "three_finger" and d["n_q"] == 9
+    assert [f["name"] for f in d["fingers"]] == ["f1", "f2", "f3"]
+    res = runner.invoke(cli, ["info", "three_finger", "--arg", "l2"])
+    assert res.exit_code != 0 and "expected NAME=VALUE" in res.output
+
+
 def test_reproduce_writes_json(runner, tmp_path):
     out = tmp_path / "repro.json"
-    res = runner.invoke(cli, ["reproduce", "--json-out", str(out)])
+    res = runner.invoke(cli, ["reproduce", "-o", str(out)])
     assert res.exit_code == 0, res.output
     assert "| S1 | max M_Cv [m^2] | 4.2440e-04 | 2.0080e-04 |" in res.output
     d = json.loads(out.read_text())
     assert d["numbers"]["S1_Mv_max"] == pytest.approx(2.0080e-4, rel=1e-4)
+    res = runner.invoke(cli, ["reproduce", "-o", str(out), "--format", "json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["numbers"] == d["numbers"]
+
+
+def test_compare_writes_csv(runner, tmp_path):
+    out = tmp_path / "cmp.csv"
+    res = runner.invoke(
+        cli, ["compare", str(S1_VS_S2_FILE), "--task-direction", "1", "0", "0", "--format", "csv", "-o", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(out.open()))
+    assert [r["name"] for r in rows] == ["paper_s2", "paper_s1"]
+    assert float(rows[0]["task_value"]) > float(rows[1]["task_value"])
+    assert [r["rank"] for r in rows] == ["1", "2"]
+
+
+def test_compare_table_and_error(runner, tmp_path):
+    res = runner.invoke(cli, ["compare", str(S1_VS_S2_FILE), "--metric", "force"])
+    assert res.exit_code == 0, res.output
+    assert "M_f(p_task) [m^-2]" in res.output and "paper_s1" in res.output
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({"sets": [S1], "metrc": "force"}))
+    res = runner.invoke(cli, ["compare", str(bad)])
+    assert res.exit_code == 2
+    assert res.output.count("\n") == 1 and "field 'metrc'" in res.output and "unknown key" in res.output
+
+
+def test_compare_markdown_and_json(runner):
+    md = runner.invoke(cli, ["compare", str(S1_VS_S2_FILE), "--format", "markdown"])
+    assert md.exit_code == 0, md.output
+    table = [line for line in md.output.splitlines() if line.startswith("|")]
+    assert len(table) == 4 and "M_v(p_task) [m^2]" in table[0]
+    js = runner.invoke(cli, ["compare", str(S1_VS_S2_FILE), "--format", "json"])
+    assert js.exit_code == 0, js.output
+    d = json.loads(js.output)
+    assert d["task_direction"] == [0.0, 0.0, 1.0]
+    assert [r["name"] for r in d["rows"]] == ["paper_s1", "paper_s2"]
+    assert d["rows"][0]["task_value"] == pytest.approx(2.0080e-4, rel=1e-4)
+
+
+def test_help_lists_the_shared_flags(runner):
+    for command, flags in {
+        "analyze": ("--model", "--coupling", "--format", "--output", "--force", "--package-dir"),
+        "metric": ("--task-direction", "--direction", "--format", "--output"),
+        "compare": ("--task-direction", "--metric", "--coupling", "--format", "--output", "--force"),
+        "sweep": ("--out-dir", "--table", "--max-candidates", "--max-ik-restarts", "--format", "--force"),
+        "plot": ("--output", "--max-grid-points", "--force"),
+        "view": ("--output", "--html", "--force"),
+    }.items():
+        res = runner.invoke(cli, [command, "--help"])
+        assert res.exit_code == 0, res.output
+        for flag in flags:
+            assert flag in res.output, (command, flag)

@@ -68,7 +68,7 @@ def test_xacro_args_on_urdf():
 
 def test_unknown_frame_lists_valid(three_finger):
     with pytest.raises(FrameNotFound, match=r"unknown frame 'f9_tip'.*f1_tip"):
-        three_finger.frame_jacobian("f9_tip")
+        three_finger.frame_jacobian("f9_tip", three_finger.neutral())
 
 
 def test_unknown_finger_lists_valid(three_finger):
@@ -78,14 +78,14 @@ def test_unknown_finger_lists_valid(three_finger):
 
 def test_wrong_q_length(three_finger):
     with pytest.raises(ConfigurationError, match=r"q has length 4, the hand has n_q = 9"):
-        three_finger.forward_kinematics(np.zeros(4))
+        three_finger.configuration(np.zeros(4))
 
 
 def test_nan_in_q(three_finger):
     q = np.zeros(9)
     q[5] = np.nan
     with pytest.raises(ConfigurationError, match=r"non-finite.*\[5\]"):
-        three_finger.forward_kinematics(q)
+        three_finger.configuration(q)
 
 
 def test_joint_outside_limits(three_finger):
@@ -93,7 +93,7 @@ def test_joint_outside_limits(three_finger):
     q[1] = 2.0  # f1_joint2 is limited to [-pi/2, pi/2]
     with pytest.raises(ConfigurationError, match=r"f1_joint2 = 2 not in \[-1.5708, 1.5708\]"):
         three_finger.check_q(q, enforce_limits=True)
-    three_finger.check_q(q)  # not enforced: accepted
+    np.testing.assert_array_equal(three_finger.check_q(q), q)  # not enforced: accepted
 
 
 def test_wrong_finger_joint_count(three_finger):
@@ -159,20 +159,3 @@ def test_hand_without_joints_is_refused(tmp_path):
     p = _urdf(tmp_path, "<joint name='j' type='fixed'><parent link='base'/><child link='tip'/></joint>")
     with pytest.raises(ModelLoadError, match="no actuated joint"):
         dexmanip.load_hand(p)
-
-
-def test_contact_on_a_link_no_joint_moves(three_finger):
-    from dexmanip.contacts import Contact
-    from dexmanip.grasp import Grasp
-    from dexmanip.objects import GraspedObject
-
-    obj = GraspedObject.sphere(0.02, [0, 0, 0.05])
-    with pytest.raises(ConfigurationError, match=r"contact 'c1' is on 'palm', which no joint moves"):
-        Grasp(three_finger, obj, [Contact("c1", "palm", np.zeros(3))], q=three_finger.neutral())
-
-
-def test_direction_scale_does_not_matter():
-    from dexmanip.directions import normalize_directions
-
-    np.testing.assert_allclose(normalize_directions([1e300, 1e300, 0]), [2**-0.5, 2**-0.5, 0])
-    np.testing.assert_allclose(normalize_directions([1e-13, 0, 0]), [1, 0, 0])

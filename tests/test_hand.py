@@ -1,47 +1,31 @@
-"""The built-in hand against the paper's analytic finger kinematics, and hand loading."""
+"""The built-in hand against the paper's analytic finger kinematics, and hand loading (dexmanip.hand.model)."""
 
 from __future__ import annotations
 
 import itertools
+import json
 
 import numpy as np
-import pinocchio as pin
 import pytest
 from conftest import (
+    BASE_RADIUS,
     BASE_YAW,
     H_CENTRE,
-    L1,
     L2,
     L3,
+    MODELS,
     R_OBJECT,
+    S1_AZIMUTHS,
     S1_CONTACTS_OBJECT,
     S1_JOINTS,
+    analytic_angular_jacobian,
+    analytic_linear_jacobian,
+    analytic_tip_base,
     rot_z,
 )
 
 import dexmanip
-
-
-def analytic_linear_jacobian(theta: np.ndarray, l1=L1, l2=L2, l3=L3) -> np.ndarray:
-    """The paper's finger Jacobian in the finger base frame, with entry (1,2) corrected (erratum E1)."""
-    t1, t2, t3 = theta
-    c1, s1 = np.cos(t1), np.sin(t1)
-    c2, s2 = np.cos(t2), np.sin(t2)
-    c23, s23 = np.cos(t2 + t3), np.sin(t2 + t3)
-    rho = l3 * c23 + l2 * c2
-    return np.array(
-        [
-            [-rho * s1, -(l3 * s23 + l2 * s2) * c1, -l3 * c1 * s23],
-            [rho * c1, -(l3 * s23 + l2 * s2) * s1, -l3 * s1 * s23],
-            [0.0, l3 * c23 + l2 * c2, l3 * c23],
-        ]
-    )
-
-
-def analytic_tip_base(theta, l1=L1, l2=L2, l3=L3) -> np.ndarray:
-    t1, t2, t3 = theta
-    rho = l2 * np.cos(t2) + l3 * np.cos(t2 + t3)
-    return np.array([rho * np.cos(t1), rho * np.sin(t1), l1 + l2 * np.sin(t2) + l3 * np.sin(t2 + t3)])
+from dexmanip.resources import builtin_path
 
 
 def test_jacobian_matches_paper_analytic_at_s1_and_random(three_finger, rng):
@@ -50,19 +34,18 @@ def test_jacobian_matches_paper_analytic_at_s1_and_random(three_finger, rng):
     lo, hi = hand.lower_limits, hand.upper_limits
     postures += [rng.uniform(lo, hi) for _ in range(50)]
     for q in postures:
-        hand.forward_kinematics(q)
+        conf = hand.configuration(q)
         for i, finger in enumerate(hand.fingers):
             theta = q[list(finger.idx_q)]
-            J = hand.frame_jacobian(finger.tip_frame)
-            R = rot_z(BASE_YAW[i])
+            J = conf.jacobian(finger.tip_frame)
             J_lin = np.zeros((3, hand.nv))
-            J_lin[:, list(finger.idx_v)] = R @ analytic_linear_jacobian(theta)
+            J_lin[:, list(finger.idx_v)] = rot_z(BASE_YAW[i]) @ analytic_linear_jacobian(theta)
             np.testing.assert_allclose(J[:3], J_lin, atol=1e-12, rtol=0)
-            # angular part: [z, a, a] with a the (common) axis of joints 2 and 3
-            a = R @ rot_z(theta[0]) @ np.array([0.0, -1.0, 0.0])
             J_ang = np.zeros((3, hand.nv))
-            J_ang[:, list(finger.idx_v)] = np.column_stack([[0, 0, 1.0], a, a])
+            J_ang[:, list(finger.idx_v)] = analytic_angular_jacobian(theta, BASE_YAW[i])
             np.testing.assert_allclose(J[3:], J_ang, atol=1e-12, rtol=0)
+            # the same numbers through the hand's one-shot query
+            np.testing.assert_array_equal(hand.frame_jacobian(finger.tip_frame, q), J)
 
 
 def test_printed_jacobian_entry_is_a_typo(three_finger):
@@ -77,6 +60,25 @@ def test_printed_jacobian_entry_is_a_typo(three_finger):
     assert abs(printed_12 - pin_12) > 0.02
 
 
+def test_finger_bases_follow_the_paper_notes_placement(three_finger):
+    """Base i: yaw azimuth(C_i) - theta_i1, at r - (l2 cos30 + l3 cos120) on the azimuth of C_i, z = 0."""
+    # the paper-notes' numbers, written out
+    np.testing.assert_allclose(np.degrees(BASE_YAW), [180.0, 240.0, 300.0], atol=1e-12)
+    assert BASE_RADIUS == pytest.approx(4.0192e-3, abs=1e-7)
+    assert H_CENTRE == pytest.approx(52.3205e-3, abs=1e-7)
+    conf = three_finger.configuration(three_finger.neutral())
+    for i, name in enumerate(("f1", "f2", "f3")):
+        base = conf.placement(f"{name}_base")
+        expected = BASE_RADIUS * np.array([np.cos(S1_AZIMUTHS[i]), np.sin(S1_AZIMUTHS[i]), 0.0])
+        np.testing.assert_allclose(base.translation, expected, atol=1e-12)
+        np.testing.assert_allclose(base.rotation, rot_z(BASE_YAW[i]), atol=1e-12)
+    # neighbouring posts 6.96 mm apart, centre to centre (paper-notes: the hand is tight at the palm)
+    posts = [conf.position(f"f{i}_base") for i in (1, 2, 3)]
+    for a, b in itertools.combinations(posts, 2):
+        assert np.linalg.norm(a - b) == pytest.approx(BASE_RADIUS * np.sqrt(3.0), rel=1e-12)
+        assert np.linalg.norm(a - b) == pytest.approx(6.96e-3, abs=5e-6)
+
+
 def test_s1_fingertips_on_contacts_and_no_link_inside_sphere(three_finger):
     hand = three_finger
     q = hand.q_from_fingers(S1_JOINTS)
@@ -84,18 +86,19 @@ def test_s1_fingertips_on_contacts_and_no_link_inside_sphere(three_finger):
     tips = hand.fingertip_positions(q)
     for i, name in enumerate(["f1", "f2", "f3"]):
         np.testing.assert_allclose(tips[name], centre + S1_CONTACTS_OBJECT[i], atol=1e-9, rtol=0)
+    conf = hand.configuration(q)
     for finger in ["f1", "f2", "f3"]:
-        pts = [hand.frame_position(f"{finger}_{s}") for s in ("link1", "link2", "link3", "tip")]
+        pts = [conf.position(f"{finger}_{s}") for s in ("link1", "link2", "link3", "tip")]
         for a, b in itertools.pairwise(pts):
             t = np.clip(np.dot(centre - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
             dist = np.linalg.norm(a + t * (b - a) - centre)
             assert dist >= R_OBJECT - 1e-9, f"{finger}: a link enters the sphere ({dist})"
-    assert np.isclose(H_CENTRE, 0.0523205080757, atol=1e-12)
 
 
 def test_xacro_arg_changes_model():
     base = dexmanip.load_hand("three_finger")
     longer = dexmanip.load_hand("three_finger", l2=0.040)
+    assert longer is not base
     theta = np.array([0.3, 0.4, 0.5])
     q = base.q_from_fingers({"f2": theta})
     d = longer.frame_position("f2_tip", q) - base.frame_position("f2_tip", q)
@@ -106,44 +109,80 @@ def test_xacro_arg_changes_model():
     assert np.linalg.norm(expected) > 0.005
 
 
-def test_fingers_found_automatically(three_finger, allegro):
+@pytest.mark.parametrize("name", ["three_finger", "allegro_right"])
+def test_automatic_fingers_of_the_model_file_equal_the_builtin_table(name):
+    """Leaf detection on the bare model file (no finger table) finds the built-in table's tips and chains."""
+    path, table = builtin_path(name)
+    assert table is not None
+    auto = dexmanip.load_hand(path)  # a path, not the built-in name: the finger table is not used
+    named = dexmanip.load_hand(name)
+    assert {f.tip_frame for f in auto.fingers} == set(table.values())
+    by_tip = {f.tip_frame: f for f in auto.fingers}
+    for finger in named.fingers:
+        assert table[finger.name] == finger.tip_frame
+        other = by_tip[finger.tip_frame]
+        assert other.joint_names == finger.joint_names and other.idx_q == finger.idx_q
+        # the automatic name is the tip frame without its "_tip" suffix
+        assert other.name == finger.tip_frame.removesuffix("_tip")
+
+
+def test_fingers_of_the_builtin_hands(three_finger, allegro):
     assert [f.name for f in three_finger.fingers] == ["f1", "f2", "f3"]
     assert all(len(f.joint_names) == 3 for f in three_finger.fingers)
-    auto = dexmanip.load_hand("allegro_right", fingers=None)
-    assert len(allegro.fingers) == 4
-    assert {f.tip_frame for f in allegro.fingers} == {
-        "link_3.0_tip",
-        "link_7.0_tip",
-        "link_11.0_tip",
-        "link_15.0_tip",
-    }
+    assert [f.name for f in allegro.fingers] == ["index", "middle", "ring", "thumb"]
     assert all(len(f.idx_v) == 4 for f in allegro.fingers)
-    assert {f.tip_frame for f in auto.fingers} == {f.tip_frame for f in allegro.fingers}
-    assert allegro.visual_model is not None and allegro.visual_model.ngeoms > 0
+    # fingers share no joint: their indices partition q
+    idx = sorted(i for f in allegro.fingers for i in f.idx_q)
+    assert idx == list(range(allegro.nq))
+
+
+def test_visuals_are_loaded_only_on_request(allegro):
+    assert allegro.visual_model is None  # analyses never load meshes
+    with_meshes = dexmanip.load_hand("allegro_right", load_visuals=True)
+    assert with_meshes is not allegro
+    assert with_meshes.visual_model is not None and with_meshes.visual_model.ngeoms > 0
 
 
 def test_left_allegro_and_explicit_fingers():
     hand = dexmanip.load_hand("allegro_left", fingers={"thumb": "link_15.0_tip"})
     assert [f.name for f in hand.fingers] == ["thumb"]
     assert hand.finger("thumb").joint_names == ("joint_12.0", "joint_13.0", "joint_14.0", "joint_15.0")
+    assert hand.origin.fingers == (("thumb", "link_15.0_tip"),)
 
 
-def test_add_frame_at_point_moves_with_link(three_finger, rng):
-    hand = three_finger.copy()
-    q = hand.q_from_fingers(S1_JOINTS)
-    hand.forward_kinematics(q)
-    p = hand.frame_position("f1_link3") + np.array([0.003, -0.002, 0.001])
-    hand.add_frame("c_test", "f1_link3", p_world_point=p)
-    np.testing.assert_allclose(hand.frame_position("c_test"), p, atol=1e-15)
-    assert hand.model.frames[hand.frame_id("c_test")].type == pin.FrameType.OP_FRAME
-    # v_point = v_link + w x (p - p_link) for a rigidly attached point
-    for _ in range(5):
-        q2 = rng.uniform(hand.lower_limits, hand.upper_limits)
-        J_link = hand.frame_jacobian("f1_link3", q2)
-        r = hand.frame_position("c_test") - hand.frame_position("f1_link3")
-        expected = J_link[:3] - pin.skew(r) @ J_link[3:]
-        np.testing.assert_allclose(hand.frame_jacobian("c_test")[:3], expected, atol=1e-14)
-    assert not three_finger.model.existFrame("c_test")
+def test_load_hand_caches_the_same_immutable_hand(tmp_path):
+    a = dexmanip.load_hand("three_finger")
+    assert dexmanip.load_hand("three_finger") is a
+    assert dexmanip.load_hand("three_finger", cache=False) is not a
+    assert dexmanip.load_hand("three_finger", l3=0.025) is not a
+    # a file is cached by its contents' stamp: rewriting it gives a new hand
+    src = (MODELS / "three_finger_hand.urdf.xacro").read_text()
+    f = tmp_path / "hand.urdf.xacro"
+    f.write_text(src)
+    h1 = dexmanip.load_hand(f)
+    assert dexmanip.load_hand(f) is h1
+    f.write_text(src.replace('default="0.030"', 'default="0.031"'))
+    h2 = dexmanip.load_hand(f)
+    assert h2 is not h1
+    q = h1.neutral()
+    assert not np.allclose(h1.frame_position("f1_tip", q), h2.frame_position("f1_tip", q))
+
+
+def test_hand_has_no_state(three_finger):
+    for gone in ("q", "data", "forward_kinematics", "copy", "add_frame"):
+        assert not hasattr(three_finger, gone), gone
+
+
+def test_origin_and_to_dict(three_finger):
+    longer = dexmanip.load_hand("three_finger", l2=0.04)
+    assert three_finger.origin.source == "three_finger" and three_finger.origin.is_builtin
+    assert longer.origin.xacro_args == (("l2", "0.04"),)
+    d = json.loads(json.dumps(three_finger.to_dict()))
+    assert (d["n_q"], d["n_v"]) == (9, 9) and d["palm_frame"] == "palm"
+    assert [f["tip_link"] for f in d["fingers"]] == ["f1_tip", "f2_tip", "f3_tip"]
+    j2 = next(j for j in d["joints"] if j["name"] == "f1_joint2")
+    assert (j2["lower"], j2["upper"]) == pytest.approx((-np.pi / 2, np.pi / 2))
+    assert len(d["frames"]) == len(three_finger.model.frames)
 
 
 def test_repr_and_describe(three_finger):

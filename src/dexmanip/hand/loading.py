@@ -210,8 +210,10 @@ def _time_budget(seconds: float, message: str) -> Iterator[None]:
 
 
 def package_search_dirs(package_dirs: Sequence[str | Path] = ()) -> list[Path]:
-    """Where ``package://NAME/...`` is looked for: ``package_dirs``, then ``ROS_PACKAGE_PATH`` (folders that
-    hold packages), then ``AMENT_PREFIX_PATH`` (install prefixes: ``PREFIX/share``), then example-robot-data.
+    """Folders where ``package://NAME/...`` is looked for, in order.
+
+    ``package_dirs``, then ``ROS_PACKAGE_PATH`` (folders that hold packages), then ``AMENT_PREFIX_PATH``
+    (install prefixes: ``PREFIX/share``), then example-robot-data's share folder.
     """
     dirs = [Path(d) for d in package_dirs]
     for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):

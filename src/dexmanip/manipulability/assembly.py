@@ -418,7 +418,7 @@ def _row_getter(
 ) -> Callable[[int], tuple[Any, ...]]:
     """``i -> (A[i], S[i], (U[i], s[i]))`` (S shared by every posture when it is 2-D; no SVD when None)."""
 
-    def rows(i: int) -> tuple[np.ndarray, ...]:
+    def rows(i: int) -> tuple[Any, ...]:
         Si = S if S.ndim == 2 else S[i]
         return (A[i], Si) if svd is None else (A[i], Si, (svd[0][i], svd[1][i]))
 
