@@ -104,7 +104,10 @@ def write_sweep_table(result: SweepResult, out: OutputDir, *, fmt: str = "parque
         else:
             import pyarrow.parquet as pq
 
-            with pq.ParquetWriter(fh, schema, compression="zstd") as w:
+            dictionary = [f.name for f in schema if pa.types.is_dictionary(f.type)]  # floats: plain encoding
+            with pq.ParquetWriter(
+                fh, schema, compression="zstd", use_dictionary=dictionary, write_statistics=False
+            ) as w:
                 w.write_batch(pa.RecordBatch.from_arrays(first.columns, schema=schema))
                 for sl in chunks[1:]:
                     batch = _record_batch(result, sl)
