@@ -196,6 +196,100 @@ def info(source: str, xacro_args: tuple[str, ...], as_json: bool, package_dirs: 
 
 
 @cli.command()
+@click.argument("source")
+@click.option(
+    "--posture",
+    default="mid",
+    show_default=True,
+    help="Posture: neutral, mid (middle of every joint range) or an MJCF keyframe name (see --keyframes).",
+)
+@click.option("--keyframes", type=click.Path(dir_okay=False), default=None, help="MJCF file with <key> postures.")
+@click.option(
+    "--joints",
+    "joint_values",
+    multiple=True,
+    metavar="NAME=V[,V...]",
+    help="Joint angles [rad] by finger (comma-separated, chain order) or by joint name, over the posture.",
+)
+@click.option("--fingers", default=None, help="Comma-separated fingers whose pads touch the object [default: all].")
+@click.option(
+    "--object",
+    "shape",
+    type=click.Choice(["sphere", "box", "cylinder"]),
+    default="sphere",
+    show_default=True,
+    help="Shape fitted through the pads.",
+)
+@_opt_model
+@click.option("--name", default=None, help="Grasp name [default: the output file's stem].")
+@click.option("--arg", "xacro_args", multiple=True, metavar="NAME=VALUE", help="xacro argument (repeatable).")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="The grasp FILE to write.")
+@_opt_force
+@_opt_package_dir
+@_user_errors
+def place(
+    source: str,
+    posture: str,
+    keyframes: str | None,
+    joint_values: tuple[str, ...],
+    fingers: str | None,
+    shape: str,
+    model: str | None,
+    name: str | None,
+    xacro_args: tuple[str, ...],
+    output: str,
+    force: bool,
+    package_dirs: tuple[str, ...],
+) -> None:
+    """Fit an object through a hand's fingertip pads at a posture and write the grasp file.
+
+    SOURCE is a built-in hand or a .urdf/.xacro/.xml path. The contacts are the pads' nearest points on the
+    fitted object; IK moves the pads onto them; the file has explicit joints, so `dexmanip analyze` reads it.
+    """
+    from .hand import load_hand
+    from .io.files import dump_grasp_text
+    from .io.outputs import atomic_write
+    from .placement import named_posture, place_object
+
+    hand = load_hand(source, xacro_args=_parse_xacro_args(xacro_args), package_dirs=package_dirs)
+    q = named_posture(hand, posture, keyframes)
+    if joint_values:
+        given: dict[str, list[float] | float] = {}
+        for pair in joint_values:
+            key, sep, value = pair.partition("=")
+            if not sep:
+                raise click.BadParameter(f"expected NAME=V[,V...], got {pair!r}", param_hint="--joints")
+            vals = [float(v) for v in value.split(",")]
+            given[key] = vals if any(f.name == key for f in hand.fingers) else vals[0]
+        q = hand.q_from_fingers(given, q0=q)
+    out = Path(output)
+    result = place_object(
+        hand,
+        q,
+        fingers=None if fingers is None else [f.strip() for f in fingers.split(",") if f.strip()],
+        shape=shape,
+        name=name or out.stem,
+        model=model or "paper",
+    )
+    header = (
+        f"Placed by `dexmanip place {source} --posture {posture!r} --object {shape}`: the {shape} fitted through\n"
+        f"the pads of {', '.join(c.name for c in result.grasp.contacts)}; joints by IK from that posture.\n"
+        f"Fit residual {result.fit_residual * 1e3:.3f} mm before IK; largest joint change {result.joint_change:.4f} rad."
+    )
+    hand_path = None if hand.origin.is_builtin else Path(hand.origin.source)
+    atomic_write(
+        out,
+        dump_grasp_text(result.grasp, out_dir=out.resolve().parent, header=header),
+        inputs=[p for p in (hand_path,) if p is not None],
+        force=force,
+    )
+    click.echo(f"{result.grasp.obj.describe()}")
+    click.echo(f"grasp written to {output} ({len(result.grasp.contacts)} contacts, explicit joints)")
+    for w in result.placed.warnings:
+        click.echo(f"  warning: {w}")
+
+
+@cli.command()
 @click.argument("grasp_file", type=click.Path(dir_okay=False))
 @_opt_model
 @_opt_coupling

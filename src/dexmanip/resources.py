@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import importlib.metadata
 from pathlib import Path
 
 from .errors import ModelLoadError
@@ -34,6 +33,8 @@ def example_robot_data_share() -> Path:
     ``package://example-robot-data/...`` URIs resolve against this folder.
     """
     try:
+        import importlib.metadata
+
         files = importlib.metadata.files("example-robot-data") or []
     except importlib.metadata.PackageNotFoundError as exc:
         raise ModelLoadError("example-robot-data is not installed; `pip install example-robot-data`") from exc

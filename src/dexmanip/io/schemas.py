@@ -88,7 +88,7 @@ EXPECTED = {
 class StrictModel(BaseModel):
     """Base of every file schema: unknown keys are errors, NaN and inf are rejected."""
 
-    model_config = ConfigDict(extra="forbid", strict=False, allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", strict=False, allow_inf_nan=False, defer_build=True)
 
 
 # ---------------------------------------------------------------------- grasp files

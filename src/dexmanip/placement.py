@@ -1,0 +1,223 @@
+"""A first grasp in one step: fit an object through the fingertip pads of a hand at a posture.
+
+At a posture q the chosen fingers' touching points (their pads, :attr:`~dexmanip.hand.model.Finger.pad_point`,
+world frame [m]) are known. :func:`fit_object` fits a sphere, box or cylinder through them:
+
+- sphere: the least-squares sphere |p - c|^2 = R^2, linear in (c, R^2 - |c|^2); when the points are
+  coplanar (three fingers, or four in a plane) the sphere through their circumscribed circle with its centre
+  in their plane (the smallest sphere through them);
+- cylinder: its axis along the normal of the points' best-fit plane (their direction of least spread), the
+  circle fitted in that plane for centre and radius, length 2 R;
+- box: axes along the points' principal directions, centred at their centroid, each half edge the largest
+  distance of a point along that axis (so the outermost points lie on faces).
+
+:func:`place_object` then puts each contact at the surface point nearest its pad, lets inverse kinematics
+(starting from q) move the pads onto those points, and returns the grasp with its explicit joints: a grasp
+file of it reads back with ``dexmanip analyze``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .contacts import Contact
+from .errors import ConfigurationError
+from .grasp import Grasp, PlacedGrasp, place
+from .hand import Hand
+from .objects import GraspedObject
+from .vocabulary import ContactModel, Shape
+
+
+def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centroid, principal axes (columns, most spread first) and spreads (singular values) of points (k, 3)."""
+    c = points.mean(axis=0)
+    _, s, vt = np.linalg.svd(points - c, full_matrices=True)
+    s = np.concatenate([s, np.zeros(3 - s.size)])
+    return c, vt.T, s
+
+
+def _circle(points: np.ndarray, centroid: np.ndarray, e1: np.ndarray, e2: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least-squares circle of points projected on the plane (centroid, e1, e2): centre (world) and radius."""
+    xy = np.stack([(points - centroid) @ e1, (points - centroid) @ e2], axis=1)
+    M = np.column_stack([2 * xy, np.ones(len(xy))])
+    sol, *_ = np.linalg.lstsq(M, np.sum(xy**2, axis=1), rcond=None)
+    cx, cy, d = sol
+    radius = float(np.sqrt(max(d + cx**2 + cy**2, 0.0)))
+    return centroid + cx * e1 + cy * e2, radius
+
+
+def fit_object(p_world_points: np.ndarray, shape: Shape | str = Shape.SPHERE) -> GraspedObject:
+    """The sphere, cylinder or box through (or near) the points (k, 3) [m]; see the module docstring.
+
+    Raises
+    ------
+    ConfigurationError
+        Fewer than 2 points, or points that span no object (all at one place, or collinear for a box or
+        cylinder).
+    """
+    shape = Shape.parse(shape, "object shape")
+    P = np.asarray(p_world_points, dtype=float).reshape(-1, 3)
+    if len(P) < 2:
+        raise ConfigurationError("fitting an object needs the pads of at least 2 fingers")
+    c, axes, spread = _plane(P)
+    if spread[0] < 1e-6:
+        raise ConfigurationError("the pads are all at one place: no object fits between them")
+    if shape is Shape.SPHERE:
+        if len(P) == 2:
+            return GraspedObject.sphere(float(np.linalg.norm(P[1] - P[0])) / 2, (P[0] + P[1]) / 2)
+        if len(P) >= 4 and spread[2] > 1e-6 * spread[0]:
+            M = np.column_stack([2 * P, np.ones(len(P))])
+            sol, *_ = np.linalg.lstsq(M, np.sum(P**2, axis=1), rcond=None)
+            centre = sol[:3]
+            radius = float(np.sqrt(max(sol[3] + centre @ centre, 0.0)))
+            return GraspedObject.sphere(radius, centre)
+        centre, radius = _circle(P, c, axes[:, 0], axes[:, 1])
+        return GraspedObject.sphere(radius, centre)
+    if spread[1] < 1e-6 * spread[0]:
+        raise ConfigurationError(f"the pads are collinear: no {shape} fits between them; use a sphere")
+    R = axes.copy()
+    if np.linalg.det(R) < 0:
+        R[:, 2] = -R[:, 2]
+    if shape is Shape.CYLINDER:
+        centre, radius = _circle(P, c, R[:, 0], R[:, 1])
+        return GraspedObject("cylinder", centre, R, radius=radius, length=2 * radius)
+    local = (P - c) @ R
+    half = np.maximum(np.abs(local).max(axis=0), 1e-3)
+    return GraspedObject("box", c, R, size=2 * half)
+
+
+def nearest_surface_point(obj: GraspedObject, p_world: np.ndarray) -> np.ndarray:
+    """The point of the object's surface nearest a world point (object frame [m]), for each of (k, 3)."""
+    pts = obj.to_object(np.asarray(p_world, dtype=float))
+    out = []
+    for p in np.atleast_2d(pts):
+        if obj.shape == "sphere":
+            out.append(obj.radius * p / np.linalg.norm(p))
+            continue
+        if obj.shape == "cylinder":
+            rho = float(np.linalg.norm(p[:2]))
+            side = p.copy()
+            side[:2] = obj.radius * p[:2] / rho if rho > 0 else [obj.radius, 0.0]
+            side[2] = np.clip(p[2], -obj.length / 2, obj.length / 2)
+            cap = p.copy()
+            cap[2] = np.sign(p[2] or 1.0) * obj.length / 2
+            if rho > obj.radius:
+                cap[:2] = obj.radius * p[:2] / rho
+            cands = [side, cap]
+        else:
+            half = np.asarray(obj.size, dtype=float) / 2
+            inside = np.clip(p, -half, half)
+            cands = []
+            for axis in range(3):
+                for sign in (-1.0, 1.0):
+                    q = inside.copy()
+                    q[axis] = sign * half[axis]
+                    cands.append(q)
+        out.append(min(cands, key=lambda q: float(np.linalg.norm(q - p))))
+    return np.array(out)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """An object fitted through a hand's pads, and the grasp that touches it there.
+
+    Attributes
+    ----------
+    grasp
+        The grasp with explicit joints (what a grasp file of it holds).
+    placed
+        The same grasp placed (kinematics, contacts, warnings).
+    fit_residual
+        Largest distance [m] from a pad at the requested posture to the fitted surface, before IK.
+    joint_change
+        Largest joint change [rad] IK needed to put the pads on the surface.
+    """
+
+    grasp: Grasp
+    placed: PlacedGrasp
+    fit_residual: float
+    joint_change: float
+
+
+def place_object(
+    hand: Hand,
+    q: np.ndarray,
+    *,
+    fingers: Sequence[str] | None = None,
+    shape: Shape | str = Shape.SPHERE,
+    name: str = "grasp",
+    model: ContactModel | str = ContactModel.PAPER,
+) -> Placement:
+    """Fit an object through the pads of ``fingers`` (default: all) at posture q and touch it there.
+
+    Raises
+    ------
+    FingerNotFound
+        An unknown finger name.
+    UnreachableContact
+        When IK cannot put the pads onto the fitted surface.
+    """
+    chosen = [hand.finger(f) for f in fingers] if fingers else list(hand.fingers)
+    conf = hand.configuration(q)
+    pads = np.stack(
+        [
+            conf.position(f.tip_frame) if f.pad_point is None else conf.point_position(f.tip_frame, f.pad_point)
+            for f in chosen
+        ]
+    )
+    obj = fit_object(pads, shape)
+    on_surface = nearest_surface_point(obj, pads)
+    fit_residual = float(np.max(np.linalg.norm(obj.to_world(on_surface) - pads, axis=1)))
+    contacts = [Contact(name=f.name, link=f.tip_frame, p_object=p) for f, p in zip(chosen, on_surface, strict=True)]
+    draft = Grasp(hand=hand, obj=obj, contacts=contacts, ik_start=conf.q, name=name, model=model)
+    placed = place(draft)
+    grasp = Grasp(hand=hand, obj=obj, contacts=contacts, q=placed.q, name=name, model=model)
+    return Placement(
+        grasp=grasp,
+        placed=place(grasp),
+        fit_residual=fit_residual,
+        joint_change=float(np.max(np.abs(placed.q - conf.q))),
+    )
+
+
+def named_posture(hand: Hand, posture: str, keyframes: str | None = None) -> np.ndarray:
+    """A posture by name: ``neutral`` (clipped into the limits), ``mid`` (the middle of every joint's range)
+    or the name of an MJCF keyframe (of the hand's MJCF file, or of ``keyframes``, an MJCF file of
+    ``<key name=... qpos=...>``; qpos is matched to the joints by MuJoCo's joint order).
+    """
+    if posture == "neutral":
+        return hand.neutral()
+    if posture == "mid":
+        lo, hi = hand.lower_limits, hand.upper_limits
+        q = hand.neutral()
+        finite = np.isfinite(lo) & np.isfinite(hi)
+        q[finite] = 0.5 * (lo[finite] + hi[finite])
+        return q
+    from .io.safe import parse_xml_file
+
+    sources = [s for s in (keyframes, hand.origin.source) if s and str(s).lower().endswith(".xml")]
+    for src in sources:
+        root = parse_xml_file(src, what="MJCF keyframes")
+        for key in root.iter("key"):
+            if key.attrib.get("name") == posture:
+                return _qpos_to_q(hand, key.attrib.get("qpos", ""), src)
+    choices = "neutral, mid" + (" or a keyframe name of " + ", ".join(map(str, sources)) if sources else "")
+    raise ConfigurationError(f"posture {posture!r} unknown; expected {choices}")
+
+
+def _qpos_to_q(hand: Hand, text: str, source: str) -> np.ndarray:
+    """An MJCF keyframe's qpos, by MuJoCo's joint order (every 1-DoF joint of the hand, in model order)."""
+    try:
+        values = [float(x) for x in text.split()]
+    except ValueError:
+        raise ConfigurationError(f"{source}: keyframe qpos is not a list of numbers") from None
+    names = hand.joint_names
+    if len(values) != len(names):
+        raise ConfigurationError(f"{source}: keyframe qpos has {len(values)} values, the hand has {len(names)} joints")
+    q = hand.neutral()
+    for name, v in zip(names, values, strict=True):
+        q[hand.joint_q_index(name)] = v
+    return np.clip(q, hand.lower_limits, hand.upper_limits)
