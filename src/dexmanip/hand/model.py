@@ -402,13 +402,43 @@ class Hand:
             "palm_frame": self.palm_frame,
             "units": {"length": "m", "angle": "rad", "pad_point": "m, in the tip link's frame"},
             "joints": joints,
-            "fingers": [{"name": f.name, "tip_link": f.tip_frame, "joints": list(f.joint_names)} for f in self.fingers],
+            "n_independent": self.n_independent,
+            "independent": list(self.coupling_map.independent),
+            "couplings": [
+                {
+                    "follower": c.follower,
+                    "leader": c.leader,
+                    "multiplier": c.multiplier,
+                    "offset": c.offset,
+                    "source": c.source,
+                }
+                for c in self.coupling_map.couplings
+            ],
+            "locked_joints": {name: value for name, value in self.coupling_map.locks},
+            "fingers": [
+                {
+                    "name": f.name,
+                    "tip_link": f.tip_frame,
+                    "pad_point": [0.0, 0.0, 0.0] if f.pad_point is None else [float(x) for x in f.pad_point],
+                    "pad_source": f.pad_source,
+                    "joints": list(f.joint_names),
+                }
+                for f in self.fingers
+            ],
             "frames": [str(f.name) for f in self.model.frames],
         }
 
     def describe(self) -> str:
         """Multi-line description: joints with limits, fingers and tips, frames."""
-        lines = [f"hand: {self.source}", f"  n_q = {self.nq}, n_v = {self.nv}, palm frame: {self.palm_frame}"]
+        lines = [
+            f"hand: {self.source}",
+            f"  n_q = {self.nq}, n_v = {self.nv}, independent coordinates n_z = {self.n_independent}, "
+            f"palm frame: {self.palm_frame}",
+        ]
+        for c in self.coupling_map.couplings:
+            lines.append(f"  coupling: {c.follower} = {c.offset:+.6g} + {c.multiplier:.6g} * {c.leader}  ({c.source})")
+        for name, value in self.coupling_map.locks:
+            lines.append(f"  locked: {name} = {value:.6g}")
         lines.append("joints (limits in rad, or m for prismatic):")
         lo, hi = self.lower_limits, self.upper_limits
         for name in self.joint_names:
@@ -417,7 +447,10 @@ class Hand:
             lines.append(f"  {name:<24} [{lo[iq]: .4f}, {hi[iq]: .4f}]  {self.model.joints[j].shortname()}")
         lines.append(f"fingers ({len(self.fingers)}):")
         for f in self.fingers:
-            lines.append(f"  {f.name:<10} tip frame {f.tip_frame:<18} joints: {', '.join(f.joint_names)}")
+            pad = "tip frame origin" if f.pad_point is None else f"pad {np.round(f.pad_point * 1e3, 2).tolist()} mm"
+            lines.append(
+                f"  {f.name:<10} tip frame {f.tip_frame:<18} {pad} ({f.pad_source}); joints: {', '.join(f.joint_names)}"
+            )
         lines.append(f"frames ({len(self.model.frames)}):")
         for f in self.model.frames:
             lines.append(f"  {f.name:<24} {str(f.type).split('.')[-1]}")
