@@ -274,7 +274,8 @@ def place(
     header = (
         f"Placed by `dexmanip place {source} --posture {posture!r} --object {shape}`: the {shape} fitted through\n"
         f"the pads of {', '.join(c.name for c in result.grasp.contacts)}; joints by IK from that posture.\n"
-        f"Fit residual {result.fit_residual * 1e3:.3f} mm before IK; largest joint change {result.joint_change:.4f} rad."
+        f"Fit residual {result.fit_residual * 1e3:.3f} mm before IK; "
+        f"largest joint change {result.joint_change:.4f} rad."
     )
     hand_path = None if hand.origin.is_builtin else Path(hand.origin.source)
     atomic_write(
@@ -519,7 +520,7 @@ def plot(
 
 
 @cli.command()
-@click.argument("comparison_file", type=click.Path(dir_okay=False))
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @_opt_task_direction()
 @_opt_metric
 @_opt_coupling
@@ -529,7 +530,7 @@ def plot(
 @_opt_package_dir
 @_user_errors
 def compare(
-    comparison_file: str,
+    files: tuple[str, ...],
     task_direction: tuple[float, float, float] | None,
     metric_kind: str | None,
     coupling: str,
@@ -538,17 +539,23 @@ def compare(
     force: bool,
     package_dirs: tuple[str, ...],
 ) -> None:
-    """Compare contact sets: one row per set (M along the task direction, maxima, isotropy, IK, status)."""
-    from .api import compare as compare_sets
+    """Compare contact sets: one row per set (M along the task direction, maxima, isotropy, IK, status).
 
+    FILES is one comparison file (with `sets:`), or several grasp files compared as they are.
+    """
+    from .api import compare as compare_sets
+    from .io.files import read_data_file
+
+    first = read_data_file(files[0]) if len(files) == 1 else None
+    source: str | list[str] = files[0] if isinstance(first, dict) and "sets" in first else list(files)
     result = compare_sets(
-        comparison_file,
+        source,
         task_direction=task_direction,
         metric=metric_kind,
         coupling=coupling,
         package_dirs=package_dirs,
     )
-    _emit(result.render(fmt), output, [comparison_file], force, "comparison")
+    _emit(result.render(fmt), output, list(files), force, "comparison")
 
 
 @cli.command()

@@ -184,9 +184,11 @@ def place_object(
 
 
 def named_posture(hand: Hand, posture: str, keyframes: str | None = None) -> np.ndarray:
-    """A posture by name: ``neutral`` (clipped into the limits), ``mid`` (the middle of every joint's range)
-    or the name of an MJCF keyframe (of the hand's MJCF file, or of ``keyframes``, an MJCF file of
-    ``<key name=... qpos=...>``; qpos is matched to the joints by MuJoCo's joint order).
+    """A posture by name [rad], shape (n_q,).
+
+    ``neutral`` (clipped into the limits), ``mid`` (the middle of every joint's range) or the name of an MJCF
+    keyframe (of the hand's MJCF file, or of ``keyframes``, an MJCF file of ``<key name=... qpos=...>``; qpos
+    is matched to the joints in MuJoCo's joint order).
     """
     if posture == "neutral":
         return hand.neutral()

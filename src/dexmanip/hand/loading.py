@@ -47,6 +47,7 @@ def load_hand(
     load_visuals: bool = False,
     xacro_args: Mapping[str, object] | None = None,
     locked_joints: Mapping[str, float] | None = None,
+    root: str | None = None,
     cache: bool = True,
     **more_xacro_args: object,
 ) -> Hand:
@@ -71,6 +72,9 @@ def load_hand(
     locked_joints
         Joints held at a value [rad or m] (an arm's joints when the hand is part of a robot): they leave
         the hand's independent coordinates z.
+    root
+        The hand's root frame inside a bigger model (a humanoid's wrist link): fingers are found only below
+        it, and the joints above it are locked (at their neutral value unless ``locked_joints`` says).
     cache
         Reuse a hand loaded before with the same source file (same size and modification time) and the
         same arguments. Hands are immutable, so sharing one is safe.
@@ -94,6 +98,8 @@ def load_hand(
         xacro_args=tuple(sorted((str(k), str(v)) for k, v in args.items())),
         fingers=None if fingers is None or not isinstance(fingers, Mapping) else finger_key,  # type: ignore[arg-type]
         package_dirs=tuple(str(d) for d in package_dirs),
+        locked_joints=tuple(sorted((str(k), float(v)) for k, v in (locked_joints or {}).items())),
+        root=root,
     )
     stamp: tuple[Any, ...] = ()
     if name not in BUILTIN_HANDS:
@@ -103,7 +109,7 @@ def load_hand(
         except OSError:
             stamp = ()
     locks = tuple(sorted((str(k), float(v)) for k, v in (locked_joints or {}).items()))
-    key = (name, stamp, origin.xacro_args, finger_key, origin.package_dirs, bool(load_visuals), locks)
+    key = (name, stamp, origin.xacro_args, finger_key, origin.package_dirs, bool(load_visuals), locks, root)
     if cache and key in _CACHE:
         return _CACHE[key]
     hand = _load_hand_uncached(
@@ -113,6 +119,7 @@ def load_hand(
         load_visuals=load_visuals,
         xacro_args=args,
         locked_joints=dict(locks),
+        root=root,
     )
     hand.origin = origin
     if cache:
@@ -130,11 +137,12 @@ def _load_hand_uncached(
     load_visuals: bool = True,
     xacro_args: Mapping[str, object],
     locked_joints: Mapping[str, float],
+    root: str | None = None,
 ) -> Hand:
     """load_hand without the cache."""
     name = str(source)
     # the built-in hand of the seed paper has point fingertips at its fN_tip frames
-    opts: dict[str, Any] = {"locked_joints": locked_joints, "point_tips": name == "three_finger"}
+    opts: dict[str, Any] = {"locked_joints": locked_joints, "point_tips": name == "three_finger", "root": root}
     if name in BUILTIN_HANDS:
         path, builtin_fingers = builtin_path(name)
         if fingers is None:

@@ -49,6 +49,8 @@ class HandOrigin:
     xacro_args: tuple[tuple[str, str], ...] = ()
     fingers: tuple[tuple[str, str], ...] | None = None
     package_dirs: tuple[str, ...] = ()
+    locked_joints: tuple[tuple[str, float], ...] = ()
+    root: str | None = None
 
     @property
     def is_builtin(self) -> bool:
@@ -106,6 +108,7 @@ class Hand:
         couplings: Sequence[JointCoupling] = (),
         locked_joints: Mapping[str, float] | None = None,
         point_tips: bool = False,
+        root: str | None = None,
     ) -> None:
         self.model = model
         self.visual_model = visual_model
@@ -114,10 +117,20 @@ class Hand:
         if model.nv == 0:
             raise ModelLoadError(f"{source}: the model has no actuated joint; a hand needs at least one")
         self.origin = HandOrigin(source=source)
+        self.root = root
+        locks = dict(locked_joints or {})
+        if root is not None:  # the arm above the hand's root frame: its joints are held (at neutral unless given)
+            if not model.existFrame(root):
+                raise FrameNotFound(root, [f.name for f in model.frames], kind="root frame")
+            j = model.frames[model.getFrameId(root)].parentJoint
+            q_neutral = pin.neutral(model)
+            for jid in model.supports[j]:
+                if jid > 0 and model.nvs[jid] == 1 and model.nqs[jid] == 1:
+                    locks.setdefault(model.names[jid], float(q_neutral[model.idx_qs[jid]]))
         try:
             cmap = CouplingMap.from_couplings(model, couplings) if couplings else CouplingMap.identity(model)
-            if locked_joints:
-                cmap = cmap.locked(dict(locked_joints))
+            if locks:
+                cmap = cmap.locked(locks)
         except (ConfigurationError, ModelLoadError) as exc:
             raise ModelLoadError(f"{source}: {exc}") from None
         self.coupling_map: CouplingMap = cmap
@@ -318,7 +331,7 @@ class Hand:
     # ------------------------------------------------------------------ fingers
     def _make_fingers(self, fingers: Mapping[str, str] | Sequence[str] | None, point_tips: bool) -> tuple[Finger, ...]:
         if fingers is None:
-            tips = [t for t in self._leaf_body_frames() if not _NOT_A_FINGER.search(t)]
+            tips = [t for t in self._leaf_body_frames() if not _NOT_A_FINGER.search(t) and self._under_root(t)]
             named = {_finger_name_from_tip(t): t for t in tips}
         elif isinstance(fingers, Mapping):
             named = dict(fingers)
@@ -351,6 +364,23 @@ class Hand:
                 )
             )
         return tuple(out)
+
+    def _under_root(self, frame: str) -> bool:
+        """True when ``frame`` is in the sub-tree of the hand's root frame (always, without a root)."""
+        if self.root is None:
+            return True
+        k, root_id = self.model.getFrameId(frame), self.model.getFrameId(self.root)
+        root_joint = self.model.frames[root_id].parentJoint
+        j = self.model.frames[k].parentJoint
+        while j > root_joint:
+            j = self.model.parents[j]
+        if j != root_joint:
+            return False
+        if self.model.frames[k].parentJoint != root_joint:
+            return True
+        while k > 0 and k != root_id:  # same joint: follow the frame tree up to the root frame
+            k = self.model.frames[k].parentFrame
+        return k == root_id
 
     def _leaf_body_frames(self) -> list[str]:
         frames = self.model.frames

@@ -83,6 +83,8 @@ def hand_for(spec: GraspSpec, path: str, base_dir: Path | None, package_dirs: tu
             fingers=spec.fingers,
             xacro_args=spec.hand_args,
             package_dirs=dirs,
+            locked_joints=spec.locked_joints or None,
+            root=spec.root,
         )
     except (ModelLoadError, FrameNotFound) as exc:
         raise GraspSpecError(path, "hand", str(exc)) from exc
@@ -205,6 +207,10 @@ def grasp_to_data(grasp: Grasp | PlacedGrasp, *, out_dir: Path | None = None, na
         data["hand_args"] = {k: _yaml_scalar(v) for k, v in origin.xacro_args}
     if origin.fingers is not None:
         data["fingers"] = dict(origin.fingers)
+    if origin.root is not None:
+        data["root"] = origin.root
+    if origin.locked_joints:
+        data["locked_joints"] = dict(origin.locked_joints)
     obj = g.obj
     o: dict[str, Any] = {"shape": str(obj.shape), "position": [float(x) for x in obj.position]}
     rpy = _rpy(obj.rotation)

@@ -50,6 +50,8 @@ EXPECTED = {
     "hand_args": "a mapping of xacro arg names to values",
     "fingers": "a mapping of finger names to tip frames",
     "package_dirs": "a list of folders holding ROS packages (for package:// paths)",
+    "root": "the hand's root frame inside a bigger model (joints above it are locked)",
+    "locked_joints": "a mapping of joint names to values [rad or m]",
     "object": "a mapping with shape, radius/size/length, position, orientation_rpy",
     "shape": f"one of {', '.join(Shape.choices())}",
     "radius": "a positive length [m]",
@@ -120,6 +122,8 @@ class GraspSpec(StrictModel):
     hand: str
     hand_args: dict[str, Number | str] = {}
     fingers: dict[str, str] | None = None
+    root: str | None = None
+    locked_joints: dict[str, Number] = {}
     package_dirs: list[str] = []
     object: ObjectSpec
     contacts: Annotated[list[ContactSpec], Field(min_length=1)]
