@@ -241,6 +241,8 @@ class MetricBatch:
     exact_forms
         The :class:`Form` of each posture taken by the exact path, by posture index.
 
+    Notes
+    -----
     Problem 1 at every posture (computed on first use): ``maximum`` along ``max_axis`` (N, 3), ``minimum``
     along ``min_axis``, ``isotropy`` = M_min / M_max and ``reachable_dim``. Axes have the canonical sign of
     :func:`~dexmanip.manipulability.form.extrema` (M(p) = M(-p)).
