@@ -145,6 +145,18 @@ def _parse_xacro_args(pairs: tuple[str, ...]) -> dict[str, str]:
     return out
 
 
+def _output_path(output: str) -> Path:
+    """The output file's path, its folder created if missing (one-line error if it cannot be)."""
+    from .errors import OutputError
+
+    path = Path(output)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(path, f"cannot create its folder: {exc.strerror or exc}") from None
+    return path
+
+
 def _emit(text: str, output: str | None, inputs: Sequence[str], force: bool, what: str) -> None:
     """Print ``text``, or write it atomically to ``output`` (never over an input file)."""
     if output is None:
@@ -152,7 +164,7 @@ def _emit(text: str, output: str | None, inputs: Sequence[str], force: bool, wha
         return
     from .io.outputs import atomic_write
 
-    atomic_write(Path(output), text if text.endswith("\n") else text + "\n", inputs=inputs, force=force)
+    atomic_write(_output_path(output), text if text.endswith("\n") else text + "\n", inputs=inputs, force=force)
     click.echo(f"{what} written to {output}", err=True)
 
 
@@ -262,7 +274,7 @@ def place(
             vals = [float(v) for v in value.split(",")]
             given[key] = vals if any(f.name == key for f in hand.fingers) else vals[0]
         q = hand.q_from_fingers(given, q0=q)
-    out = Path(output)
+    out = _output_path(output)
     result = place_object(
         hand,
         q,
@@ -441,7 +453,7 @@ def view(
 
     results = [_load_analysis(path, model, coupling, package_dirs) for path in grasp_files]
     if html_out is not None:
-        info = export_html(results, html_out, fraction=fraction, inputs=grasp_files, force=force)
+        info = export_html(results, _output_path(html_out), fraction=fraction, inputs=grasp_files, force=force)
         click.echo("\n".join(info.legend_lines()))
         click.echo(f"scene written to {html_out} (standalone: open it in any browser)")
         return
@@ -510,7 +522,7 @@ def plot(
     from .viz.plots import plot_surfaces
 
     result = _load_analysis(grasp_file, model, coupling, package_dirs)
-    info = plot_surfaces(result, output, step_deg=step_deg, dpi=dpi, inputs=[grasp_file], force=force)
+    info = plot_surfaces(result, _output_path(output), step_deg=step_deg, dpi=dpi, inputs=[grasp_file], force=force)
     width, height = info.size_px
     click.echo(f"surfaces written to {output} ({width} x {height} px)")
     for kind, (alpha, beta) in info.optimum_deg.items():
