@@ -45,7 +45,7 @@ def test_python_blocks_run_in_order(monkeypatch):
     namespace: dict[str, object] = {"__name__": "readme"}
     for lang, body in BLOCKS:
         if lang == "python":
-            exec(compile(body, "README.md", "exec"), namespace)  # noqa: S102 (the README's own code)
+            exec(compile(body, "README.md", "exec"), namespace)  # the README's own code
     import dexmanip
 
     result = namespace["result"]
