@@ -181,8 +181,36 @@ def _load_analysis(
 # ---------------------------------------------------------------------- commands
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="dexmanip")
-def cli() -> None:
-    """Directional manipulability of multi-fingered grasps (SI units, world = the hand model's world frame)."""
+@click.option(
+    "--trust-model",
+    is_flag=True,
+    help="Let model files read outside their folder and package folders (xacro $(env), load_yaml, ../ meshes).",
+)
+@click.option(
+    "--max-joints",
+    type=click.IntRange(min=1),
+    default=200,
+    show_default=True,
+    help="Budget: the most joints a hand model may have.",
+)
+@click.option(
+    "--max-xacro-seconds",
+    type=click.FloatRange(min=0.1),
+    default=30.0,
+    show_default=True,
+    help="Budget: the longest a xacro expansion may take [s].",
+)
+@click.pass_context
+def cli(ctx: click.Context, trust_model: bool, max_joints: int, max_xacro_seconds: float) -> None:
+    """Directional manipulability of multi-fingered grasps (SI units, world = the hand model's world frame).
+
+    Model files are untrusted by default: they may read files only in their own folder (and its parent)
+    and the package folders, within the budgets above; see the README's "Trust and limits".
+    """
+    from .hand.policy import ModelPolicy, using_policy
+
+    policy = ModelPolicy(trust_model=trust_model, max_joints=max_joints, xacro_seconds=max_xacro_seconds)
+    ctx.with_resource(using_policy(policy))
 
 
 @cli.command()

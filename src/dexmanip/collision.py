@@ -32,6 +32,8 @@ PENETRATION_TOLERANCE = 2e-4
 PENETRATION_WARNING = 1e-5
 #: Default sampling step along each link segment [m].
 SEGMENT_SPACING = 2.5e-4
+#: Most samples along one segment (the step grows beyond SEGMENT_SPACING for segments over 5 m).
+MAX_SAMPLES = 20_000
 
 
 @dataclass(frozen=True)
@@ -118,7 +120,8 @@ def finger_clearances(
         names, pts = chain_points(conf, finger)
         starts, ends = pts[:-1], pts[1:]
         lengths = np.linalg.norm(ends - starts, axis=1)
-        n = int(max(2, np.ceil(lengths.max(initial=0.0) / spacing) + 1))
+        # samples per segment, bounded before anything is allocated (a 10 km link would need 40 million)
+        n = int(min(MAX_SAMPLES, max(2, np.ceil(lengths.max(initial=0.0) / spacing) + 1)))
         t = np.linspace(0.0, 1.0, n)
         samples = starts[:, None, :] + (ends - starts)[:, None, :] * t[None, :, None]  # (segments, n, 3)
         sd = np.asarray(obj.signed_distance(samples))

@@ -155,6 +155,8 @@ class Grasp:
         p = check_finite("reference point", ref).reshape(-1)
         if p.shape != (3,):
             raise ConfigurationError("reference point must have 3 entries [m] (object frame)")
+        if float(np.max(np.abs(p))) > 1e3:
+            raise ConfigurationError(f"reference point {p.tolist()} is over 1000 m from the object: not a grasp")
         return self.obj.to_world(p)
 
     def __repr__(self) -> str:

@@ -34,6 +34,7 @@ from ..io.safe import parse_xml, read_text
 from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
 from .couplings import urdf_couplings
 from .model import Hand, HandOrigin
+from .policy import allowed_roots, check_confined, model_policy
 
 _CACHE: dict[tuple[Any, ...], Hand] = {}
 _CACHE_SIZE = 16
@@ -109,7 +110,17 @@ def load_hand(
         except OSError:
             stamp = ()
     locks = tuple(sorted((str(k), float(v)) for k, v in (locked_joints or {}).items()))
-    key = (name, stamp, origin.xacro_args, finger_key, origin.package_dirs, bool(load_visuals), locks, root)
+    key = (
+        name,
+        stamp,
+        origin.xacro_args,
+        finger_key,
+        origin.package_dirs,
+        bool(load_visuals),
+        locks,
+        root,
+        model_policy(),
+    )
     if cache and key in _CACHE:
         return _CACHE[key]
     hand = _load_hand_uncached(
@@ -172,7 +183,10 @@ def _process_xacro(path: Path, label: str, args: Mapping[str, object]) -> str:
     import xacro
 
     mappings = {str(k): str(v) for k, v in args.items()}
-    root = parse_xml(read_text(path, what="xacro file", kind="model"), label=label, what="xacro file")
+    text = read_text(path, what="xacro file", kind="model")
+    root = parse_xml(text, label=label, what="xacro file")
+    if not model_policy().trust_model:
+        _check_xacro_reads(text, root, path, label)
     declared = {el.attrib["name"] for el in root.iter() if el.tag.split("}")[-1] == "arg" and "name" in el.attrib}
     unknown = sorted(set(mappings) - declared)
     if unknown:
@@ -180,7 +194,8 @@ def _process_xacro(path: Path, label: str, args: Mapping[str, object]) -> str:
             f"{label}: unknown xacro arg(s) {unknown}; the file declares: {', '.join(sorted(declared))}"
         )
     try:
-        with _time_budget(XACRO_SECONDS, f"{label}: xacro expansion took longer than {XACRO_SECONDS:g} s"):
+        budget = model_policy().xacro_seconds
+        with _time_budget(budget, f"{label}: xacro expansion took longer than {budget:g} s (the budget)"):
             doc = xacro.process_file(str(path), mappings=mappings)
     except ModelLoadError:
         raise
@@ -191,8 +206,30 @@ def _process_xacro(path: Path, label: str, args: Mapping[str, object]) -> str:
     return str(doc.toxml())
 
 
-#: Longest a xacro expansion may take [s] (a macro that expands 2^39 times would otherwise hang).
-XACRO_SECONDS = 30.0
+_XACRO_READS = re.compile(r"load_yaml\s*\(|\$\(\s*(env|optenv)\b|__import__|\bopen\s*\(")
+
+
+def _check_xacro_reads(text: str, root: ET.Element, path: Path, label: str) -> None:
+    """Refuse what an untrusted xacro file may not do.
+
+    It may include files of its own folder only, and may not read the environment or YAML files
+    (``$(env ...)``, ``$(optenv ...)``, ``load_yaml``): they would put the contents of any file, or the
+    user's environment, into link names that reports print.
+    """
+    m = _XACRO_READS.search(text)
+    if m:
+        line = text.count("\n", 0, m.start()) + 1
+        raise ModelLoadError(
+            f"{label}:{line}: {m.group(0).strip()!r} reads the environment or files; pass --trust-model if you "
+            "trust this xacro file"
+        )
+    roots = allowed_roots(path, [])
+    for el in root.iter():
+        if el.tag.split("}")[-1] == "include" and "filename" in el.attrib:
+            fname = el.attrib["filename"]
+            if "$(" in fname or "${" in fname:
+                raise ModelLoadError(f"{label}: xacro include {fname!r} is computed; pass --trust-model to allow it")
+            check_confined(path.parent / fname, roots, label, "xacro include")
 
 
 @contextlib.contextmanager
@@ -270,15 +307,21 @@ def _hand_from_urdf_string(
     if root.tag != "robot":
         raise ModelLoadError(f"{label}: not a URDF (root element <{root.tag}>, expected <robot>)")
     _check_urdf_structure(root, label)
+    n_joints = sum(1 for j in root.findall("joint") if j.attrib.get("type") != "fixed")
+    budget = model_policy().max_joints
+    if n_joints > budget:
+        raise ModelLoadError(f"{label}: {n_joints} joints exceed the budget of {budget}; raise --max-joints")
     couplings = urdf_couplings(root, label)
     dirs = package_search_dirs(package_dirs)
     missing = []
+    roots = allowed_roots(path, dirs)
     for mesh in root.iter("mesh"):
         uri = mesh.attrib.get("filename", "")
         resolved = _resolve_mesh(uri, path.parent.resolve(), dirs)
         if resolved is None:
             missing.append(uri)
         else:
+            check_confined(resolved, roots, label, f"mesh {uri!r} resolves to")
             mesh.attrib["filename"] = str(resolved)
     if missing and load_visuals:
         raise ModelLoadError(
@@ -292,8 +335,6 @@ def _hand_from_urdf_string(
             joint.remove(m)
     resolved_xml = ET.tostring(plain, encoding="unicode")
     model = _native_build(label, "Pinocchio could not build the model", pin.buildModelFromXML, resolved_xml)
-    if model.nv > MAX_JOINTS:
-        raise ModelLoadError(f"{label}: {model.nv} joints exceed the budget of {MAX_JOINTS} (raise MAX_JOINTS)")
     collision = None
     collision_missing = any(
         m.attrib.get("filename", "") in missing for c in root.iter("collision") for m in c.iter("mesh")
@@ -319,10 +360,6 @@ def _hand_from_urdf_string(
             pin.GeometryType.VISUAL,
         )
     return Hand(model, visual, source=label, fingers=fingers, collision_model=collision, couplings=couplings, **opts)
-
-
-#: Most joints a hand may have (a 2,000-joint URDF would need gigabytes of Pinocchio data).
-MAX_JOINTS = 200
 
 
 def _check_urdf_structure(root: ET.Element, label: str) -> None:
@@ -376,6 +413,32 @@ def _check_urdf_structure(root: ET.Element, label: str) -> None:
     roots = [n for n in links if n not in children]
     if len(roots) != 1:
         raise ModelLoadError(f"{label}: URDF must have exactly one root link, found {roots}")
+    tree: dict[str, list[str]] = {}
+    for joint in root.findall("joint"):
+        parent_el, child_el = joint.find("parent"), joint.find("child")
+        if parent_el is not None and child_el is not None:
+            tree.setdefault(parent_el.attrib["link"], []).append(child_el.attrib["link"])
+    first = str(roots[0])
+    reached, stack = {first}, [first]
+    while stack:  # no recursion: a deep chain cannot overflow the stack
+        for child in tree.get(stack.pop(), []):
+            if child not in reached:
+                reached.add(child)
+                stack.append(child)
+    detached = [str(n) for n in links if n not in reached]
+    if detached:
+        raise ModelLoadError(
+            f"{label}: link(s) {detached[:5]} are not connected to the root link {first!r} (a detached cycle?)"
+        )
+    for el in root.iter("origin"):
+        for attr in ("xyz",):
+            text = el.attrib.get(attr, "0 0 0")
+            if _is_numbers(text) and any(abs(float(v)) > MAX_LENGTH for v in text.split()):
+                raise ModelLoadError(f"{label}: origin {attr}={text!r} is beyond {MAX_LENGTH:g} m: not a hand")
+
+
+#: Largest length [m] a hand model may hold (an origin of 1e308 m would overflow every computation).
+MAX_LENGTH = 1e3
 
 
 _NUMBER = re.compile(r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*$")
@@ -396,8 +459,9 @@ def _hand_from_mjcf(
     from .mjcf import build_from_mjcf
 
     built = build_from_mjcf(path, label=label, load_visuals=load_visuals)
-    if built.model.nv > MAX_JOINTS:
-        raise ModelLoadError(f"{label}: {built.model.nv} joints exceed the budget of {MAX_JOINTS}")
+    budget = model_policy().max_joints
+    if built.model.nv > budget:
+        raise ModelLoadError(f"{label}: {built.model.nv} joints exceed the budget of {budget}; raise --max-joints")
     return Hand(
         built.model,
         built.visual_model,

@@ -83,14 +83,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import coal
-import defusedxml
-import defusedxml.ElementTree as DET
 import mujoco
 import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelLoadError
+from ..io.safe import parse_xml_file
 from .couplings import JointCoupling
+from .policy import allowed_roots, check_confined
 
 __all__ = ["MjcfHand", "build_from_mjcf"]
 
@@ -216,6 +216,7 @@ def build_from_mjcf(
 def _check_xml_numbers(main: Path, label: str) -> None:
     """Refuse numeric attributes that are not plain decimals, in ``main`` and every file it includes."""
     seen: set[Path] = set()
+    roots = allowed_roots(main, [])
 
     def scan(file: Path, depth: int) -> None:
         resolved = file.resolve()
@@ -223,17 +224,18 @@ def _check_xml_numbers(main: Path, label: str) -> None:
             return
         seen.add(resolved)
         where = "" if depth == 0 else f"included file {file.name}: "
-        try:
-            root = DET.parse(str(file)).getroot()
-        except defusedxml.DefusedXmlException as exc:
-            raise ModelLoadError(f"{label}: {where}refused XML ({type(exc).__name__}: {exc})") from exc
-        except ET.ParseError as exc:
-            raise ModelLoadError(f"{label}: {where}malformed XML: {exc}") from exc
+        # bounded size, strict UTF-8, depth and element limits, no entities (dexmanip.io.safe)
+        root = parse_xml_file(file, what="MJCF" if depth == 0 else "included MJCF")
         if root.tag != "mujoco":
             raise ModelLoadError(f"{label}: {where}not an MJCF file (root element <{root.tag}>, expected <mujoco>)")
         _scan_element(root, None, label, where)
+        for el in root.iter():
+            if el.tag in ("mesh", "texture", "hfield", "skin") and "file" in el.attrib:
+                check_confined(main.parent / el.attrib["file"], roots, label, f"<{el.tag} file=...>")
         for inc in root.iter("include"):
             name = inc.attrib.get("file", "")
+            if name:
+                check_confined(file.parent / name, roots, label, "<include file=...>")
             for candidate in (file.parent / name, main.parent / name):
                 if name and candidate.is_file():
                     scan(candidate, depth + 1)

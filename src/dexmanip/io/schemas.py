@@ -35,8 +35,11 @@ def _integer(value: Any) -> Any:
 
 
 Number = Annotated[float, BeforeValidator(_number)]
+#: A length or coordinate [m] within physical bounds for a hand: |x| <= 1000 m (1e300 would overflow).
+Length = Annotated[float, BeforeValidator(_number), Field(ge=-1e3, le=1e3)]
 Integer = Annotated[int, BeforeValidator(_integer)]
 Vec3 = Annotated[list[Number], Field(min_length=3, max_length=3)]
+Point3 = Annotated[list[Length], Field(min_length=3, max_length=3)]
 JointValues = dict[str, list[Number] | Number]
 MetricName = Literal["velocity", "angular", "force"]
 ModelName = Literal["paper", "hard_finger", "soft_finger", "complete"]
@@ -98,11 +101,11 @@ class ObjectSpec(StrictModel):
     """The ``object`` field."""
 
     shape: ShapeName
-    position: Vec3
+    position: Point3
     orientation_rpy: Vec3 = [0.0, 0.0, 0.0]
-    radius: Number | None = Field(default=None, gt=0)
-    size: Annotated[list[Annotated[Number, Field(gt=0)]], Field(min_length=3, max_length=3)] | None = None
-    length: Number | None = Field(default=None, gt=0)
+    radius: Number | None = Field(default=None, gt=0, le=1e3)
+    size: Annotated[list[Annotated[Number, Field(gt=0, le=1e3)]], Field(min_length=3, max_length=3)] | None = None
+    length: Number | None = Field(default=None, gt=0, le=1e3)
 
 
 class ContactSpec(StrictModel):
@@ -110,8 +113,8 @@ class ContactSpec(StrictModel):
 
     name: str
     link: str
-    point: Vec3
-    offset: Vec3 | None = None
+    point: Point3
+    offset: Point3 | None = None
 
 
 class GraspSpec(StrictModel):
@@ -120,7 +123,7 @@ class GraspSpec(StrictModel):
     name: str | None = None
     description: str | None = None
     hand: str
-    hand_args: dict[str, Number | str] = {}
+    hand_args: dict[str, Length | str] = {}
     fingers: dict[str, str] | None = None
     root: str | None = None
     locked_joints: dict[str, Number] = {}
@@ -130,9 +133,9 @@ class GraspSpec(StrictModel):
     joints: JointValues | None = None
     ik_start: JointValues | None = None
     model: ModelName = "paper"
-    reference_point: Literal["com"] | Vec3 = "com"
-    surface_tolerance: Number = Field(default=1e-4, gt=0)
-    ik_tolerance: Number = Field(default=1e-6, gt=0)
+    reference_point: Literal["com"] | Point3 = "com"
+    surface_tolerance: Number = Field(default=1e-4, gt=0, le=1.0)
+    ik_tolerance: Number = Field(default=1e-6, gt=0, le=1.0)
 
     @field_validator("contacts")
     @classmethod
