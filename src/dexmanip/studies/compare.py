@@ -6,33 +6,8 @@ omitted) and returns one :class:`ComparisonRow` per set, ranked by M(p_task) whe
 (given order otherwise). Comparison files are read by :mod:`dexmanip.io.comparisons`; this module takes
 grasps, never files.
 
-.. code-block:: yaml
-
-    name: s1_heights                 # optional, defaults to the file's stem
-    base: ../grasps/paper_s1.yaml    # a grasp file (relative to this file) or an inline mapping of
-                                     # grasp fields (hand, object, model, ...); optional if every set is a file
-    metric: velocity                 # velocity | angular | force
-    task_direction: [0, 0, 1]        # optional, world (palm) frame, normalised
-    coupling: pure                   # standard contact models only (see dexmanip.analysis)
-    penetration_tolerance: 2.0e-4    # [m], see dexmanip.collision
-    sets:
-      - ../grasps/paper_s2.yaml      # a grasp file, as it is
-      - {file: ../grasps/paper_s1.yaml, name: s1_hard, model: hard_finger}   # a file with overrides
-      - name: lower                  # the base with other contacts (IK finds the joints)
-        contacts:
-          - {name: c1, link: f1_tip, point: [-0.0173205, 0.0, -0.010]}
-          - ...
-        ik_start: {f1: [0, 0.3, 1.8]}        # optional
-
-A set's fields replace the base's (``contacts``, ``joints``, ``ik_start``, ``object``, ``model``,
-``reference_point``, ``surface_tolerance``, ``ik_tolerance``; ``null`` removes a field). Joint angles
-belong to their contacts: a set that gives ``contacts`` without ``joints`` drops the base's ``joints`` and
-solves IK, starting from its own ``ik_start``, else the base's ``ik_start``, else the base's joints.
-Each merged set is validated as a grasp file by :mod:`dexmanip.io.files`.
-
-The structure of the comparison file itself (unknown keys, wrong types) raises
-:class:`~dexmanip.errors.GraspSpecError` naming the file, the field and what was expected. A set that
-cannot be built or reached never aborts the others: its row says why. Row status:
+A set that cannot be built (:class:`SetFailure`), reached or analysed never aborts the others: its row
+says why. Row status:
 
 - ``ok``: analysed, no link inside the object;
 - ``singular``: analysed, but the chosen metric reaches only a subspace of directions (M = 0 elsewhere)
