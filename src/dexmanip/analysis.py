@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 from functools import cached_property
 
 import numpy as np
@@ -32,6 +33,13 @@ from .grasp import ContactState, Grasp, PlacedGrasp, place
 from .manipulability import Ellipsoid, Extrema, Form, extrema
 from .manipulability.assembly import Assembly, assemble, constraint_rows, grasp_matrix, shift_jacobian
 from .vocabulary import ContactModel, Coupling, Metric
+
+if TYPE_CHECKING:
+    from .quality import GraspQuality
+
+#: Friction coefficient and pyramid edges of the grasp quality reported beside the metrics.
+QUALITY_FRICTION = 0.5
+QUALITY_CONE_EDGES = 8
 
 
 @dataclass(frozen=True)
@@ -160,6 +168,26 @@ class GraspAnalysis:
         """Contacts at the grasp's posture."""
         return self.grasp.contact_states
 
+    @cached_property
+    def quality(self) -> GraspQuality:
+        """Grasp quality (:mod:`dexmanip.quality`): force closure and the Ferrari-Canny epsilon.
+
+        Coulomb friction mu = 0.5, friction cones as pyramids of 8 edges (an inner approximation), unit normal
+        force per contact, torques divided by the object's characteristic length (a sphere's radius), wrenches
+        at the reference point; and the smallest singular value of the hard-finger grasp matrix.
+        """
+        from .quality import grasp_quality
+
+        states = self.contacts
+        return grasp_quality(
+            np.stack([s.p_world for s in states]),
+            np.stack([s.normal_world for s in states]),
+            self.p_world_reference,
+            friction=QUALITY_FRICTION,
+            cone_edges=QUALITY_CONE_EDGES,
+            torque_length=self.grasp.obj.characteristic_length,
+        )
+
     @property
     def object_jacobians(self) -> np.ndarray:
         """J_iC = G_i^{-1} J_i, shape (k, 6, n_z): the twist at A of a body welded to each contact link."""
@@ -237,6 +265,7 @@ class GraspAnalysis:
             "angular": self.angular.to_dict(),
             "force": self.force.to_dict(),
             "twist_reachable_dim": None if self.twist is None else self.twist.reachable_dim,
+            "quality": self.quality.to_dict(),
             "warnings": list(self.warnings),
         }
         if self.G is not None and self.J is not None and self.Q is not None:

@@ -146,6 +146,13 @@ class GraspedObject:
         n = np.divide(n, norm, out=np.full_like(n, np.nan), where=norm > 1e-12)
         return n @ self.rotation.T
 
+    @property
+    def characteristic_length(self) -> float:
+        """The object's size for torque scaling [m]: a sphere's or cylinder's radius, half a box's diagonal."""
+        if self.shape == "box":
+            return float(np.linalg.norm(np.asarray(self.size, dtype=float)) / 2)
+        return float(self.radius)
+
     def describe(self) -> str:
         """One-line summary with dimensions in millimetres."""
         c = ", ".join(f"{x * 1e3:.3f}" for x in self.position)

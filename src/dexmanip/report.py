@@ -91,6 +91,14 @@ def analysis_report(result: GraspAnalysis) -> str:
         )
     if result.twist is not None:
         lines.append(f"  6-D twist form: reachable subspace {result.twist.reachable_dim}-D")
+    qual = result.quality
+    lines += [
+        "",
+        f"Grasp quality (friction mu = {qual.friction:g}, pyramids of {qual.cone_edges} edges, torques / "
+        f"{qual.torque_length * 1e3:.3f} mm):",
+        f"  force closure: {'yes' if qual.force_closure else 'no'}; epsilon (Ferrari-Canny) = {qual.epsilon:.4g}; "
+        f"sigma_min(G) = {qual.sigma_min_G:.4g}",
+    ]
     lines += ["", "Warnings:" if result.warnings else "Warnings: none"]
     lines += [f"  - {w}" for w in result.warnings]
     return "\n".join(lines)

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis import QUALITY_CONE_EDGES, QUALITY_FRICTION
 from ..formatting import json_number
 from ..studies.sweep import SweepResult
 from ..vocabulary import OutputFormat
@@ -154,11 +155,35 @@ def sweep_summary(result: SweepResult) -> dict[str, Any]:
         "seconds_ik": s.seconds_ik,
         "seconds_metrics": s.seconds_metrics,
         "exact_path": s.exact_path,
+        "quality": f"force closure and epsilon of the top candidates: friction {QUALITY_FRICTION}, "
+        f"{QUALITY_CONE_EDGES}-edge pyramids, torques / the object's characteristic length",
         "top": [
-            {"rank": int(result.rank[i]), "candidate": int(i), "score": json_number(result.score[i])}
+            {
+                "rank": int(result.rank[i]),
+                "candidate": int(i),
+                "score": json_number(result.score[i]),
+                **_quality(result, int(i)),
+            }
             for i in result.top()
         ],
     }
+
+
+def _quality(result: SweepResult, i: int) -> dict[str, Any]:
+    """Force closure and epsilon of candidate i (:mod:`dexmanip.quality`)."""
+    from ..quality import grasp_quality
+
+    p = result.problem
+    pts = p.obj.to_world(result.points_object(i))
+    q = grasp_quality(
+        pts,
+        p.obj.normals(pts),
+        p.base.p_world_reference(),
+        friction=QUALITY_FRICTION,
+        cone_edges=QUALITY_CONE_EDGES,
+        torque_length=p.obj.characteristic_length,
+    )
+    return {"force_closure": q.force_closure, "epsilon": json_number(q.epsilon)}
 
 
 def write_sweep(

@@ -100,6 +100,9 @@ class ComparisonRow:
         IK distance [m] left at each contact (empty when the joints were given).
     penetration
         Deepest link centre line inside the object [m] (0: none).
+    force_closure, epsilon
+        Grasp quality (:attr:`dexmanip.analysis.GraspAnalysis.quality`): force closure under friction 0.5 and
+        the Ferrari-Canny epsilon.
     warnings
         Everything the analysis and the collision check had to say.
     rank
@@ -121,6 +124,8 @@ class ComparisonRow:
     reachable_dim: int | None = None
     ik_residuals: dict[str, float] = field(default_factory=dict)
     penetration: float | None = None
+    force_closure: bool | None = None
+    epsilon: float | None = None
     warnings: tuple[str, ...] = ()
     rank: int | None = None
     analysis: GraspAnalysis | None = field(default=None, repr=False, compare=False)
@@ -153,6 +158,8 @@ class ComparisonRow:
             "reachable_dim": self.reachable_dim,
             "ik_residuals_m": dict(self.ik_residuals),
             "penetration_m": self.penetration,
+            "force_closure": self.force_closure,
+            "epsilon": json_number(self.epsilon),
             "warnings": list(self.warnings),
         }
         if self.max_axis is not None:
@@ -226,6 +233,7 @@ class ComparisonResult:
             "alpha, beta [deg]",
             f"min {sym} [{unit}]",
             "isotropy",
+            "closure, epsilon",
             "IK residual [m]",
             "notes",
         ]
@@ -247,6 +255,7 @@ class ComparisonResult:
             ab,
             fmt_value(r.minimum),
             "" if r.isotropy is None else f"{r.isotropy:.4f}",
+            "" if r.epsilon is None else f"{'yes' if r.force_closure else 'no'}, {r.epsilon:.3g}",
             ("given" if r.analysed else "") if res is None else f"{res:.1e}",
             note,
         ]
@@ -307,6 +316,8 @@ class ComparisonResult:
                 "reachable_dim",
                 "ik_residual_max_m",
                 "penetration_m",
+                "force_closure",
+                "epsilon",
                 "reason",
                 "warnings",
             ]
@@ -330,6 +341,8 @@ class ComparisonResult:
                     "" if r.reachable_dim is None else r.reachable_dim,
                     csv_number(r.ik_residual),
                     csv_number(r.penetration),
+                    "" if r.force_closure is None else str(r.force_closure).lower(),
+                    csv_number(r.epsilon),
                     r.reason,
                     " | ".join(r.warnings),
                 ]
@@ -447,6 +460,8 @@ def row_from_analysis(
         reachable_dim=int(summary.form.reachable_dim),
         ik_residuals=residuals,
         penetration=deepest,
+        force_closure=analysis.quality.force_closure,
+        epsilon=float(analysis.quality.epsilon),
         warnings=tuple(w for w in warnings if w != reason),
         analysis=analysis,
     )
