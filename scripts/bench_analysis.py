@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dexmanip import analyze, load_grasp, place
 from dexmanip.directions import direction_grid
-from dexmanip.grasp import Grasp
 
 GRASPS = Path(__file__).resolve().parent.parent / "models" / "grasps"
 
@@ -33,15 +33,15 @@ def main() -> None:
     args = parser.parse_args()
     print(f"cores: {os.cpu_count()}, numpy {np.__version__}")
     for name in ("paper_s1", "paper_s2"):
-        grasp = Grasp.from_file(str(GRASPS / f"{name}.yaml"))
+        grasp = place(load_grasp(GRASPS / f"{name}.yaml"))  # placed once (IK for S2): analyze() times the metrics
         n = 200
-        t = best_of(lambda g=grasp, n=n: [g.analyze() for _ in range(n)], args.repeat)
+        t = best_of(lambda g=grasp, n=n: [analyze(g) for _ in range(n)], args.repeat)
         print(f"{name}: analyze()            {n / t:10.0f} analyses/s   ({t / n * 1e3:.3f} ms each)")
         for model in ("hard_finger", "soft_finger"):
-            g = Grasp.from_file(str(GRASPS / f"{name}.yaml"), model=model)
-            t = best_of(lambda g=g, n=n: [g.analyze() for _ in range(n)], args.repeat)
+            g = place(load_grasp(GRASPS / f"{name}.yaml", model=model))
+            t = best_of(lambda g=g, n=n: [analyze(g) for _ in range(n)], args.repeat)
             print(f"{name}: analyze({model:<11}) {n / t:10.0f} analyses/s")
-        result = grasp.analyze()
+        result = analyze(grasp)
         grid = direction_grid(0.5)
         m = grid.directions.size // 3
         t = best_of(
@@ -49,8 +49,8 @@ def main() -> None:
             args.repeat,
         )
         print(f"{name}: metric() on a 0.5 deg grid, 3 metrics: {3 * m / t / 1e6:.2f} M directions/s ({m} directions)")
-        t = best_of(lambda name=name: Grasp.from_file(str(GRASPS / f"{name}.yaml")), args.repeat)
-        print(f"{name}: Grasp.from_file (load hand, IK if needed): {t * 1e3:.1f} ms")
+        t = best_of(lambda name=name: place(load_grasp(GRASPS / f"{name}.yaml")), args.repeat)
+        print(f"{name}: load_grasp + place (cached hand, IK if needed): {t * 1e3:.1f} ms")
 
 
 if __name__ == "__main__":

@@ -5,8 +5,8 @@
 For each shipped sweep file it prints the best of ``--repeat`` runs: candidates per second overall
 (IK, Jacobians and collision checks per finger and point, plus the batched metrics), the rate of the
 metric stage alone, and, for reference, the rate of the naive loop that builds and analyses each
-candidate as its own Grasp (joint IK over all fingers, Grasp.analyze, collision check) on ``--naive``
-candidates. Timings are wall-clock on this machine; os.cpu_count() is printed beside them (numpy may use
+candidate as its own Grasp (place: joint IK over all fingers and the collision check; then analyze) on
+``--naive`` candidates. Timings are wall-clock on this machine; os.cpu_count() is printed beside them (numpy may use
 several threads for large batches).
 """
 
@@ -20,11 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-from dexmanip.collision import finger_clearances
+from dexmanip import analyze, place
 from dexmanip.contacts import Contact
 from dexmanip.errors import UnreachableContact
 from dexmanip.grasp import Grasp
-from dexmanip.sweep import SweepProblem, solve_sweep
+from dexmanip.io.sweeps import load_sweep
+from dexmanip.studies.sweep import SweepProblem, solve_sweep
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 SWEEPS = [
@@ -34,7 +35,7 @@ SWEEPS = [
 
 
 def naive_rate(problem: SweepProblem, n: int, seed: int = 0) -> float:
-    """Candidates per second when every candidate is its own Grasp (IK over all fingers + analyze)."""
+    """Candidates per second when every candidate is its own Grasp (place: IK over all fingers; analyze)."""
     rng = np.random.default_rng(seed)
     counts = [len(c) for c in problem.candidates]
     t0 = time.perf_counter()
@@ -44,18 +45,18 @@ def naive_rate(problem: SweepProblem, n: int, seed: int = 0) -> float:
             Contact(c.name, c.link, problem.candidates[j][i])
             for j, (c, i) in enumerate(zip(problem.contacts, idx, strict=True))
         ]
+        g = Grasp(
+            hand=problem.hand,
+            obj=problem.obj,
+            contacts=contacts,
+            ik_start=problem.q_start,
+            model=problem.base.model,
+        )
         try:
-            g = Grasp(
-                hand=problem.hand,
-                obj=problem.obj,
-                contacts=contacts,
-                ik_start=problem.q_start,
-                model=problem.base.model,
-            )
+            placed = place(g)  # IK, kinematics and the fingers' clearances
         except UnreachableContact:
             continue
-        g.analyze()
-        finger_clearances(g.hand, g.obj, g.configuration)
+        analyze(placed)
     return n / (time.perf_counter() - t0)
 
 
@@ -67,10 +68,10 @@ def main() -> None:
     py = f"{platform.python_implementation()} {platform.python_version()}"
     print(f"os.cpu_count() = {os.cpu_count()}, numpy {np.__version__}, {py}")
     for hand, path in SWEEPS:
-        problem = SweepProblem.from_file(path)
+        problem = load_sweep(path)
         best = None
         for _ in range(args.repeat):
-            res = solve_sweep(SweepProblem.from_file(path))
+            res = solve_sweep(load_sweep(path))
             s = res.summary
             if best is None or s.seconds < best.seconds:
                 best = s

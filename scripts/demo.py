@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import dexmanip
-from dexmanip.grasp import Grasp
+from dexmanip import analyze, load_grasp, place
 from dexmanip.report import analysis_report
 from dexmanip.reproduce import reproduce_paper
 from dexmanip.viz import export_html, plot_surfaces
@@ -31,17 +31,17 @@ def main() -> None:
     print(repr(hand))
     for f in hand.fingers:
         print(f"  finger {f.name}: joints {', '.join(f.joint_names)} -> tip frame {f.tip_frame}")
-    s1 = Grasp.from_file(str(GRASPS / "paper_s1.yaml"))
-    q = s1.configuration
+    s1 = place(load_grasp(GRASPS / "paper_s1.yaml"))
+    q = s1.q
     print("\nFingertip positions at the paper's S1 joint angles (world = palm frame) [mm]:")
     for name, p in hand.fingertip_positions(q).items():
         print(f"  {name}: [{p[0] * 1e3: 9.4f}, {p[1] * 1e3: 9.4f}, {p[2] * 1e3: 9.4f}]")
 
     section("2. Grasp S1 (models/grasps/paper_s1.yaml), the paper's contact model")
-    r1 = s1.analyze()
+    r1 = analyze(s1)
     print(analysis_report(r1))
     section("   Grasp S2 (models/grasps/paper_s2.yaml): contacts at height r/2, joints by IK")
-    r2 = Grasp.from_file(str(GRASPS / "paper_s2.yaml")).analyze()
+    r2 = analyze(load_grasp(GRASPS / "paper_s2.yaml"))
     print(analysis_report(r2))
 
     section("3. The paper's table beside dexmanip's")
@@ -52,10 +52,10 @@ def main() -> None:
     print(f"\nJSON written to {(OUT / 'reproduction.json').relative_to(ROOT)}")
 
     section("4. Pictures of S1")
-    scene = export_html(r1, OUT / "paper_s1.html")
+    scene = export_html(r1, OUT / "paper_s1.html", force=True)  # the demo's own files: a rerun replaces them
     for line in scene.legend_lines():
         print(f"  {line}")
-    plot_surfaces(r1, OUT / "paper_s1_surfaces.png")
+    plot_surfaces(r1, OUT / "paper_s1_surfaces.png", force=True)
     print(f"\nmeshcat scene (open in any browser, no server needed): {(OUT / 'paper_s1.html').relative_to(ROOT)}")
     print(f"manipulability surfaces M_v, M_f, M_w (alpha, beta): {(OUT / 'paper_s1_surfaces.png').relative_to(ROOT)}")
     print("live viewer: dexmanip view models/grasps/paper_s1.yaml")

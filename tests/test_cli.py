@@ -9,7 +9,7 @@ import json
 import pytest
 import yaml
 from click.testing import CliRunner
-from conftest import S1_FILE, S1_VS_S2_FILE, S2_FILE
+from conftest import S1_FILE, S1_VS_S2_FILE, S2_FILE, small_sweep
 
 from dexmanip import analyze, load_grasp
 from dexmanip.cli import COUPLINGS, FORMATS, METRICS, MODELS, cli
@@ -215,3 +215,45 @@ def test_help_lists_the_shared_flags(runner):
         assert res.exit_code == 0, res.output
         for flag in flags:
             assert flag in res.output, (command, flag)
+
+
+def test_sweep_writes_its_folder_and_the_top_file_analyses(runner, tmp_path):
+    path = small_sweep(tmp_path)
+    out = tmp_path / "out"
+    res = runner.invoke(cli, ["sweep", str(path), "-o", str(out), "--top-k", "2", "--no-progress"])
+    assert res.exit_code == 0, res.output
+    assert "evaluated 64 candidates" in res.output and "best score" in res.output
+    names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    assert names == ["candidates.parquet", "small_top01.yaml", "small_top02.yaml", "summary.json"]
+    summary = json.loads((out / "summary.json").read_text())
+    res = runner.invoke(cli, ["analyze", str(out / "small_top01.yaml"), "--json"])
+    assert res.exit_code == 0, res.output
+    top = json.loads(res.output)
+    ref = analyze(load_grasp(out / "small_top01.yaml"))
+    assert top["velocity"]["max"] == pytest.approx(ref.velocity.extrema.max, rel=1e-12)
+    assert min(float(ref.velocity([0, 0, 1])), float(ref.velocity([1, 0, 0]))) == pytest.approx(
+        summary["best_score"], rel=1e-10
+    )
+
+
+def test_sweep_flags_replace_the_files_fields(runner, tmp_path):
+    path = small_sweep(tmp_path)
+    out = tmp_path / "csv"
+    res = runner.invoke(
+        cli,
+        [
+            *("sweep", str(path), "--out-dir", str(out), "--task-direction", "0", "1", "0", "--table", "csv"),
+            *("--no-progress", "--format", "json", "--metric", "force", "--seed", "3"),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert d["task_directions"] == [[0.0, 1.0, 0.0]] and d["metric"] == "force" and d["units"] == "m^-2"
+    assert str(out / "candidates.csv") in d["files"]
+    with (out / "candidates.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 64 and sum(r["status"] == "ok" for r in rows) == d["ok"]
+    res = runner.invoke(cli, ["sweep", str(path), "-o", str(tmp_path / "small"), "--max-candidates", "10"])
+    assert res.exit_code == 2 and "64 candidates exceed the budget of 10" in res.output
+    res = runner.invoke(cli, ["sweep", str(small_sweep(tmp_path, ik_restarts=9)), "--max-ik-restarts", "8"])
+    assert res.exit_code == 2 and "9 exceeds the budget of 8" in res.output

@@ -21,7 +21,7 @@ def test_missing_file():
 def test_malformed_xml(tmp_path):
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'></robot>")
-    with pytest.raises(ModelLoadError, match=r"bad\.urdf: malformed XML"):
+    with pytest.raises(ModelLoadError, match=r"^URDF .*bad\.urdf:1:34: malformed XML: mismatched tag"):
         dexmanip.load_hand(bad)
 
 

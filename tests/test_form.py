@@ -1,4 +1,4 @@
-"""The manipulability form against closed forms: rank handling, slices, projections, duals."""
+"""Manipulability forms (dexmanip.manipulability.form) against closed forms: ranks, slices, projections, duals."""
 
 from __future__ import annotations
 

@@ -635,7 +635,7 @@ def test_files_that_are_not_mjcf(tmp_path):
     with pytest.raises(ModelLoadError, match="malformed XML"):
         build_from_mjcf(tmp_path / "cut.xml")
     (tmp_path / "bomb.xml").write_text('<!DOCTYPE m [<!ENTITY a "aaaa">]><mujoco>&a;</mujoco>')
-    with pytest.raises(ModelLoadError, match="refused XML"):
+    with pytest.raises(ModelLoadError, match="entity declarations are not allowed"):
         build_from_mjcf(tmp_path / "bomb.xml")
 
 

@@ -7,8 +7,7 @@ import pytest
 import yaml
 from conftest import MODELS, S1_JOINTS
 
-from dexmanip import load_hand
-from dexmanip.grasp import Grasp
+from dexmanip import analyze, load_grasp, load_hand
 
 XML = MODELS / "three_finger_hand.xml"
 S1 = MODELS / "grasps" / "paper_s1.yaml"
@@ -17,7 +16,7 @@ S2 = MODELS / "grasps" / "paper_s2.yaml"
 
 @pytest.fixture(scope="module")
 def hands():
-    return load_hand(str(XML)), load_hand("three_finger", load_visuals=False)
+    return load_hand(str(XML)), load_hand("three_finger")
 
 
 def grasp_file_on_mjcf(tmp_path, source):
@@ -37,7 +36,9 @@ def test_same_structure(hands):
     ]
     np.testing.assert_array_equal(mjcf.lower_limits, urdf.lower_limits)
     np.testing.assert_array_equal(mjcf.upper_limits, urdf.upper_limits)
-    assert mjcf.visual_model is not None and mjcf.visual_model.ngeoms > 0
+    assert mjcf.visual_model is None and urdf.visual_model is None  # analyses load no meshes
+    with_visuals = load_hand(str(XML), load_visuals=True)
+    assert with_visuals.visual_model is not None and with_visuals.visual_model.ngeoms > 0
 
 
 def test_same_kinematics_at_random_postures(hands, rng):
@@ -51,8 +52,8 @@ def test_same_kinematics_at_random_postures(hands, rng):
 
 @pytest.mark.parametrize("source", [S1, S2])
 def test_metrics_equal_to_1e10(tmp_path, source):
-    a = Grasp.from_file(str(grasp_file_on_mjcf(tmp_path, source))).analyze()
-    b = Grasp.from_file(str(source)).analyze()
+    a = analyze(load_grasp(grasp_file_on_mjcf(tmp_path, source)))
+    b = analyze(load_grasp(source))
     np.testing.assert_allclose(a.q, b.q, atol=1e-12)
     for name in ("J_Cv", "J_Cw", "J_Cf"):
         A, B = getattr(a, name), getattr(b, name)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import dexmanip
+from dexmanip import analyze
 from dexmanip.contacts import Contact
 from dexmanip.grasp import Grasp
 from dexmanip.objects import GraspedObject
@@ -37,7 +38,7 @@ def test_metrics_of_a_one_joint_grasp(one_joint):
     theta, R = 0.3, 0.01
     radial = np.array([np.cos(theta), np.sin(theta), 0.0])
     obj = GraspedObject.sphere(R, (L + R) * radial)  # the tip touches the sphere, CoM beyond it on the arm
-    res = Grasp(one_joint, obj, [Contact("c", "tip", -R * radial)], q=np.array([theta])).analyze()
+    res = analyze(Grasp(one_joint, obj, [Contact("c", "tip", -R * radial)], q=np.array([theta])))
     assert not res.grasp.warnings
     tangent = np.array([-np.sin(theta), np.cos(theta), 0.0])
     assert res.velocity.extrema.reachable_dim == 1

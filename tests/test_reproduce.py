@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from dexmanip.reproduce import ERRATA, reproduce_paper
@@ -29,11 +28,31 @@ def test_numbers(rep):
     # the plain pseudo-inverse spreads 1/3 .. 4/3 over the y-z plane (paper-notes)
     assert n["S1_Mw_plain_pinv_min_yz"] == pytest.approx(1 / 3, rel=1e-9)
     assert n["S1_Mw_plain_pinv_max_yz"] == pytest.approx(4 / 3, rel=1e-9)
-    assert n["S2_printed_contact_off_surface_m"] == pytest.approx(0.02 * (np.sqrt(1.25) - 1))
+    # paper-notes S2: "the printed contact (-r, 0, r/2) lies 2.36 mm outside the sphere"
+    assert n["S2_printed_contact_off_surface_m"] == pytest.approx(2.36e-3, abs=5e-6)
     assert n["S1_Mf_max"] >= 556.0 and n["S2_Mf_max"] >= 556.0
+
+
+def test_only_the_vertical_velocity_axis_agrees_with_the_paper(rep):
+    """paper-notes E7: the best velocity axis (vertical, any beta) holds; no printed magnitude does."""
+    # five rows per grasp (S1, S2), the angular row, the S1/S2 contrast, the off-surface S2 contact and the
+    # two printed-formula variants: fifteen rows, of which only the two best-velocity-axis rows agree
+    assert len(rep.rows) == 15
+    assert {(r.grasp, r.quantity) for r in rep.rows if r.agrees} == {
+        ("S1", "best velocity axis"),
+        ("S2", "best velocity axis"),
+    }
+    by = {(r.grasp, r.quantity): r for r in rep.rows}
+    assert by[("S1", "max M_Cv [m^2]")].paper == "4.2440e-04" and by[("S1", "max M_Cv [m^2]")].dexmanip == "2.0080e-04"
+    assert by[("S1", "max M_Cv [m^2]")].ratio == pytest.approx(2.0080e-4 / 4.244e-4, rel=1e-4)
+    assert by[("S1", "max M_Cf [m^-2]")].paper == "8.5520e-06"
 
 
 def test_markdown_lists_every_row(rep):
     md = rep.markdown()
-    assert md.count("\n| S") + md.count("\n| S1 vs") >= len(rep.rows)
-    assert f"{sum(not r.agrees for r in rep.rows)} of {len(rep.rows)} rows differ" in md
+    lines = md.splitlines()
+    for r in rep.rows:
+        assert sum(line.startswith(f"| {r.grasp} | {r.quantity} | {r.paper} | {r.dexmanip} |") for line in lines) == 1
+    assert "13 of 15 rows differ from the paper; each names its erratum." in md
+    for e in ("E1", "E2", "E3", "E4", "E5", "E6", "E7", "S2"):
+        assert f"- **{e}** " in md

@@ -407,33 +407,40 @@ def metric(
     _emit(text, output, [grasp_file], force, "metrics")
 
 
+#: Where `dexmanip reproduce` writes its JSON unless -o says otherwise (its own file: rewritten freely).
+REPRODUCTION_JSON = Path("out") / "reproduction.json"
+
+
 @cli.command()
 @click.option(
     "-o",
     "--output",
     type=click.Path(dir_okay=False),
-    default="out/reproduction.json",
-    show_default=True,
-    help="Where to write the JSON version of the table.",
+    default=None,
+    help=f"Where to write the JSON version of the table [default: {REPRODUCTION_JSON}].",
 )
 @_opt_format
 @_opt_force
 @_user_errors
-def reproduce(output: str, fmt: str, force: bool) -> None:
+def reproduce(output: str | None, fmt: str, force: bool) -> None:
     """The seed paper's S1/S2 table beside dexmanip's numbers, with the erratum for each difference."""
     import json
 
     from .io.outputs import atomic_write
+    from .present import render_records
     from .reproduce import reproduce_paper
 
     report = reproduce_paper()
+    data = report.to_dict()
     if fmt == "json":
-        click.echo(json.dumps(report.to_dict(), indent=2))
-    else:
+        click.echo(json.dumps(data, indent=2))
+    elif fmt == "csv":
+        click.echo(render_records(data["rows"], "csv"))  # type: ignore[arg-type]
+    else:  # the table is a Markdown table: the same for table and markdown
         click.echo(report.markdown())
-    Path(output).parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(Path(output), json.dumps(report.to_dict(), indent=2) + "\n", force=True)
-    click.echo(f"\nJSON written to {output}", err=fmt == "json")
+    target = _output_path(str(REPRODUCTION_JSON if output is None else output))
+    atomic_write(target, json.dumps(data, indent=2) + "\n", force=force, owned=output is None)
+    click.echo(f"JSON written to {target}", err=True)
 
 
 @cli.command()

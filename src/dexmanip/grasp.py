@@ -53,7 +53,8 @@ class ContactState:
     surface_distance
         Signed distance of the contact point to the object's surface [m] (> 0 outside).
     link_offset
-        Distance [m] between the contact point and the origin of its link frame.
+        Distance [m] between the contact point and the link's touching point (its ``offset``, else the
+        finger's pad, else the link frame's origin).
     ik_residual
         Distance [m] left by inverse kinematics, or None when the joints were given.
     jacobian

@@ -17,7 +17,7 @@ Score. With task directions p_1..p_m the score is min_j M(p_j), the bottleneck a
 all of them (M(p_task) for one direction). Without a task direction it is the metric's minimum over
 all directions (the worst-direction guarantee). Candidates are ranked by score, largest first (ties
 keep candidate order). The metric is that of :func:`dexmanip.analysis.analyze` with the problem's coupling:
-both come from :func:`dexmanip.manipulability.assembly.finish` (tests/test_sweep.py checks every top-k
+both come from :func:`dexmanip.manipulability.assembly.finish` (tests/test_studies_sweep.py checks every top-k
 grasp against ``analyze``). For redundant fingers (the Allegro hand) it is the metric of the minimum-norm
 joint motion.
 
