@@ -16,6 +16,32 @@
   h = l1 + l2 sin30 + l3 sin120; base N lies on the azimuth of contact N at
   r - (l2 cos30 + l3 cos120) from the palm centre and is yawed by (180, 240, 300) deg.
   All lengths in metres, angles in radians.
+
+  Collision geometry (for dexmanip.geometry_collision; the visuals, frames and inertias are untouched),
+  coal primitives in each link's frame, following the visuals:
+    palm: the visual's disc (radius 15 mm, 6 mm thick, below z = 0); fN_base: the visual's disc (radius
+    4 mm, 2 mm thick); both belong to no finger;
+    fN_link1: the post, a cylinder of radius link_radius = 2.5 mm from the base to joint 2;
+    fN_link2, fN_link3: a cylinder of radius link_radius along x from the joint (Pinocchio names it
+    fN_linkK_0), and the joint, a ball of radius joint_collision_radius = 3.4 mm at the joint's origin
+    (fN_linkK_1); fN_link3's cylinder stops pad_length = 4 mm (at most l3 / 2) short of the tip, where
+    fN_tip: the pad (fN_tip_0), a ball of radius pad_radius = 2.5 mm whose surface passes through the tip.
+  The hand is tight at the palm: the finger bases sit rho = 4.0192 mm from the palm centre, so the posts
+  and the joint-2 origins of neighbouring fingers are 2 rho sin60 = 6.96 mm apart (centre to centre).
+  The visuals' joint cylinders (radius 3.5 mm, 7 mm along the joint axis) would make the joint-2
+  cylinders of neighbouring fingers overlap at the S1 posture itself (by 2.15 mm; by 2.10 mm at radius
+  3.4 mm, since their ends reach along the joint axes towards the neighbours). So the joints collide as
+  balls, and every collision radius near the palm stays below 6.96 / 2 = 3.48 mm: at S1 neighbouring
+  joint-2 balls are 2 rho sin60 - 2 (3.4 mm) = 0.16 mm apart, and S1 is collision free (shared
+  paper-notes, "The built-in hand is tight at the palm").
+  The fingertip is the paper's point contact at fN_tip. The pad ball's centre is pad_radius behind the
+  tip along the finger's outward direction at the straight posture, u = (l2 + l3, 0, l1) / |.| in the tip
+  frame, so the tip is the ball's point farthest along u: the pad that dexmanip.hand.pads.find_pad takes
+  from this geometry is the tip itself, and the MJCF copy and a copy of this file loaded by path (not
+  marked as point tips) keep their contacts at fN_tip. A solid fingertip through the tip dips into the
+  object unless its normal there is the object's; the pad is the part of a finger that a collision
+  check excuses at a contact. Link 3's cylinder stops 4 mm short of the tip so that at S1, where link 3
+  meets the sphere 30 deg off its tangent plane, it stays 0.39 mm clear of the sphere.
 -->
 <robot name="three_finger_hand" xmlns:xacro="http://www.ros.org/wiki/xacro">
   <xacro:arg name="l1" default="0.020"/>
@@ -45,6 +71,12 @@
 
   <xacro:property name="link_radius" value="0.0025"/>
   <xacro:property name="joint_radius" value="0.0035"/>
+  <!-- collision geometry (see the header): radii below 3.48 mm near the palm, so that S1 is collision free -->
+  <xacro:property name="joint_collision_radius" value="0.0034"/>
+  <xacro:property name="pad_radius" value="0.0025"/>
+  <xacro:property name="pad_length" value="0.004"/>
+  <!-- the finger's outward direction u at the straight posture, in the tip frame: (l2 + l3, 0, l1) / |.| -->
+  <xacro:property name="outward_norm" value="${sqrt((l2 + l3)**2 + l1**2)}"/>
 
   <material name="palm_grey"><color rgba="0.55 0.57 0.60 1"/></material>
   <material name="link_blue"><color rgba="0.20 0.40 0.80 1"/></material>
@@ -57,14 +89,20 @@
       <geometry><cylinder radius="0.015" length="0.006"/></geometry>
       <material name="palm_grey"/>
     </visual>
+    <collision>
+      <origin xyz="0 0 -0.003" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.015" length="0.006"/></geometry>
+    </collision>
     <inertial>
       <mass value="0.1"/>
       <inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/>
     </inertial>
   </link>
 
-  <!-- A link whose visual is a cylinder from its frame origin along its x axis -->
-  <xacro:macro name="x_link" params="name length color">
+  <!-- A link whose visual is a cylinder from its frame origin along its x axis; it collides as a cylinder
+       from the origin along x for collision_length and a ball of radius joint_collision_radius at the
+       joint (Pinocchio names them ${name}_0 and ${name}_1) -->
+  <xacro:macro name="x_link" params="name length color collision_length">
     <link name="${name}">
       <visual>
         <origin xyz="${length/2} 0 0" rpy="0 ${pi/2} 0"/>
@@ -76,6 +114,14 @@
         <geometry><cylinder radius="${joint_radius}" length="${2*joint_radius}"/></geometry>
         <material name="joint_dark"/>
       </visual>
+      <collision>
+        <origin xyz="${collision_length/2} 0 0" rpy="0 ${pi/2} 0"/>
+        <geometry><cylinder radius="${link_radius}" length="${collision_length}"/></geometry>
+      </collision>
+      <collision>
+        <origin xyz="0 0 0" rpy="0 0 0"/>
+        <geometry><sphere radius="${joint_collision_radius}"/></geometry>
+      </collision>
       <inertial>
         <origin xyz="${length/2} 0 0" rpy="0 0 0"/>
         <mass value="0.01"/>
@@ -91,6 +137,10 @@
         <geometry><cylinder radius="0.004" length="0.002"/></geometry>
         <material name="joint_dark"/>
       </visual>
+      <collision>
+        <origin xyz="0 0 0.001" rpy="0 0 0"/>
+        <geometry><cylinder radius="0.004" length="0.002"/></geometry>
+      </collision>
       <inertial>
         <mass value="0.005"/>
         <inertia ixx="1e-8" ixy="0" ixz="0" iyy="1e-8" iyz="0" izz="1e-8"/>
@@ -109,6 +159,10 @@
         <geometry><cylinder radius="${link_radius}" length="${l1}"/></geometry>
         <material name="link_blue"/>
       </visual>
+      <collision>
+        <origin xyz="0 0 ${l1/2}" rpy="0 0 0"/>
+        <geometry><cylinder radius="${link_radius}" length="${l1}"/></geometry>
+      </collision>
       <inertial>
         <origin xyz="0 0 ${l1/2}" rpy="0 0 0"/>
         <mass value="0.01"/>
@@ -123,7 +177,7 @@
       <limit lower="${-pi}" upper="${pi}" effort="1.0" velocity="5.0"/>
     </joint>
 
-    <xacro:x_link name="${prefix}_link2" length="${l2}" color="link_blue"/>
+    <xacro:x_link name="${prefix}_link2" length="${l2}" color="link_blue" collision_length="${l2}"/>
     <joint name="${prefix}_joint2" type="revolute">
       <parent link="${prefix}_link1"/>
       <child link="${prefix}_link2"/>
@@ -132,7 +186,7 @@
       <limit lower="${-pi/2}" upper="${pi/2}" effort="1.0" velocity="5.0"/>
     </joint>
 
-    <xacro:x_link name="${prefix}_link3" length="${l3}" color="link_blue"/>
+    <xacro:x_link name="${prefix}_link3" length="${l3}" color="link_blue" collision_length="${l3 - min(pad_length, l3/2)}"/>
     <joint name="${prefix}_joint3" type="revolute">
       <parent link="${prefix}_link2"/>
       <child link="${prefix}_link3"/>
@@ -147,6 +201,11 @@
         <geometry><sphere radius="0.003"/></geometry>
         <material name="tip_orange"/>
       </visual>
+      <!-- the pad: its point farthest along u = (l2 + l3, 0, l1) / |.| is the tip (see the header) -->
+      <collision>
+        <origin xyz="${-pad_radius*(l2 + l3)/outward_norm} 0 ${-pad_radius*l1/outward_norm}" rpy="0 0 0"/>
+        <geometry><sphere radius="${pad_radius}"/></geometry>
+      </collision>
       <inertial>
         <mass value="0.001"/>
         <inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/>

@@ -10,6 +10,7 @@ task_direction: [1.0, 0.0, 0.0]
 top_k: 5
 seed: 7
 ik_restarts: 2
+penetration_tolerance: 4.0e-3            # the distal links' collision boxes are wider than the fingertips
 regions:
   index: {azimuth_deg: [80.0, 120.0], elevation_deg: [-10.0, 40.0], samples: 8}
   middle: {azimuth_deg: [150.0, 210.0], elevation_deg: [45.0, 75.0], samples: 8}

@@ -26,9 +26,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .collision import PENETRATION_WARNING, FingerClearance, finger_clearances
+from .collision import PENETRATION_WARNING
 from .contacts import Contact
 from .errors import ConfigurationError, FrameNotFound, UnreachableContact, check_finite
+from .geometry_collision import CollisionReport, collision_report
 from .hand import Hand
 from .hand.configuration import Configuration
 from .ik import IKResult, solve_position_ik
@@ -180,8 +181,10 @@ class PlacedGrasp:
         Kinematics at the posture (:class:`~dexmanip.hand.configuration.Configuration`).
     contact_states
         Each contact at the posture (points, normals, Jacobians).
-    clearances
-        Each finger's smallest distance [m] from its link centre lines to the object (< 0: inside).
+    collisions
+        Signed distances [m] of every finger's collision geometry to the object (the touching pads excused)
+        and between fingers (:mod:`dexmanip.geometry_collision`; link centre lines for a hand without
+        collision geometry).
     warnings
         Everything the user should know about the placement (off-surface contacts, penetrations).
     ik
@@ -191,7 +194,7 @@ class PlacedGrasp:
     grasp: Grasp
     configuration: Configuration
     contact_states: tuple[ContactState, ...]
-    clearances: tuple[FingerClearance, ...]
+    collisions: CollisionReport
     warnings: tuple[str, ...]
     ik: IKResult | None = None
 
@@ -338,15 +341,17 @@ def place(grasp: Grasp) -> PlacedGrasp:
                 jacobian=conf.point_jacobian(c.link, p_link),
             )
         )
-    clearances = tuple(finger_clearances(conf, obj))
-    for clearance in clearances:
-        if clearance.depth > PENETRATION_WARNING:
-            warnings.append(f"{clearance.describe()} (link centre line)")
+    collisions = collision_report(
+        conf, obj, contact_links=[c.link for c in grasp.contacts], contact_points_world=np.stack(p_world)
+    )
+    for d in (*collisions.closest_per_finger(), *collisions.closest_per_finger_pair()):
+        if d.depth > PENETRATION_WARNING:
+            warnings.append(d.describe())
     return PlacedGrasp(
         grasp=grasp,
         configuration=conf,
         contact_states=tuple(states),
-        clearances=clearances,
+        collisions=collisions,
         warnings=tuple(warnings),
         ik=ik,
     )

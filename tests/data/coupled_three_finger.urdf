@@ -27,6 +27,32 @@
   h = l1 + l2 sin30 + l3 sin120; base N lies on the azimuth of contact N at
   r - (l2 cos30 + l3 cos120) from the palm centre and is yawed by (180, 240, 300) deg.
   All lengths in metres, angles in radians.
+
+  Collision geometry (for dexmanip.geometry_collision; the visuals, frames and inertias are untouched),
+  coal primitives in each link's frame, following the visuals:
+    palm: the visual's disc (radius 15 mm, 6 mm thick, below z = 0); fN_base: the visual's disc (radius
+    4 mm, 2 mm thick); both belong to no finger;
+    fN_link1: the post, a cylinder of radius link_radius = 2.5 mm from the base to joint 2;
+    fN_link2, fN_link3: a cylinder of radius link_radius along x from the joint (Pinocchio names it
+    fN_linkK_0), and the joint, a ball of radius joint_collision_radius = 3.4 mm at the joint's origin
+    (fN_linkK_1); fN_link3's cylinder stops pad_length = 4 mm (at most l3 / 2) short of the tip, where
+    fN_tip: the pad (fN_tip_0), a ball of radius pad_radius = 2.5 mm whose surface passes through the tip.
+  The hand is tight at the palm: the finger bases sit rho = 4.0192 mm from the palm centre, so the posts
+  and the joint-2 origins of neighbouring fingers are 2 rho sin60 = 6.96 mm apart (centre to centre).
+  The visuals' joint cylinders (radius 3.5 mm, 7 mm along the joint axis) would make the joint-2
+  cylinders of neighbouring fingers overlap at the S1 posture itself (by 2.15 mm; by 2.10 mm at radius
+  3.4 mm, since their ends reach along the joint axes towards the neighbours). So the joints collide as
+  balls, and every collision radius near the palm stays below 6.96 / 2 = 3.48 mm: at S1 neighbouring
+  joint-2 balls are 2 rho sin60 - 2 (3.4 mm) = 0.16 mm apart, and S1 is collision free (shared
+  paper-notes, "The built-in hand is tight at the palm").
+  The fingertip is the paper's point contact at fN_tip. The pad ball's centre is pad_radius behind the
+  tip along the finger's outward direction at the straight posture, u = (l2 + l3, 0, l1) / |.| in the tip
+  frame, so the tip is the ball's point farthest along u: the pad that dexmanip.hand.pads.find_pad takes
+  from this geometry is the tip itself, and the MJCF copy and a copy of this file loaded by path (not
+  marked as point tips) keep their contacts at fN_tip. A solid fingertip through the tip dips into the
+  object unless its normal there is the object's; the pad is the part of a finger that a collision
+  check excuses at a contact. Link 3's cylinder stops 4 mm short of the tip so that at S1, where link 3
+  meets the sphere 30 deg off its tangent plane, it stays 0.39 mm clear of the sphere.
 -->
 <robot name="three_finger_hand">
   <material name="palm_grey">
@@ -49,6 +75,12 @@
       </geometry>
       <material name="palm_grey"/>
     </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 -0.003"/>
+      <geometry>
+        <cylinder length="0.006" radius="0.015"/>
+      </geometry>
+    </collision>
     <inertial>
       <mass value="0.1"/>
       <inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/>
@@ -62,6 +94,12 @@
       </geometry>
       <material name="joint_dark"/>
     </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0.001"/>
+      <geometry>
+        <cylinder length="0.002" radius="0.004"/>
+      </geometry>
+    </collision>
     <inertial>
       <mass value="0.005"/>
       <inertia ixx="1e-8" ixy="0" ixz="0" iyy="1e-8" iyz="0" izz="1e-8"/>
@@ -81,6 +119,12 @@
       </geometry>
       <material name="link_blue"/>
     </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0.01"/>
+      <geometry>
+        <cylinder length="0.02" radius="0.0025"/>
+      </geometry>
+    </collision>
     <inertial>
       <origin rpy="0 0 0" xyz="0 0 0.01"/>
       <mass value="0.01"/>
@@ -109,6 +153,18 @@
       </geometry>
       <material name="joint_dark"/>
     </visual>
+    <collision>
+      <origin rpy="0 1.5707963267948966 0" xyz="0.015 0 0"/>
+      <geometry>
+        <cylinder length="0.03" radius="0.0025"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry>
+        <sphere radius="0.0034"/>
+      </geometry>
+    </collision>
     <inertial>
       <origin rpy="0 0 0" xyz="0.015 0 0"/>
       <mass value="0.01"/>
@@ -137,6 +193,18 @@
       </geometry>
       <material name="joint_dark"/>
     </visual>
+    <collision>
+      <origin rpy="0 1.5707963267948966 0" xyz="0.008 0 0"/>
+      <geometry>
+        <cylinder length="0.016" radius="0.0025"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry>
+        <sphere radius="0.0034"/>
+      </geometry>
+    </collision>
     <inertial>
       <origin rpy="0 0 0" xyz="0.01 0 0"/>
       <mass value="0.01"/>
@@ -159,6 +227,13 @@
       </geometry>
       <material name="tip_orange"/>
     </visual>
+    <!-- the pad: its point farthest along u = (l2 + l3, 0, l1) / |.| is the tip (see the header) -->
+    <collision>
+      <origin rpy="0 0 0" xyz="-0.002321191727213148 0 -0.0009284766908852592"/>
+      <geometry>
+        <sphere radius="0.0025"/>
+      </geometry>
+    </collision>
     <inertial>
       <mass value="0.001"/>
       <inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/>
@@ -177,6 +252,12 @@
       </geometry>
       <material name="joint_dark"/>
     </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0.001"/>
+      <geometry>
+        <cylinder length="0.002" radius="0.004"/>
+      </geometry>
+    </collision>
     <inertial>
       <mass value="0.005"/>
       <inertia ixx="1e-8" ixy="0" ixz="0" iyy="1e-8" iyz="0" izz="1e-8"/>
@@ -196,6 +277,12 @@
       </geometry>
       <material name="link_blue"/>
     </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0.01"/>
+      <geometry>
+        <cylinder length="0.02" radius="0.0025"/>
+      </geometry>
+    </collision>
     <inertial>
       <origin rpy="0 0 0" xyz="0 0 0.01"/>
       <mass value="0.01"/>
@@ -224,6 +311,18 @@
       </geometry>
       <material name="joint_dark"/>
     </visual>
+    <collision>
+      <origin rpy="0 1.5707963267948966 0" xyz="0.015 0 0"/>
+      <geometry>
+        <cylinder length="0.03" radius="0.0025"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry>
+        <sphere radius="0.0034"/>
+      </geometry>
+    </collision>
     <inertial>
       <origin rpy="0 0 0" xyz="0.015 0 0"/>
       <mass value="0.01"/>
@@ -252,6 +351,18 @@
       </geometry>
       <material name="joint_dark"/>
     </visual>
+    <collision>
+      <origin rpy="0 1.5707963267948966 0" xyz="0.008 0 0"/>
+      <geometry>
+        <cylinder length="0.016" radius="0.0025"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry>
+        <sphere radius="0.0034"/>
+      </geometry>
+    </collision>
     <inertial>
       <origin rpy="0 0 0" xyz="0.01 0 0"/>
       <mass value="0.01"/>
@@ -274,6 +385,13 @@
       </geometry>
       <material name="tip_orange"/>
     </visual>
+    <!-- the pad: its point farthest along u = (l2 + l3, 0, l1) / |.| is the tip (see the header) -->
+    <collision>
+      <origin rpy="0 0 0" xyz="-0.002321191727213148 0 -0.0009284766908852592"/>
+      <geometry>
+        <sphere radius="0.0025"/>
+      </geometry>
+    </collision>
     <inertial>
       <mass value="0.001"/>
       <inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/>
@@ -292,6 +410,12 @@
       </geometry>
       <material name="joint_dark"/>
     </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0.001"/>
+      <geometry>
+        <cylinder length="0.002" radius="0.004"/>
+      </geometry>
+    </collision>
     <inertial>
       <mass value="0.005"/>
       <inertia ixx="1e-8" ixy="0" ixz="0" iyy="1e-8" iyz="0" izz="1e-8"/>
@@ -311,6 +435,12 @@
       </geometry>
       <material name="link_blue"/>
     </visual>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0.01"/>
+      <geometry>
+        <cylinder length="0.02" radius="0.0025"/>
+      </geometry>
+    </collision>
     <inertial>
       <origin rpy="0 0 0" xyz="0 0 0.01"/>
       <mass value="0.01"/>
@@ -339,6 +469,18 @@
       </geometry>
       <material name="joint_dark"/>
     </visual>
+    <collision>
+      <origin rpy="0 1.5707963267948966 0" xyz="0.015 0 0"/>
+      <geometry>
+        <cylinder length="0.03" radius="0.0025"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry>
+        <sphere radius="0.0034"/>
+      </geometry>
+    </collision>
     <inertial>
       <origin rpy="0 0 0" xyz="0.015 0 0"/>
       <mass value="0.01"/>
@@ -367,6 +509,18 @@
       </geometry>
       <material name="joint_dark"/>
     </visual>
+    <collision>
+      <origin rpy="0 1.5707963267948966 0" xyz="0.008 0 0"/>
+      <geometry>
+        <cylinder length="0.016" radius="0.0025"/>
+      </geometry>
+    </collision>
+    <collision>
+      <origin rpy="0 0 0" xyz="0 0 0"/>
+      <geometry>
+        <sphere radius="0.0034"/>
+      </geometry>
+    </collision>
     <inertial>
       <origin rpy="0 0 0" xyz="0.01 0 0"/>
       <mass value="0.01"/>
@@ -389,6 +543,13 @@
       </geometry>
       <material name="tip_orange"/>
     </visual>
+    <!-- the pad: its point farthest along u = (l2 + l3, 0, l1) / |.| is the tip (see the header) -->
+    <collision>
+      <origin rpy="0 0 0" xyz="-0.002321191727213148 0 -0.0009284766908852592"/>
+      <geometry>
+        <sphere radius="0.0025"/>
+      </geometry>
+    </collision>
     <inertial>
       <mass value="0.001"/>
       <inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/>

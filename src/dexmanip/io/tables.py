@@ -8,7 +8,8 @@ replaces exactly its own files. A table interrupted half-way is never left under
 Columns (units in the names): ``candidate``, ``rank`` (0: not ranked), ``status``, ``score``,
 ``M_task_<j>``, ``max``, ``max_axis_{x,y,z}``, ``min``, ``isotropy``, ``reachable_dim``,
 ``ik_residual_max_m``, ``penetration_max_m``, per contact ``<c>_azimuth_deg``, ``<c>_elevation_deg``,
-``<c>_{x,y,z}_m`` (object frame), per joint ``q_<joint>`` [rad], and per contact group ``reason_<i>``.
+``<c>_{x,y,z}_m`` (object frame), per joint ``q_<joint>`` [rad], per contact group ``reason_<i>``, and
+``reason_fingers`` (fingers of different groups overlapping).
 The metric values are in the metric's units (``metric`` and ``units`` in the file's metadata).
 """
 
@@ -70,6 +71,12 @@ def sweep_columns(result: SweepResult, rows: slice | None = None) -> dict[str, A
     for g, table in enumerate(result.groups):
         reasons = pa.array(table.reason, type=pa.string())
         cols[f"reason_{g + 1}"] = pa.DictionaryArray.from_arrays(pa.array(result.group_index[sl, g]), reasons)
+    overlap_text = [""] + list(result.overlaps.values())
+    overlap_code = np.zeros(len(idx), dtype=np.int32)
+    for k, cand in enumerate(result.overlaps, start=1):
+        if sl.start <= cand < sl.stop:
+            overlap_code[cand - sl.start] = k
+    cols["reason_fingers"] = pa.DictionaryArray.from_arrays(pa.array(overlap_code), pa.array(overlap_text))
     return cols
 
 

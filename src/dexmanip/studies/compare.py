@@ -99,7 +99,7 @@ class ComparisonRow:
     ik_residuals
         IK distance [m] left at each contact (empty when the joints were given).
     penetration
-        Deepest link centre line inside the object [m] (0: none).
+        Deepest finger geometry inside the object or inside another finger [m] (0: none).
     force_closure, epsilon
         Grasp quality (:attr:`dexmanip.analysis.GraspAnalysis.quality`): force closure under friction 0.5 and
         the Ferrari-Canny epsilon.
@@ -431,13 +431,17 @@ def row_from_analysis(
     task_value = None if task_direction is None else float(summary(np.asarray(task_direction)))
     residuals = {s.contact.name: float(s.ik_residual) for s in analysis.contacts if s.ik_residual is not None}
     warnings = list(analysis.warnings)  # the grasp warns of every link centre line inside the object
-    clearances = placed.clearances
-    deepest = max((c.depth for c in clearances), default=0.0)
-    colliding = [c for c in clearances if c.penetrates(penetration_tolerance)]
+    report = placed.collisions
+    deepest = max(report.depth, report.overlap)
+    colliding = [
+        d
+        for d in (*report.closest_per_finger(), *report.closest_per_finger_pair())
+        if d.penetrates(penetration_tolerance)
+    ]
     status, reason = Status.OK, ""
     if colliding:
         status = Status.COLLIDING
-        reason = "; ".join(c.describe() for c in colliding) + (f" (tolerance {penetration_tolerance * 1e3:.3f} mm)")
+        reason = "; ".join(d.describe() for d in colliding) + (f" (tolerance {penetration_tolerance * 1e3:.3f} mm)")
     elif summary.form.reachable_dim < 3 or math.isinf(ex.max):
         status = Status.SINGULAR
         warnings = [w for w in warnings if not w.startswith(f"{metric} metric: ")]  # the reason says it

@@ -22,8 +22,12 @@ grasp against ``analyze``). For redundant fingers (the Allegro hand) it is the m
 joint motion.
 
 Statuses: ``ok``; ``unreachable`` (a contact's IK residual exceeds the base grasp's ``ik_tolerance``
-after ``ik_restarts`` seeded restarts); ``colliding`` (a finger's link centre line is deeper than
-``penetration_tolerance`` inside the object). Only ``ok`` candidates are ranked. The IK of a candidate
+after ``ik_restarts`` seeded restarts); ``colliding`` (a finger's collision geometry is deeper than
+``penetration_tolerance`` inside the object, its touching pad excused, or two fingers overlap by more:
+:mod:`dexmanip.geometry_collision`). Fingers of one contact group are checked with every candidate of the
+group; fingers of different groups meet only in a combination, so their overlaps are checked down the
+ranking, best first, until ``top_k`` candidates are free of them (candidates further down are not checked
+for finger-finger overlaps). Only ``ok`` candidates are ranked. The IK of a candidate
 starts from the base's ``ik_start`` (else the base grasp's joints, else the neutral posture).
 
 How the work is shared. Contacts are grouped by shared joints (one group per finger when the hand has
@@ -46,7 +50,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..collision import PENETRATION_TOLERANCE, finger_clearances
+from ..collision import PENETRATION_TOLERANCE
+from ..geometry_collision import checker_for
 from ..errors import ConfigurationError
 from ..grasp import Grasp, contact_offset
 from ..hand import Hand
@@ -308,6 +313,8 @@ def _solve_group(p: SweepProblem, table: _GroupTable, p_ref: np.ndarray, progres
     reasons = [""] * T
     offsets = {c.link: contact_offset(hand, c) for c in contacts}
     points = {link: off for link, off in offsets.items() if off is not None}
+    checker = checker_for(hand, obj)
+    tol = p.penetration_tolerance
     for t in range(T):
         p_world = [obj.to_world(p.candidates[ci][j]) for ci, j in zip(table.contacts, table.tuples[t], strict=True)]
         targets = {c.link: pw for c, pw in zip(contacts, p_world, strict=True)}
@@ -340,12 +347,18 @@ def _solve_group(p: SweepProblem, table: _GroupTable, p_ref: np.ndarray, progres
             J[t, i] = conf.point_jacobian(c.link, conf.point_in_frame(c.link, pw))
             r[t, i] = pw - p_ref
             normals[t, i] = obj.normal(pw)
-        clear = finger_clearances(conf, obj, fingers=table.fingers)
-        bad = [c for c in clear if c.penetrates(p.penetration_tolerance)]
-        depth[t] = max((c.depth for c in clear), default=0.0)
+        report = checker.report(
+            conf,
+            contact_links=[c.link for c in contacts],
+            contact_points_world=np.stack(p_world),
+            fingers=table.fingers,
+            closest_only=True,
+        )
+        bad = [d for d in (*report.closest_per_finger(), *report.closest_per_finger_pair()) if d.penetrates(tol)]
+        depth[t] = max(report.depth, report.overlap)
         if bad:
             code[t] = 2
-            reasons[t] = "; ".join(c.describe() for c in bad)
+            reasons[t] = "; ".join(d.describe() for d in bad)
     model = ContactModel.parse(base.model)
     if hand.is_coupled:  # the metric lives in the hand's independent coordinates z (q = q0 + B z)
         J = J @ hand.coupling_map.B
@@ -446,6 +459,7 @@ class SweepResult:
     summary: SweepSummary
     groups: tuple[_GroupTable, ...] = field(repr=False)
     group_index: np.ndarray = field(repr=False)  # (N, G) tuple index of each group
+    overlaps: dict[int, str] = field(default_factory=dict, repr=False)  # candidate -> fingers overlapping
 
     def __len__(self) -> int:
         return int(self.status_code.shape[0])
@@ -480,6 +494,7 @@ class SweepResult:
     def reason(self, i: int) -> str:
         """Why candidate i is unreachable or colliding (empty when ok)."""
         msgs = [t.reason[int(self.group_index[i, g])] for g, t in enumerate(self.groups)]
+        msgs.append(self.overlaps.get(int(i), ""))
         return "; ".join(m for m in msgs if m)
 
     def grasp(self, i: int, name: str | None = None) -> Grasp:
@@ -576,9 +591,9 @@ def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> Swee
     static = [f.name for f in hand.fingers if f.name not in grouped]
     static_reason = ""
     if static:
-        conf0 = hand.configuration(p.q_start)
-        pen = [c for c in finger_clearances(conf0, p.obj, fingers=static) if c.penetrates(p.penetration_tolerance)]
-        static_reason = "; ".join(c.describe() for c in pen)
+        report0 = checker_for(hand, p.obj).report(hand.configuration(p.q_start), fingers=static, closest_only=True)
+        pen = [d for d in report0.closest_per_finger() if d.penetrates(p.penetration_tolerance)]
+        static_reason = "; ".join(d.describe() for d in pen)
 
     # ---- per-group IK, kinematics, blocks, collisions (once per group and point tuple)
     t0 = time.perf_counter()
@@ -638,11 +653,34 @@ def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> Swee
 
     score = np.full(N, np.nan)
     score[ok_idx] = task_values[ok_idx].min(axis=1) if n_dir else minimum[ok_idx]
+    order = ok_idx[np.lexsort((ok_idx, -score[ok_idx]))] if len(ok_idx) else ok_idx
+    # fingers of different groups meet only in a combination: check them down the ranking, best first, until
+    # top_k candidates are free of finger-finger overlaps (the candidates further down are not checked)
+    overlap_reason: dict[int, str] = {}
+    if len(tables) > 1:
+        checker = checker_for(hand, p.obj)
+        clean = 0
+        for i in order:
+            if clean >= max(p.top_k, 1):
+                break
+            q_i = np.array(p.q_start, dtype=float)
+            for g, table in enumerate(tables):
+                q_i[table.idx_q] = table.q[gidx[i, g]]
+            rep = checker.report(hand.configuration(q_i), fingers=(), closest_only=True)
+            bad = [d for d in rep.closest_per_finger_pair() if d.penetrates(p.penetration_tolerance)]
+            if bad:
+                code[i] = 2
+                depth[i] = max(depth[i], rep.overlap)
+                overlap_reason[int(i)] = "; ".join(d.describe() for d in bad)
+            else:
+                clean += 1
+        if overlap_reason:
+            ok_idx = np.flatnonzero(code == 0)
+            order = np.array([i for i in order if int(i) not in overlap_reason], dtype=int)
+            score[list(overlap_reason)] = np.nan
     rank = np.zeros(N, dtype=np.int64)
-    if len(ok_idx):
-        order = ok_idx[np.lexsort((ok_idx, -score[ok_idx]))]
-        rank[order] = np.arange(1, len(order) + 1)
-    best = int(np.flatnonzero(rank == 1)[0]) if len(ok_idx) else None
+    rank[order] = np.arange(1, len(order) + 1)
+    best = int(order[0]) if len(order) else None
     summary = SweepSummary(
         evaluated=N,
         ok=int(np.sum(code == 0)),
@@ -674,6 +712,7 @@ def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> Swee
         summary=summary,
         groups=tuple(tables),
         group_index=gidx,
+        overlaps=overlap_reason,
     )
 
 
