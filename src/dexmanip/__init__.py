@@ -46,6 +46,7 @@ _EXPORTS = {
     "load_grasp": "dexmanip.api",
     "compare": "dexmanip.api",
     "sweep": "dexmanip.api",
+    "optimize": "dexmanip.api",
     "ConfigurationError": "dexmanip.errors",
     "DexmanipError": "dexmanip.errors",
     "FingerNotFound": "dexmanip.errors",
@@ -92,6 +93,7 @@ __all__ = [
     "compare",
     "load_grasp",
     "load_hand",
+    "optimize",
     "place",
     "solve_position_ik",
     "sweep",
@@ -112,7 +114,7 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerly
     from .analysis import GraspAnalysis, analyze, analyze_many
-    from .api import compare, load_grasp, sweep
+    from .api import compare, load_grasp, optimize, sweep
     from .contacts import Contact
     from .errors import (
         ConfigurationError,

@@ -28,7 +28,7 @@ from .studies.compare import compare as compare_grasps
 from .studies.sweep import SweepProblem, SweepResult, solve_sweep
 from .vocabulary import Coupling, Metric
 
-__all__ = ["compare", "load_grasp", "sweep"]
+__all__ = ["compare", "load_grasp", "optimize", "sweep"]
 
 
 def compare(
@@ -135,4 +135,50 @@ def sweep(
     result = solve_sweep(problem, progress=progress)
     if out_dir is not None:
         write_sweep(result, out_dir, fmt=table_format, top_k=top_k, inputs=inputs, force=force)
+    return result
+
+
+def optimize(
+    source: str | Path | Any,
+    *,
+    out_dir: str | Path | None = None,
+    task_directions: Sequence[Sequence[float]] | np.ndarray | None = None,
+    metric: Metric | str | None = None,
+    seed: int | None = None,
+    starts: int | None = None,
+    package_dirs: tuple[str, ...] = (),
+    progress: bool | None = False,
+    force: bool = False,
+) -> Any:
+    """Problem 2: the best grasp for the task direction(s), under constraints.
+
+    ``source`` is an optimisation file or a built problem; with ``out_dir`` the run writes ``best.yaml``
+    and ``result.json`` there (see :mod:`dexmanip.studies.optimize`).
+
+    Returns
+    -------
+    OptimizationResult
+        The best grasp (explicit joints), its value, the base's, the constraint report, every start.
+    """
+    from .io.optimizations import load_optimization, write_optimization
+    from .studies.optimize import OptimizationProblem
+    from .studies.optimize import optimize as solve_optimization
+
+    inputs: tuple[str | Path, ...] = ()
+    if isinstance(source, OptimizationProblem):
+        problem = source
+    else:
+        dirs = None if task_directions is None else [list(map(float, d)) for d in np.atleast_2d(task_directions)]
+        problem = load_optimization(
+            source,
+            package_dirs=package_dirs,
+            task_direction=dirs,
+            metric=None if metric is None else str(metric),
+            seed=seed,
+            starts=starts,
+        )
+        inputs = (source,)
+    result = solve_optimization(problem, progress=progress)
+    if out_dir is not None:
+        write_optimization(result, out_dir, inputs=inputs, force=force)
     return result

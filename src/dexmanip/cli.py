@@ -705,6 +705,97 @@ def sweep(
     click.echo(f"summary: {paths[-1]}")
 
 
+@cli.command()
+@click.argument("optimization_file", type=click.Path(dir_okay=False))
+@_opt_task_direction(multiple=True)
+@_opt_metric
+@click.option("--seed", type=click.IntRange(min=0), default=None, help="Override the file's seed (samples, IK).")
+@click.option("--starts", type=click.IntRange(min=0), default=None, help="Override the file's number of starts.")
+@click.option(
+    "--out-dir",
+    "-o",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Folder for best.yaml and result.json [default: out/optimizations/<optimisation name>].",
+)
+@_opt_format
+@click.option(
+    "--max-starts",
+    type=click.IntRange(min=0),
+    default=64,
+    show_default=True,
+    help="Budget: the most starts a file may ask for.",
+)
+@click.option(
+    "--max-candidates",
+    type=click.IntRange(min=1),
+    default=2_000_000,
+    show_default=True,
+    help="Budget: the most coarse candidates (product of the per-contact samples) a file may ask for.",
+)
+@click.option(
+    "--max-ik-restarts",
+    type=click.IntRange(min=0),
+    default=64,
+    show_default=True,
+    help="Budget: the most IK restarts a file may ask for.",
+)
+@click.option("--no-progress", is_flag=True, help="No progress bar (it is shown only on a terminal anyway).")
+@_opt_force
+@_opt_package_dir
+@_user_errors
+def optimize(
+    optimization_file: str,
+    task_direction: tuple[tuple[float, float, float], ...],
+    metric_kind: str | None,
+    seed: int | None,
+    starts: int | None,
+    out_dir: str | None,
+    fmt: str,
+    max_starts: int,
+    max_candidates: int,
+    max_ik_restarts: int,
+    no_progress: bool,
+    force: bool,
+    package_dirs: tuple[str, ...],
+) -> None:
+    """Problem 2: the posture and contact points maximising M along the task direction(s), under constraints.
+
+    Writes best.yaml (a grasp file with explicit joints: analyze, view and compare read it) and result.json
+    (value, base value, constraint report, every start). Exit code 1 when no start satisfies the constraints.
+    """
+    import json
+
+    from .io.optimizations import load_optimization, optimization_summary, write_optimization
+    from .io.outputs import safe_name
+    from .studies.optimize import optimize as solve_optimization
+
+    problem = load_optimization(
+        optimization_file,
+        max_starts=max_starts,
+        max_candidates=max_candidates,
+        max_ik_restarts=max_ik_restarts,
+        package_dirs=package_dirs,
+        task_direction=[list(d) for d in task_direction] or None,
+        metric=metric_kind,
+        seed=seed,
+        starts=starts,
+    )
+    result = solve_optimization(problem, progress=False if no_progress else None)
+    out = Path(out_dir) if out_dir is not None else Path("out") / "optimizations" / safe_name(problem.name)
+    paths = write_optimization(result, out, inputs=(optimization_file,), force=force)
+    if fmt == "json":
+        click.echo(json.dumps({**optimization_summary(result), "files": [str(p) for p in paths]}, indent=2))
+    else:
+        click.echo(result.describe())
+        click.echo("")
+        click.echo(f"best grasp: {paths[0]} (dexmanip analyze, view and compare read it)")
+        click.echo(f"result: {paths[1]}")
+    if not result.is_feasible():
+        sys.exit(1)
+
+
 def main() -> None:
     """Console-script entry point."""
     cli(prog_name="dexmanip")

@@ -258,7 +258,10 @@ def _levenberg_marquardt(
         free = np.ones(q.shape[0], dtype=bool)
         for _ in range(q.shape[0] + 1):
             Jf = J[:, free]
-            y = np.linalg.solve(Jf @ Jf.T + mu * np.eye(J.shape[0]), -e)
+            try:
+                y = np.linalg.solve(Jf @ Jf.T + mu * np.eye(J.shape[0]), -e)
+            except np.linalg.LinAlgError:  # non-finite kinematics (a contact 10 m off its link): no step
+                y = np.zeros(J.shape[0])
             dq = np.zeros_like(q)
             dq[free] = Jf.T @ y
             blocked = free & (((q <= lo) & (dq < 0)) | ((q >= hi) & (dq > 0)))

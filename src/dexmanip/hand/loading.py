@@ -162,9 +162,13 @@ def _load_hand_uncached(
     else:
         path = Path(source).expanduser()
         label = str(source)
-        if not path.is_file():
+        try:
+            found = path.is_file()
+        except (OSError, ValueError) as exc:  # a name too long, a NUL byte
+            raise ModelLoadError(f"hand model {label[:80]!r} is not a usable path: {exc}") from None
+        if not found:
             known = ", ".join(BUILTIN_HANDS)
-            raise ModelLoadError(f"hand model {label!r} not found: not a file, nor a built-in hand ({known})")
+            raise ModelLoadError(f"hand model {label[:200]!r} not found: not a file, nor a built-in hand ({known})")
     suffix = path.name.lower()
     if xacro_args and not suffix.endswith(".xacro"):
         raise ModelLoadError(f"{label}: xacro args {sorted(xacro_args)} given, but the model is not a xacro file")
@@ -195,12 +199,19 @@ def _process_xacro(path: Path, label: str, args: Mapping[str, object]) -> str:
         )
     try:
         budget = model_policy().xacro_seconds
-        with _time_budget(budget, f"{label}: xacro expansion took longer than {budget:g} s (the budget)"):
+        with (
+            _time_budget(budget, f"{label}: xacro expansion took longer than {budget:g} s (the budget)"),
+            _memory_budget(XACRO_BYTES),
+        ):
             doc = xacro.process_file(str(path), mappings=mappings)
     except ModelLoadError:
         raise
     except RecursionError:
         raise ModelLoadError(f"{label}: xacro failed: macros nested too deeply") from None
+    except MemoryError:
+        raise ModelLoadError(
+            f"{label}: xacro expansion needed more than {XACRO_BYTES / 2**30:g} GiB of memory (the budget)"
+        ) from None
     except Exception as exc:  # xacro raises many exception types (XacroException, ParseError, ...)
         raise ModelLoadError(f"{label}: xacro failed: {_first_line(exc)[:300]}") from exc
     return str(doc.toxml())
@@ -230,6 +241,36 @@ def _check_xacro_reads(text: str, root: ET.Element, path: Path, label: str) -> N
             if "$(" in fname or "${" in fname:
                 raise ModelLoadError(f"{label}: xacro include {fname!r} is computed; pass --trust-model to allow it")
             check_confined(path.parent / fname, roots, label, "xacro include")
+
+
+#: Most memory a xacro expansion may take beyond what the process uses already [bytes].
+XACRO_BYTES = 2 * 2**30
+
+
+@contextlib.contextmanager
+def _memory_budget(extra_bytes: int) -> Iterator[None]:
+    """Cap the process's address space at its current size plus ``extra_bytes`` inside the block (Linux).
+
+    An allocation past the cap raises MemoryError (``${'a' * 10**10}`` in a xacro file) instead of taking the
+    machine's memory. Elsewhere, or when the limit cannot be set, the block runs unbounded.
+    """
+    try:
+        import resource
+
+        with open("/proc/self/statm") as fh:
+            current = int(fh.read().split()[0]) * resource.getpagesize()
+        soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+        cap = current + extra_bytes
+        if hard != resource.RLIM_INFINITY:
+            cap = min(cap, hard)
+        resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
+    except (ImportError, OSError, ValueError):
+        yield
+        return
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
 
 
 @contextlib.contextmanager
@@ -402,7 +443,12 @@ def _check_urdf_structure(root: ET.Element, label: str) -> None:
             if lim is None or "lower" not in lim.attrib or "upper" not in lim.attrib:
                 raise ModelLoadError(f"{label}: {jtype} joint {jname!r} has no <limit lower upper>")
             lo_text, hi_text = lim.attrib["lower"], lim.attrib["upper"]
-            if _is_numbers(lo_text) and _is_numbers(hi_text) and float(lo_text) > float(hi_text):
+            for name_, text_ in (("lower", lo_text), ("upper", hi_text)):
+                if not _is_numbers(text_) or len(text_.split()) != 1:
+                    raise ModelLoadError(
+                        f"{label}: joint {jname!r} has {name_} limit {text_[:40]!r}; expected one number"
+                    )
+            if float(lo_text) > float(hi_text):
                 raise ModelLoadError(f"{label}: joint {jname!r} has lower limit {lo_text} > upper limit {hi_text}")
         for el in joint.iter():
             for attr in ("xyz", "rpy", "lower", "upper"):

@@ -217,6 +217,7 @@ def _check_xml_numbers(main: Path, label: str) -> None:
     """Refuse numeric attributes that are not plain decimals, in ``main`` and every file it includes."""
     seen: set[Path] = set()
     roots = allowed_roots(main, [])
+    folders: dict[str, Path] = {}  # <compiler meshdir/texturedir/assetdir>, where MuJoCo reads assets from
 
     def scan(file: Path, depth: int) -> None:
         resolved = file.resolve()
@@ -229,9 +230,16 @@ def _check_xml_numbers(main: Path, label: str) -> None:
         if root.tag != "mujoco":
             raise ModelLoadError(f"{label}: {where}not an MJCF file (root element <{root.tag}>, expected <mujoco>)")
         _scan_element(root, None, label, where)
+        for comp in root.iter("compiler"):
+            for attr in ("meshdir", "texturedir", "assetdir"):
+                if attr in comp.attrib:
+                    folders[attr] = main.parent / comp.attrib[attr]
+                    check_confined(folders[attr], roots, label, f"<compiler {attr}=...>")
         for el in root.iter():
             if el.tag in ("mesh", "texture", "hfield", "skin") and "file" in el.attrib:
-                check_confined(main.parent / el.attrib["file"], roots, label, f"<{el.tag} file=...>")
+                kind = "texturedir" if el.tag == "texture" else "meshdir"
+                folder = folders.get(kind, folders.get("assetdir", main.parent))
+                check_confined(folder / el.attrib["file"], roots, label, f"<{el.tag} file=...>")
         for inc in root.iter("include"):
             name = inc.attrib.get("file", "")
             if name:

@@ -34,6 +34,7 @@ from ..contacts import Contact
 from ..errors import ConfigurationError, FrameNotFound, GraspSpecError, ModelLoadError
 from ..grasp import Grasp, PlacedGrasp
 from ..hand import Hand, load_hand
+from ..hand.policy import check_confined
 from ..objects import GraspedObject
 from ..resources import BUILTIN_HANDS
 from .safe import load_yaml_file
@@ -76,7 +77,14 @@ def resolve_base(value: str | Mapping[str, Any], here: Path, path: str) -> tuple
 
 def hand_for(spec: GraspSpec, path: str, base_dir: Path | None, package_dirs: tuple[str, ...] = ()) -> Hand:
     """The hand of a grasp spec, loaded once (cached) without visual meshes."""
-    dirs = [str(resolve_path(d, base_dir or Path.cwd())) for d in spec.package_dirs] + list(package_dirs)
+    here = base_dir or Path.cwd()
+    declared = [resolve_path(d, here) for d in spec.package_dirs]
+    for i, d in enumerate(declared):  # a shared grasp file may not widen what its model may read
+        try:
+            check_confined(d, [here.resolve(), here.resolve().parent], path, "package folder")
+        except ModelLoadError as exc:
+            raise GraspSpecError(path, f"package_dirs[{i}]", str(exc).split(": ", 1)[-1]) from None
+    dirs = [str(d) for d in declared] + list(package_dirs)
     try:
         return load_hand(
             resolve_hand_source(spec.hand, base_dir),

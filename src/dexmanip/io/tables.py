@@ -71,7 +71,7 @@ def sweep_columns(result: SweepResult, rows: slice | None = None) -> dict[str, A
     for g, table in enumerate(result.groups):
         reasons = pa.array(table.reason, type=pa.string())
         cols[f"reason_{g + 1}"] = pa.DictionaryArray.from_arrays(pa.array(result.group_index[sl, g]), reasons)
-    overlap_text = [""] + list(result.overlaps.values())
+    overlap_text = ["", *result.overlaps.values()]
     overlap_code = np.zeros(len(idx), dtype=np.int32)
     for k, cand in enumerate(result.overlaps, start=1):
         if sl.start <= cand < sl.stop:

@@ -456,6 +456,10 @@ def assemble(
     J = np.asarray(J_contacts, dtype=float)
     r = np.asarray(r_ref_contacts, dtype=float)
     nrm = np.asarray(normals_world, dtype=float)
+    if not (np.isfinite(J).all() and np.isfinite(r).all() and np.isfinite(nrm).all()):
+        from ..errors import ConfigurationError  # LAPACK would hang or fail on inf / NaN
+
+        raise ConfigurationError("the contact Jacobians, points or normals have non-finite entries")
     if J.ndim == 3:
         J, r, nrm = J[None], r[None], nrm[None]
     wanted = [Metric.parse(m, "metric") for m in metrics]

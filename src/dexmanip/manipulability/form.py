@@ -238,7 +238,13 @@ class Form:
         d = self.dim
         Bc = self._costly_basis()
         C = Bc.T @ self.cost_matrix @ Bc
-        C_inv = Bc @ np.linalg.inv(0.5 * (C + C.T)) @ Bc.T if Bc.shape[1] else np.zeros((d, d))
+        if Bc.shape[1]:
+            try:
+                C_inv = Bc @ np.linalg.inv(0.5 * (C + C.T)) @ Bc.T
+            except np.linalg.LinAlgError:  # singular to rounding (cond ~ 1e16): the pseudo-inverse of its range
+                C_inv = Bc @ np.linalg.pinv(0.5 * (C + C.T), hermitian=True) @ Bc.T
+        else:
+            C_inv = np.zeros((d, d))
         basis = _orth_complement(self.free, d) if self.free_dim else np.eye(d)
         cost = basis.T @ C_inv @ basis
         free = _orth_complement(self.basis, d)  # outside R: no cost in the dual

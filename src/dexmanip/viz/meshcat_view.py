@@ -68,7 +68,7 @@ with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated zmq.eventl
 
 from ..analysis import GraspAnalysis
 from ..directions import axis_angles
-from ..errors import ConfigurationError, DexmanipError, VisualizationError
+from ..errors import ConfigurationError, VisualizationError
 from ..formatting import fmt_value
 from ..hand import Hand
 from ..objects import GraspedObject
@@ -576,29 +576,19 @@ _MESH_SUFFIXES = (".dae", ".obj", ".stl")
 def mesh_roots(hand: Hand) -> list[Path]:
     """Folders whose files the hand's meshes may come from when they are embedded in a page (resolved).
 
-    The model file's folder; the ROS package holding it (the nearest folder above it with a
-    ``package.xml``); the package folders the user declared (``package_dirs`` / ``--package-dir``,
-    ``ROS_PACKAGE_PATH``, ``AMENT_PREFIX_PATH``'s ``share`` folders); and example-robot-data's own folder
-    (the built-in Allegro hands). Nothing a model file says can add to this list.
+    The loader's rule for an untrusted model (:func:`dexmanip.hand.policy.allowed_roots`): the model file's
+    folder, that folder's parent (the ``urdf/`` + ``meshes/`` layout of a ROS package), and the package
+    folders (``package_dirs`` / ``--package-dir``, ``ROS_PACKAGE_PATH``, ``AMENT_PREFIX_PATH``'s ``share``
+    folders, example-robot-data). Nothing a model file says can add to this list.
     """
     from ..hand.loading import package_search_dirs
-    from ..resources import builtin_path, example_robot_data_share
+    from ..hand.policy import allowed_roots
+    from ..resources import builtin_path
 
     o = hand.origin
     source = builtin_path(o.source)[0] if o.is_builtin else Path(o.source).expanduser()
-    model_dir = source.resolve().parent
-    roots = [model_dir]
-    package = next((d for d in (model_dir, *model_dir.parents) if (d / "package.xml").is_file()), None)
-    if package is not None:
-        roots.append(package)
-    try:
-        erd: Path | None = example_robot_data_share()
-    except DexmanipError:
-        erd = None
-    for d in package_search_dirs(o.package_dirs):
-        d = d.expanduser().resolve()
-        roots.append(d / "example-robot-data" if erd is not None and d == erd.resolve() else d)
-    return list(dict.fromkeys(roots))
+    roots = allowed_roots(source, package_search_dirs(o.package_dirs))
+    return list(dict.fromkeys(r.resolve() for r in roots))
 
 
 def _inside(path: Path, roots: Sequence[Path]) -> bool:
@@ -624,13 +614,37 @@ def _collada_images(dae: Path) -> list[Path]:
     return images
 
 
+def _mjcf_mesh_files(model: Path) -> list[Path]:
+    """The mesh files an MJCF model makes MuJoCo read, resolved as MuJoCo does (``meshdir`` / ``assetdir``).
+
+    The compiled vertices of these files become the hand's visual geometry, and so the page's.
+    """
+    import mujoco
+
+    try:
+        spec = mujoco.MjSpec.from_file(str(model))
+    except Exception:  # the loader compiled this file already; a file it cannot parse now embeds nothing
+        return []
+    base = Path(spec.modelfiledir or model.parent)
+    meshdir = Path(spec.meshdir) if spec.meshdir else Path()
+    folder = meshdir if meshdir.is_absolute() else base / meshdir
+    files = []
+    for mesh in spec.meshes:
+        if mesh.file:
+            f = Path(mesh.file)
+            files.append((f if f.is_absolute() else folder / f).resolve())
+    return files
+
+
 def check_mesh_files(hand: Hand) -> None:
     """Refuse to embed a mesh (or a COLLADA texture) from outside :func:`mesh_roots`.
 
     Pinocchio's ``MeshcatVisualizer`` reads each visual's ``meshPath`` (and the images a ``.dae`` names)
     and ships the bytes in the scene, so a model saying ``package://../../secret/x.stl``, ``file:///...``
-    or ``../../x.stl`` would put that file into the HTML page a user shares. Symbolic links are followed
-    before the check.
+    or ``../../x.stl`` would put that file into the HTML page a user shares. The loader already refuses
+    such mesh paths for an untrusted model; this check covers what it does not see (the textures a
+    ``.dae`` names, a hand loaded under ``--trust-model`` and drawn later without it). Symbolic links are
+    followed before the check.
 
     Raises
     ------
@@ -642,6 +656,17 @@ def check_mesh_files(hand: Hand) -> None:
     import coal
 
     roots = mesh_roots(hand)
+    o = hand.origin
+    source = Path(o.source).expanduser()
+    if not o.is_builtin and source.suffix.lower() in (".xml", ".mjcf"):
+        for f in _mjcf_mesh_files(source):  # MJCF visuals keep no meshPath: ask the file what MuJoCo read
+            if not _inside(f, roots):
+                raise VisualizationError(
+                    f"{o.source}: mesh file {f} (an MJCF <mesh file>, with its <compiler meshdir/assetdir>) is "
+                    f"outside the model's folder and the declared package folders ({', '.join(map(str, roots))}), "
+                    "and its vertices would be embedded in the page; move it inside, or pass --trust-model "
+                    "(trust_model=True) if you trust the model"
+                )
     for geom in hand.visual_model.geometryObjects:
         # primitives carry a marker ("BOX", "CYLINDER") as meshPath, and are drawn without reading a file
         primitive = (
@@ -696,28 +721,37 @@ def _draw_arrow(node: meshcat.Visualizer, half_length: float, radius: float, col
     node["head_neg"].set_transform(_transform(flip, np.array([0.0, -(half_length - head / 2), 0.0])))
 
 
-def _with_visuals(hand: Hand) -> Hand:
-    """The same hand with its visual meshes (loaded here: only the viewer needs them)."""
+def _with_visuals(hand: Hand, trust_model: bool = False) -> Hand:
+    """The same hand with its visual meshes (loaded here: only the viewer needs them).
+
+    Loaded under the :class:`~dexmanip.hand.ModelPolicy` in force, trusted if ``trust_model``. When the
+    meshes are missing, or refused (outside the model's folders, untrusted), the skeleton is drawn instead.
+    """
     if hand.visual_model is not None:
         return hand
+    from dataclasses import replace
+
     from ..errors import ModelLoadError
     from ..hand import load_hand
+    from ..hand.policy import model_policy, using_policy
 
     o = hand.origin
+    policy = replace(model_policy(), trust_model=True) if trust_model else model_policy()
     try:
-        return load_hand(
-            o.source,
-            fingers=None if o.fingers is None else dict(o.fingers),
-            xacro_args=dict(o.xacro_args),
-            package_dirs=o.package_dirs,
-            load_visuals=True,
-        )
-    except ModelLoadError:  # meshes missing: the skeleton is drawn instead
+        with using_policy(policy):
+            return load_hand(
+                o.source,
+                fingers=None if o.fingers is None else dict(o.fingers),
+                xacro_args=dict(o.xacro_args),
+                package_dirs=o.package_dirs,
+                load_visuals=True,
+            )
+    except ModelLoadError:  # meshes missing or refused: the skeleton is drawn instead
         return hand
 
 
 def _draw_hand(vis: meshcat.Visualizer, result: GraspAnalysis, path: str, trust_model: bool = False) -> None:
-    hand = _with_visuals(result.grasp.hand)
+    hand = _with_visuals(result.grasp.hand, trust_model)
     if hand.visual_model is None:  # no visual geometry: a skeleton of rods between the frames' origins
         model, data = hand.model, hand.model.createData()
         pin.forwardKinematics(model, data, result.q)
@@ -742,7 +776,9 @@ def _draw_hand(vis: meshcat.Visualizer, result: GraspAnalysis, path: str, trust_
                     _transform(translation=b)
                 )
         return
-    if not trust_model:
+    from ..hand.policy import model_policy
+
+    if not (trust_model or model_policy().trust_model):
         check_mesh_files(hand)
     from pinocchio.visualize import MeshcatVisualizer
 
@@ -912,7 +948,8 @@ def build_scene(
     fraction
         Display scale: the longest finite semi-axis of each ellipsoid is drawn ``fraction`` x object size.
     trust_model
-        Embed mesh files from anywhere the model names (``--trust-model``).
+        Embed mesh files from anywhere the model names (also when the :class:`~dexmanip.hand.ModelPolicy`
+        in force trusts models: the command line's ``--trust-model``).
 
     Returns
     -------
@@ -1104,6 +1141,22 @@ def _stop(process: subprocess.Popen[bytes]) -> None:
         process.stdout.close()
 
 
+def _line_waiter(stream: IO[bytes]) -> Any:
+    """A function ``wait(seconds) -> bool``: whether ``stream`` has output to read within ``seconds``.
+
+    POSIX ``select``; elsewhere it always says True (and ``readline`` blocks).
+    """
+    if os.name != "posix":
+        return lambda seconds: True
+    import select
+
+    def wait(seconds: float) -> bool:
+        readable, _, _ = select.select([stream], [], [], max(seconds, 0.0))
+        return bool(readable)
+
+    return wait
+
+
 def _start_server(timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str, str, bytes]:
     """Start :mod:`dexmanip.viz._server`; return the process, its ZeroMQ URL, its web URL and the token.
 
@@ -1114,6 +1167,7 @@ def _start_server(timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str, 
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
         [sys.executable, "-m", "dexmanip.viz._server"],
+        bufsize=0,  # unbuffered: select() on the pipe then sees every line readline has not consumed
         stdout=subprocess.PIPE,
         stderr=log,
         stdin=subprocess.DEVNULL,
@@ -1123,8 +1177,11 @@ def _start_server(timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str, 
     assert proc.stdout is not None
     deadline = time.monotonic() + timeout
     found: dict[str, str] = {}
+    ready = _line_waiter(proc.stdout)
     try:
         while time.monotonic() < deadline and "web_url" not in found:
+            if not ready(deadline - time.monotonic()):
+                continue  # nothing yet: the loop ends at the deadline
             line = proc.stdout.readline().decode("utf-8", "replace").strip()
             key, sep, value = line.partition("=")
             if sep and key in ("token", "zmq_url", "web_url"):

@@ -1,0 +1,667 @@
+"""Fuzzing the loaders: mutated grasp YAML, URDF, MJCF and xacro files give a result or a DexmanipError.
+
+Every input is a seed file with one to eight seeded mutations (byte flips, deletions, insertions of special
+tokens, numbers replaced by ``nan`` / ``inf`` / ``1e308`` / 400-digit numbers, duplicated, swapped or
+dropped lines, swapped XML attributes or YAML values, truncation). Input ``i`` of a run with seed ``s`` comes
+from ``numpy.random.default_rng([s, i])`` alone, so any input can be regenerated on its own
+(:func:`make_input`). The loaders:
+
+- ``.yaml``: :func:`dexmanip.io.files.load_grasp`, then :func:`dexmanip.analyze` on success;
+- ``.urdf``, ``.xml`` (MJCF), ``.urdf.xacro``: :func:`dexmanip.hand.load_hand` with ``cache=False``.
+
+Each input must end in a result or a :class:`~dexmanip.errors.DexmanipError`, within :data:`SECONDS` of
+wall-clock time and :data:`MEMORY_BYTES` of memory. Anything else (another exception, a timeout, a crash,
+the memory budget exceeded) is an *escape*.
+
+Runs
+----
+The default run (``DEXMANIP_FUZZ_N``, 1,000 inputs) loops in this process: a watchdog thread sends SIGUSR1
+to the main thread after :data:`SECONDS` (not ``signal.alarm``: the xacro loader's own time budget uses
+``ITIMER_REAL`` and cancels any alarm it finds), and the growth of the peak resident memory is checked
+after each input. ``DEXMANIP_FUZZ_FORK=1`` runs each input in a forked child instead, with
+``RLIMIT_AS`` set in the child only and the wall-clock limit enforced by the parent: a segfault, a hang
+inside native code or an allocation beyond the budget then shows as an escape instead of ending the
+run. ``DEXMANIP_FUZZ_SEED`` changes the seed; ``DEXMANIP_FUZZ_REPORT=path.json`` writes every outcome.
+
+Known escapes
+-------------
+:data:`KNOWN_ESCAPES` lists the escapes found so far, by signature (exception type and the function that
+raised it); a minimal reproducer of each is saved under ``tests/data/fuzz_regressions/``. The main test
+stays strict: it fails on any escape whose signature is not listed, so a new bug is never hidden by an
+old one; the known ones are counted and printed. :func:`test_fuzz_regression` runs each saved reproducer
+as an ``xfail(strict=False)`` test, which starts to XPASS when the loader is fixed (then drop the file
+and its entry).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import re
+import resource
+import select
+import shutil
+import signal
+import sys
+import threading
+import time
+import traceback
+import warnings
+from collections import Counter
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dexmanip
+from dexmanip.errors import DexmanipError
+from dexmanip.hand import load_hand
+from dexmanip.io.files import load_grasp
+
+ROOT = Path(__file__).resolve().parent.parent
+MODELS = ROOT / "models"
+REGRESSIONS = Path(__file__).resolve().parent / "data" / "fuzz_regressions"
+
+N = int(os.environ.get("DEXMANIP_FUZZ_N", "1000"))
+SEED = int(os.environ.get("DEXMANIP_FUZZ_SEED", "12"))
+FORK = os.environ.get("DEXMANIP_FUZZ_FORK", "") == "1"
+REPORT = os.environ.get("DEXMANIP_FUZZ_REPORT", "")
+#: Wall-clock budget of one input [s].
+SECONDS = 10.0
+#: Memory budget of one input [bytes]: growth of the peak RSS in-process, address space in a child.
+MEMORY_BYTES = 2 << 30
+
+#: Escapes found so far: signature -> reproducer under tests/data/fuzz_regressions/ (see module doc).
+KNOWN_ESCAPES: dict[str, str] = {}
+#: Escapes found by this fuzzer and fixed since: their reproducers must now give a DexmanipError or a result.
+FIXED = {
+    "urdf_limit_vector.urdf",  # a joint limit of several numbers: now a one-line ModelLoadError
+    "grasp_ik_offset_10m.yaml",  # a singular IK step (a contact 10 m off its link): now no step, unreachable
+    "grasp_hand_name_too_long.yaml",  # ENAMETOOLONG from Path.is_file(): now a ModelLoadError
+}
+
+# ---------------------------------------------------------------------------- mutations
+TOKENS: tuple[bytes, ...] = (
+    b"nan",
+    b"NaN",
+    b"inf",
+    b"-inf",
+    b".inf",
+    b"1e308",
+    b"-1e308",
+    b"1e999",
+    b"1e-320",
+    b"-",
+    b"<",
+    b">",
+    b"&",
+    b"]]>",
+    b"*a",
+    b"&a",
+    b": ",
+    b"\t",
+    b"\x00",
+    b"\xff",
+    b"\xef\xbb\xbf",
+    b"\r",
+    b'"',
+    b"'",
+    b"{",
+    b"}",
+    b"[",
+    b"]",
+    b"${",
+    b"$(",
+    b"9" * 400,
+    b"1" * 5000,
+    b"0." + b"0" * 400 + b"1",
+    b"0x10",
+    b"---",
+    b"? ",
+    b"!!binary",
+    b"!!python/object:os.system",
+    b"<<: *a",
+    b"&amp;",
+    b"&#0;",
+    b"&#xD800;",
+    b"<!ENTITY a 'b'>",
+    b"<![CDATA[",
+    b"<!--",
+    b"-->",
+    b"\\",
+    b"%",
+    b"~",
+    b"null",
+    b"yes",
+    b"$(arg l1)",
+    b"$(env HOME)",
+    b"$(find dexmanip)",
+    b"${l1*l2}",
+    b"${load_yaml('x.yaml')}",
+    b'<xacro:include filename="x.xacro"/>',
+    b'<xacro:property name="l1" value="0"/>',
+    b"<include file='x.xml'/>",
+)
+NUMBER_TOKENS: tuple[bytes, ...] = (
+    b"nan",
+    b"inf",
+    b"-inf",
+    b"1e308",
+    b"-1e308",
+    b"1e999",
+    b"1e-320",
+    b"0",
+    b"-0",
+    b"",
+    b"-",
+    b"1e",
+    b".",
+    b"1_0",
+    b"0x1p3",
+    b"9" * 400,
+    b"1" * 5000,
+    b"1 2",
+    b"1,2",
+)
+_NUMBER = re.compile(rb"-?\d+\.?\d*(?:[eE][-+]?\d+)?")
+_XML_ATTR = re.compile(rb'([A-Za-z_][\w:.-]*)="([^"]*)"')
+_YAML_VALUE = re.compile(rb"(?m)(:\s+)([^\s#{\[][^\n#,}\]]*)")
+
+
+def _position(rng: np.random.Generator, data: bytes) -> int:
+    return int(rng.integers(0, len(data) + 1))
+
+
+def _lines(data: bytes) -> list[bytes]:
+    return data.split(b"\n")
+
+
+def m_flip(rng: np.random.Generator, data: bytes) -> bytes:
+    """One byte replaced by a random byte, or one bit flipped."""
+    if not data:
+        return data
+    i = int(rng.integers(0, len(data)))
+    new = int(rng.integers(0, 256)) if rng.random() < 0.5 else data[i] ^ (1 << int(rng.integers(0, 8)))
+    return data[:i] + bytes([new]) + data[i + 1 :]
+
+
+def m_delete(rng: np.random.Generator, data: bytes) -> bytes:
+    """A span of 1 to 64 bytes deleted."""
+    i = _position(rng, data)
+    return data[:i] + data[i + int(rng.integers(1, 65)) :]
+
+
+def m_insert(rng: np.random.Generator, data: bytes) -> bytes:
+    """A special token inserted anywhere."""
+    i = _position(rng, data)
+    return data[:i] + TOKENS[int(rng.integers(0, len(TOKENS)))] + data[i:]
+
+
+def m_number(rng: np.random.Generator, data: bytes) -> bytes:
+    """A number replaced by nan, inf, 1e308, a 400-digit number, an empty string, ..."""
+    spans = [m.span() for m in _NUMBER.finditer(data)]
+    if not spans:
+        return m_insert(rng, data)
+    a, b = spans[int(rng.integers(0, len(spans)))]
+    return data[:a] + NUMBER_TOKENS[int(rng.integers(0, len(NUMBER_TOKENS)))] + data[b:]
+
+
+def m_duplicate_line(rng: np.random.Generator, data: bytes) -> bytes:
+    """A line repeated (duplicate keys, elements, joints)."""
+    lines = _lines(data)
+    i = int(rng.integers(0, len(lines)))
+    return b"\n".join([*lines[: i + 1], lines[i], *lines[i + 1 :]])
+
+
+def m_drop_line(rng: np.random.Generator, data: bytes) -> bytes:
+    """A line removed."""
+    lines = _lines(data)
+    i = int(rng.integers(0, len(lines)))
+    return b"\n".join(lines[:i] + lines[i + 1 :])
+
+
+def m_swap_lines(rng: np.random.Generator, data: bytes) -> bytes:
+    """Two lines swapped."""
+    lines = _lines(data)
+    i, j = (int(x) for x in rng.integers(0, len(lines), size=2))
+    lines[i], lines[j] = lines[j], lines[i]
+    return b"\n".join(lines)
+
+
+def m_swap_values(rng: np.random.Generator, data: bytes) -> bytes:
+    """Two XML attribute values (or two YAML values) swapped, or two attribute names."""
+    pattern = _XML_ATTR if data.lstrip().startswith(b"<") else _YAML_VALUE
+    found = list(pattern.finditer(data))
+    if len(found) < 2:
+        return m_swap_lines(rng, data)
+    i, j = sorted(int(x) for x in rng.choice(len(found), size=2, replace=False))
+    group = 1 if pattern is _XML_ATTR and rng.random() < 0.3 else 2
+    a, b = found[i], found[j]
+    return (
+        data[: a.start(group)]
+        + b.group(group)
+        + data[a.end(group) : b.start(group)]
+        + a.group(group)
+        + data[b.end(group) :]
+    )
+
+
+def m_truncate(rng: np.random.Generator, data: bytes) -> bytes:
+    """The file cut short."""
+    return data[: _position(rng, data)]
+
+
+MUTATIONS: tuple[tuple[Callable[[np.random.Generator, bytes], bytes], float], ...] = (
+    (m_flip, 1.0),
+    (m_delete, 1.0),
+    (m_insert, 2.0),
+    (m_number, 3.0),
+    (m_duplicate_line, 1.5),
+    (m_drop_line, 1.0),
+    (m_swap_lines, 0.5),
+    (m_swap_values, 1.5),
+    (m_truncate, 0.3),
+)
+_WEIGHTS = np.array([w for _, w in MUTATIONS]) / sum(w for _, w in MUTATIONS)
+
+
+def mutate(rng: np.random.Generator, data: bytes) -> tuple[bytes, list[str]]:
+    """One to eight mutations of ``data`` (geometric count), and their names."""
+    names = []
+    for _ in range(min(8, int(rng.geometric(0.5)))):
+        fn = MUTATIONS[int(rng.choice(len(MUTATIONS), p=_WEIGHTS))][0]
+        data = fn(rng, data)
+        names.append(fn.__name__[2:])
+    return data, names
+
+
+# ---------------------------------------------------------------------------- seeds and loaders
+@dataclass(frozen=True)
+class Seed:
+    """A seed file: its name in the fuzz folder (the suffix picks the loader) and its bytes."""
+
+    name: str
+    data: bytes
+
+    @property
+    def kind(self) -> str:
+        return "grasp" if self.name.endswith(".yaml") else "hand"
+
+
+def _urdf_from_xacro() -> bytes:
+    import xacro
+
+    return xacro.process_file(str(MODELS / "three_finger_hand.urdf.xacro")).toxml().encode("utf-8")
+
+
+def seeds() -> list[Seed]:
+    """The shipped grasp files, the MJCF and xacro hands, and a URDF made from the xacro."""
+    out = [Seed(p.name, p.read_bytes()) for p in sorted((MODELS / "grasps").glob("*.yaml"))]
+    out.append(Seed("three_finger_hand.xml", (MODELS / "three_finger_hand.xml").read_bytes()))
+    out.append(Seed("three_finger_hand.urdf.xacro", (MODELS / "three_finger_hand.urdf.xacro").read_bytes()))
+    out.append(Seed("three_finger_hand.urdf", _urdf_from_xacro()))
+    return out
+
+
+def make_input(seed_value: int, i: int, all_seeds: list[Seed]) -> tuple[Seed, bytes, list[str]]:
+    """Input ``i`` of the run with seed ``seed_value``: its seed file, its bytes, the mutations applied."""
+    rng = np.random.default_rng([seed_value, i])
+    base = all_seeds[i % len(all_seeds)]
+    data, names = mutate(rng, base.data)
+    return base, data, names
+
+
+def load(path: Path) -> object:
+    """What the fuzz test runs on one file: the grasp loader (and analysis) or the hand loader."""
+    if path.name.endswith(".yaml"):
+        return dexmanip.analyze(load_grasp(path))
+    return load_hand(path, cache=False)
+
+
+# ---------------------------------------------------------------------------- running one input
+@dataclass
+class Outcome:
+    """How one input ended: ``ok``, ``error`` (a DexmanipError) or an escape (``exception``, ``timeout``,
+    ``memory``, ``crash``), with the exception type, the signature and the traceback's last line."""
+
+    kind: str
+    type: str = ""
+    signature: str = ""
+    last_line: str = ""
+    seconds: float = 0.0
+
+    @property
+    def escaped(self) -> bool:
+        return self.kind not in ("ok", "error")
+
+
+class InputTimeout(BaseException):
+    """Raised in the main thread when an input exceeds :data:`SECONDS` (a BaseException: loaders that
+    catch ``Exception`` do not swallow it)."""
+
+
+_PACKAGE = Path(dexmanip.__file__).resolve().parent
+
+
+def signature(exc: BaseException) -> str:
+    """``Type@file:function`` of the innermost dexmanip frame in ``exc``'s traceback (else the innermost).
+
+    dexmanip's frame, not numpy's or Pinocchio's, tells two bugs apart: a ``LinAlgError`` from the IK and
+    one from the force ellipsoid both end in ``numpy.linalg``.
+    """
+    frames = traceback.extract_tb(exc.__traceback__)
+    ours = [f for f in frames if Path(f.filename).resolve().is_relative_to(_PACKAGE)]
+    frame = (ours or frames or [None])[-1]
+    where = f"{Path(frame.filename).name}:{frame.name}" if frame is not None else "?"
+    return f"{type(exc).__name__}@{where}"
+
+
+def _last_line(exc: BaseException) -> str:
+    return traceback.format_exception_only(type(exc), exc)[-1].strip()[:300]
+
+
+#: After SIGUSR1, how long the main thread may stay unresponsive (stuck in native code) before the run is
+#: ended with a traceback of every thread [s]: a hang fails loudly instead of stalling the suite.
+GRACE_SECONDS = 20.0
+
+
+class _Watchdog:
+    """Sends SIGUSR1 to the main thread once the armed deadline passes (one thread for the whole run).
+
+    If the main thread does not disarm it within :data:`GRACE_SECONDS` after that (a hang inside native
+    code, where no Python signal handler can run), the watchdog prints every thread's traceback and the
+    input (``current``) to stderr and ends the process with exit code 70.
+    """
+
+    def __init__(self) -> None:
+        self.deadline: float | None = None
+        self.current = ""
+        self.stopped = False
+        self.main = threading.main_thread().ident
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        fired: float | None = None
+        while not self.stopped:
+            time.sleep(0.05)
+            deadline = self.deadline
+            if deadline is None:
+                fired = None
+            elif fired is None and time.monotonic() > deadline:
+                fired = time.monotonic()
+                assert self.main is not None
+                signal.pthread_kill(self.main, signal.SIGUSR1)
+            elif fired is not None and time.monotonic() > fired + GRACE_SECONDS:
+                import faulthandler
+
+                sys.stderr.write(f"\nfuzz: input {self.current} hangs in native code; ending the run\n")
+                faulthandler.dump_traceback(all_threads=True)
+                os._exit(70)
+
+
+@contextlib.contextmanager
+def watchdog() -> Iterator[_Watchdog]:
+    def expired(signum: int, frame: object) -> None:
+        raise InputTimeout
+
+    previous = signal.signal(signal.SIGUSR1, expired)
+    dog = _Watchdog()
+    dog.thread.start()
+    try:
+        yield dog
+    finally:
+        dog.stopped = True
+        dog.deadline = None
+        dog.thread.join()
+        signal.signal(signal.SIGUSR1, previous)
+
+
+def _memory_error_in(exc: BaseException) -> BaseException | None:
+    """The MemoryError among ``exc``'s causes and contexts, if any."""
+    seen: set[int] = set()
+    todo: list[BaseException | None] = [exc]
+    while todo:
+        e = todo.pop()
+        if e is None or id(e) in seen:
+            continue
+        seen.add(id(e))
+        if isinstance(e, MemoryError):
+            return e
+        todo += [e.__cause__, e.__context__]
+    return None
+
+
+def _peak_rss() -> int:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
+
+
+def run_inline(path: Path, dog: _Watchdog | None) -> Outcome:
+    """Run the loader on ``path`` in this process, with the watchdog armed (if given)."""
+    start, rss = time.monotonic(), _peak_rss()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                if dog is not None:
+                    dog.current = str(path)
+                    dog.deadline = start + SECONDS
+                load(path)
+            finally:
+                if dog is not None:
+                    dog.deadline = None
+        outcome = Outcome("ok")
+    except DexmanipError as exc:
+        cause = _memory_error_in(exc)
+        if cause is None:
+            outcome = Outcome("error")
+        else:  # the budget was hit (RLIMIT_AS in a child), however the loader reported it
+            outcome = Outcome("memory", "MemoryError", f"memory@{signature(cause).split('@', 1)[1]}", _last_line(exc))
+    except InputTimeout as exc:
+        outcome = Outcome("timeout", "InputTimeout", "timeout", f"more than {SECONDS:g} s", 0.0)
+        outcome.signature = f"timeout@{signature(exc).split('@', 1)[1]}"
+    except Exception as exc:  # the thing under test: anything that is not a DexmanipError escapes
+        outcome = Outcome("exception", type(exc).__name__, signature(exc), _last_line(exc))
+    outcome.seconds = time.monotonic() - start
+    grown = _peak_rss() - rss
+    if outcome.kind in ("ok", "error") and outcome.seconds > SECONDS:
+        outcome = Outcome("timeout", "", "timeout@uninterruptible", f"took {outcome.seconds:.1f} s", outcome.seconds)
+    if outcome.kind in ("ok", "error") and grown > MEMORY_BYTES:
+        outcome = Outcome("memory", "", "memory", f"peak memory grew by {grown / 2**20:.0f} MiB", outcome.seconds)
+    return outcome
+
+
+def _address_space() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[0]) * resource.getpagesize()
+
+
+def run_forked(path: Path) -> Outcome:
+    """Run the loader on ``path`` in a forked child limited to :data:`MEMORY_BYTES` more address space."""
+    r, w = os.pipe()
+    start = time.monotonic()
+    pid = os.fork()
+    if pid == 0:  # child: never returns
+        os.close(r)
+        try:
+            limit = _address_space() + MEMORY_BYTES
+            resource.setrlimit(resource.RLIMIT_AS, (limit, resource.getrlimit(resource.RLIMIT_AS)[1]))
+            outcome = run_inline(path, None)
+            if outcome.type == "MemoryError" and outcome.kind == "exception":
+                outcome.kind, outcome.signature = "memory", f"memory@{outcome.signature.split('@', 1)[1]}"
+            data = json.dumps(asdict(outcome)).encode()
+        except BaseException as exc:
+            data = json.dumps(asdict(Outcome("crash", type(exc).__name__, "crash@child", _last_line(exc)))).encode()
+        os.write(w, data[:60000])
+        os._exit(0)
+    os.close(w)
+    try:
+        ready, _, _ = select.select([r], [], [], SECONDS)
+        if not ready:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            return Outcome("timeout", "", "timeout@child", f"more than {SECONDS:g} s", time.monotonic() - start)
+        chunks = []
+        while chunk := os.read(r, 65536):
+            chunks.append(chunk)
+        _, status = os.waitpid(pid, 0)
+    finally:
+        os.close(r)
+    if os.WIFSIGNALED(status) or not chunks:
+        sig = os.WTERMSIG(status) if os.WIFSIGNALED(status) else 0
+        name = signal.Signals(sig).name if sig else f"exit {os.WEXITSTATUS(status)}"
+        return Outcome("crash", name, f"crash@{name}", f"child died: {name}", time.monotonic() - start)
+    return Outcome(**json.loads(b"".join(chunks)))
+
+
+# ---------------------------------------------------------------------------- the campaign
+@dataclass
+class Record:
+    """One input of a run and how it ended."""
+
+    index: int
+    seed_file: str
+    mutations: list[str]
+    outcome: Outcome
+    saved: str = ""
+
+
+def run_campaign(n: int, seed_value: int, folder: Path, *, fork: bool = FORK) -> list[Record]:
+    """Run inputs 0..n-1; the files of escaping inputs are kept in ``folder/escapes``."""
+    all_seeds = seeds()
+    # inputs sit in work/in, next to work/hands -> models/hands, so that a grasp's "../hands/..." resolves
+    (folder / "work").mkdir(parents=True, exist_ok=True)
+    with contextlib.suppress(FileExistsError):
+        (folder / "work" / "hands").symlink_to(MODELS / "hands", target_is_directory=True)
+    work = folder / "work" / "in"
+    escapes = folder / "escapes"
+    escapes.mkdir(parents=True, exist_ok=True)
+    records = []
+    with contextlib.ExitStack() as stack:
+        dog = None if fork else stack.enter_context(watchdog())
+        for i in range(n):
+            base, data, names = make_input(seed_value, i, all_seeds)
+            shutil.rmtree(work, ignore_errors=True)
+            work.mkdir()
+            path = work / base.name
+            path.write_bytes(data)
+            outcome = run_forked(path) if fork else run_inline(path, dog)
+            rec = Record(i, base.name, names, outcome)
+            if outcome.escaped:
+                kept = escapes / f"{i:05d}_{base.name}"
+                kept.write_bytes(data)
+                rec.saved = str(kept)
+            records.append(rec)
+    return records
+
+
+def summary(records: list[Record], seed_value: int) -> str:
+    counts = Counter(r.outcome.kind for r in records)
+    by_seed = Counter((r.seed_file, r.outcome.kind) for r in records)
+    lines = [f"fuzz: {len(records)} inputs, seed {seed_value}: " + ", ".join(f"{k} {v}" for k, v in counts.items())]
+    for name in sorted({r.seed_file for r in records}):
+        parts = ", ".join(f"{k} {v}" for (s, k), v in sorted(by_seed.items()) if s == name)
+        lines.append(f"  {name}: {parts}")
+    for r in records:
+        if r.outcome.escaped:
+            known = " (known)" if r.outcome.signature in KNOWN_ESCAPES else ""
+            lines.append(
+                f"  ESCAPE{known} #{r.index} {r.seed_file} [{'+'.join(r.mutations)}] "
+                f"{r.outcome.signature}: {r.outcome.last_line} -> {r.saved}"
+            )
+    return "\n".join(lines)
+
+
+def test_fuzz_loaders(tmp_path):
+    start = time.monotonic()
+    records = run_campaign(N, SEED, tmp_path)
+    text = summary(records, SEED) + f"\n  ({time.monotonic() - start:.1f} s)"
+    print(text)
+    if REPORT:
+        Path(REPORT).write_text(
+            json.dumps({"seed": SEED, "n": N, "fork": FORK, "records": [asdict(r) for r in records]}, indent=1)
+        )
+    counts = Counter(r.outcome.kind for r in records)
+    assert len(records) == N
+    # the mutations reach both ends: some inputs still load, most are refused with a DexmanipError
+    assert counts["ok"] > 0.02 * N and counts["error"] > 0.3 * N, text
+    new = [r for r in records if r.outcome.escaped and r.outcome.signature not in KNOWN_ESCAPES]
+    assert not new, "new escapes (save a reproducer under tests/data/fuzz_regressions/):\n" + text
+
+
+# ---------------------------------------------------------------------------- mutations and regressions
+def test_inputs_are_reproducible_and_mutated():
+    all_seeds = seeds()
+    a = [make_input(SEED, i, all_seeds)[1] for i in range(50)]
+    b = [make_input(SEED, i, all_seeds)[1] for i in range(50)]
+    assert a == b
+    assert all(data != all_seeds[i % len(all_seeds)].data for i, data in enumerate(a[:20]) if data)
+    assert len({make_input(SEED + 1, i, all_seeds)[1] for i in range(50)} ^ set(a)) > 50
+
+
+def test_every_mutation_changes_its_input():
+    rng = np.random.default_rng(0)
+    data = (MODELS / "three_finger_hand.xml").read_bytes()
+    for fn, _ in MUTATIONS:
+        assert any(fn(rng, data) != data for _ in range(5)), fn.__name__
+
+
+def test_watchdog_interrupts_a_slow_input():
+    before = signal.getsignal(signal.SIGUSR1)
+    start = time.monotonic()
+    with watchdog() as dog:
+        dog.deadline = time.monotonic() + 0.2
+        with pytest.raises(InputTimeout):
+            time.sleep(5)
+        dog.deadline = None
+    assert time.monotonic() - start < 2.0
+    assert signal.getsignal(signal.SIGUSR1) is before
+
+
+def test_watchdog_ends_a_run_stuck_in_native_code():
+    """SIGUSR1 blocked stands for native code that never returns to the interpreter: exit 70, tracebacks."""
+    import subprocess
+
+    code = (
+        "import signal, sys, time; sys.path.insert(0, sys.argv[1]); import test_fuzz as t\n"
+        "t.GRACE_SECONDS = 0.5\n"
+        "signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGUSR1})\n"
+        "with t.watchdog() as dog:\n"
+        "    dog.current = 'stuck.urdf'; dog.deadline = time.monotonic() + 0.2\n"
+        "    time.sleep(30)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(Path(__file__).parent)], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 70
+    assert "input stuck.urdf hangs in native code" in out.stderr
+    assert "most recent call first" in out.stderr  # faulthandler's dump of the stuck thread
+
+
+def _regressions() -> list[Path]:
+    if not REGRESSIONS.is_dir():
+        return []
+    return sorted(p for p in REGRESSIONS.iterdir() if p.is_file() and p.suffix in {".yaml", ".urdf", ".xml", ".xacro"})
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        p if p.name in FIXED else pytest.param(p, marks=pytest.mark.xfail(strict=False, reason="a known escape"))
+        for p in _regressions()
+    ],
+    ids=lambda p: p.name,
+)
+def test_fuzz_regression(path: Path, tmp_path: Path) -> None:
+    target = tmp_path / path.name  # the loader picks by suffix (.yaml, .urdf, .xml, .urdf.xacro)
+    shutil.copyfile(path, target)
+    outcome = run_forked(target)  # in a child: a reproducer may hang, crash or exhaust memory
+    assert not outcome.escaped, f"{outcome.signature}: {outcome.last_line}"
+
+
+def test_known_escapes_have_reproducers():
+    files = {p.name for p in _regressions()}
+    assert set(KNOWN_ESCAPES.values()) <= files
+    assert all(sig.count("@") == 1 for sig in KNOWN_ESCAPES)
