@@ -172,6 +172,135 @@ def segment_depths(hand: dexmanip.Hand, q: np.ndarray, centre: np.ndarray, radiu
     return worst
 
 
+# ---------------------------------------------------------------------- collision geometry in closed form
+# The built-in hand's collision shapes (models/three_finger_hand.urdf.xacro, header): each link a solid cylinder of
+# LINK_RADIUS on its centre line (link 3's stops PAD_LENGTH short of the tip), a ball of JOINT_BALL at joints 2
+# and 3, and the pad: a ball of PAD_RADIUS whose centre is PAD_RADIUS behind the tip along
+# u = (l2 + l3, 0, l1) / |.| (tip frame), so that its surface passes through the tip.
+LINK_RADIUS = 0.0025
+JOINT_BALL = 0.0034
+PAD_RADIUS = 0.0025
+PAD_LENGTH = 0.004
+
+
+def point_segment(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    d = b - a
+    t = float(np.clip((c - a) @ d / (d @ d), 0.0, 1.0))
+    return float(np.linalg.norm(a + t * d - c))
+
+
+def segment_segment(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> float:
+    """Distance between segments p1q1 and p2q2 (Ericson, Real-Time Collision Detection, 5.1.9)."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
+    c, b = d1 @ r, d1 @ d2
+    denom = a * e - b * b
+    s = float(np.clip((b * f - c * e) / denom, 0.0, 1.0)) if denom > 1e-20 else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t, s = 0.0, float(np.clip(-c / a, 0.0, 1.0))
+    elif t > 1.0:
+        t, s = 1.0, float(np.clip((b - c) / a, 0.0, 1.0))
+    return float(np.linalg.norm(p1 + s * d1 - (p2 + t * d2)))
+
+
+def cylinder_sdf(c: np.ndarray, a: np.ndarray, b: np.ndarray, radius: float) -> float:
+    """Signed distance of point c to the solid cylinder of axis a -> b and the given radius."""
+    axis = (b - a) / np.linalg.norm(b - a)
+    half = np.linalg.norm(b - a) / 2
+    v = c - (a + b) / 2
+    along = float(v @ axis)
+    radial = float(np.linalg.norm(v - along * axis))
+    dx, dz = radial - radius, abs(along) - half
+    return float(np.hypot(max(dx, 0.0), max(dz, 0.0)) + min(max(dx, dz), 0.0))
+
+
+def shaft_axis(data: pin.Data, model: pin.Model, finger: str) -> tuple[np.ndarray, np.ndarray]:
+    """Link 3's collision cylinder axis: from joint 3 towards the tip, l3 - 4 mm long (raw Pinocchio FK)."""
+    a = data.oMi[model.getJointId(f"{finger}_joint3")].translation
+    tip = data.oMf[model.getFrameId(f"{finger}_tip")].translation
+    return a, a + (L3 - PAD_LENGTH) * (tip - a) / np.linalg.norm(tip - a)
+
+
+def three_finger_shapes(hand: dexmanip.Hand, q: np.ndarray, fingers=("f1", "f2", "f3")) -> dict[str, tuple]:
+    """The built-in hand's finger collision shapes at q, from the xacro header and raw Pinocchio FK.
+
+    Pinocchio's names (``<link>_<k>``) -> ``("ball", centre, radius)`` or ``("cylinder", a, b, radius)``, a -> b
+    the axis. The link lengths are read off the kinematics, so a hand built with other l1, l2, l3 works.
+    """
+    model = hand.model
+    data = fk(model, q)
+    out: dict[str, tuple] = {}
+    for f in fingers:
+        j1, j2, j3 = (data.oMi[model.getJointId(f"{f}_joint{k}")].translation for k in (1, 2, 3))
+        tip = data.oMf[model.getFrameId(f"{f}_tip")]
+        l1, l2, l3 = np.linalg.norm(j2 - j1), np.linalg.norm(j3 - j2), np.linalg.norm(tip.translation - j3)
+        u = tip.rotation @ np.array([l2 + l3, 0.0, l1]) / np.hypot(l2 + l3, l1)
+        shaft_end = j3 + (l3 - min(PAD_LENGTH, l3 / 2)) * (tip.translation - j3) / l3
+        out[f"{f}_link1_0"] = ("cylinder", j1, j2, LINK_RADIUS)
+        out[f"{f}_link2_0"] = ("cylinder", j2, j3, LINK_RADIUS)
+        out[f"{f}_link2_1"] = ("ball", j2, JOINT_BALL)
+        out[f"{f}_link3_0"] = ("cylinder", j3, shaft_end, LINK_RADIUS)
+        out[f"{f}_link3_1"] = ("ball", j3, JOINT_BALL)
+        out[f"{f}_tip_0"] = ("ball", tip.translation - PAD_RADIUS * u, PAD_RADIUS)
+    return out
+
+
+def shape_sdf(shape: tuple, p: np.ndarray) -> float:
+    """Signed distance of point p to a shape of :func:`three_finger_shapes` (exact)."""
+    if shape[0] == "ball":
+        return float(np.linalg.norm(np.asarray(p) - shape[1])) - shape[2]
+    return cylinder_sdf(np.asarray(p), shape[1], shape[2], shape[3])
+
+
+def sphere_shape_distance(shape: tuple, centre: np.ndarray, radius: float) -> float:
+    """Signed distance between a convex shape and a sphere: the shape's signed distance at the centre minus R."""
+    return shape_sdf(shape, centre) - radius
+
+
+def shape_shape_bounds(s: tuple, t: tuple) -> tuple[float, float]:
+    """(lower, upper) bounds of the signed distance between two shapes of :func:`three_finger_shapes`.
+
+    Exact (lower == upper) when one of them is a ball. Two cylinders of radii r, r' lie inside the capsules on
+    their axes and contain the capsules on their axes shortened by the radius at each end; the signed distance
+    only grows as the shapes shrink, so it lies between those capsules' distances |segment - segment| - r - r'.
+    """
+    if s[0] == "cylinder" and t[0] == "ball":
+        s, t = t, s
+    if s[0] == "ball":
+        d = shape_sdf(t, s[1]) - s[2]
+        return d, d
+    (_, a, b, r), (_, c, d, rr) = s, t
+
+    def shrunk(p0, p1, radius):
+        u = (p1 - p0) / np.linalg.norm(p1 - p0)
+        return p0 + radius * u, p1 - radius * u
+
+    lower = segment_segment(a, b, c, d) - r - rr
+    upper = segment_segment(*shrunk(a, b, r), *shrunk(c, d, rr)) - r - rr
+    return lower, upper
+
+
+def box_sphere_depths(hand: dexmanip.Hand, q: np.ndarray, centre: np.ndarray, radius: float) -> dict[str, float]:
+    """How deep [m] a sphere reaches into each box of the hand's collision model (< 0: apart), in closed form.
+
+    In the box's frame (raw Pinocchio FK and the model's placements) the box's point nearest the sphere's centre
+    p is clamp(p, -half, half), so the sphere is R - |p - clamp(p)| deep when p is outside the box.
+    """
+    import coal
+
+    data = fk(hand.model, q)
+    out = {}
+    for g in hand.collision_model.geometryObjects:
+        if not isinstance(g.geometry, coal.Box):
+            continue
+        p = (data.oMi[g.parentJoint] * g.placement).actInv(np.asarray(centre, dtype=float))
+        half = np.asarray(g.geometry.halfSide)
+        assert np.any(np.abs(p) > half), f"the sphere's centre is inside box {g.name}"
+        out[g.name] = radius - float(np.linalg.norm(p - np.clip(p, -half, half)))
+    return out
+
+
 # ---------------------------------------------------------------------- grasps
 def s1_grasp(**overrides) -> dexmanip.Grasp:
     return dexmanip.load_grasp(S1_FILE, **overrides)

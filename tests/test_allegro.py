@@ -9,12 +9,13 @@ along p. The tests check that against Pinocchio directly, by finite differences 
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import ALLEGRO_FILE, ALLEGRO_TIPS, fk
+from conftest import ALLEGRO_FILE, ALLEGRO_TIPS, box_sphere_depths, fk
 
 from dexmanip import Hand, analyze, load_grasp, load_hand, place
 from dexmanip.collision import finger_clearances
@@ -63,16 +64,51 @@ def rotated_hand(hand: Hand, T: pin.SE3) -> Hand:
 
 
 # ---------------------------------------------------------------------- the shipped grasp
-def test_fingertips_reach_their_contacts(grasp):
+BALL, PAD = 0.035, 0.012  # the ball's radius and the fingertip spheres' (example-robot-data's collision spheres)
+
+
+def test_fingertip_spheres_touch_the_ball_at_the_contacts(grasp):
+    """The tip frames are the fingertip spheres' centres: each is BALL + PAD from the ball's centre, and the contact
+    is where the two spheres touch, BALL along that line; its offset is that point in the tip frame."""
     model = load_hand("allegro_right").model
     data = fk(model, grasp.q)
+    c = grasp.obj.position
+    assert grasp.obj.radius == BALL
     for s in grasp.contact_states:
-        tip = data.oMf[model.getFrameId(s.contact.link)].translation
-        assert np.linalg.norm(tip - grasp.obj.to_world(s.contact.p_object)) < 1e-6
-        assert s.ik_residual < 1e-6
-        assert abs(np.linalg.norm(s.p_world - grasp.obj.position) - 0.047) < 1e-9  # on the sphere
+        tip = data.oMf[model.getFrameId(s.contact.link)]
+        assert np.linalg.norm(tip.translation - c) == pytest.approx(BALL + PAD, abs=1e-9)
+        touch = c + BALL * (tip.translation - c) / np.linalg.norm(tip.translation - c)
+        np.testing.assert_allclose(grasp.obj.to_world(s.contact.p_object), touch, atol=1e-9)
+        np.testing.assert_allclose(s.contact.offset, tip.actInv(touch), atol=1e-9)
+        np.testing.assert_allclose(s.p_world, touch, atol=1e-9)
+        assert s.link_offset < 1e-9 and s.ik_residual is None  # joints given; the offset point is on its contact
+        assert abs(np.linalg.norm(s.p_world - c) - BALL) < 1e-9  # on the ball
     lo, hi = grasp.hand.lower_limits, grasp.hand.upper_limits
     assert np.all(grasp.q >= lo) and np.all(grasp.q <= hi)
+    # IK of the offsets from ik_start reaches the same contacts (the redundant fingers may settle elsewhere)
+    by_ik = place(dataclasses.replace(grasp.grasp, q=None))
+    assert all(s.ik_residual < 1e-9 for s in by_ik.contact_states)
+    d = fk(model, by_ik.q)
+    for s in by_ik.contact_states:
+        p = d.oMf[model.getFrameId(s.contact.link)].act(s.contact.offset)
+        np.testing.assert_allclose(p, grasp.obj.to_world(s.contact.p_object), atol=1e-9)
+    assert np.abs(by_ik.q - grasp.q).max() < 1e-2
+
+
+def test_the_distal_box_of_the_index_enters_the_ball(grasp):
+    """example-robot-data's link_3.0 box (27.5 mm wide) is wider than the 24 mm fingertip sphere on top of it:
+    the closed form of a ball against a box (conftest.box_sphere_depths) says how deep."""
+    depth = box_sphere_depths(grasp.hand, grasp.q, grasp.obj.position, grasp.obj.radius)
+    assert len(depth) == 17  # every link but the fingertips, the palm's box included (no finger's: not checked)
+    deepest = max(depth, key=depth.get)
+    assert deepest == "link_3.0_0" and depth[deepest] == pytest.approx(1.770e-3, abs=5e-7)
+    assert sorted(n for n, d in depth.items() if d > 1e-5) == ["link_3.0_0"]
+    assert grasp.collisions.depth == pytest.approx(depth[deepest], abs=1e-9)
+    assert grasp.warnings == (
+        f"finger 'index': link link_3.0 is {depth[deepest] * 1e3:.3f} mm inside the object (geometry link_3.0_0)",
+    )
+    # the fingertip spheres touch the ball at the contacts (previous test): they are the pads, not checked
+    assert grasp.collisions.excused == ("link_3.0_tip_0", "link_15.0_tip_0", "link_7.0_tip_0", "link_11.0_tip_0")
 
 
 def test_no_finger_link_enters_the_sphere(grasp):
@@ -159,10 +195,13 @@ def test_rotation_of_the_whole_scene(grasp, analysis):
         )
     same_q = analyze(Grasp(hand=hand_rot, obj=obj_rot, contacts=grasp.contacts, q=q))
     by_ik = analyze(Grasp(hand=hand_rot, obj=obj_rot, contacts=grasp.contacts, ik_start=grasp.grasp.ik_start))
-    np.testing.assert_allclose(by_ik.q, q, atol=1e-6)  # IK is equivariant: same joints
-    for rot in (same_q, by_ik):
+    # IK is equivariant: the same joints as IK in the unrotated scene (the file's joints are one of the redundant
+    # fingers' solutions, not necessarily the one IK settles on)
+    unrotated = place(Grasp(hand=grasp.hand, obj=obj, contacts=grasp.contacts, ik_start=grasp.grasp.ik_start))
+    np.testing.assert_allclose(by_ik.q, unrotated.q, atol=1e-6)
+    for rot, ref in ((same_q, analysis), (by_ik, analyze(unrotated))):
         for kind in ("velocity", "force"):
-            a, b = analysis.summary(kind), rot.summary(kind)
+            a, b = ref.summary(kind), rot.summary(kind)
             assert b.extrema.max == pytest.approx(a.extrema.max, rel=1e-8)
             assert b.extrema.min == pytest.approx(a.extrema.min, rel=1e-8)
             assert b.ellipsoid.isotropy == pytest.approx(a.ellipsoid.isotropy, rel=1e-8)
@@ -185,4 +224,15 @@ def test_allegro_grasp_analyses_through_the_cli(tmp_path):
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)
     assert set(d["joints"]) == set(TIPS) and all(len(v) == 4 for v in d["joints"].values())
-    assert all(c["ik_residual"] < 1e-6 for c in d["contacts"])
+    assert all(c["ik_residual"] is None for c in d["contacts"])  # the file gives the joints
+    grasp = place(load_grasp(ALLEGRO))
+    assert d["q"] == pytest.approx(grasp.q.tolist(), abs=1e-12)
+    c = grasp.obj.position
+    model = grasp.hand.model
+    data = fk(model, grasp.q)
+    for entry in d["contacts"]:
+        tip = data.oMf[model.getFrameId(entry["link"])].translation
+        touch = c + 0.035 * (tip - c) / np.linalg.norm(tip - c)  # where the 12 mm fingertip sphere meets the ball
+        np.testing.assert_allclose(np.array(entry["position"]), touch, atol=1e-9)
+        assert abs(entry["surface_distance"]) < 1e-9
+    assert any(w.startswith("finger 'index': link link_3.0 is 1.770 mm inside the object") for w in d["warnings"])

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import (
+    BASE_RADIUS,
     BASE_YAW,
     H_CENTRE,
+    JOINT_BALL,
     R_OBJECT,
     S1_CONTACTS_OBJECT,
     S1_JOINTS,
@@ -195,7 +198,23 @@ def test_scaling_link_lengths(s, s1):
     obj = GraspedObject.sphere(R_OBJECT * s, [0, 0, H_CENTRE * s])
     contacts = [Contact(f"c{i + 1}", f"f{i + 1}_tip", S1_CONTACTS_OBJECT[i] * s) for i in range(3)]
     res = analyze(Grasp(hand, obj, contacts, q=hand.q_from_fingers(S1_JOINTS)))
-    assert not res.grasp.warnings
+    # The collision radii do not scale with the links (models/three_finger_hand.urdf.xacro): at half size the
+    # neighbouring joint-2 balls, 2 rho s sin60 apart, overlap by 2 (3.4 mm) - 2 rho s sin60; at double size
+    # nothing collides. The fingers stay out of the sphere either way.
+    overlap = 2 * JOINT_BALL - 2 * BASE_RADIUS * s * np.sin(np.pi / 3)
+    data = fk(hand.model, res.q)
+    expected = []
+    for a, b in itertools.combinations(("f1", "f2", "f3"), 2):
+        pa, pb = (data.oMi[hand.model.getJointId(f"{f}_joint2")].translation for f in (a, b))
+        assert np.linalg.norm(pa - pb) == pytest.approx(2 * JOINT_BALL - overlap, abs=1e-15)
+        if overlap > 0:
+            expected.append(
+                f"fingers {a!r} and {b!r}: links {a}_link2 and {b}_link2 overlap by {overlap * 1e3:.3f} mm "
+                f"(geometry {a}_link2_1 and {b}_link2_1)"
+            )
+    assert list(res.grasp.warnings) == expected and len(expected) == (3 if s < 1 else 0)
+    assert not res.grasp.collisions.penetrates(0.0)
+    assert res.grasp.collisions.overlap == pytest.approx(max(overlap, 0.0), abs=1e-15)
     assert res.velocity.extrema.max == pytest.approx(s**2 * s1.velocity.extrema.max, rel=1e-10)
     assert res.velocity.extrema.min == pytest.approx(s**2 * s1.velocity.extrema.min, rel=1e-10)
     assert res.force.extrema.max == pytest.approx(s**-2 * s1.force.extrema.max, rel=1e-10)

@@ -31,17 +31,21 @@ def test_the_scripted_comparison_of_contact_sets_in_a_few_lines():
 
 
 def test_compare_takes_a_file_a_list_of_files_or_grasps():
-    from_file = dm.compare(S1_VS_S2_FILE)  # the file's direction (vertical) and 1 mm tolerance
-    from_files = dm.compare([S1_FILE, S2_FILE], task_direction=Z, penetration_tolerance=1e-3)
+    from_file = dm.compare(S1_VS_S2_FILE)  # the file's direction (vertical) and 3.1 mm tolerance
+    tol = 3.1e-3  # S2's link-3 cylinders are 3.034 mm inside the sphere
+    from_files = dm.compare([S1_FILE, S2_FILE], task_direction=Z, penetration_tolerance=tol)
     from_objects = dm.compare(
-        [dm.load_grasp(S2_FILE), dm.place(dm.load_grasp(S1_FILE))], task_direction=Z, penetration_tolerance=1e-3
+        [dm.load_grasp(S2_FILE), dm.place(dm.load_grasp(S1_FILE))], task_direction=Z, penetration_tolerance=tol
     )
-    mixed = dm.compare([S2_FILE, dm.load_grasp(S1_FILE)], task_direction=Z, penetration_tolerance=1e-3, name="mixed")
+    mixed = dm.compare([S2_FILE, dm.load_grasp(S1_FILE)], task_direction=Z, penetration_tolerance=tol, name="mixed")
     for result in (from_files, from_objects, mixed):
         assert [r.name for r in result.rows] == [r.name for r in from_file.rows] == ["paper_s1", "paper_s2"]
         for a, b in zip(result.rows, from_file.rows, strict=True):
             assert a.status == b.status == "ok"
             assert a.task_value == pytest.approx(b.task_value, rel=1e-12)
+            assert a.penetration == pytest.approx(b.penetration, abs=1e-12)
+    assert from_file.penetration_tolerance == tol and from_file.row("paper_s2").penetration < tol
+    assert dm.compare(S1_VS_S2_FILE, penetration_tolerance=3.0e-3).row("paper_s2").status == "colliding"
     assert from_file.name == "paper_s1_vs_s2" and mixed.name == "mixed" and from_files.name == "comparison"
 
 

@@ -6,6 +6,7 @@ import csv
 import io
 import json
 
+import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
@@ -161,9 +162,25 @@ def test_reproduce_writes_json(runner, tmp_path):
     assert "| S1 | max M_Cv [m^2] | 4.2440e-04 | 2.0080e-04 |" in res.output
     d = json.loads(out.read_text())
     assert d["numbers"]["S1_Mv_max"] == pytest.approx(2.0080e-4, rel=1e-4)
+    # a file named with -o is the user's: not overwritten without --force
     res = runner.invoke(cli, ["reproduce", "-o", str(out), "--format", "json"])
+    assert res.exit_code == 2 and "the file exists; pass --force" in res.output
+    assert json.loads(out.read_text()) == d
+    res = runner.invoke(cli, ["reproduce", "-o", str(out), "--format", "json", "--force"])
     assert res.exit_code == 0, res.output
-    assert json.loads(res.stdout)["numbers"] == d["numbers"]
+    assert json.loads(res.stdout)["numbers"] == d["numbers"] == json.loads(out.read_text())["numbers"]
+
+
+def test_reproduce_writes_its_own_json_under_out_by_default(runner, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # out/ is relative to the working directory
+    for _ in range(2):  # its own file: rewritten freely
+        res = runner.invoke(cli, ["reproduce", "--format", "json"])
+        assert res.exit_code == 0, res.output
+        assert "JSON written to out/reproduction.json" in res.stderr
+    written = tmp_path / "out" / "reproduction.json"
+    assert json.loads(written.read_text()) == json.loads(res.stdout)
+    assert json.loads(res.stdout)["numbers"]["S1_Mv_max"] == pytest.approx(2.0080e-4, rel=1e-4)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["out", "reproduction.json"]
 
 
 def test_compare_writes_csv(runner, tmp_path):
@@ -172,10 +189,23 @@ def test_compare_writes_csv(runner, tmp_path):
         cli, ["compare", str(S1_VS_S2_FILE), "--task-direction", "1", "0", "0", "--format", "csv", "-o", str(out)]
     )
     assert res.exit_code == 0, res.output
-    rows = list(csv.DictReader(out.open()))
+    rows = list(csv.DictReader(io.StringIO(out.read_text())))
     assert [r["name"] for r in rows] == ["paper_s2", "paper_s1"]
     assert float(rows[0]["task_value"]) > float(rows[1]["task_value"])
     assert [r["rank"] for r in rows] == ["1", "2"]
+    # grasp quality (friction 0.5): S2's contacts sit 30 deg above the equator, so every inward normal points
+    # 30 deg down, steeper than the cones' half-angle atan(0.5) = 26.6 deg: no force pushes the ball up
+    s2 = load_grasp(S2_FILE)
+    elevations = [np.arcsin(c.p_object[2] / s2.obj.radius) for c in s2.contacts]
+    assert elevations == pytest.approx([np.pi / 6] * 3, abs=1e-12) and min(elevations) > np.arctan(0.5)
+    assert [r["force_closure"] for r in rows] == ["false", "true"]
+    assert float(rows[0]["epsilon"]) < 0 < float(rows[1]["epsilon"])
+    for r in rows:
+        q = analyze(load_grasp(S2_FILE if r["name"] == "paper_s2" else S1_FILE)).quality
+        assert float(r["epsilon"]) == pytest.approx(q.epsilon, rel=1e-12)
+    table = runner.invoke(cli, ["compare", str(S1_VS_S2_FILE), "--task-direction", "1", "0", "0"]).output
+    header = next(line for line in table.splitlines() if line.startswith("rank"))
+    assert "closure, epsilon" in header and "no, -0.0762" in table and "yes, 0.269" in table
 
 
 def test_compare_table_and_error(runner, tmp_path):

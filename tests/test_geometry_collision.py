@@ -22,16 +22,27 @@ import pytest
 from conftest import (
     BASE_RADIUS,
     H_CENTRE,
+    JOINT_BALL,
     L1,
     L2,
     L3,
+    LINK_RADIUS,
     MODELS,
+    PAD_LENGTH,
+    PAD_RADIUS,
     R_OBJECT,
     S1_FILE,
     S1_JOINTS,
     S2_FILE,
+    cylinder_sdf,
     fk,
+    point_segment,
     segment_depths,
+    segment_segment,
+    shaft_axis,
+    shape_shape_bounds,
+    sphere_shape_distance,
+    three_finger_shapes,
     wrapped_three_finger_urdf,
 )
 
@@ -40,6 +51,7 @@ from dexmanip.collision import finger_clearances
 from dexmanip.errors import ConfigurationError, FingerNotFound
 from dexmanip.geometry_collision import (
     GEOMETRY_TOLERANCE,
+    GJK_TOLERANCE,
     CollisionChecker,
     checker_for,
     collision_report,
@@ -49,49 +61,13 @@ from dexmanip.hand import Hand
 from dexmanip.hand.pads import pad_point
 from dexmanip.objects import GraspedObject
 
-LINK_RADIUS = 0.0025
-JOINT_BALL = 0.0034
-PAD_RADIUS = 0.0025
-PAD_LENGTH = 0.004
 XML = MODELS / "three_finger_hand.xml"
 ALLEGRO_MJCF = (
     Path(__file__).resolve().parents[2] / "shared" / "hands" / "menagerie" / "wonik_allegro" / "right_hand.xml"
 )
 
 
-# ---------------------------------------------------------------------- independent geometry
-def point_segment(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    d = b - a
-    t = float(np.clip((c - a) @ d / (d @ d), 0.0, 1.0))
-    return float(np.linalg.norm(a + t * d - c))
-
-
-def segment_segment(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> float:
-    """Distance between segments p1q1 and p2q2 (Ericson, Real-Time Collision Detection, 5.1.9)."""
-    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
-    c, b = d1 @ r, d1 @ d2
-    denom = a * e - b * b
-    s = float(np.clip((b * f - c * e) / denom, 0.0, 1.0)) if denom > 1e-20 else 0.0
-    t = (b * s + f) / e
-    if t < 0.0:
-        t, s = 0.0, float(np.clip(-c / a, 0.0, 1.0))
-    elif t > 1.0:
-        t, s = 1.0, float(np.clip((b - c) / a, 0.0, 1.0))
-    return float(np.linalg.norm(p1 + s * d1 - (p2 + t * d2)))
-
-
-def cylinder_sdf(c: np.ndarray, a: np.ndarray, b: np.ndarray, radius: float) -> float:
-    """Signed distance of point c to the solid cylinder of axis a -> b and the given radius."""
-    axis = (b - a) / np.linalg.norm(b - a)
-    half = np.linalg.norm(b - a) / 2
-    v = c - (a + b) / 2
-    along = float(v @ axis)
-    radial = float(np.linalg.norm(v - along * axis))
-    dx, dz = radial - radius, abs(along) - half
-    return math.hypot(max(dx, 0.0), max(dz, 0.0)) + min(max(dx, dz), 0.0)
-
-
+# ---------------------------------------------------------------------- helpers
 def s1_hand_and_conf(hand: Hand | None = None):
     hand = hand or dexmanip.load_hand("three_finger")
     return hand, hand.configuration(hand.q_from_fingers(S1_JOINTS))
@@ -107,13 +83,6 @@ def tips(hand: Hand) -> list[str]:
 
 def by_name(report) -> dict[tuple[str, str], float]:
     return {(d.a, d.b): d.distance for d in (*report.finger_object, *report.finger_finger)}
-
-
-def shaft_axis(data: pin.Data, model: pin.Model, finger: str) -> tuple[np.ndarray, np.ndarray]:
-    """Link 3's collision cylinder axis: from joint 3 towards the tip, l3 - 4 mm long (raw Pinocchio FK)."""
-    a = data.oMi[model.getJointId(f"{finger}_joint3")].translation
-    tip = data.oMf[model.getFrameId(f"{finger}_tip")].translation
-    return a, a + (L3 - PAD_LENGTH) * (tip - a) / np.linalg.norm(tip - a)
 
 
 # ---------------------------------------------------------------------- a toy hand with capsules
@@ -303,14 +272,70 @@ def test_finger_membership_palm_and_wrist_belong_to_no_finger(tmp_path):
         )
     )
     assert wmembers["palm_0"] is None and wmembers["f2_link3_0"] == "f2"
-    # at the wrist's zero the wrapped hand measures what the built-in one does
+    # at the wrist's zero the wrapped hand measures what the built-in one does: to 1e-12 where a ball is in the
+    # pair (closed forms), to GJK's tolerance for two cylinders (coal warm-starts GJK from the checker's previous
+    # call, so the last digits depend on what the cached checker measured before)
     q = wrist.q_from_fingers({f"{f}_joint{k + 1}": v for f, js in S1_JOINTS.items() for k, v in enumerate(js)})
     a = collision_report(wrist.configuration(q), s1_sphere(), contact_links=tips(wrist))
     _, conf = s1_hand_and_conf()
     b = collision_report(conf, s1_sphere(), contact_links=tips(conf.hand))
     assert by_name(a).keys() == by_name(b).keys()
-    for k, v in by_name(b).items():
-        assert by_name(a)[k] == pytest.approx(v, abs=1e-12)
+    shapes = {g.name: g.geometry for g in wrist.collision_model.geometryObjects}
+    n_gjk = 0
+    for (x, y), v in by_name(b).items():
+        gjk = all(isinstance(shapes.get(n), coal.Cylinder) for n in (x, y))
+        n_gjk += gjk
+        assert by_name(a)[(x, y)] == pytest.approx(v, abs=2 * GJK_TOLERANCE if gjk else 1e-12)
+    assert 0 < n_gjk < len(by_name(b))
+
+
+def test_the_closed_forms_of_conftest_measure_what_coal_does(rng):
+    """conftest.three_finger_shapes, the independent geometry of other test modules, against coal near S1."""
+    hand, conf0 = s1_hand_and_conf()
+    obj = s1_sphere()
+    n_inside = 0
+    for _ in range(30):
+        q = np.clip(conf0.q + rng.normal(0.0, 0.4, conf0.q.shape), hand.lower_limits, hand.upper_limits)
+        shapes = three_finger_shapes(hand, q)
+        report = CollisionChecker(hand, obj).report(hand.configuration(q))
+        assert {d.a for d in report.finger_object} == set(shapes)
+        for d in report.finger_object:
+            expected = sphere_shape_distance(shapes[d.a], obj.position, R_OBJECT)
+            assert d.distance == pytest.approx(expected, abs=2 * GJK_TOLERANCE), d.a
+            n_inside += d.distance < 0
+        for d in report.finger_finger:
+            lower, upper = shape_shape_bounds(shapes[d.a], shapes[d.b])
+            assert lower - 2 * GJK_TOLERANCE <= d.distance <= upper + 2 * GJK_TOLERANCE, (d.a, d.b)
+    assert n_inside > 30
+
+
+def test_a_deep_overlap_of_two_cylinders_has_a_finite_depth():
+    """At this posture f2's post and f3's link 2 overlap by 2.07 to 2.25 mm (closed-form bounds).
+
+    coal 3.0.3 answers -1.797e308 (-DBL_MAX) with the checker's epa_tolerance of 1e-9 (GJK_TOLERANCE), and
+    -2.2468 mm with 1e-8 or looser: the report then says "overlap by inf mm" and a sweep's or a comparison's
+    penetration is 1.8e308 m. About 1 in 20 overlapping cylinder pairs at random postures.
+    """
+    hand = dexmanip.load_hand("three_finger")
+    q = np.array(
+        [
+            -0.69933593,
+            -0.37550463,
+            1.92950925,
+            -0.67248653,
+            -0.47484677,
+            -0.71619012,
+            -0.12085349,
+            -1.27771052,
+            0.22029197,
+        ]
+    )
+    report = CollisionChecker(hand, GraspedObject.sphere(0.02, [0.0, 0.0, 0.04])).report(hand.configuration(q))
+    (pair,) = [d for d in report.finger_finger if (d.a, d.b) == ("f2_link1_0", "f3_link2_0")]
+    shapes = three_finger_shapes(hand, q)
+    lower, upper = shape_shape_bounds(shapes["f2_link1_0"], shapes["f3_link2_0"])
+    assert -2.25e-3 < lower < upper < -2.0e-3
+    assert lower - 1e-9 <= pair.distance <= upper + 1e-9
 
 
 # ---------------------------------------------------------------------- the paper's grasps
@@ -421,7 +446,7 @@ def test_two_fingers_crossing_under_the_ball_overlap():
     # the axes' closest points are interior (10.6 mm along 30 mm links) and under the ball's bottom
     assert segment_segment(a0, a1, b0, b1) == pytest.approx(s, abs=1e-15)
     crossing = next(d for d in report.finger_finger if (d.a, d.b) == ("f1_link2_0", "f2_link2_0"))
-    assert crossing.distance == pytest.approx(s - 2 * LINK_RADIUS, abs=1e-9)
+    assert crossing.distance == pytest.approx(s - 2 * LINK_RADIUS, abs=2e-7)  # EPA_TOLERANCE 1e-7: penetration
     assert crossing.distance < -4e-3
     assert max(crossing.p_world_a[2], crossing.p_world_b[2]) < H_CENTRE - R_OBJECT
     assert report.overlaps() and report.min_finger_finger() == crossing

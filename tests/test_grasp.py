@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 import yaml
 from conftest import (
+    BASE_RADIUS,
     H_CENTRE,
+    JOINT_BALL,
+    LINK_RADIUS,
     R_OBJECT,
     S1_CONTACTS_OBJECT,
     S1_FILE,
@@ -16,9 +19,14 @@ from conftest import (
     S2_FILE,
     fd_frame_jacobian,
     fk,
+    point_segment,
     s1_grasp,
     segment_depths,
+    shaft_axis,
+    shape_shape_bounds,
     skew,
+    sphere_shape_distance,
+    three_finger_shapes,
 )
 
 import dexmanip
@@ -99,8 +107,22 @@ def test_place_s1_contact_states_against_their_definitions():
     np.testing.assert_array_equal(J[2], placed.contact_states[2].jacobian)
     assert placed.joints_by_finger() == {k: pytest.approx(v, abs=0) for k, v in S1_JOINTS.items()}
     assert placed.warnings == ()
-    assert [c.finger for c in placed.clearances] == ["f1", "f2", "f3"]
-    assert all(c.clearance > -1e-9 for c in placed.clearances)
+    # collisions: every finger shape against the sphere and the other fingers, the pads at the contacts excused
+    report = placed.collisions
+    assert report.method == "geometry" and report.excused == ("f1_tip_0", "f2_tip_0", "f3_tip_0")
+    shapes = three_finger_shapes(placed.hand, S1_Q)
+    assert sorted(d.a for d in report.finger_object) == sorted(n for n in shapes if not n.endswith("_tip_0"))
+    for d in report.finger_object:
+        assert d.distance == pytest.approx(sphere_shape_distance(shapes[d.a], centre, R_OBJECT), abs=2e-9)
+    for d in report.finger_finger:
+        lower, upper = shape_shape_bounds(shapes[d.a], shapes[d.b])
+        assert lower - 2e-9 <= d.distance <= upper + 2e-9
+    # the closest: link 3's cylinder 0.387 mm from the sphere; neighbouring joint-2 balls 0.162 mm apart
+    assert [(d.finger_a, d.a) for d in report.closest_per_finger()] == [(f, f"{f}_link3_0") for f in ("f1", "f2", "f3")]
+    assert report.min_finger_object().distance == pytest.approx(3.874e-4, abs=1e-7)
+    gap = 2 * BASE_RADIUS * np.sin(np.pi / 3) - 2 * JOINT_BALL
+    assert report.min_finger_finger().distance == pytest.approx(gap, abs=1e-15) and gap > 0
+    assert not report.collides(0.0)
 
 
 def test_grasp_place_is_place(three_finger):
@@ -156,11 +178,24 @@ def test_s2_by_ik_puts_each_tip_on_its_contact_and_warns_of_the_dip():
     tips = hand.fingertip_positions(q)
     for s in placed.contact_states:
         assert np.linalg.norm(tips[s.contact.link.removesuffix("_tip")] - s.p_world) < 1e-9
-    # link 3 reaches each contact from inside the sphere (paper-notes S2): 0.534 mm, by the closed form
+    # link 3 reaches each contact from inside the sphere (paper-notes S2): its centre line 0.534 mm deep, by the
+    # closed form, and its cylinder deeper by its radius where the deepest point is on the side (not the ends)
     depth = segment_depths(hand, q, placed.obj.position, placed.obj.radius)
     assert depth == pytest.approx(5.34e-4, abs=2e-6)
-    assert max(c.depth for c in placed.clearances) == pytest.approx(depth, abs=2e-6)
-    assert sum("0.534 mm inside the object" in w for w in placed.warnings) == 3
+    data = fk(hand.model, q)
+    expected = []
+    for f in ("f1", "f2", "f3"):
+        a, b = shaft_axis(data, hand.model, f)
+        t = (placed.obj.position - a) @ (b - a) / ((b - a) @ (b - a))
+        assert 0.0 < t < 1.0
+        inside = placed.obj.radius - (point_segment(placed.obj.position, a, b) - LINK_RADIUS)
+        assert inside == pytest.approx(depth + LINK_RADIUS, abs=1e-12)
+        expected.append(
+            f"finger {f!r}: link {f}_link3 is {inside * 1e3:.3f} mm inside the object (geometry {f}_link3_0)"
+        )
+    assert placed.collisions.depth == pytest.approx(depth + LINK_RADIUS, abs=1e-12)
+    assert list(placed.warnings) == expected
+    assert expected[0] == "finger 'f1': link f1_link3 is 3.034 mm inside the object (geometry f1_link3_0)"
 
 
 def test_contact_off_surface_warns_with_distance(tmp_path):

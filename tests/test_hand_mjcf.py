@@ -11,6 +11,7 @@ import pinocchio as pin
 import pytest
 
 from dexmanip.errors import ModelLoadError
+from dexmanip.hand import ModelPolicy, using_policy
 from dexmanip.hand.mjcf import MjcfHand, build_from_mjcf
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -150,6 +151,9 @@ MODEL_CASES = {
     "allegro_sites": _allegro_with_sites,
 }
 NEEDS_HANDS = {"allegro", "allegro_scene", "shadow", "shadow_scene", "allegro_sites"}
+#: Variants written to a temporary folder whose meshdir points back at ../shared: loaded trusted (an untrusted
+#: MJCF may not read meshes outside its folder and that folder's parent: test_a_meshdir_outside_is_refused).
+TRUSTED_CASES = {"allegro_sites"}
 
 
 @pytest.fixture(scope="module")
@@ -161,7 +165,12 @@ def loaded(tmp_path_factory):
             pytest.skip("../shared/hands is not available")
         if name not in cache:
             path = MODEL_CASES[name](tmp_path_factory)
-            cache[name] = (path, build_from_mjcf(path, load_visuals=True), mujoco.MjModel.from_xml_path(str(path)))
+            if name in TRUSTED_CASES:
+                with using_policy(ModelPolicy(trust_model=True)):
+                    hand = build_from_mjcf(path, load_visuals=True)
+            else:
+                hand = build_from_mjcf(path, load_visuals=True)
+            cache[name] = (path, hand, mujoco.MjModel.from_xml_path(str(path)))
         return cache[name]
 
     return get
@@ -306,6 +315,14 @@ def test_frame_jacobians_equal_mujoco(loaded, case):
 
 
 @needs_hands
+def test_a_meshdir_outside_is_refused_unless_trusted(loaded, tmp_path_factory):
+    path, trusted, _mj = loaded("allegro_sites")
+    assert str(ALLEGRO / "assets") in path.read_text() and not path.is_relative_to(ALLEGRO.parent.parent)
+    with pytest.raises(ModelLoadError, match=r"<compiler meshdir=\.\.\.> .* is outside the model's folder"):
+        build_from_mjcf(path)
+    assert trusted.model.nq == 16
+
+
 def test_allegro_sites_give_the_pad_frames(loaded):
     _path, hand, _mj = loaded("allegro_sites")
     assert hand.site_frames == ("ff_pad", "mf_pad", "rf_pad", "th_pad")

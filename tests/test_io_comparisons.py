@@ -11,6 +11,8 @@ from conftest import (
     S1_FILE,
     S1_VS_S2_FILE,
     S2_FILE,
+    box_sphere_depths,
+    fk,
     pinocchio_velocity_form,
     write_yaml,
 )
@@ -33,7 +35,8 @@ def test_the_shipped_file():
     assert cmp.name == "paper_s1_vs_s2" and cmp.path == str(S1_VS_S2_FILE)
     assert cmp.metric is Metric.VELOCITY and cmp.coupling is Coupling.PURE
     np.testing.assert_array_equal(cmp.task_direction, Z)
-    assert cmp.penetration_tolerance == 1e-3
+    # 3.1 mm: S2's link-3 cylinders are 3.034 mm inside the sphere (tests/test_grasp.py derives it)
+    assert cmp.penetration_tolerance == 3.1e-3
     assert [r.name for r in cmp.recipes] == ["paper_s1", "paper_s2"]
     built = cmp.build()
     assert all(isinstance(g, Grasp) for g in built)
@@ -80,7 +83,7 @@ def test_inline_base(tmp_path):
     f = write_yaml(tmp_path / "c.yaml", {"base": base, "sets": [{"name": "s2", "contacts": S2_DATA["contacts"]}]})
     row = dexmanip.compare(f, task_direction=[0, 0, 1]).rows[0]
     ref = analyze(load_grasp(S2_FILE))
-    assert row.status == "colliding"  # S2's 0.534 mm dip, default tolerance
+    assert row.status == "colliding"  # S2's link-3 cylinders 3.034 mm deep, default tolerance
     assert row.task_value == pytest.approx(float(ref.velocity(Z)), rel=1e-9)
     # an error in the inline base is named as base.<field> of the comparison file
     base["object"] = {**base["object"], "shape": "cone"}
@@ -216,7 +219,23 @@ def test_allegro_file_ranking_flips_with_the_task_and_rows_equal_pinocchio():
         Q = pinocchio_velocity_form(allegro, a.q, list(ALLEGRO_TIPS.values()), a.grasp.obj.position)
         assert r.task_value == pytest.approx(1.0 / Q[0, 0], rel=1e-9)
         assert r.maximum == pytest.approx(1.0 / np.linalg.eigvalsh(Q)[0], rel=1e-9)
-        assert r.ik_residual < 1e-6
+        assert r.ik_residual is None  # every set gives its joints
+        # each fingertip sphere (12 mm, centred on the tip frame) touches the 35 mm ball at its contact
+        data = fk(allegro.model, a.q)
+        c = a.grasp.obj.position
+        for s in a.contacts:
+            tip = data.oMf[allegro.model.getFrameId(s.contact.link)]
+            assert np.linalg.norm(tip.translation - c) == pytest.approx(0.047, abs=1e-9)
+            touch = c + 0.035 * (tip.translation - c) / np.linalg.norm(tip.translation - c)
+            np.testing.assert_allclose(s.p_world, touch, atol=1e-9)
+            np.testing.assert_allclose(s.contact.offset, tip.actInv(touch), atol=1e-9)
+        # the links' boxes reach into the ball (closed form), by up to 3.45 mm: the file's 4 mm tolerance accepts them
+        depth = box_sphere_depths(allegro, a.q, c, a.grasp.obj.radius)
+        assert r.penetration == pytest.approx(max(depth.values()), abs=1e-9)
+        assert 1e-3 < r.penetration < along_x.penetration_tolerance == 4.0e-3
+    assert along_x.row("reach_over").penetration == pytest.approx(3.452e-3, abs=5e-7)
+    strict = dexmanip.compare(ALLEGRO_SETS_FILE, penetration_tolerance=2e-4)
+    assert [r.status for r in strict.rows] == ["colliding"] * 3
 
 
 def test_no_task_direction_keeps_file_order(tmp_path):

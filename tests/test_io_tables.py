@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from conftest import allegro_sweep, assert_row_matches, small_sweep
+from conftest import allegro_sweep, assert_row_matches, box_sphere_depths, small_sweep
 
 import dexmanip
 from dexmanip import OutputError, analyze, load_grasp
@@ -182,17 +182,29 @@ def test_reruns_replace_their_own_files_and_protect_others(result, tmp_path):
 
 
 def test_allegro_sweep_top_k_reproduce_and_compare_in_order(tmp_path):
-    result = solve_sweep(load_sweep(allegro_sweep(tmp_path)))
+    # the shipped sweep's 4 mm: the distal links' collision boxes are wider than the fingertip spheres
+    tol = 4.0e-3
+    result = solve_sweep(load_sweep(allegro_sweep(tmp_path, penetration_tolerance=tol)))
     assert result.summary.ik_solves == 3 + 3 + 3 + 2
-    assert result.summary.ok >= 3
+    assert result.summary.ok >= 3 and result.summary.colliding > 0
+    # the statuses against the boxes' closed form (the fingertip spheres are the pads, excused)
+    p = result.problem
+    for i in range(len(result)):
+        if result.status[i] == "unreachable":
+            continue
+        depth = max(box_sphere_depths(p.hand, result.q(i), p.obj.position, p.obj.radius).values())
+        if abs(depth - tol) > 1e-8:
+            assert result.status[i] == ("colliding" if depth > tol else "ok"), (i, depth)
     paths = [p for p in write_sweep(result, tmp_path / "out") if p.suffix == ".yaml"]
     assert len(paths) == 3
     for path, i in zip(paths, result.top(), strict=True):
         assert_row_matches(result, int(i), analyze(load_grasp(path)), rel=1e-10)
     # the top-k files compare like any grasp file, in the sweep's order
-    cmp = dexmanip.compare(paths, task_direction=[1, 0, 0])
+    cmp = dexmanip.compare(paths, task_direction=[1, 0, 0], penetration_tolerance=tol)
     assert [r.name for r in cmp.rows] == [p.stem for p in paths]
+    assert [r.status for r in cmp.rows] == ["ok"] * 3
     np.testing.assert_allclose([r.task_value for r in cmp.rows], result.score[result.top()], rtol=1e-10)
+    np.testing.assert_allclose([r.penetration for r in cmp.rows], result.penetration[result.top()], atol=1e-9)
 
 
 def test_sweep_columns_of_a_slice(result):

@@ -16,9 +16,12 @@ from conftest import (
     S1_JOINTS,
     S2_FILE,
     THREE_FINGER_TIPS,
+    box_sphere_depths,
     fk,
     pinocchio_velocity_form,
     segment_depths,
+    sphere_shape_distance,
+    three_finger_shapes,
 )
 
 import dexmanip
@@ -28,6 +31,18 @@ from dexmanip.studies.compare import ComparisonResult, ComparisonRow, SetFailure
 from dexmanip.vocabulary import Metric, Status
 
 Z = np.array([0.0, 0.0, 1.0])
+#: Accepts S2, whose link-3 cylinders are 3.034 mm inside the sphere (models/comparisons/paper_s1_vs_s2.yaml).
+TOL = 3.1e-3
+
+
+def geometry_depth(analysis) -> float:
+    """Deepest finger shape of the built-in hand inside the sphere [m], pads excused: closed forms of conftest."""
+    shapes = three_finger_shapes(analysis.grasp.hand, analysis.q)
+    obj = analysis.grasp.obj
+    inside = [
+        -sphere_shape_distance(v, obj.position, obj.radius) for k, v in shapes.items() if not k.endswith("_tip_0")
+    ]
+    return max(0.0, *inside)
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +57,7 @@ def s2():
 
 @pytest.fixture(scope="module")
 def s1_vs_s2(s1, s2):
-    return compare([s1, s2], task_direction=[0, 0, 1], penetration_tolerance=1e-3, name="paper")
+    return compare([s1, s2], task_direction=[0, 0, 1], penetration_tolerance=TOL, name="paper")
 
 
 # ---------------------------------------------------------------------- S1 vs S2
@@ -86,7 +101,7 @@ def test_numbers_against_pinocchio(s1_vs_s2):
 
 @pytest.mark.parametrize("direction", [[0, 0, 1], [1, 0, 0], [0, 1, 0], [1, 1, 1], [0.3, -0.2, 0.9], [1, 0, 0.05]])
 def test_ranking_follows_the_metric(s1, s2, direction):
-    result = compare([s1, s2], task_direction=direction, penetration_tolerance=1e-3)
+    result = compare([s1, s2], task_direction=direction, penetration_tolerance=TOL)
     p = np.asarray(direction, float) / np.linalg.norm(direction)
     values = {r.name: 1.0 / float(p @ r.analysis.J_Cv @ p) for r in result.rows}
     expected = sorted(values, key=lambda n: -values[n])
@@ -100,12 +115,12 @@ def test_ranking_follows_the_metric(s1, s2, direction):
 
 def test_vertical_favours_s1_horizontal_favours_s2(s1, s2):
     # vertical: S1 2.008e-4 vs S2 1.486e-4; x axis: S2's minimum 1.0583e-5 beats S1's 1.0576e-5
-    assert compare([s1, s2], task_direction=[0, 0, 1], penetration_tolerance=1e-3).best.name == "paper_s1"
-    assert compare([s1, s2], task_direction=[1, 0, 0], penetration_tolerance=1e-3).best.name == "paper_s2"
+    assert compare([s1, s2], task_direction=[0, 0, 1], penetration_tolerance=TOL).best.name == "paper_s1"
+    assert compare([s1, s2], task_direction=[1, 0, 0], penetration_tolerance=TOL).best.name == "paper_s2"
 
 
 def test_no_task_direction_keeps_the_given_order(s1, s2):
-    result = compare([s2, s1], penetration_tolerance=1e-3)
+    result = compare([s2, s1], penetration_tolerance=TOL)
     assert [r.name for r in result.rows] == ["paper_s2", "paper_s1"]
     assert all(r.rank is None and r.task_value is None for r in result.rows)
     assert result.best is None and result.task_direction is None
@@ -113,14 +128,14 @@ def test_no_task_direction_keeps_the_given_order(s1, s2):
 
 def test_force_and_angular_metrics_match_analysis(s1, s2):
     for kind in ("force", "angular"):
-        result = compare([s1, s2], task_direction=Z, metric=kind, penetration_tolerance=1e-3)
+        result = compare([s1, s2], task_direction=Z, metric=kind, penetration_tolerance=TOL)
         for r in result.rows:
             s = r.analysis.summary(kind)
             assert r.metric == kind
             assert r.maximum == pytest.approx(s.extrema.max, rel=1e-12)
             assert r.task_value == pytest.approx(float(s(Z)), rel=1e-12)
     # the built-in hand's angular metric reaches only the vertical axis: "singular", still ranked
-    ang = compare([s1, s2], task_direction=Z, metric="angular", penetration_tolerance=1e-3)
+    ang = compare([s1, s2], task_direction=Z, metric="angular", penetration_tolerance=TOL)
     assert {r.status for r in ang.rows} == {"singular"}
     assert all(r.reachable_dim == 1 and r.task_value == pytest.approx(1 / 3) for r in ang.rows)
     assert all("angular metric reaches only a 1-D subspace" in r.reason for r in ang.rows)
@@ -129,7 +144,7 @@ def test_force_and_angular_metrics_match_analysis(s1, s2):
 
 def test_any_mix_of_descriptions_placed_grasps_and_analyses(s1, s2):
     placed, analysis = place(s2), analyze(s1)
-    result = compare([placed, analysis], task_direction=Z, penetration_tolerance=1e-3, names=["b", "a"])
+    result = compare([placed, analysis], task_direction=Z, penetration_tolerance=TOL, names=["b", "a"])
     assert [r.name for r in result.rows] == ["a", "b"]
     assert result.row("a").analysis is analysis  # an analysis is used as it is
     assert result.row("b").analysis.grasp is placed
@@ -153,7 +168,7 @@ def test_statuses_of_failing_sets_and_the_others_intact(s1, s2, tmp_path):
         ik_start=s1.q,
         name="lifted",
     )
-    s2_contacts = s2  # link 3 dips 0.534 mm into the sphere, beyond the default 0.2 mm tolerance
+    s2_contacts = s2  # link 3's cylinder is 3.034 mm inside the sphere, beyond the default 0.2 mm tolerance
     hard = load_grasp(S1_FILE, model="hard_finger", name="s1_hard")
     typo = SetFailure("typo", "c.yaml: field 'sets[3].contacts[0].link': the hand has no frame 'f9_tip'")
     result = compare([s1, lifted, s2_contacts, typo, hard], task_direction=Z)
@@ -163,10 +178,16 @@ def test_statuses_of_failing_sets_and_the_others_intact(s1, s2, tmp_path):
     assert by["typo"].status == "invalid" and by["typo"].reason == typo.reason
     pen = by["paper_s2"]
     assert pen.status == "colliding" and pen.rank is None
-    assert "inside the object" in pen.reason and "(tolerance 0.200 mm)" in pen.reason
-    depth = segment_depths(pen.analysis.grasp.hand, pen.analysis.q, pen.analysis.grasp.obj.position, 0.020)
-    assert pen.penetration == pytest.approx(depth, abs=2e-6)
-    assert depth == pytest.approx(5.34e-4, abs=2e-6)
+    depth = geometry_depth(pen.analysis)
+    lines = [
+        f"finger {f!r}: link {f}_link3 is {depth * 1e3:.3f} mm inside the object (geometry {f}_link3_0)"
+        for f in ("f1", "f2", "f3")
+    ]
+    assert pen.reason == "; ".join(lines) + " (tolerance 0.200 mm)"
+    assert pen.penetration == pytest.approx(depth, abs=1e-12)
+    # the centre line is 0.534 mm deep (paper-notes S2), the cylinder around it deeper by its 2.5 mm radius
+    centre_line = segment_depths(pen.analysis.grasp.hand, pen.analysis.q, pen.analysis.grasp.obj.position, 0.020)
+    assert centre_line == pytest.approx(5.34e-4, abs=2e-6) and depth == pytest.approx(centre_line + 2.5e-3, abs=1e-12)
     # the feasible rows are ranked and equal to their own analyses
     values = {"paper_s1": float(analyze(s1).velocity(Z)), "s1_hard": float(analyze(hard).velocity(Z))}
     assert [r.name for r in result.rows[:2]] == sorted(values, key=lambda n: -values[n])
@@ -195,10 +216,14 @@ def test_an_unexpected_error_is_a_failed_row_and_aborts_nothing(s1, s2, monkeypa
 
 
 def test_penetration_tolerance_accepts_s2(s2):
-    row = compare([s2], penetration_tolerance=1e-3).rows[0]
-    assert row.status == "ok"
-    assert any("0.534 mm inside the object" in w for w in row.warnings)
-    assert row.penetration == pytest.approx(5.34e-4, abs=2e-6)
+    row = compare([s2], penetration_tolerance=TOL).rows[0]
+    depth = geometry_depth(row.analysis)
+    assert row.status == "ok" and depth < TOL
+    assert sum(f"{depth * 1e3:.3f} mm inside the object" in w for w in row.warnings) == 3  # still warned of
+    assert row.penetration == pytest.approx(depth, abs=1e-12)
+    assert row.penetration == pytest.approx(3.034e-3, abs=1e-6)
+    # just below the depth, S2 collides
+    assert compare([s2], penetration_tolerance=depth - 1e-6).rows[0].status == "colliding"
 
 
 def test_row_from_analysis_and_rank_rows(s1, s2):
@@ -206,7 +231,7 @@ def test_row_from_analysis_and_rank_rows(s1, s2):
     r1 = row_from_analysis(a1, "velocity", Z)
     assert r1.status == "ok" and r1.task_value == pytest.approx(float(a1.velocity(Z)), rel=1e-15)
     assert r1.ik_residuals == {} and r1.ik_residual is None  # joints given
-    r2 = row_from_analysis(a2, Metric.VELOCITY, Z, penetration_tolerance=1e-3, name="two")
+    r2 = row_from_analysis(a2, Metric.VELOCITY, Z, penetration_tolerance=TOL, name="two")
     assert r2.name == "two" and set(r2.ik_residuals) == {"c1", "c2", "c3"}
     assert r2.ik_residual == max(r2.ik_residuals.values()) < 1e-9
     failed = ComparisonRow("x", Status.UNREACHABLE, reason="far")
@@ -219,13 +244,22 @@ def test_row_from_analysis_and_rank_rows(s1, s2):
 
 def test_allegro_rows_equal_pinocchio():
     base = load_grasp(ALLEGRO_FILE)
-    result = compare([base], task_direction=[1, 0, 0])
+    result = compare([base], task_direction=[1, 0, 0], penetration_tolerance=4e-3)  # the shipped files' 4 mm
     row = result.rows[0]
-    assert row.status == "ok" and row.ik_residual < 1e-6
+    assert row.status == "ok" and row.ik_residual is None  # joints given
     a = row.analysis
     Q = pinocchio_velocity_form(a.grasp.hand, a.q, [c.link for c in base.contacts], a.grasp.obj.position)
     assert row.task_value == pytest.approx(1.0 / Q[0, 0], rel=1e-9)
     assert row.maximum == pytest.approx(1.0 / np.linalg.eigvalsh(Q)[0], rel=1e-9)
+    # with the default 0.2 mm the index's distal box, wider than its fingertip sphere, collides (closed form)
+    depth = box_sphere_depths(a.grasp.hand, a.q, a.grasp.obj.position, a.grasp.obj.radius)["link_3.0_0"]
+    assert row.penetration == pytest.approx(depth, abs=1e-9)
+    strict = compare([base], task_direction=[1, 0, 0]).rows[0]
+    assert strict.status == "colliding" and strict.task_value is not None and strict.rank is None
+    assert strict.reason == (
+        f"finger 'index': link link_3.0 is {depth * 1e3:.3f} mm inside the object (geometry link_3.0_0) "
+        "(tolerance 0.200 mm)"
+    )
 
 
 # ---------------------------------------------------------------------- output formats
@@ -238,6 +272,11 @@ def test_csv_json_markdown_and_table_carry_the_numbers(s1_vs_s2):
         assert float(r["max"]) == row.maximum and int(r["rank"]) == row.rank
         assert [float(r[f"max_axis_{a}"]) for a in "xyz"] == list(row.max_axis)
         assert r["status"] == "ok" and r["units"] == "m^2"
+        assert float(r["penetration_m"]) == row.penetration == pytest.approx(geometry_depth(row.analysis), abs=1e-12)
+        q = row.analysis.quality
+        assert r["force_closure"] == str(q.force_closure).lower() and float(r["epsilon"]) == q.epsilon
+    # S2's contacts, 30 deg above the equator, push down more steeply than the friction cones' atan(0.5) allow
+    assert [r["force_closure"] for r in rows] == ["true", "false"]
     d = json.loads(result.render("json"))
     assert d["task_direction"] == [0.0, 0.0, 1.0] and d["units"] == "m^2" and d["name"] == "paper"
     assert [r["task_value"] for r in d["rows"]] == [r.task_value for r in result.rows]
@@ -252,8 +291,14 @@ def test_csv_json_markdown_and_table_carry_the_numbers(s1_vs_s2):
     assert any(line.startswith("1     paper_s1") for line in text)
     # notes are numbered once and referenced from each row
     assert "[1] angular metric: only a 1-D subspace of directions is reachable; every other direction has M = 0" in text
-    assert "[2] finger 'f1': segment f1_joint3 -> f1_tip is 0.534 mm inside the object (link centre line)" in text
-    assert next(t for t in text if t.startswith("2     paper_s2")).endswith("[2],[3],[4],[1]")
+    assert "[2] finger 'f1': link f1_link3 is 3.034 mm inside the object (geometry f1_link3_0)" in text
+    assert "[4] finger 'f3': link f3_link3 is 3.034 mm inside the object (geometry f3_link3_0)" in text
+    header = next(t for t in text if t.startswith("rank"))
+    assert header.split("  ")[-3:] == ["closure, epsilon", "IK residual [m]", "notes"]
+    s1_line = next(t for t in text if t.startswith("1     paper_s1"))
+    assert f"yes, {result.rows[0].epsilon:.3g}" in s1_line
+    s2_line = next(t for t in text if t.startswith("2     paper_s2"))
+    assert f"no, {result.rows[1].epsilon:.3g}" in s2_line and s2_line.endswith("[2],[3],[4],[1]")
     with pytest.raises(dexmanip.ConfigurationError, match="format 'xml' unknown"):
         result.render("xml")
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 import yaml
@@ -11,12 +13,17 @@ from conftest import (
     assert_row_matches,
     candidate_analysis,
     segment_depths,
+    shape_sdf,
+    shape_shape_bounds,
     small_sweep,
+    sphere_shape_distance,
+    three_finger_shapes,
 )
 
 import dexmanip
 from dexmanip import analyze, load_grasp
 from dexmanip.contacts import Contact
+from dexmanip.geometry_collision import PAD_TOLERANCE
 from dexmanip.io.sweeps import load_sweep
 from dexmanip.objects import GraspedObject
 from dexmanip.studies.sweep import (
@@ -35,6 +42,49 @@ ARRAYS = ("point_indices", "status_code", "ik_residual", "task_values", "score",
 
 def solve(path, **overrides):
     return solve_sweep(load_sweep(path, **overrides))
+
+
+def closed_form_collisions(result, i: int):
+    """Candidate i of a sweep of the built-in hand, by closed forms (conftest.three_finger_shapes), no dexmanip code.
+
+    Returns each finger's closest shape to the object, (signed distance [m], shape name), its touching pad left out,
+    and for each pair of fingers the (lower, upper) bounds of the signed distance of their closest shapes, with
+    the pair of shapes of the smallest upper bound (the closest pair when the bounds meet).
+    """
+    p = result.problem
+    shapes = three_finger_shapes(p.hand, result.q(i))
+    # the pad of each contact: the tip's ball passes through the contact point; the rest of link 3 does not
+    for c, pw in zip(p.contacts, p.obj.to_world(result.points_object(i)), strict=True):
+        finger = c.link.removesuffix("_tip")
+        assert shape_sdf(shapes[f"{finger}_tip_0"], pw) == pytest.approx(0.0, abs=1e-6)
+        assert min(shape_sdf(shapes[f"{finger}_link3_{k}"], pw) for k in (0, 1)) > PAD_TOLERANCE
+    closest: dict[str, tuple[float, str]] = {}
+    for name, shape in shapes.items():
+        if name.endswith("_tip_0"):
+            continue
+        d = sphere_shape_distance(shape, p.obj.position, p.obj.radius)
+        closest[name[:2]] = min(closest.get(name[:2], (np.inf, "")), (d, name))
+    pairs: dict[tuple[str, str], tuple[float, float, tuple[str, str]]] = {}
+    for a, b in itertools.combinations(shapes, 2):
+        if a[:2] == b[:2]:
+            continue
+        lo, hi = shape_shape_bounds(shapes[a], shapes[b])
+        old = pairs.get((a[:2], b[:2]), (np.inf, np.inf, ("", "")))
+        pairs[(a[:2], b[:2])] = (min(old[0], lo), min(old[1], hi), (a, b) if hi < old[1] else old[2])
+    return closest, pairs
+
+
+def inside_line(finger: str, distance: float, name: str) -> str:
+    link = name.rsplit("_", 1)[0]
+    return f"finger {finger!r}: link {link} is {-distance * 1e3:.3f} mm inside the object (geometry {name})"
+
+
+def overlap_line(fingers: tuple[str, str], distance: float, names: tuple[str, str]) -> str:
+    a, b = names
+    links = f"links {a.rsplit('_', 1)[0]} and {b.rsplit('_', 1)[0]}"
+    return (
+        f"fingers {fingers[0]!r} and {fingers[1]!r}: {links} overlap by {-distance * 1e3:.3f} mm (geometry {a} and {b})"
+    )
 
 
 # ---------------------------------------------------------------------- candidates
@@ -251,6 +301,7 @@ def test_unreachable_and_colliding_statuses(tmp_path):
     assert f"evaluated {len(result)} candidates: {summary.ok} ok" in summary.describe()
     bases = {c.link: p.hand.frame_position(c.link.replace("tip", "base"), p.q_start) for c in p.contacts}
     tol = p.penetration_tolerance
+    checked = {"ok": 0, "colliding": 0}
     for i in range(len(result)):
         pts = p.obj.to_world(result.points_object(i))
         far = any(
@@ -262,12 +313,64 @@ def test_unreachable_and_colliding_statuses(tmp_path):
             assert result.ik_residual[i] > p.base.ik_tolerance
             assert "unreachable" in result.reason(i)
             continue
-        depth = segment_depths(p.hand, result.q(i), p.obj.position, p.obj.radius)
-        if abs(depth - tol) < 1e-6:
+        # the collision geometry against the sphere, pads excused, by closed forms
+        closest, pairs = closed_form_collisions(result, i)
+        depth = max(0.0, *(-d for d, _ in closest.values()))
+        if abs(depth - tol) < 1e-8:
             continue
         assert result.status[i] == ("colliding" if depth > tol else "ok"), (i, depth)
-        assert result.penetration[i] == pytest.approx(max(depth, 0.0), abs=2e-6)
-        assert (result.reason(i) == "") == (result.status[i] == "ok")
+        assert result.penetration[i] == pytest.approx(depth, abs=1e-9)
+        expected = [inside_line(f, d, name) for f, (d, name) in closest.items() if -d > tol]
+        assert result.reason(i) == "; ".join(expected)
+        if result.status[i] == "ok":  # and no two fingers of an ok candidate overlap (lower bounds)
+            assert all(lo > -tol for lo, _, _ in pairs.values())
+        checked[str(result.status[i])] += 1
+    assert checked["ok"] > 0 and checked["colliding"] > 0
+    # link 3's cylinder enters the sphere where its centre line stays within the tolerance
+    colliding = np.flatnonzero(result.status == "colliding")
+    assert any(segment_depths(p.hand, result.q(i), p.obj.position, p.obj.radius) < tol for i in colliding)
+
+
+@pytest.mark.parametrize("top_k", [5, 7])
+def test_fingers_of_different_groups_are_checked_down_the_ranking(top_k):
+    """c1 and c2 swept over one arc between f1 and f2: some combinations drive f1 and f2 into each other.
+
+    Each finger is its own group, so f1 and f2 meet only in a combination: the candidates are checked for
+    finger-finger overlaps best first until top_k of them are free of any; the rest are left unchecked.
+    """
+    arc = Region((220.0, 260.0), (0.0, 0.0), grid=(5, 1))
+    problem = sweep_problem(load_grasp(S1_FILE), {"c1": arc, "c2": arc}, task_directions=[0.0, 0.0, 1.0], top_k=top_k)
+    result = solve_sweep(problem)
+    tol = problem.penetration_tolerance
+    closed = {i: closed_form_collisions(result, i) for i in range(len(result))}
+    assert not np.any(result.status == "unreachable")
+    free = [i for i, (closest, _) in closed.items() if all(-d <= tol for d, _ in closest.values())]
+    order = sorted(free, key=lambda i: (-float(result.task_values[i].min()), i))
+    clean, ranked, flagged = 0, [], []
+    for i in order:
+        pairs = closed[i][1]
+        if clean >= top_k:  # not checked for overlaps
+            assert result.status[i] == "ok"
+            ranked.append(i)
+            continue
+        if any(hi < -tol for _, hi, _ in pairs.values()):
+            bad = [(f, lo, hi, names) for f, (lo, hi, names) in pairs.items() if lo < -tol]
+            assert all(hi - lo < 1e-9 for _, lo, hi, _ in bad)  # the bounds meet: the depths are known
+            assert result.status[i] == "colliding" and result.rank[i] == 0 and np.isnan(result.score[i])
+            assert result.reason(i) == "; ".join(overlap_line(f, hi, names) for f, _, hi, names in bad)
+            assert result.penetration[i] == pytest.approx(max(-hi for _, _, hi, _ in bad), abs=1e-9)
+            flagged.append(i)
+        else:
+            assert all(lo > -tol for lo, _, _ in pairs.values())
+            assert result.status[i] == "ok"
+            clean += 1
+            ranked.append(i)
+    assert [int(result.rank[i]) for i in ranked] == list(range(1, len(ranked) + 1))
+    assert result.summary.ok == len(ranked) and result.summary.best_index == ranked[0]
+    # 6 combinations are free of overlaps; in the next 3 the joint-3 balls or the link-2 cylinders cross
+    assert clean == min(top_k, 6) and len(flagged) == (3 if top_k == 7 else 0)
+    if flagged:
+        assert "overlap by 4.836 mm (geometry f1_link3_1 and f2_link3_1)" in result.reason(flagged[0])
 
 
 def test_progress_bars_go_to_stderr(tmp_path, capsys):

@@ -17,8 +17,7 @@ import pytest
 from conftest import S1_FILE
 from PIL import Image
 
-from dexmanip import viz
-from dexmanip.grasp import Grasp
+from dexmanip import analyze, load_grasp, viz
 from dexmanip.viz.browser import find_chromium, screenshot
 
 S1 = S1_FILE
@@ -38,7 +37,7 @@ pytestmark = pytest.mark.skipif(
 
 @pytest.fixture(scope="module")
 def s1():
-    return Grasp.from_file(str(S1)).analyze()
+    return analyze(load_grasp(S1))
 
 
 def project(camera: viz.Camera, points: np.ndarray) -> np.ndarray:

@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 import umsgpack
 from click.testing import CliRunner
-from conftest import R_OBJECT, S1_FILE, S2_FILE
+from conftest import R_OBJECT, S1_FILE, S2_FILE, grasp_at_tips
 
 import dexmanip
-from dexmanip import viz
+from dexmanip import analyze, load_grasp, viz
 from dexmanip.cli import cli
-from dexmanip.contacts import Contact
 from dexmanip.grasp import Grasp
+from dexmanip.hand import Hand
 from dexmanip.objects import GraspedObject
 from dexmanip.viz.meshcat_view import CLIP_FACTOR, FLAT_FRACTION, ellipsoid_display
 
@@ -28,39 +28,24 @@ S1, S2 = S1_FILE, S2_FILE
 
 
 @pytest.fixture(scope="module")
-def s1() -> dexmanip.analysis.GraspAnalysis:
-    return Grasp.from_file(str(S1)).analyze()
+def s1() -> dexmanip.GraspAnalysis:
+    return analyze(load_grasp(S1))
 
 
 @pytest.fixture(scope="module")
-def s2() -> dexmanip.analysis.GraspAnalysis:
-    return Grasp.from_file(str(S2)).analyze()
+def s2() -> dexmanip.GraspAnalysis:
+    return analyze(load_grasp(S2))
 
 
 @pytest.fixture(scope="module")
-def degenerate() -> dexmanip.analysis.GraspAnalysis:
+def degenerate() -> dexmanip.GraspAnalysis:
     """Finger 1 stretched straight up (its tip moves only radially): M_f is infinite off the x axis."""
-    hand = dexmanip.load_hand("three_finger")
-    q = hand.q_from_fingers(
-        {
-            "f1": [0.0, np.pi / 2, 0.0],
-            "f2": [np.pi / 3, np.pi / 6, np.pi / 2],
-            "f3": [2 * np.pi / 3, np.pi / 6, np.pi / 2],
-        }
-    )
-    tips = hand.fingertip_positions(q)
-    centre = np.mean(list(tips.values()), axis=0)
-    radius = float(np.mean([np.linalg.norm(t - centre) for t in tips.values()]))
-    contacts = [Contact(name=f"c{i}", link=f"f{i}_tip", p_object=tips[f"f{i}"] - centre) for i in (1, 2, 3)]
-    grasp = Grasp(
-        hand=hand,
-        obj=GraspedObject.sphere(radius, centre),
-        contacts=contacts,
-        q=q,
-        name="one_finger_straight",
-        surface_tolerance=1.0,
-    )
-    return grasp.analyze()
+    joints = {
+        "f1": [0.0, np.pi / 2, 0.0],
+        "f2": [np.pi / 3, np.pi / 6, np.pi / 2],
+        "f3": [2 * np.pi / 3, np.pi / 6, np.pi / 2],
+    }
+    return analyze(grasp_at_tips(dexmanip.load_hand("three_finger"), joints, "one_finger_straight"))
 
 
 def scene_commands(page: str) -> list[dict]:
@@ -78,12 +63,32 @@ def hex_color(c: int) -> tuple[int, int, int]:
 
 
 # ------------------------------------------------------------------ colours
-def test_layer_colours_are_distinct_module_constants():
-    colours = [viz.OBJECT_COLOR, viz.VELOCITY_COLOR, viz.FORCE_COLOR, viz.ANGULAR_COLOR]
-    rgb = np.array([hex_color(c) for c in colours], float)
-    gaps = [np.linalg.norm(a - b) for i, a in enumerate(rgb) for b in rgb[i + 1 :]]
-    assert min(gaps) > 120  # far apart in RGB
-    assert viz.COLORS["velocity"] == viz.VELOCITY_COLOR and viz.COLORS["force"] == viz.FORCE_COLOR
+def test_every_layer_is_drawn_in_its_colour_and_the_legend_shows_it(s1):
+    page, _ = viz.scene_html(s1)
+    objects = by_path(scene_commands(page), "set_object")
+    g = "/meshcat/dexmanip/paper_s1"
+
+    def colour(path: str) -> int:
+        return objects[path]["object"]["materials"][0]["color"]
+
+    assert colour(f"{g}/object") == viz.COLORS["object"] == viz.OBJECT_COLOR
+    assert colour(f"{g}/reference") == viz.COLORS["reference"] == viz.REFERENCE_COLOR
+    for i in (1, 2, 3):
+        assert colour(f"{g}/contacts/c{i}/marker") == colour(f"{g}/contacts/c{i}/normal") == viz.CONTACT_COLOR
+    for kind, constant in (
+        ("velocity", viz.VELOCITY_COLOR),
+        ("force", viz.FORCE_COLOR),
+        ("angular", viz.ANGULAR_COLOR),
+    ):
+        assert colour(f"{g}/ellipsoids/{kind}") == viz.COLORS[kind] == constant
+        assert colour(f"{g}/axes/{kind}_max/shaft") == constant  # the best axis in the metric's colour
+        worst = colour(f"{g}/axes/{kind}_min/shaft")  # the worst axis: the same hue, paler
+        assert worst != constant
+        assert all(((worst >> s) & 255) >= ((constant >> s) & 255) for s in (0, 8, 16))
+        assert f"background:#{constant:06x}" in page  # a legend swatch
+    # the layers stay apart: every two drawn colours differ by more than 120 in RGB
+    rgb = np.array([hex_color(c) for c in viz.COLORS.values()], float)
+    assert min(np.linalg.norm(a - b) for i, a in enumerate(rgb) for b in rgb[i + 1 :]) > 120
 
 
 # ------------------------------------------------------------------ static scene
@@ -108,7 +113,8 @@ def test_static_html_has_every_named_layer(s1, tmp_path):
     for path in expected:
         assert path in objects, path
     hand = [p for p in objects if p.startswith(f"{g}/hand/visuals/")]
-    assert len(hand) == len(s1.grasp.hand.visual_model.geometryObjects) == 22
+    assert s1.grasp.hand.visual_model is None  # the analysis loaded no meshes; the viewer loads them
+    assert len(hand) == len(dexmanip.load_hand("three_finger", load_visuals=True).visual_model.geometryObjects) == 22
     layer = info.layer("paper_s1")
     assert layer.paths["ellipsoids/velocity"] == "dexmanip/paper_s1/ellipsoids/velocity"
 
@@ -171,7 +177,13 @@ def test_degenerate_grasp_draws_clipped_force_ellipsoid(degenerate):
     page, info = viz.scene_html(degenerate)
     el = info.layers[0].ellipsoids["force"]
     assert np.isinf(el.semi_axes).sum() == 2 and len(el.clipped) == 2
-    assert np.all(np.isfinite(el.display_semi_axes)) and el.display_semi_axes.max() <= CLIP_FACTOR * el.scale * 1e9
+    # the one finite semi-axis is drawn the display target (1.5 object sizes), the infinite ones 1.25 times that
+    target = viz.ELLIPSOID_FRACTION * info.layers[0].object_size
+    finite = [i for i in range(3) if i not in el.clipped]
+    assert len(finite) == 1
+    assert el.display_semi_axes[finite[0]] == pytest.approx(target, rel=1e-12)
+    np.testing.assert_allclose(el.display_semi_axes[list(el.clipped)], CLIP_FACTOR * target, rtol=1e-12)
+    assert el.scale == pytest.approx(target / el.semi_axes[finite[0]], rel=1e-12)
     objects = by_path(scene_commands(page), "set_object")
     radii = np.diag(np.array(objects[f"/meshcat/{el.path}"]["object"]["object"]["matrix"]).reshape(4, 4))[:3]
     assert np.all(np.isfinite(radii)) and np.all(radii > 0)
@@ -215,8 +227,17 @@ def test_bad_input_is_a_user_error(s1, tmp_path):
         viz.export_html(["paper_s1"], tmp_path / "x.html")  # type: ignore[list-item]
     with pytest.raises(dexmanip.ConfigurationError, match="fraction"):
         viz.export_html(s1, tmp_path / "x.html", fraction=0.0)
-    with pytest.raises(viz.VisualizationError, match="cannot write"):
+    with pytest.raises(dexmanip.OutputError, match=r"cannot write .*x\.html: the folder .*missing does not exist"):
         viz.export_html(s1, tmp_path / "missing" / "x.html")
+    out = tmp_path / "x.html"
+    out.write_text("a user's page")
+    with pytest.raises(dexmanip.OutputError, match="the file exists; pass --force"):
+        viz.export_html(s1, out)
+    assert out.read_text() == "a user's page"
+    viz.export_html(s1, out, force=True)
+    assert "MeshCat.Viewer" in out.read_text()
+    with pytest.raises(dexmanip.OutputError, match="it is an input of this run"):
+        viz.export_html(s1, out, inputs=[out], force=True)
 
 
 # ------------------------------------------------------------------ live server
@@ -242,8 +263,14 @@ def test_live_server_listens_on_localhost_only(s1):
         assert view.running
         m = re.fullmatch(r"http://127\.0\.0\.1:(\d+)/static/", view.url)
         assert m, view.url
-        zmq_port = int(view.zmq_url.rsplit(":", 1)[1])
-        for port in (int(m.group(1)), zmq_port):
+        ports = [int(m.group(1))]
+        if view.zmq_url.startswith("ipc://"):  # scene commands on a socket file in a private folder
+            folder = Path(view.zmq_url.removeprefix("ipc://")).parent
+            assert folder.is_dir() and (folder.stat().st_mode & 0o777) == 0o700
+        else:
+            assert view.zmq_url.startswith("tcp://127.0.0.1:"), view.zmq_url
+            ports.append(int(view.zmq_url.rsplit(":", 1)[1]))
+        for port in ports:
             sockets = _listening(port)
             assert sockets, f"nothing listens on port {port}"
             assert all(table == "tcp" and addr == "0100007F" for table, addr in sockets), sockets
@@ -252,6 +279,8 @@ def test_live_server_listens_on_localhost_only(s1):
     finally:
         view.close()
     assert not view.running
+    if view.zmq_url.startswith("ipc://"):
+        assert not Path(view.zmq_url.removeprefix("ipc://")).parent.exists()  # removed with the server
 
 
 def test_cli_view_html_and_errors(tmp_path):
@@ -261,6 +290,11 @@ def test_cli_view_html_and_errors(tmp_path):
     assert "display scale" in res.output and "scene written to" in res.output
     paths = {c["path"] for c in scene_commands(out.read_text())}
     assert "/meshcat/dexmanip/paper_s2/ellipsoids/force" in paths
+    res = CliRunner().invoke(cli, ["view", str(S1), "-o", str(out)])  # exists: refused without --force
+    assert res.exit_code == 2 and "the file exists; pass --force" in res.output
+    res = CliRunner().invoke(cli, ["view", str(S1), "--output", str(out), "--force"])
+    assert res.exit_code == 0, res.output
+    assert "/meshcat/dexmanip/paper_s2/ellipsoids/force" not in {c["path"] for c in scene_commands(out.read_text())}
     res = CliRunner().invoke(cli, ["view", str(tmp_path / "missing.yaml"), "--html", str(out)])
     assert res.exit_code == 2 and "dexmanip: error:" in res.output and "file not found" in res.output
 
@@ -296,7 +330,9 @@ def test_cli_view_stops_cleanly_on_ctrl_c():
 
 
 def test_hand_without_visuals_box_and_cylinder_objects(s1):
-    hand = dexmanip.load_hand("three_finger", load_visuals=False)
+    # a hand built from a bare Pinocchio model: the viewer has no meshes to load and draws a skeleton
+    base = dexmanip.load_hand("three_finger")
+    hand = Hand(base.model, None, source="bare three-finger model", fingers={f.name: f.tip_frame for f in base.fingers})
     centre = s1.grasp.obj.position
     tilt = GraspedObject.rotation_from_rpy(np.array([0.3, 0.0, 0.0]))
     objects = {
@@ -305,7 +341,7 @@ def test_hand_without_visuals_box_and_cylinder_objects(s1):
     }
     for shape, obj in objects.items():
         grasp = Grasp(hand=hand, obj=obj, contacts=list(s1.grasp.contacts), q=s1.q, name=shape, surface_tolerance=1.0)
-        page, info = viz.scene_html(grasp.analyze())
+        page, info = viz.scene_html(analyze(grasp))
         commands = scene_commands(page)
         made = by_path(commands, "set_object")
         rods = [p for p in made if p.startswith(f"/meshcat/dexmanip/{shape}/hand/skeleton/")]

@@ -5,42 +5,32 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import S1_FILE
+from conftest import S1_FILE, grasp_at_tips
 from PIL import Image
 
 import dexmanip
-from dexmanip import viz
+from dexmanip import analyze, load_grasp, viz
 from dexmanip.cli import cli
-from dexmanip.contacts import Contact
 from dexmanip.directions import direction
-from dexmanip.grasp import Grasp
-from dexmanip.objects import GraspedObject
 
 S1 = S1_FILE
 MARKER_RGB = np.array([0xFF, 0x1F, 0x1F])
 
 
-def grasp_at_tips(joints: dict[str, list[float]], name: str) -> dexmanip.analysis.GraspAnalysis:
-    """A grasp of the three-finger hand at ``joints``, contacts at the fingertips (sphere through them)."""
-    hand = dexmanip.load_hand("three_finger")
-    q = hand.q_from_fingers(joints)
-    tips = hand.fingertip_positions(q)
-    centre = np.mean(list(tips.values()), axis=0)
-    radius = float(np.mean([np.linalg.norm(t - centre) for t in tips.values()]))
-    contacts = [Contact(name=f"c{i}", link=f"f{i}_tip", p_object=tips[f"f{i}"] - centre) for i in (1, 2, 3)]
-    obj = GraspedObject.sphere(radius, centre)
-    return Grasp(hand=hand, obj=obj, contacts=contacts, q=q, name=name, surface_tolerance=1.0).analyze()
+def analysed_at_tips(joints: dict[str, list[float]], name: str) -> dexmanip.GraspAnalysis:
+    """A grasp of the three-finger hand at ``joints``, contacts at the fingertips, analysed."""
+    return analyze(grasp_at_tips(dexmanip.load_hand("three_finger"), joints, name))
 
 
 @pytest.fixture(scope="module")
 def s1():
-    return Grasp.from_file(str(S1)).analyze()
+    return analyze(load_grasp(S1))
 
 
 @pytest.fixture(scope="module")
 def asym():
     """An asymmetric posture: the force optimum is a generic axis, inside the heat map."""
-    return grasp_at_tips({"f1": [0.3, 0.4, 1.2], "f2": [1.0, 0.7, 1.3], "f3": [2.2, 0.5, 1.5]}, "asym")
+    return analysed_at_tips({"f1": [0.3, 0.4, 1.2], "f2": [1.0, 0.7, 1.3], "f3": [2.2, 0.5, 1.5]}, "asym")
 
 
 def angles_deg(axis: np.ndarray) -> tuple[float, float]:
@@ -106,7 +96,7 @@ def test_plot_s1_handles_the_one_axis_angular_metric(s1, tmp_path):
 
 
 def test_plot_clips_infinite_force_and_says_so(tmp_path):
-    straight = grasp_at_tips(
+    straight = analysed_at_tips(
         {
             "f1": [0.0, np.pi / 2, 0.0],
             "f2": [np.pi / 3, np.pi / 6, np.pi / 2],
@@ -136,3 +126,16 @@ def test_cli_plot(tmp_path):
     assert Image.open(out).size == (round(15.6 * 40), round(9.6 * 40))
     assert "best axis at (alpha, beta) = (90.00, 0.00) deg" in res.output
     assert "reachable_dim = 1" in res.output
+    # the output exists now: refused without --force, and never written over the grasp file
+    res = CliRunner().invoke(cli, ["plot", str(S1), "-o", str(out), "--step", "6", "--dpi", "40"])
+    assert res.exit_code == 2 and "the file exists; pass --force" in res.output
+    grasp = tmp_path / "grasp.svg"  # a grasp file that the plot's output path names
+    grasp.write_text(S1.read_text())
+    res = CliRunner().invoke(cli, ["plot", str(grasp), "-o", str(grasp), "--force", "--step", "6"])
+    assert res.exit_code == 2 and "it is an input of this run" in res.output
+    assert grasp.read_text() == S1.read_text()
+    # the grid budget: 1 deg gives 181 x 361 = 65341 points
+    res = CliRunner().invoke(
+        cli, ["plot", str(S1), "-o", str(tmp_path / "fine.png"), "--step", "1", "--max-grid-points", "65340"]
+    )
+    assert res.exit_code == 2 and "6.53e+04 grid points, over the budget of 65340" in res.output

@@ -68,6 +68,8 @@ GEOMETRY_TOLERANCE = 1e-5
 PAD_TOLERANCE = 2e-4
 #: Tolerance of coal's GJK and EPA iterations (pairs without a closed form: cylinders, boxes, hulls).
 GJK_TOLERANCE = 1e-9
+#: EPA's tolerance [m] for penetration depths (see :func:`_tighten`).
+EPA_TOLERANCE = 1e-7
 #: Name of the object in the report's pairs.
 OBJECT = "object"
 #: Most checkers :func:`collision_report` keeps (each holds its hand and object).
@@ -613,10 +615,14 @@ def _solid(geometry: coal.CollisionGeometry) -> coal.CollisionGeometry:
 
 
 def _tighten(request: coal.DistanceRequest) -> coal.DistanceRequest:
-    """Signed distances, GJK and EPA to :data:`GJK_TOLERANCE` (coal's default 1e-6 leaves up to 1 um)."""
+    """Ask coal for signed distances, GJK to :data:`GJK_TOLERANCE` and EPA to :data:`EPA_TOLERANCE`.
+
+    Coal's default GJK tolerance (1e-6) leaves up to 1 um; its EPA returns -DBL_MAX on deep cylinder overlaps
+    at 1e-9 (48 of 1,051 random overlapping pairs of the built-in hand), never at 1e-7.
+    """
     request.enable_signed_distance = True
     request.gjk_tolerance = GJK_TOLERANCE
-    request.epa_tolerance = GJK_TOLERANCE
+    request.epa_tolerance = EPA_TOLERANCE
     return request
 
 

@@ -51,8 +51,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..collision import PENETRATION_TOLERANCE
-from ..geometry_collision import checker_for
 from ..errors import ConfigurationError
+from ..geometry_collision import checker_for
 from ..grasp import Grasp, contact_offset
 from ..hand import Hand
 from ..ik import solve_position_ik
@@ -659,6 +659,7 @@ def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> Swee
     overlap_reason: dict[int, str] = {}
     if len(tables) > 1:
         checker = checker_for(hand, p.obj)
+        cross_pairs = [(a, b) for s, t in itertools.combinations(tables, 2) for a in s.fingers for b in t.fingers]
         clean = 0
         for i in order:
             if clean >= max(p.top_k, 1):
@@ -666,7 +667,7 @@ def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> Swee
             q_i = np.array(p.q_start, dtype=float)
             for g, table in enumerate(tables):
                 q_i[table.idx_q] = table.q[gidx[i, g]]
-            rep = checker.report(hand.configuration(q_i), fingers=(), closest_only=True)
+            rep = checker.report(hand.configuration(q_i), fingers=(), finger_pairs=cross_pairs, closest_only=True)
             bad = [d for d in rep.closest_per_finger_pair() if d.penetrates(p.penetration_tolerance)]
             if bad:
                 code[i] = 2
