@@ -1087,11 +1087,11 @@ class MeshcatView:
         """The current scene as a standalone HTML page (with the legend)."""
         return _page(self.scene, self.visualizer.static_html())
 
-    def export_html(self, path: str | os.PathLike[str]) -> Path:
-        """Write :meth:`static_html` to ``path``."""
-        out = Path(path)
-        out.write_text(self.static_html(), encoding="utf-8")
-        return out
+    def export_html(self, path: str | os.PathLike[str], *, force: bool = False) -> Path:
+        """Write :meth:`static_html` to ``path`` (atomically; an existing file only with ``force``)."""
+        from ..io.outputs import atomic_write
+
+        return atomic_write(Path(path), self.static_html(), force=force)
 
     def open(self) -> None:
         """Open the viewer in the default web browser."""
