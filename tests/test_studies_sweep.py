@@ -358,7 +358,7 @@ def test_fingers_of_different_groups_are_checked_down_the_ranking(top_k):
             assert all(hi - lo < 1e-9 for _, lo, hi, _ in bad)  # the bounds meet: the depths are known
             assert result.status[i] == "colliding" and result.rank[i] == 0 and np.isnan(result.score[i])
             assert result.reason(i) == "; ".join(overlap_line(f, hi, names) for f, _, hi, names in bad)
-            assert result.penetration[i] == pytest.approx(max(-hi for _, _, hi, _ in bad), abs=2e-7)  # coal EPA_TOLERANCE 1e-7
+            assert result.penetration[i] == pytest.approx(max(-hi for _, _, hi, _ in bad), abs=2e-7)
             flagged.append(i)
         else:
             assert all(lo > -tol for lo, _, _ in pairs.values())
