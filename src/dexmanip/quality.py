@@ -379,13 +379,14 @@ def epsilon_quality(W: np.ndarray) -> float:
     Ws, scale = _scaled(W)
     if scale == 0.0:  # every wrench is zero: conv(W) = {0}
         return 0.0
+    full_rank = _rank(Ws) == 6
+    r = _inradius(Ws) if full_rank else None
+    if r is not None and r > _IN_HULL_ATOL:  # the origin strictly inside: no distance program needed
+        return r * scale
     d = _hull_distance(Ws)
     if d > _IN_HULL_ATOL:
         return -d * scale
-    if _rank(Ws) < 6:
-        return 0.0
-    r = _inradius(Ws)
-    return 0.0 if r is None or r <= 0.0 else r * scale
+    return 0.0 if not full_rank or r is None or r <= 0.0 else r * scale
 
 
 def force_closure(W: np.ndarray, tol: float = DEFAULT_FORCE_CLOSURE_TOL) -> bool:
