@@ -796,6 +796,133 @@ def optimize(
         sys.exit(1)
 
 
+@cli.command()
+@click.argument("study_file", type=click.Path(dir_okay=False))
+@click.option(
+    "--out-dir",
+    "-o",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Folder for the designs table, top-k grasp files and summary [default: out/studies/<study name>]. "
+    "A rerun into the same folder resumes: only the designs not done yet run.",
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDRESS",
+    help="Run on an existing Dask cluster: its scheduler's address (tcp://host:port).",
+)
+@click.option(
+    "--workers",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Worker processes of a local Dask cluster on 127.0.0.1 [default: one per CPU]; 0: no Dask, here.",
+)
+@click.option("--top-k", type=click.IntRange(min=0), default=None, help="How many best designs' grasp files to write.")
+@click.option(
+    "--max-designs",
+    type=click.IntRange(min=1),
+    default=100_000,
+    show_default=True,
+    help="Budget: the most designs a study file may ask for.",
+)
+@click.option(
+    "--max-candidates",
+    type=click.IntRange(min=1),
+    default=2_000_000,
+    show_default=True,
+    help="Budget: the most candidates each design's sweep may ask for.",
+)
+@click.option(
+    "--max-ik-restarts",
+    type=click.IntRange(min=0),
+    default=64,
+    show_default=True,
+    help="Budget: the most IK restarts the base sweep may ask for.",
+)
+@click.option("--no-progress", is_flag=True, help="No progress bar and no cluster addresses on stderr.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Start over: discard the results already in the folder (also another study's) and overwrite files "
+    "dexmanip did not write.",
+)
+@_opt_package_dir
+@_user_errors
+def study(
+    study_file: str,
+    out_dir: str | None,
+    scheduler: str | None,
+    workers: int | None,
+    top_k: int | None,
+    max_designs: int,
+    max_candidates: int,
+    max_ik_restarts: int,
+    no_progress: bool,
+    force: bool,
+    package_dirs: tuple[str, ...],
+) -> None:
+    """Run a hand-design study: every design's sweep on Dask, a resumable Parquet table, the best designs."""
+    from .errors import ConfigurationError
+    from .io.outputs import safe_name
+    from .io.studies import load_study
+    from .studies.study import run_study
+
+    if scheduler is not None and workers is not None:
+        raise ConfigurationError("give --scheduler ADDRESS or --workers N, not both")
+    problem = load_study(
+        study_file,
+        max_designs=max_designs,
+        max_candidates=max_candidates,
+        max_ik_restarts=max_ik_restarts,
+        package_dirs=package_dirs,
+        top_k=top_k,
+    )
+    out = Path(out_dir) if out_dir is not None else Path("out") / "studies" / safe_name(problem.name)
+    try:
+        result = run_study(problem, out, scheduler=scheduler, workers=workers, progress=not no_progress, force=force)
+    except KeyboardInterrupt:
+        click.echo(
+            f"dexmanip: interrupted; the designs finished so far are kept in {out}/designs. "
+            "Run the same command again to resume.",
+            err=True,
+        )
+        sys.exit(130)
+    click.echo(result.describe())
+    click.echo("")
+    click.echo(f"designs table: {out / 'designs'} (one Parquet partition per batch of results)")
+    for path in result.files[:-1]:
+        click.echo(f"top design grasp file: {path}")
+    click.echo(f"summary: {result.files[-1]}")
+
+
+@cli.command("plot-study")
+@click.argument("study_dir", type=click.Path(file_okay=False, exists=True))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Output PNG FILE.")
+@click.option("--x", "x_var", default=None, metavar="VAR", help="Design variable on the x axis [default: the first].")
+@click.option("--y", "y_var", default=None, metavar="VAR", help="Design variable on the y axis [default: the second].")
+@click.option("--dpi", type=click.IntRange(10, 1200), default=120, show_default=True, help="Resolution [dpi].")
+@_opt_force
+@_user_errors
+def plot_study_command(
+    study_dir: str, output: str, x_var: str | None, y_var: str | None, dpi: int, force: bool
+) -> None:
+    """Plot a study's objective over two design variables (heat map or scatter), the best design marked."""
+    from .viz.study_plot import plot_study
+
+    info = plot_study(study_dir, _output_path(output), x=x_var, y=y_var, force=force, dpi=dpi)
+    click.echo(f"{info.kind} of {info.points} points written to {output}")
+    if info.best_design is None:
+        click.echo("no design is ok: nothing to mark")
+    else:
+        bx, by = info.best_xy or (None, None)
+        where = f"{info.x} = {bx:.6g}" + ("" if by is None else f", {info.y} = {by:.6g}")
+        click.echo(f"best design: {info.best_design} ({where})")
+    for note in info.notes:
+        click.echo(f"  note: {note}")
+
+
 def main() -> None:
     """Console-script entry point."""
     cli(prog_name="dexmanip")

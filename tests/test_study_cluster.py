@@ -1,0 +1,198 @@
+"""Studies on Dask distributed: a real scheduler and two workers (separate processes, 127.0.0.1) equal serial runs."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from dexmanip.io.outputs import read_manifest
+from dexmanip.io.studies import load_study, read_designs
+from dexmanip.studies.study import run_study
+
+MODELS = Path(__file__).resolve().parent.parent / "models"
+S1 = MODELS / "grasps" / "paper_s1.yaml"
+BIN = Path(sys.executable).parent
+STARTUP_TIMEOUT = 60.0
+VOLATILE = ("seconds", "cpu_seconds", "worker")
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """Terminate a process we started (and the worker processes its nanny spawned), bounded in time."""
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)  # its own session: the group holds only what it started
+    except ProcessLookupError:
+        return
+    try:
+        proc.wait(timeout=15)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=5)
+
+
+@pytest.fixture(scope="module")
+def scheduler_address(tmp_path_factory):
+    """A scheduler and two single-threaded workers, each its own process, on 127.0.0.1 only."""
+    from dask.distributed import Client
+
+    tmp = tmp_path_factory.mktemp("cluster")
+    file = tmp / "scheduler.json"
+    procs: list[subprocess.Popen] = []
+    logs = []
+    try:
+        log = open(tmp / "scheduler.log", "w")
+        logs.append(log)
+        procs.append(
+            subprocess.Popen(
+                [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                 "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(file)],
+                stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+            )
+        )  # fmt: skip
+        deadline = time.monotonic() + STARTUP_TIMEOUT
+        while not file.is_file() or not file.read_text().strip():
+            if time.monotonic() > deadline or procs[0].poll() is not None:
+                pytest.fail(f"the scheduler did not start: {(tmp / 'scheduler.log').read_text()[-2000:]}")
+            time.sleep(0.1)
+        address = json.loads(file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        for i in range(2):
+            log = open(tmp / f"worker{i}.log", "w")
+            logs.append(log)
+            procs.append(
+                subprocess.Popen(
+                    [str(BIN / "dask"), "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
+                     "--dashboard-address", "127.0.0.1:0", "--host", "127.0.0.1", "--death-timeout", "60"],
+                    stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                )
+            )  # fmt: skip
+        with Client(address, timeout=STARTUP_TIMEOUT, set_as_default=False) as client:
+            client.wait_for_workers(2, timeout=STARTUP_TIMEOUT)
+            workers = sorted(client.scheduler_info()["workers"])
+        assert len(workers) == 2 and all(w.startswith("tcp://127.0.0.1:") for w in workers)
+        yield address, workers
+    finally:
+        for proc in reversed(procs):  # workers first, then the scheduler
+            _stop(proc)
+        for log in logs:
+            log.close()
+
+
+def write_study(tmp_path):
+    """8 tiny designs, one of them invalid (a xacro arg value xacro cannot evaluate)."""
+    data = {
+        "name": "cluster",
+        "base": {
+            "sweep": {
+                "base": str(S1),
+                "task_direction": [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+                "ik_restarts": 0,
+                "regions": {
+                    "c1": {"azimuth_deg": [170.0, 190.0], "elevation_deg": [-10.0, 10.0], "grid": [2, 2]},
+                    "c3": {"azimuth_deg": [50.0, 70.0], "elevation_deg": [-10.0, 10.0], "grid": [2, 1]},
+                },
+            }
+        },
+        "top_k": 3,
+        "variables": {"l2": {"values": [0.024, 0.028, 0.032, "x"], "units": "m"}, "l3": {"values": [0.02, 0.03]}},
+    }
+    path = tmp_path / "cluster.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def assert_same_table(a, b):
+    assert a.column_names == b.column_names
+    assert a.column("design").to_pylist() == list(range(a.num_rows))
+    for name in a.column_names:
+        if name in VOLATILE:
+            continue
+        x, y = a.column(name).to_pylist(), b.column(name).to_pylist()
+        if a.schema.field(name).type == "double":
+            np.testing.assert_array_equal(np.array(x, float), np.array(y, float), err_msg=name)  # NaN == NaN here
+        else:
+            assert x == y, name
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("serial")
+    problem = load_study(write_study(tmp))
+    return problem, run_study(problem, tmp / "out", workers=0, progress=False)
+
+
+def test_the_cluster_table_equals_the_serial_run(scheduler_address, serial, tmp_path):
+    address, workers = scheduler_address
+    problem, reference = serial
+    statuses = reference.status.tolist()
+    assert statuses.count("invalid") == 2 and statuses.count("ok") >= 4  # the invalid arg value, the rest solved
+    result = run_study(problem, tmp_path / "out", scheduler=address, progress=False)
+    assert result.scheduler == address and result.workers == 2 and result.ran == 8
+    assert_same_table(result.table, reference.table)
+    assert_same_table(read_designs(tmp_path / "out"), reference.table)
+    assert set(result.table.column("worker").to_pylist()) <= set(workers)  # every design ran on a worker
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["top"] == reference.summary["top"]
+    top = sorted(p.name for p in result.files if p.suffix == ".yaml")
+    assert top == ["cluster_top01.yaml", "cluster_top02.yaml", "cluster_top03.yaml"]
+    for name in top:
+        assert (tmp_path / "out" / name).read_text() == (reference.out_dir / name).read_text()
+
+
+def test_an_interrupted_cluster_run_resumes_on_the_cluster(scheduler_address, serial, tmp_path):
+    address, _ = scheduler_address
+    problem, reference = serial
+    out = tmp_path / "out"
+    seen: list[int] = []
+
+    def stop_after_two(row):
+        seen.append(row["design"])
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_study(problem, out, scheduler=address, progress=False, partition_rows=1, on_design=stop_after_two)
+    assert not read_manifest(out).complete
+    assert read_designs(out).column("design").to_pylist() == sorted(seen)
+    ran: list[int] = []
+    result = run_study(problem, out, scheduler=address, progress=False, on_design=lambda r: ran.append(r["design"]))
+    assert sorted(ran) == sorted(set(range(8)) - set(seen)) and result.resumed == 2
+    assert_same_table(result.table, reference.table)
+    assert read_manifest(out).complete
+
+
+def test_a_local_cluster_of_two_workers_equals_the_serial_run(serial, tmp_path, capfd):
+    problem, reference = serial
+    result = run_study(problem, tmp_path / "out", workers=2, progress=True)
+    assert result.workers == 2 and result.scheduler.startswith("tcp://127.0.0.1:")
+    assert_same_table(result.table, reference.table)
+    err = capfd.readouterr().err
+    assert "local cluster of 2 worker processes at tcp://127.0.0.1:" in err
+    assert "8/8" in err  # the progress bar, on stderr
+
+
+def test_an_unreachable_scheduler_is_one_clear_error(serial, tmp_path, monkeypatch):
+    import socket
+
+    from dexmanip.errors import ConfigurationError
+    from dexmanip.studies import study
+
+    monkeypatch.setattr(study, "CONNECT_TIMEOUT", 2.0)
+    problem, _ = serial
+    with socket.socket() as s:  # a free port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.monotonic()
+    with pytest.raises(ConfigurationError, match="cannot connect to the Dask scheduler"):
+        run_study(problem, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}", progress=False)
+    assert time.monotonic() - t0 < 20
+    assert not (tmp_path / "out" / "designs").exists()
