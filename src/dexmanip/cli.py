@@ -455,6 +455,13 @@ def reproduce(output: str | None, fmt: str, force: bool) -> None:
     help="Write the scene as one standalone HTML FILE (opens in any browser, no server) and exit.",
 )
 @click.option("--no-browser", is_flag=True, help="Do not open a web browser (headless server).")
+@click.option(
+    "--camera",
+    type=click.Choice(["auto", "palm", "top", "front", "side"]),
+    default="auto",
+    show_default=True,
+    help="Initial view: auto = from the side the palm faces, framing hand and object.",
+)
 @_opt_model
 @_opt_coupling
 @click.option(
@@ -472,6 +479,7 @@ def view(
     grasp_files: tuple[str, ...],
     html_out: str | None,
     no_browser: bool,
+    camera: str,
     model: str | None,
     coupling: str,
     fraction: float,
@@ -488,11 +496,14 @@ def view(
 
     results = [_load_analysis(path, model, coupling, package_dirs) for path in grasp_files]
     if html_out is not None:
-        info = export_html(results, _output_path(html_out), fraction=fraction, inputs=grasp_files, force=force)
+        info = export_html(
+            results, _output_path(html_out), fraction=fraction, inputs=grasp_files, force=force, camera=camera
+        )
         click.echo("\n".join(info.legend_lines()))
-        click.echo(f"scene written to {html_out} (standalone: open it in any browser)")
+        size = "" if info.size_bytes is None else f", {info.size_bytes / 1e6:.2f} MB"
+        click.echo(f"scene written to {html_out} (standalone: open it in any browser{size})")
         return
-    viewer = show(results, open_browser=not no_browser, fraction=fraction)
+    viewer = show(results, open_browser=not no_browser, fraction=fraction, camera=camera)
 
     def _interrupt(signum: int, frame: object) -> None:
         raise KeyboardInterrupt

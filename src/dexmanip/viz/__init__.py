@@ -1,7 +1,8 @@
 """Visualisation: meshcat 3-D views of analysed grasps, surface plots of the metrics, browser screenshots.
 
 - :func:`show` starts a meshcat server on 127.0.0.1 and draws one or more grasps (side by side);
-  :func:`export_html` writes the same scene as one standalone HTML file.
+  :func:`export_html` writes the same scene as one standalone HTML file; :func:`notebook` shows it inline
+  in a Jupyter cell. ``camera=`` picks the view (:data:`CAMERA_PRESETS`, ``"auto"``: from the palm side).
 - :func:`plot_surfaces` draws M_v, M_f and M_w over (alpha, beta) as 3-D surfaces and heat maps.
 - :func:`dexmanip.viz.browser.screenshot` renders a page in headless Chromium.
 
@@ -10,6 +11,7 @@ The display scale of the ellipsoids is explained in :mod:`dexmanip.viz.meshcat_v
 
 from .meshcat_view import (
     ANGULAR_COLOR,
+    CAMERA_PRESETS,
     COLORS,
     CONTACT_COLOR,
     ELLIPSOID_FRACTION,
@@ -22,10 +24,13 @@ from .meshcat_view import (
     EllipsoidDisplay,
     GraspLayer,
     MeshcatView,
+    MeshDisplay,
     SceneInfo,
+    StaticScene,
     VisualizationError,
     build_scene,
     export_html,
+    notebook,
     scene_html,
     show,
 )
@@ -33,6 +38,7 @@ from .plots import PlotInfo, plot_surfaces
 
 __all__ = [
     "ANGULAR_COLOR",
+    "CAMERA_PRESETS",
     "COLORS",
     "CONTACT_COLOR",
     "ELLIPSOID_FRACTION",
@@ -44,12 +50,15 @@ __all__ = [
     "Camera",
     "EllipsoidDisplay",
     "GraspLayer",
+    "MeshDisplay",
     "MeshcatView",
     "PlotInfo",
     "SceneInfo",
+    "StaticScene",
     "VisualizationError",
     "build_scene",
     "export_html",
+    "notebook",
     "plot_surfaces",
     "scene_html",
     "show",

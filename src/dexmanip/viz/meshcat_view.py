@@ -51,7 +51,7 @@ import uuid
 import warnings
 import webbrowser
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import IO, Any
 
@@ -114,6 +114,16 @@ CAMERA_ELEVATION_DEG = 24.0
 CAMERA_AZIMUTH_DEG = -120.0
 #: Camera distance as a multiple of the one that fits the scene's bounding sphere in the field of view.
 CAMERA_MARGIN = 0.72
+#: Camera distance as a multiple of the smallest one that keeps every framed point inside the view.
+CAMERA_FIT_MARGIN = 1.15
+#: Camera presets (:func:`camera_direction`); ``"auto"`` looks at the grasp from the palm side.
+CAMERA_PRESETS = ("auto", "palm", "top", "front", "side")
+#: Largest number of triangles of one embedded hand mesh; bigger meshes are simplified.
+MESH_FACE_BUDGET = 20_000
+#: Largest number of triangles of all the hand meshes of a page together.
+TOTAL_FACE_BUDGET = 120_000
+#: Smallest window (width, height) [px] in which the legend opens at first; smaller ones show it collapsed.
+LEGEND_OPEN_MIN_SIZE = (1200, 760)
 
 METRIC_KINDS = ("velocity", "force", "angular")
 _UNITS = {"velocity": "m", "force": "m^-1", "angular": "1"}
@@ -279,11 +289,27 @@ class Camera:
 
 
 @dataclass(frozen=True)
+class MeshDisplay:
+    """A hand mesh as embedded in the page: its visual's name, its triangles in the model and as drawn.
+
+    ``method`` says how it was simplified: ``""`` (drawn as it is), ``"quadric"`` (quadric decimation,
+    ``fast_simplification``) or ``"clustering"`` (vertex clustering on a grid).
+    """
+
+    name: str
+    faces: int
+    drawn_faces: int
+    method: str = ""
+
+
+@dataclass(frozen=True)
 class SceneInfo:
     """What :func:`build_scene` drew: the grasps' layers, the camera and the display scales.
 
     ``centre`` (scene coordinates [m]) is drawn at the viewer's origin; grasps are laid out along the unit
-    vector ``layout_axis``, which points to the right of the initial view.
+    vector ``layout_axis``, which points to the right of the initial view. ``camera_preset`` is the preset
+    the camera was placed by, ``meshes`` the simplified hand meshes (:class:`MeshDisplay`), and
+    ``size_bytes`` the size of the written page (set by :func:`export_html`, else None).
     """
 
     layers: tuple[GraspLayer, ...]
@@ -291,6 +317,9 @@ class SceneInfo:
     centre: np.ndarray
     fraction: float
     layout_axis: np.ndarray = field(default_factory=lambda: _screen_right())
+    camera_preset: str = "auto"
+    meshes: tuple[MeshDisplay, ...] = ()
+    size_bytes: int | None = None
 
     def layer(self, name: str) -> GraspLayer:
         """The layer of grasp ``name``."""
@@ -345,12 +374,20 @@ class SceneInfo:
             opt = "; ".join(g.axes[f"{k}_max"].describe(short=True) for k in METRIC_KINDS)
             rows.append(f"<div>best axes: {html.escape(opt)}</div>")
         return (
-            '<details id="dexmanip-legend" open style="position:fixed;left:6px;top:6px;'
-            "max-width:min(36vw,440px);max-height:calc(100vh - 12px);overflow:auto;padding:4px 7px;"
+            '<details id="dexmanip-legend" style="position:fixed;left:6px;top:6px;'
+            "max-width:min(30vw,380px);max-height:min(45vh,calc(100vh - 12px));overflow:auto;padding:3px 6px;"
             "background:rgba(255,255,255,0.86);border:1px solid #aaa;border-radius:4px;"
             'font:11px/1.3 sans-serif;color:#111"><summary style="cursor:pointer;font-weight:bold">'
-            "dexmanip legend</summary>" + "".join(rows) + "</details>"
+            "dexmanip legend</summary>" + "".join(rows) + "</details>" + _LEGEND_SCRIPT
         )
+
+
+#: Opens the legend (collapsed at first) when the window is large enough for it to leave the grasp free.
+_LEGEND_SCRIPT = (
+    "<script>(function(){var d=document.getElementById('dexmanip-legend');"
+    f"if(d&&window.innerWidth>={LEGEND_OPEN_MIN_SIZE[0]}&&window.innerHeight>={LEGEND_OPEN_MIN_SIZE[1]})"
+    "{d.open=true;}})();</script>"
+)
 
 
 # ---------------------------------------------------------------------------- geometry helpers
@@ -729,8 +766,6 @@ def _with_visuals(hand: Hand, trust_model: bool = False) -> Hand:
     """
     if hand.visual_model is not None:
         return hand
-    from dataclasses import replace
-
     from ..errors import ModelLoadError
     from ..hand import load_hand
     from ..hand.policy import model_policy, using_policy
@@ -750,7 +785,137 @@ def _with_visuals(hand: Hand, trust_model: bool = False) -> Hand:
         return hand
 
 
-def _draw_hand(vis: meshcat.Visualizer, result: GraspAnalysis, path: str, trust_model: bool = False) -> None:
+def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, max_faces: int) -> tuple[np.ndarray, np.ndarray, str]:
+    """A mesh with at most ``max_faces`` triangles: ``(vertices (n, 3), faces (m, 3), method)``.
+
+    Quadric decimation (trimesh's ``simplify_quadric_decimation``) when ``fast_simplification`` is
+    installed; else vertex clustering: the vertices are merged per cell of a cubic grid (each cluster drawn
+    at its mean) and the triangles that collapse are dropped, the grid coarsened until the count fits.
+    ``method`` is ``"quadric"``, ``"clustering"`` or ``""`` (already small enough, unchanged).
+    """
+    v = np.asarray(vertices, float).reshape(-1, 3)
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    if len(f) <= max_faces:
+        return v, f, ""
+    import trimesh
+
+    try:
+        out = trimesh.Trimesh(v, f, process=False).simplify_quadric_decimation(face_count=max_faces)
+        if 0 < len(out.faces) <= max_faces:
+            return np.asarray(out.vertices, float), np.asarray(out.faces, np.int64), "quadric"
+    except ImportError:  # fast_simplification is not installed: cluster instead
+        pass
+    lo = v.min(axis=0)
+    extent = max(float(np.ptp(v, axis=0).max()), 1e-12)
+    n = max(int(np.sqrt(max_faces / 2.0)), 2)  # grid cells along the longest edge
+    while True:
+        keys = np.floor((v - lo) / (extent / n)).astype(np.int64)
+        _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+        inverse = inverse.reshape(-1)
+        merged = np.zeros((len(counts), 3))
+        np.add.at(merged, inverse, v)
+        merged /= counts[:, None]
+        g = inverse[f]
+        g = g[(g[:, 0] != g[:, 1]) & (g[:, 1] != g[:, 2]) & (g[:, 0] != g[:, 2])]
+        _, first = np.unique(np.sort(g, axis=1), axis=0, return_index=True)
+        g = g[np.sort(first)]
+        if len(g) <= max_faces or n <= 2:
+            used, g = np.unique(g, return_inverse=True)
+            return merged[used], g.reshape(-1, 3), "clustering"
+        n = max(int(n * 0.85), 2)
+
+
+def _face_count(geom: pin.GeometryObject) -> int:
+    import coal
+
+    return int(geom.geometry.num_tris) if isinstance(geom.geometry, coal.BVHModelBase) else 0
+
+
+def _mesh_arrays(geom: pin.GeometryObject) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (in the mesh file's units, before ``meshScale``) and triangles of a mesh visual."""
+    suffix = Path(geom.meshPath).suffix.lower()
+    if suffix in (".stl", ".obj"):
+        import trimesh
+
+        with contextlib.suppress(Exception):  # unreadable here: use the triangles Pinocchio loaded
+            mesh: Any = trimesh.load(geom.meshPath, force="mesh", process=False)
+            return np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+    bvh = geom.geometry
+    vertices = np.asarray(bvh.vertices(), float).reshape(-1, 3)
+    faces = np.array([[t[0], t[1], t[2]] for t in (bvh.tri_indices(i) for i in range(bvh.num_tris))], np.int64)
+    if suffix in _MESH_SUFFIXES:  # loaded from a file, scaled by Pinocchio: the viewer scales it again
+        scale = np.asarray(geom.meshScale, float)
+        vertices = vertices / np.where(scale == 0, 1.0, scale)
+    return vertices, faces.reshape(-1, 3)
+
+
+def _rgba_color(rgba: Any) -> int:
+    c = np.clip(np.round(np.asarray(rgba, float)[:3] * 255.0), 0, 255).astype(int)
+    return int(c[0]) << 16 | int(c[1]) << 8 | int(c[2])
+
+
+def _hand_material(geom: pin.GeometryObject) -> mg.MeshPhongMaterial:
+    """The model's colour of a visual (``meshColor``: URDF material rgba, MJCF geom rgba), opacity = alpha."""
+    rgba = np.asarray(geom.meshColor, float)
+    alpha = float(rgba[3]) if rgba.size > 3 else 1.0
+    return mg.MeshPhongMaterial(color=_rgba_color(rgba), opacity=alpha, transparent=alpha < 1.0)
+
+
+def _draw_hand_meshes(
+    vis: meshcat.Visualizer, hand: Hand, q: np.ndarray, path: str, budget: dict[str, int]
+) -> list[MeshDisplay]:
+    """Draw the visual model with Pinocchio's ``MeshcatVisualizer``, every mesh in its model colour.
+
+    Meshes above the budget (``budget["mesh"]`` triangles each; ``budget["total"]`` for the hand, shared in
+    proportion to their size) are simplified (:func:`simplify_mesh`) and sent as triangle meshes.
+    """
+    from pinocchio.visualize import MeshcatVisualizer
+
+    assert hand.visual_model is not None
+    per_mesh = int(budget.get("mesh", MESH_FACE_BUDGET))
+    total_budget = int(budget.get("total", TOTAL_FACE_BUDGET))
+    counts = {g.name: _face_count(g) for g in hand.visual_model.geometryObjects}
+    total = sum(counts.values())
+    simplified: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    drawn: list[MeshDisplay] = []
+    for geom in hand.visual_model.geometryObjects:
+        n = counts[geom.name]
+        cap = per_mesh if total <= total_budget else min(per_mesh, max(200, int(n * total_budget / total)))
+        if n > cap:
+            v, f, method = simplify_mesh(*_mesh_arrays(geom), cap)
+            simplified[geom.name] = (v, f)
+            drawn.append(MeshDisplay(str(geom.name), n, len(f), method))
+
+    class _Visualizer(MeshcatVisualizer):  # type: ignore[misc]
+        def loadViewerGeometryObject(self, geometry_object: Any, geometry_type: Any, color: Any = None) -> None:
+            mesh = simplified.get(geometry_object.name)
+            if geometry_type != pin.GeometryType.VISUAL:
+                return super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+            node = self.viewer[self.getViewerNodeName(geometry_object, geometry_type)]
+            if mesh is not None:
+                v, f = mesh
+                node.set_object(
+                    mg.TriangularMeshGeometry(v.astype(np.float32), f.astype(np.uint32)),
+                    _hand_material(geometry_object),
+                )
+                return None
+            super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+            return None
+
+    viz = _Visualizer(hand.model, None, hand.visual_model)
+    viz.initViewer(viewer=vis)
+    viz.loadViewerModel(rootNodeName=path)
+    viz.display(q)
+    return drawn
+
+
+def _draw_hand(
+    vis: meshcat.Visualizer,
+    result: GraspAnalysis,
+    path: str,
+    trust_model: bool = False,
+    budget: dict[str, int] | None = None,
+) -> list[MeshDisplay]:
     hand = _with_visuals(result.grasp.hand, trust_model)
     if hand.visual_model is None:  # no visual geometry: a skeleton of rods between the frames' origins
         model, data = hand.model, hand.model.createData()
@@ -775,17 +940,12 @@ def _draw_hand(vis: meshcat.Visualizer, result: GraspAnalysis, path: str, trust_
                 vis[path]["skeleton"][f"{_safe_name(str(frame.name), set())}_joint"].set_transform(
                     _transform(translation=b)
                 )
-        return
+        return []
     from ..hand.policy import model_policy
 
     if not (trust_model or model_policy().trust_model):
         check_mesh_files(hand)
-    from pinocchio.visualize import MeshcatVisualizer
-
-    viz = MeshcatVisualizer(hand.model, None, hand.visual_model)
-    viz.initViewer(viewer=vis)
-    viz.loadViewerModel(rootNodeName=path)
-    viz.display(result.q)
+    return _draw_hand_meshes(vis, hand, result.q, path, budget or {})
 
 
 def _draw_grasp(
@@ -795,6 +955,8 @@ def _draw_grasp(
     offset: np.ndarray,
     fraction: float,
     trust_model: bool = False,
+    budget: dict[str, int] | None = None,
+    meshes: list[MeshDisplay] | None = None,
 ) -> GraspLayer:
     obj = result.grasp.obj
     size = object_size(obj)
@@ -804,7 +966,9 @@ def _draw_grasp(
     g.set_transform(_transform(translation=offset))
     paths = {name: f"{group}/{name}" for name in ("hand", "object", "contacts", "reference", "ellipsoids", "axes")}
 
-    _draw_hand(vis, result, paths["hand"], trust_model)
+    drawn = _draw_hand(vis, result, paths["hand"], trust_model, budget or {})
+    if meshes is not None:
+        meshes.extend(drawn)
 
     geom, T = _object_geometry(obj)
     vis[paths["object"]].set_object(geom, _material(OBJECT_COLOR, OPACITY["object"]))
@@ -899,15 +1063,121 @@ def _as_list(results: GraspAnalysis | Sequence[GraspAnalysis]) -> list[GraspAnal
     return items
 
 
-def _screen_right() -> np.ndarray:
-    """Horizontal unit vector pointing to the right of the initial view."""
-    az = np.radians(CAMERA_AZIMUTH_DEG)
-    return np.array([-np.sin(az), np.cos(az), 0.0])
+def _screen_right(direction: np.ndarray | None = None) -> np.ndarray:
+    """Horizontal unit vector pointing to the right of a view from ``direction`` (target to camera).
+
+    Without a direction: the default view (:data:`CAMERA_AZIMUTH_DEG`).
+    """
+    if direction is None:
+        az = np.radians(CAMERA_AZIMUTH_DEG)
+        return np.array([-np.sin(az), np.cos(az), 0.0])
+    right = np.array([-direction[1], direction[0], 0.0])  # (-d) x z
+    return right / np.linalg.norm(right)
 
 
-def _layout_offsets(results: list[GraspAnalysis], fraction: float) -> list[np.ndarray]:
+def _unit(elevation_deg: float, azimuth_deg: float) -> np.ndarray:
+    el, az = np.radians(elevation_deg), np.radians(azimuth_deg)
+    return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+
+
+def palm_to_object(result: GraspAnalysis) -> np.ndarray:
+    """Unit vector (world frame) from the palm to the object's centre: the side the palm faces.
+
+    The palm is the centroid of the fingers' first own joints (the knuckles: the first joint of each chain
+    that no other finger shares, so a wrist or forearm is left out); with no such joint, the palm frame.
+    """
+    hand = result.grasp.hand
+    model, data = hand.model, hand.model.createData()
+    pin.forwardKinematics(model, data, result.q)
+    pin.updateFramePlacements(model, data)
+    counts: dict[str, int] = {}
+    for f in hand.fingers:
+        for j in f.joint_names:
+            counts[j] = counts.get(j, 0) + 1
+    knuckles = []
+    for f in hand.fingers:
+        own = [j for j in f.joint_names if counts[j] == 1] or list(f.joint_names)
+        if own and model.existJointName(own[0]):
+            knuckles.append(np.array(data.oMi[model.getJointId(own[0])].translation))
+    if knuckles:
+        p_world_palm = np.mean(knuckles, axis=0)
+    else:
+        p_world_palm = np.array(data.oMf[model.getFrameId(hand.palm_frame)].translation)
+    d = np.asarray(result.grasp.obj.position, float) - p_world_palm
+    n = float(np.linalg.norm(d))
+    return d / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
+
+
+def camera_direction(preset: str, palm_direction: np.ndarray) -> np.ndarray:
+    """Unit vector from the target to the camera (world frame) for a camera preset.
+
+    - ``"auto"``: from the palm side, a three-quarter view: the horizontal part of ``palm_direction`` (palm
+      to object, :func:`palm_to_object`) turned 35 deg about z, raised 20 deg above it (clipped to
+      [-30, 60] deg); when the palm faces up or down (within 20 deg of vertical) the default view
+      (:data:`CAMERA_ELEVATION_DEG`, :data:`CAMERA_AZIMUTH_DEG`), below the scene if the palm faces down.
+      The result always makes less than 75 deg with ``palm_direction``: the camera is never behind the hand.
+    - ``"palm"``: along ``palm_direction`` (tilted 17 deg off the vertical when it is vertical).
+    - ``"top"``: from above (elevation 80 deg, from -y); ``"front"``: from -y; ``"side"``: from +x (both at
+      elevation 15 deg). These three ignore the hand.
+    """
+    d0 = np.asarray(palm_direction, float)
+    d0 = d0 / np.linalg.norm(d0)
+    horizontal = float(np.hypot(d0[0], d0[1]))
+    if preset == "top":
+        return _unit(80.0, -90.0)
+    if preset == "front":
+        return _unit(15.0, -90.0)
+    if preset == "side":
+        return _unit(15.0, 0.0)
+    if preset == "palm":
+        if horizontal < 0.3:
+            el = 73.0 if d0[2] > 0 else -73.0
+            return _unit(el, CAMERA_AZIMUTH_DEG)
+        return d0
+    if preset != "auto":
+        raise ConfigurationError(f"unknown camera preset {preset!r}; choose one of {', '.join(CAMERA_PRESETS)}")
+    if horizontal < np.sin(np.radians(20.0)):
+        el = CAMERA_ELEVATION_DEG if d0[2] >= 0 else -CAMERA_ELEVATION_DEG
+        return _unit(el, CAMERA_AZIMUTH_DEG)
+    az = np.degrees(np.arctan2(d0[1], d0[0])) + 35.0
+    el = float(np.clip(np.degrees(np.arcsin(np.clip(d0[2], -1.0, 1.0))) + 20.0, -30.0, 60.0))
+    d = _unit(el, az)
+    while d @ d0 < np.cos(np.radians(75.0)):
+        d = (d + d0) / np.linalg.norm(d + d0)
+    return d
+
+
+def fit_camera(
+    points: np.ndarray, target: np.ndarray, direction: np.ndarray, fov_deg: float = CAMERA_FOV_DEG
+) -> Camera:
+    """The camera at ``target + D direction`` looking at ``target`` that keeps every point in view.
+
+    With f = -direction, right r = f x z, up u = r x f, a point p at q = p - target is in a pinhole's
+    vertical field of view when |q . u| <= tan(fov / 2) (D - q . direction), and in the horizontal one
+    (window at least as wide as tall) when |q . r| <= the same. D is the smallest distance satisfying both
+    for every point, times :data:`CAMERA_FIT_MARGIN` [m].
+    """
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    right = _screen_right(d)
+    up = np.cross(right, -d)
+    q = np.atleast_2d(points) - target
+    t = np.tan(np.radians(fov_deg) / 2.0)
+    need = q @ d + np.maximum(np.abs(q @ right), np.abs(q @ up)) / t
+    distance = CAMERA_FIT_MARGIN * max(float(need.max()), float((q @ d).max()) * 1.05, 1e-3)
+    return Camera(position=target + distance * d, target=np.asarray(target, float).copy(), fov_deg=fov_deg)
+
+
+def _content_points(result: GraspAnalysis, fraction: float) -> np.ndarray:
+    """What the view must show of one grasp [m], world frame: hand points, object corners, ellipsoid box."""
+    target = fraction * object_size(result.grasp.obj)
+    p_ref = np.asarray(result.p_world_reference, float)
+    box = p_ref + np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * 1.45 * target
+    return np.vstack([_hand_points(result), _object_corners(result.grasp.obj), box])
+
+
+def _layout_offsets(results: list[GraspAnalysis], fraction: float, u: np.ndarray | None = None) -> list[np.ndarray]:
     """Offsets [m] placing the grasps side by side (left to right in the initial view), 30 % gaps."""
-    u = _screen_right()
+    u = _screen_right() if u is None else u
     extents = []
     for r in results:
         size = object_size(r.grasp.obj)
@@ -933,6 +1203,7 @@ def build_scene(
     *,
     fraction: float = ELLIPSOID_FRACTION,
     trust_model: bool = False,
+    camera: str = "auto",
 ) -> SceneInfo:
     """Draw analysed grasps into a meshcat visualizer, side by side, and set the camera.
 
@@ -950,6 +1221,14 @@ def build_scene(
     trust_model
         Embed mesh files from anywhere the model names (also when the :class:`~dexmanip.hand.ModelPolicy`
         in force trusts models: the command line's ``--trust-model``).
+    camera
+        Camera preset, one of :data:`CAMERA_PRESETS` (:func:`camera_direction`; ``"auto"``: from the palm
+        side of the first grasp). The distance fits every hand frame, the object and the ellipsoids in the
+        field of view (:func:`fit_camera`).
+
+    Hand meshes above :data:`MESH_FACE_BUDGET` triangles (or, all together, above
+    :data:`TOTAL_FACE_BUDGET`) are simplified before being embedded (:attr:`SceneInfo.meshes`); every
+    hand geometry is drawn in its model colour (URDF ``<material><color rgba>``, MJCF geom ``rgba``).
 
     Returns
     -------
@@ -964,11 +1243,15 @@ def build_scene(
     items = _as_list(results)
     if not (np.isfinite(fraction) and fraction > 0):
         raise ConfigurationError(f"ellipsoid display fraction must be > 0, got {fraction}")
+    if camera not in CAMERA_PRESETS:
+        raise ConfigurationError(f"unknown camera preset {camera!r}; choose one of {', '.join(CAMERA_PRESETS)}")
     with random_ids():
-        return _build_scene(vis, items, fraction, trust_model)
+        return _build_scene(vis, items, fraction, trust_model, camera)
 
 
-def _build_scene(vis: meshcat.Visualizer, items: list[GraspAnalysis], fraction: float, trust_model: bool) -> SceneInfo:
+def _build_scene(
+    vis: meshcat.Visualizer, items: list[GraspAnalysis], fraction: float, trust_model: bool, preset: str = "auto"
+) -> SceneInfo:
     vis["/Background"].set_property("top_color", BACKGROUND[0])
     vis["/Background"].set_property("bottom_color", BACKGROUND[1])
     vis["/Grid"].set_property("visible", False)
@@ -976,25 +1259,34 @@ def _build_scene(vis: meshcat.Visualizer, items: list[GraspAnalysis], fraction: 
     root = vis["dexmanip"]
     taken: set[str] = set()
     layers = []
-    for r, off in zip(items, _layout_offsets(items, fraction), strict=True):
+    direction = camera_direction(preset, palm_to_object(items[0]))
+    u = _screen_right(direction)
+    offsets = _layout_offsets(items, fraction, u)
+    budget = {"mesh": MESH_FACE_BUDGET, "total": max(TOTAL_FACE_BUDGET // len(items), MESH_FACE_BUDGET)}
+    meshes: list[MeshDisplay] = []
+    for r, off in zip(items, offsets, strict=True):
         group = f"dexmanip/{_safe_name(r.name, taken)}"
-        layers.append(_draw_grasp(vis, r, group, off, fraction, trust_model))
+        layers.append(_draw_grasp(vis, r, group, off, fraction, trust_model, budget, meshes))
     lo = np.min([g.bounds[0] for g in layers], axis=0)
     hi = np.max([g.bounds[1] for g in layers], axis=0)
     centre = (lo + hi) / 2.0
-    radius = float(np.linalg.norm(hi - lo) / 2.0)
     root.set_transform(_transform(translation=-centre))
-    el, az = np.radians(CAMERA_ELEVATION_DEG), np.radians(CAMERA_AZIMUTH_DEG)
-    direction = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-    distance = CAMERA_MARGIN * radius / np.sin(np.radians(CAMERA_FOV_DEG) / 2.0)
-    offset = distance * direction
+    points = np.vstack([_content_points(r, fraction) + off for r, off in zip(items, offsets, strict=True)])
+    camera = fit_camera(points, centre, direction)
+    offset = camera.position - centre
+    distance = float(np.linalg.norm(offset))
     cam = vis["/Cameras/default/rotated/<object>"]
     cam.set_object(mg.PerspectiveCamera(fov=CAMERA_FOV_DEG, near=distance / 50.0, far=distance * 50.0))
     # the camera lives in meshcat's y-up "rotated" frame: world (x, y, z) -> local (x, z, -y)
     cam.set_property("position", [float(offset[0]), float(offset[2]), float(-offset[1])])
-    camera = Camera(position=centre + offset, target=centre.copy(), fov_deg=CAMERA_FOV_DEG)
     return SceneInfo(
-        layers=tuple(layers), camera=camera, centre=centre, fraction=float(fraction), layout_axis=_screen_right()
+        layers=tuple(layers),
+        camera=camera,
+        centre=centre,
+        fraction=float(fraction),
+        layout_axis=u,
+        camera_preset=preset,
+        meshes=tuple(meshes),
     )
 
 
@@ -1006,16 +1298,64 @@ def _page(info: SceneInfo, page: str) -> str:
 
 # ---------------------------------------------------------------------------- public API
 def scene_html(
-    results: GraspAnalysis | Sequence[GraspAnalysis], *, fraction: float = ELLIPSOID_FRACTION, trust_model: bool = False
+    results: GraspAnalysis | Sequence[GraspAnalysis],
+    *,
+    fraction: float = ELLIPSOID_FRACTION,
+    trust_model: bool = False,
+    camera: str = "auto",
 ) -> tuple[str, SceneInfo]:
     """The standalone HTML page of the scene (no server needed to view it) and what it shows.
 
-    ``trust_model``: see :func:`build_scene`.
+    ``trust_model``, ``camera``: see :func:`build_scene`.
     """
     window = _Window()
     vis = meshcat.Visualizer(window=window)
-    info = build_scene(vis, results, fraction=fraction, trust_model=trust_model)
-    return _page(info, vis.static_html()), info
+    info = build_scene(vis, results, fraction=fraction, trust_model=trust_model, camera=camera)
+    page = _page(info, vis.static_html())
+    return page, replace(info, size_bytes=len(page.encode("utf-8")))
+
+
+@dataclass(frozen=True)
+class StaticScene:
+    """A standalone scene page that a Jupyter notebook shows inline (``_repr_html_``: an iframe ``srcdoc``).
+
+    Needs no IPython: any front end that calls ``_repr_html_`` shows it. ``size_bytes`` is the page's size.
+    """
+
+    page: str
+    info: SceneInfo
+    height_px: int = 520
+
+    @property
+    def size_bytes(self) -> int:
+        """Size of the page in UTF-8 [bytes]."""
+        return len(self.page.encode("utf-8"))
+
+    def _repr_html_(self) -> str:
+        return (
+            f'<iframe srcdoc="{html.escape(self.page, quote=True)}" style="width:100%;height:{self.height_px}px;'
+            'border:1px solid #ccc" sandbox="allow-scripts"></iframe>'
+        )
+
+    def __repr__(self) -> str:
+        names = ", ".join(g.name for g in self.info.layers)
+        return f"StaticScene(grasps=[{names}], {self.size_bytes / 1e6:.2f} MB)"
+
+
+def notebook(
+    results: GraspAnalysis | Sequence[GraspAnalysis],
+    *,
+    fraction: float = ELLIPSOID_FRACTION,
+    trust_model: bool = False,
+    camera: str = "auto",
+    height_px: int = 520,
+) -> StaticScene:
+    """The scene for a Jupyter cell: the standalone page of :func:`scene_html`, shown inline (no server).
+
+    Put it last in a cell (or pass it to ``IPython.display.display``).
+    """
+    page, info = scene_html(results, fraction=fraction, trust_model=trust_model, camera=camera)
+    return StaticScene(page, info, height_px)
 
 
 def export_html(
@@ -1026,6 +1366,7 @@ def export_html(
     inputs: Sequence[str | os.PathLike[str]] = (),
     force: bool = False,
     trust_model: bool = False,
+    camera: str = "auto",
 ) -> SceneInfo:
     """Write the scene as one standalone HTML file that any browser opens with no server.
 
@@ -1041,10 +1382,17 @@ def export_html(
         Display scale (see :func:`build_scene`).
     trust_model
         Embed mesh files from anywhere the model names (see :func:`build_scene`).
+    camera
+        Camera preset (see :func:`build_scene`).
+
+    Returns
+    -------
+    SceneInfo
+        What was drawn; ``size_bytes`` is the size of the written file [bytes].
     """
     from ..io.outputs import atomic_write
 
-    page, info = scene_html(results, fraction=fraction, trust_model=trust_model)
+    page, info = scene_html(results, fraction=fraction, trust_model=trust_model, camera=camera)
     atomic_write(Path(path), page, inputs=inputs, force=force)
     return info
 
@@ -1209,6 +1557,7 @@ def show(
     open_browser: bool = True,
     fraction: float = ELLIPSOID_FRACTION,
     trust_model: bool = False,
+    camera: str = "auto",
 ) -> MeshcatView:
     """Start a meshcat server on 127.0.0.1, draw the grasps, and return the live view.
 
@@ -1225,6 +1574,8 @@ def show(
         Display scale (see :func:`build_scene`).
     trust_model
         Embed mesh files from anywhere the model names (see :func:`build_scene`).
+    camera
+        Camera preset (see :func:`build_scene`).
 
     Returns
     -------
@@ -1237,7 +1588,7 @@ def show(
     try:
         window = _Window(zmq_url, token, web_url)
         vis = meshcat.Visualizer(window=window)
-        info = build_scene(vis, items, fraction=fraction, trust_model=trust_model)
+        info = build_scene(vis, items, fraction=fraction, trust_model=trust_model, camera=camera)
         window.send_raw([b"dexmanip_overlay", info.overlay_html().encode("utf-8")])
         view = MeshcatView(proc, window, info, zmq_url)
     except BaseException:
