@@ -87,6 +87,10 @@ def main() -> None:
     t = wall([*DEXMANIP, "analyze", str(GRASPS / "paper_s1.yaml")], args.repeat)
     print(f"dexmanip analyze paper_s1.yaml:      {t:8.3f} s wall   (target <= 0.5 s)")
 
+    for name in ("shadow_sphere", "menagerie_allegro_sphere"):  # real hands (MJCF), meshes not loaded
+        t = wall([*DEXMANIP, "analyze", str(GRASPS / f"{name}.yaml")], args.repeat)
+        print(f"dexmanip analyze {name + '.yaml:':<30} {t:8.3f} s wall, cold process   (issue 8 target < 1 s)")
+
     # ---- loading the Allegro grasp (the old Grasp.from_file): cached, and cold in a fresh process
     allegro = GRASPS / "allegro_sphere.yaml"
     dm.load_grasp(allegro)
