@@ -27,8 +27,8 @@ def _commands() -> list[str]:
         if not line.startswith("dexmanip ") or PLACEHOLDER.search(line.split("#")[0]) or line in out:
             continue
         argv = shlex.split(line, comments=True)
-        if len(argv) < 3:
-            continue  # "`dexmanip info`" in prose: a command's name, not a command
+        if not any(a.startswith(("models/", "out/")) for a in argv) and argv[1:] != ["reproduce"]:
+            continue  # "`dexmanip view -o page.html`" in prose: a command's shape, not a command to paste
         if argv[1] == "view" and not ({"-o", "--output", "--html"} & set(argv)):
             continue  # the live viewer serves until Ctrl-C
         out.append(line)
