@@ -57,7 +57,7 @@ from ..studies.optimize import (
 from ..studies.sweep import Region
 from .files import dump_grasp_text, grasp_from_data, read_data_file, resolve_base
 from .outputs import OutputDir
-from .schemas import CouplingName, Integer, MetricName, Number, StrictModel, Vec3, validate
+from .schemas import CouplingName, Integer, MetricName, Number, StrictModel, Vec3, check_patch, validate
 from .sweeps import directions_array
 
 __all__ = [
@@ -122,14 +122,7 @@ class OptimizationRegionSpec(StrictModel):
     def _check(self) -> OptimizationRegionSpec:
         if self.grid is not None and self.samples is not None:
             raise ValueError("give at most one of grid: [n_azimuth, n_elevation] and samples: n")
-        if self.grid is not None and min(self.grid) < 1:
-            raise ValueError(f"grid counts must be >= 1, got {self.grid}")
-        lo, hi = self.elevation_deg
-        if not (-90.0 <= lo <= hi <= 90.0):
-            raise ValueError(f"elevation_deg must be [low, high] within [-90, 90], got {self.elevation_deg}")
-        a, b = self.azimuth_deg
-        if not (a <= b <= a + 360.0):
-            raise ValueError(f"azimuth_deg must be [low, high] with low <= high <= low + 360, got {self.azimuth_deg}")
+        check_patch(self.azimuth_deg, self.elevation_deg, self.grid)
         return self
 
 

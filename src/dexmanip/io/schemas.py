@@ -189,15 +189,20 @@ class RegionSpec(StrictModel):
     def _check(self) -> RegionSpec:
         if (self.grid is None) == (self.samples is None):
             raise ValueError("give exactly one of grid: [n_azimuth, n_elevation] or samples: n")
-        if self.grid is not None and min(self.grid) < 1:
-            raise ValueError(f"grid counts must be >= 1, got {self.grid}")
-        lo, hi = self.elevation_deg
-        if not (-90.0 <= lo <= hi <= 90.0):
-            raise ValueError(f"elevation_deg must be [low, high] within [-90, 90], got {self.elevation_deg}")
-        a, b = self.azimuth_deg
-        if not (a <= b <= a + 360.0):
-            raise ValueError(f"azimuth_deg must be [low, high] with low <= high <= low + 360, got {self.azimuth_deg}")
+        check_patch(self.azimuth_deg, self.elevation_deg, self.grid)
         return self
+
+
+def check_patch(azimuth_deg: list[float], elevation_deg: list[float], grid: list[int] | None) -> None:
+    """Refuse a surface patch that is not [low, high] in azimuth (at most a full turn) and elevation."""
+    if grid is not None and min(grid) < 1:
+        raise ValueError(f"grid counts must be >= 1, got {grid}")
+    lo, hi = elevation_deg
+    if not (-90.0 <= lo <= hi <= 90.0):
+        raise ValueError(f"elevation_deg must be [low, high] within [-90, 90], got {elevation_deg}")
+    a, b = azimuth_deg
+    if not (a <= b <= a + 360.0):
+        raise ValueError(f"azimuth_deg must be [low, high] with low <= high <= low + 360, got {azimuth_deg}")
 
 
 class SweepSpec(StrictModel):
