@@ -49,6 +49,32 @@ def read_data_file(path: str | Path) -> Any:
     return load_yaml_file(p, what="data file")
 
 
+def read_data_with_overrides(path: str | Path, overrides: Mapping[str, Any]) -> Any:
+    """A data file's top-level mapping with ``overrides`` in place of its fields (None values are ignored)."""
+    data = read_data_file(path)
+    if isinstance(data, dict):
+        data = {**data, **{k: v for k, v in overrides.items() if v is not None}}
+    return data
+
+
+def base_grasp(
+    value: str | Mapping[str, Any], path: str, *, package_dirs: tuple[str, ...] = ()
+) -> tuple[Grasp, str, str]:
+    """The ``base:`` grasp of a sweep, optimisation or study file: a grasp file or an inline mapping.
+
+    Returns the grasp, the label of the file its fields came from and the field prefix (``"base"`` inline).
+    An error in an inline base names the field inside ``base``.
+    """
+    here = Path(path).resolve().parent
+    data, base_dir, label, prefix = resolve_base(value, here, path)
+    try:
+        return grasp_from_data(data, label, base_dir=base_dir, package_dirs=package_dirs), label, prefix
+    except GraspSpecError as exc:
+        if not prefix:
+            raise
+        raise GraspSpecError(path, f"{prefix}.{exc.field}", exc.reason) from None
+
+
 def resolve_path(value: str, base_dir: Path) -> Path:
     """A path from a file, relative to that file's folder (``~`` expanded)."""
     p = Path(value).expanduser()
@@ -189,9 +215,7 @@ def load_grasp(path: str | Path, *, package_dirs: tuple[str, ...] = (), **overri
 
     ``overrides`` replace top-level fields before validation (e.g. ``model="hard_finger"``).
     """
-    data = read_data_file(path)
-    if isinstance(data, dict):
-        data = {**data, **{k: v for k, v in overrides.items() if v is not None}}
+    data = read_data_with_overrides(path, overrides)
     return grasp_from_data(data, str(path), base_dir=Path(path).resolve().parent, package_dirs=package_dirs)
 
 

@@ -54,11 +54,10 @@ from ..studies.optimize import (
     SearchSettings,
     optimization_problem,
 )
-from ..studies.sweep import Region
-from .files import dump_grasp_text, grasp_from_data, read_data_file, resolve_base
+from .files import base_grasp, dump_grasp_text, read_data_file
 from .outputs import OutputDir
 from .schemas import CouplingName, Integer, MetricName, Number, StrictModel, Vec3, check_patch, validate
-from .sweeps import directions_array
+from .sweeps import directions_array, regions_from_specs
 
 __all__ = [
     "MAX_CANDIDATES",
@@ -215,23 +214,8 @@ def load_optimization(
         dirs = directions_array(raw)
     except InvalidDirection as exc:
         raise GraspSpecError(label, field, str(exc)) from None
-    here = Path(path).resolve().parent
-    base_data, base_dir, base_label, prefix = resolve_base(spec.base, here, label)
-    try:
-        base = grasp_from_data(base_data, base_label, base_dir=base_dir, package_dirs=package_dirs)
-    except GraspSpecError as exc:
-        if not prefix:
-            raise
-        raise GraspSpecError(label, f"{prefix}.{exc.field}", exc.reason) from None
-    regions = {
-        name: Region(
-            azimuth_deg=(r.azimuth_deg[0], r.azimuth_deg[1]),
-            elevation_deg=(r.elevation_deg[0], r.elevation_deg[1]),
-            grid=None if r.grid is None else (r.grid[0], r.grid[1]),
-            samples=r.samples,
-        )
-        for name, r in rspecs.items()
-    }
+    base, _, _ = base_grasp(spec.base, label, package_dirs=package_dirs)
+    regions = regions_from_specs(rspecs)
     counts = []
     for c in base.contacts:
         r = regions.get(c.name)

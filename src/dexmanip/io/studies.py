@@ -72,9 +72,16 @@ from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from ..errors import ConfigurationError, DataFileError, GraspSpecError, InvalidDirection, ModelLoadError
 from ..resources import BUILTIN_HANDS, builtin_path
-from ..studies.sweep import Region, SweepProblem, surface_points, sweep_problem
+from ..studies.sweep import SweepProblem, surface_points, sweep_problem
 from ..vocabulary import Coupling, Status
-from .files import grasp_from_data, read_data_file, resolve_base, resolve_hand_source, resolve_path
+from .files import (
+    grasp_from_data,
+    read_data_file,
+    read_data_with_overrides,
+    resolve_base,
+    resolve_hand_source,
+    resolve_path,
+)
 from .outputs import OutputDir, safe_name
 from .schemas import (
     EXPECTED,
@@ -88,7 +95,7 @@ from .schemas import (
     _short,
     validate,
 )
-from .sweeps import MAX_CANDIDATES, MAX_IK_RESTARTS, directions_array
+from .sweeps import MAX_CANDIDATES, MAX_IK_RESTARTS, directions_array, regions_from_specs
 
 if TYPE_CHECKING:
     import pyarrow as pa
@@ -242,10 +249,7 @@ def load_study(
     from ..studies.study import Design, StudyProblem, Variable
 
     label = str(path)
-    data = read_data_file(path)
-    if isinstance(data, dict):
-        data = {**data, **{k: v for k, v in overrides.items() if v is not None}}
-    spec: StudySpec = _validate(StudySpec, data, label)
+    spec: StudySpec = _validate(StudySpec, read_data_with_overrides(path, overrides), label)
     here = Path(path).resolve().parent
     base_spec: StudyBaseSpec = _validate(StudyBaseSpec, spec.base, label, prefix="base")
 
@@ -600,15 +604,7 @@ def design_sweep(common: Mapping[str, Any], values: Mapping[str, Any]) -> SweepP
         base = replace(base, contacts=contacts)
     spec = SweepSpec.model_validate({**sweep, "base": {}})  # the grasp is built: only the sweep's own fields
     dirs = None if spec.task_direction is None else directions_array(spec.task_direction)
-    regions = {
-        name: Region(
-            azimuth_deg=(r.azimuth_deg[0], r.azimuth_deg[1]),
-            elevation_deg=(r.elevation_deg[0], r.elevation_deg[1]),
-            grid=None if r.grid is None else (r.grid[0], r.grid[1]),
-            samples=r.samples,
-        )
-        for name, r in spec.regions.items()
-    }
+    regions = regions_from_specs(spec.regions)
     return sweep_problem(
         base,
         regions,

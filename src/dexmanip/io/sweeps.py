@@ -21,6 +21,7 @@ sampled. See :mod:`dexmanip.studies.sweep` for what a region is and how candidat
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,7 @@ from ..directions import normalize_directions
 from ..errors import ConfigurationError, GraspSpecError, InvalidDirection
 from ..studies.sweep import Region, SweepProblem, sweep_problem
 from ..vocabulary import Coupling
-from .files import grasp_from_data, read_data_file, resolve_base
+from .files import base_grasp, read_data_with_overrides
 from .schemas import SweepSpec, validate
 
 #: Default budgets (raised on the command line, never by the file).
@@ -46,6 +47,19 @@ def directions_array(value: Any) -> np.ndarray:
     if arr.ndim != 2 or arr.shape[0] == 0:
         raise InvalidDirection(f"expected [x, y, z] or a list of them, got shape {arr.shape}")
     return normalize_directions(arr)
+
+
+def regions_from_specs(specs: Mapping[str, Any]) -> dict[str, Region]:
+    """Validated region specs (``azimuth_deg``, ``elevation_deg``, ``grid`` | ``samples``) as :class:`Region`."""
+    return {
+        name: Region(
+            azimuth_deg=(r.azimuth_deg[0], r.azimuth_deg[1]),
+            elevation_deg=(r.elevation_deg[0], r.elevation_deg[1]),
+            grid=None if r.grid is None else (r.grid[0], r.grid[1]),
+            samples=r.samples,
+        )
+        for name, r in specs.items()
+    }
 
 
 def load_sweep(
@@ -67,10 +81,7 @@ def load_sweep(
         Naming the file, the field and what was expected (also when a budget is exceeded).
     """
     label = str(path)
-    data = read_data_file(path)
-    if isinstance(data, dict):
-        data = {**data, **{k: v for k, v in overrides.items() if v is not None}}
-    spec: SweepSpec = validate(SweepSpec, data, label)
+    spec: SweepSpec = validate(SweepSpec, read_data_with_overrides(path, overrides), label)
     if spec.ik_restarts > max_ik_restarts:
         raise GraspSpecError(
             label, "ik_restarts", f"{spec.ik_restarts} exceeds the budget of {max_ik_restarts}; raise --max-ik-restarts"
@@ -81,23 +92,8 @@ def load_sweep(
             dirs = directions_array(spec.task_direction)
         except InvalidDirection as exc:
             raise GraspSpecError(label, "task_direction", str(exc)) from None
-    here = Path(path).resolve().parent
-    base_data, base_dir, base_label, prefix = resolve_base(spec.base, here, label)
-    try:
-        base = grasp_from_data(base_data, base_label, base_dir=base_dir, package_dirs=package_dirs)
-    except GraspSpecError as exc:
-        if not prefix:
-            raise
-        raise GraspSpecError(label, f"{prefix}.{exc.field}", exc.reason) from None
-    regions = {
-        name: Region(
-            azimuth_deg=(r.azimuth_deg[0], r.azimuth_deg[1]),
-            elevation_deg=(r.elevation_deg[0], r.elevation_deg[1]),
-            grid=None if r.grid is None else (r.grid[0], r.grid[1]),
-            samples=r.samples,
-        )
-        for name, r in spec.regions.items()
-    }
+    base, _, _ = base_grasp(spec.base, label, package_dirs=package_dirs)
+    regions = regions_from_specs(spec.regions)
     try:
         return sweep_problem(
             base,
