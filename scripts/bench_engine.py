@@ -51,10 +51,15 @@ def main() -> None:
     # ---- analyze() on S1 (placed once: analyze is the metric work)
     s1 = dm.place(dm.load_grasp(GRASPS / "paper_s1.yaml"))
     n = 500
-    t = best_of(lambda: [dm.analyze(s1) for _ in range(n)], args.repeat)
+
+    def analyze_n(grasp) -> None:  # each result dropped, as a script analysing grasp after grasp does
+        for _ in range(n):
+            dm.analyze(grasp)
+
+    t = best_of(lambda: analyze_n(s1), args.repeat)
     print(f"analyze(S1, placed):                 {t / n * 1e6:8.1f} us per grasp   (target <= 200 us)")
     g = dm.load_grasp(GRASPS / "paper_s1.yaml")
-    t = best_of(lambda: [dm.analyze(g) for _ in range(n)], args.repeat)
+    t = best_of(lambda: analyze_n(g), args.repeat)
     print(f"analyze(S1, place + analyze):        {t / n * 1e6:8.1f} us per grasp")
 
     # ---- analyze_many over N postures, beside the bare Pinocchio Jacobian loop of the same postures

@@ -13,6 +13,7 @@ from conftest import (
     BASE_YAW,
     H_CENTRE,
     JOINT_BALL,
+    MODELS,
     R_OBJECT,
     S1_CONTACTS_OBJECT,
     S1_JOINTS,
@@ -382,3 +383,34 @@ def test_to_dict_numbers_are_the_analysis_numbers(s1):
     a, b = axis_angles(s1.velocity.extrema.max_axis)
     assert d["velocity"]["max_axis_angles_deg"] == [[a, b], [a + 180.0, b]]
     assert d["joints"] == {k: pytest.approx(v) for k, v in S1_JOINTS.items()}
+
+
+def test_contact_kinematics_many_on_a_coupled_hand_with_a_shared_wrist(rng):
+    """The batched contact kinematics of the Shadow hand (shared wrist, J1/J2 couplings) against finite
+    differences of the contact points in z (linear rows) and Pinocchio's own frame Jacobian (angular rows)."""
+    from dexmanip.analysis import contact_kinematics_many
+    from dexmanip.io.files import load_grasp
+
+    placed = dexmanip.place(load_grasp(MODELS / "grasps" / "shadow_sphere.yaml"))
+    hand = placed.hand
+    assert hand.is_coupled
+    B = hand.coupling_map.B
+    Q = rng.uniform(hand.lower_limits, hand.upper_limits, size=(4, hand.nq))
+    J, p_world, _ = contact_kinematics_many(placed, Q)
+    assert J.shape == (4, len(placed.contact_states), 6, B.shape[1])
+    model, data = hand.model, hand.model.createData()
+
+    def points(q: np.ndarray) -> np.ndarray:
+        pin.framesForwardKinematics(model, data, q)
+        return np.stack([data.oMf[hand.frame_id(s.contact.link)].act(s.p_link) for s in placed.contact_states])
+
+    h = 1e-7
+    for i, q in enumerate(Q):
+        np.testing.assert_allclose(p_world[i], points(q), atol=1e-14)
+        fd = np.stack([(points(q + h * B[:, j]) - points(q - h * B[:, j])) / (2 * h) for j in range(B.shape[1])], -1)
+        np.testing.assert_allclose(J[i, :, :3], fd, atol=1e-8)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        for c, s in enumerate(placed.contact_states):
+            J_frame = pin.getFrameJacobian(model, data, hand.frame_id(s.contact.link), pin.LOCAL_WORLD_ALIGNED)
+            np.testing.assert_allclose(J[i, c, 3:], J_frame[3:] @ B, atol=1e-14)

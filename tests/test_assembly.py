@@ -282,8 +282,11 @@ def test_analyze_many_equals_analyze_of_each_postures_own_grasp(model, coupling,
             batch, summary = asm[metric], own.summary(metric)
             ex = summary.extrema
             assert batch.reachable_dim[i] == ex.reachable_dim
-            assert batch.maximum[i] == pytest.approx(ex.max, rel=1e-9, abs=1e-300)
-            assert batch.minimum[i] == pytest.approx(ex.min, rel=1e-9, abs=1e-300)
+            # both sides compute the same Jacobians along different Pinocchio calls (rounding 1e-17); a
+            # posture on the exact path is ill conditioned (s_min < 1e-7 s_max), which amplifies that
+            rel = 1e-9 if batch.batched[i] else 1e-8
+            assert batch.maximum[i] == pytest.approx(ex.max, rel=rel, abs=1e-300)
+            assert batch.minimum[i] == pytest.approx(ex.min, rel=rel, abs=1e-300)
             if ex.reachable_dim == 3 and np.isfinite(ex.max):
                 np.testing.assert_allclose(
                     batch.form(i).cost_matrix,

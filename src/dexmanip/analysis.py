@@ -306,10 +306,9 @@ def analyze(
         grasp = place(grasp)
     model = grasp.model
     p_ref = grasp.p_world_reference(reference_point)
-    states = grasp.contact_states
     Js = grasp.contact_jacobians()
-    r = np.stack([s.p_world for s in states]) - p_ref
-    normals = np.stack([s.normal_world for s in states])
+    r = grasp.p_world_contacts - p_ref
+    normals = grasp.normals_world
     asm = assemble(Js, r, normals, model=model, coupling=coupling)
     warnings = list(grasp.warnings)
     G = J = Q = None
@@ -320,15 +319,15 @@ def analyze(
         Q = twist.cost_matrix if twist is not None else None
     summaries = {}
     for kind in Metric:
-        form = asm[kind].form(0)
+        form = asm.metrics[kind].form(0)
         summaries[kind] = MetricSummary(kind=kind, form=form)
         if form.reachable_dim < 3:
             warnings.append(
-                f"{kind} metric: only a {form.reachable_dim}-D subspace of directions is reachable; "
+                f"{kind.value} metric: only a {form.reachable_dim}-D subspace of directions is reachable; "
                 "every other direction has M = 0"
             )
         if form.free_dim > 0:  # directions produced at no cost: max M = inf
-            warnings.append(f"{kind} metric: unbounded along some direction (the hand resists it with no torque)")
+            warnings.append(f"{kind.value} metric: unbounded along some direction (the hand resists it with no torque)")
     if twist is not None and twist.reachable_dim < 6:
         warnings.append(
             f"the object's 6-D twist is reachable only in a {twist.reachable_dim}-D subspace under the {model} model"
@@ -356,8 +355,11 @@ def contact_kinematics_many(
     """Contact-point Jacobians, positions and object normals at N postures, contacts fixed on their links.
 
     Each contact stays at its point ``p_link`` of its link (where the placed grasp put it); the object and
-    the reference point stay where they are. One Pinocchio pass per posture (``computeJointJacobians``,
-    frame placements, one frame Jacobian per contact); the shift to the contact points is vectorised.
+    the reference point stay where they are. One Pinocchio pass per posture: ``computeJointJacobians``
+    (joint placements ``oMi`` and the ``WORLD`` Jacobians ``data.J`` of every joint), read as a view. The
+    rest is vectorised over postures: the contact point p = oMi (jMf p_link) of its parent joint i, and its
+    ``LOCAL_WORLD_ALIGNED`` Jacobian J_p = [J_v - [p x] J_w; J_w] on the columns of the joints that
+    support i (zero elsewhere), which is what ``getFrameJacobian`` gives at the point.
 
     Returns
     -------
@@ -367,8 +369,6 @@ def contact_kinematics_many(
     """
     import pinocchio as pin
 
-    from .hand import LOCAL_WORLD_ALIGNED
-
     hand = grasp.hand
     Q = np.asarray(configurations, dtype=float)
     if Q.ndim != 2 or Q.shape[1] != hand.nq:
@@ -376,25 +376,28 @@ def contact_kinematics_many(
     if not np.all(np.isfinite(Q)):
         raise ConfigurationError("configurations have non-finite entries")
     model, data = hand.model, hand.model.createData()
-    fids = [hand.frame_id(s.contact.link) for s in grasp.contact_states]
-    p_link = np.stack([s.p_link for s in grasp.contact_states])  # (k, 3)
-    N, k, n = Q.shape[0], len(fids), hand.nv
-    J = np.empty((N, k, 6, n))
-    R = np.empty((N, k, 3, 3))
-    t = np.empty((N, k, 3))
+    frames = [model.frames[hand.frame_id(s.contact.link)] for s in grasp.contact_states]
+    parents = [f.parentJoint for f in frames]
+    # the contact point in its parent joint's frame (constant), and the joint columns that move it
+    p_joint = np.stack([f.placement.act(s.p_link) for f, s in zip(frames, grasp.contact_states, strict=True)])
+    support = np.zeros((len(frames), hand.nv), dtype=bool)
+    for c, j in enumerate(parents):
+        for a in model.supports[j]:
+            if a > 0:
+                support[c, model.joints[a].idx_v : model.joints[a].idx_v + model.joints[a].nv] = True
+    N, k = Q.shape[0], len(frames)
+    J_world = np.empty((N, 6, hand.nv))
+    H = np.empty((N, k, 4, 4))
+    oMi = data.oMi
     for i in range(N):
         pin.computeJointJacobians(model, data, Q[i])
-        pin.updateFramePlacements(model, data)
-        for c, fid in enumerate(fids):
-            J[i, c] = pin.getFrameJacobian(model, data, fid, LOCAL_WORLD_ALIGNED).reshape(6, n)
-            oMf = data.oMf[fid]
-            R[i, c] = oMf.rotation
-            t[i, c] = oMf.translation
-    r = np.einsum("nkij,kj->nki", R, p_link)  # frame origin -> contact point, world axes
-    J = shift_jacobian(J, r)
+        J_world[i] = data.J  # a view of Pinocchio's data: copied here
+        for c, j in enumerate(parents):
+            H[i, c] = oMi[j].homogeneous
+    p_world = (H[:, :, :3, :3] @ p_joint[None, :, :, None])[..., 0] + H[:, :, :3, 3]
+    J = shift_jacobian(J_world[:, None] * support[None, :, None, :], p_world)
     if hand.is_coupled:
         J = J @ hand.coupling_map.B
-    p_world = t + r
     return J, p_world, grasp.obj.normals(p_world)
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -237,9 +238,30 @@ class PlacedGrasp:
 
         J_z,i = J_i B with q = q0 + B z (:mod:`dexmanip.hand.couplings`): the joints' Jacobian itself
         (n_z = n_v, B = I) for a hand without coupled or locked joints. Every metric is computed from these.
+        Computed once per placed grasp; the array is read-only.
         """
+        return self._contact_arrays[0]
+
+    @property
+    def p_world_contacts(self) -> np.ndarray:
+        """Contact points in the world frame [m], (k, 3), read-only."""
+        return self._contact_arrays[1]
+
+    @property
+    def normals_world(self) -> np.ndarray:
+        """The object's outward unit normals at the contacts, world axes, (k, 3), read-only."""
+        return self._contact_arrays[2]
+
+    @cached_property
+    def _contact_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         J = np.stack([s.jacobian for s in self.contact_states])
-        return J @ self.hand.coupling_map.B if self.hand.is_coupled else J
+        if self.hand.is_coupled:
+            J = J @ self.hand.coupling_map.B
+        p = np.stack([s.p_world for s in self.contact_states])
+        n = np.stack([s.normal_world for s in self.contact_states])
+        for a in (J, p, n):
+            a.flags.writeable = False
+        return J, p, n
 
     def joints_by_finger(self) -> dict[str, list[float]]:
         """Joint angles [rad] of each finger at the grasp."""

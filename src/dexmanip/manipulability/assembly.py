@@ -46,6 +46,8 @@ _V = slice(0, 3)
 _W = slice(3, 6)
 _E_V = np.vstack([np.eye(3), np.zeros((3, 3))])
 _E_W = np.vstack([np.zeros((3, 3)), np.eye(3)])
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
 
 
 def skew_batch(r: np.ndarray) -> np.ndarray:
@@ -150,18 +152,27 @@ def metric_constraints(
     J = np.asarray(J_contacts, dtype=float)
     *lead, k, _, n = J.shape
     if model is ContactModel.PAPER:
-        if metric is Metric.VELOCITY:
-            rows = shift_jacobian(J, -np.asarray(r_ref_contacts, float))[..., :3, :]  # J_iCv
-        elif metric is Metric.ANGULAR:
-            rows = J[..., 3:, :]
-        else:
-            rows = J[..., :3, :]
-        return rows.reshape(*lead, 3 * k, n), _stacked_identity(k)
+        return _paper_rows((metric,), J, r_ref_contacts)[0], _stacked_identity(k)
     H = constraint_rows(model, normals_world)  # (..., k, c, 6)
     c = H.shape[-2]
     A = (H @ J).reshape(*lead, k * c, n)
     S = (H @ contact_twist_maps(r_ref_contacts)).reshape(*lead, k * c, 6)
     return A, S
+
+
+def _paper_rows(metrics: Sequence[Metric], J: np.ndarray, r_ref_contacts: np.ndarray) -> np.ndarray:
+    """The paper model's A of each metric, stacked on a new first axis: (len(metrics), ..., 3 k, n).
+
+    Velocity J_iCv = J_iv + [r_i x] J_iw (the contact link's point at A), angular J_iw, force J_iv.
+    """
+    *lead, k, _, n = J.shape
+    out = np.empty((len(metrics), *lead, k, 3, n))
+    for j, metric in enumerate(metrics):
+        if metric is Metric.VELOCITY:
+            np.add(J[..., :3, :], skew_batch(r_ref_contacts) @ J[..., 3:, :], out=out[j])
+        else:
+            out[j] = J[..., 3:, :] if metric is Metric.ANGULAR else J[..., :3, :]
+    return out.reshape(len(metrics), *lead, 3 * k, n)
 
 
 # ---------------------------------------------------------------------- step 2: forms
@@ -331,6 +342,59 @@ class MetricBatch:
         return self._problem1[5]
 
 
+def _reduce(
+    metric: Metric, model: ContactModel, coupling: Coupling, Q: np.ndarray, fast: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The metric's 3 x 3 cost C (N, 3, 3) from the unreduced Q in closed form, and where it stays batched.
+
+    Paper model: Q itself; pure: the block Q_vv (Q_ww for angular); free: the Schur complement
+    Q_vv - Q_vw Q_ww^{-1} Q_wv. Postures off the batched path get C = I (a placeholder for the eigh).
+    """
+    fast = np.asarray(fast, dtype=bool)
+    if model is ContactModel.PAPER:
+        C = Q
+    else:
+        keep, other = (_W, _V) if metric is Metric.ANGULAR else (_V, _W)
+        C = Q[:, keep, keep]
+        if coupling is Coupling.FREE:
+            Qoo = np.where(fast[:, None, None], Q[:, other, other], _EYE3)
+            fast = fast & _well_conditioned(np.linalg.eigvalsh(Qoo))
+            Qko = Q[:, keep, other]
+            X = np.linalg.solve(np.where(fast[:, None, None], Qoo, _EYE3), np.swapaxes(Qko, 1, 2))
+            C = C - Qko @ X
+    if not fast.all():
+        C = np.where(fast[:, None, None], C, _EYE3)
+    return C, fast
+
+
+def _decomposed(
+    metric: Metric,
+    model: ContactModel,
+    coupling: Coupling,
+    C: np.ndarray,
+    fast: np.ndarray,
+    w: np.ndarray,
+    V: np.ndarray,
+    exact_constraints: Callable[[int], tuple[Any, ...]],
+) -> MetricBatch:
+    """The metric at every posture from its reduced cost C and C's eigen-decomposition (w ascending, V).
+
+    ``fast`` marks the postures whose A and whose C are both well conditioned (the batched ones).
+    """
+    all_fast = bool(fast.all())
+    if metric is Metric.FORCE:  # the dual: cost C^{-1}, eigenvalues 1 / w in reverse order, same axes
+        w, V = 1.0 / w[:, ::-1], V[:, :, ::-1]
+        C = (V * w[:, None, :]) @ np.swapaxes(V, 1, 2)
+    exact = {}
+    if not all_fast:
+        C = np.where(fast[:, None, None], C, np.nan)
+        w = np.where(fast[:, None], w, np.nan)
+        V = np.where(fast[:, None, None], V, np.nan)
+        for i in np.flatnonzero(~fast):
+            exact[int(i)] = _exact_form(metric, model, coupling, *exact_constraints(int(i)))
+    return MetricBatch(metric=metric, cost=C, batched=fast, eigenvalues=w, axes=V, exact_forms=exact)
+
+
 def finish(
     metric: Metric,
     model: ContactModel,
@@ -346,37 +410,26 @@ def finish(
     eigen-decomposed together; a posture whose reduced cost is ill conditioned joins the exact path, which
     rebuilds its :class:`Form` from ``exact_constraints(i) -> (A, S)`` (or ``(A, S, (U, s))`` with A's SVD).
     """
-    fast = np.array(fast, dtype=bool)
-    eye = np.eye(3)
-    if model is ContactModel.PAPER:
-        C = Q
-    else:
-        keep, other = (_W, _V) if metric is Metric.ANGULAR else (_V, _W)
-        C = Q[:, keep, keep]
-        if coupling is Coupling.FREE:
-            Qoo = np.where(fast[:, None, None], Q[:, other, other], eye)
-            fast &= _well_conditioned(np.linalg.eigvalsh(Qoo))
-            Qko = Q[:, keep, other]
-            X = np.linalg.solve(np.where(fast[:, None, None], Qoo, eye), np.swapaxes(Qko, 1, 2))
-            C = C - Qko @ X
-    all_fast = bool(fast.all())
-    if not all_fast:
-        C = np.where(fast[:, None, None], C, eye)
-    w, V = np.linalg.eigh(C)  # reads one triangle: C is symmetric to rounding
-    fast &= _well_conditioned(w)
-    all_fast = bool(fast.all())
-    if metric is Metric.FORCE:  # the dual: cost C^{-1}, eigenvalues 1 / w in reverse order, same axes
-        w, V = 1.0 / w[:, ::-1], V[:, :, ::-1]
-        C = (V * w[:, None, :]) @ np.swapaxes(V, 1, 2)
-    if not all_fast:
-        C = np.where(fast[:, None, None], C, np.nan)
-        w = np.where(fast[:, None], w, np.nan)
-        V = np.where(fast[:, None, None], V, np.nan)
-    exact = {}
-    if not all_fast:
-        for i in np.flatnonzero(~fast):
-            exact[int(i)] = _exact_form(metric, model, coupling, *exact_constraints(int(i)))
-    return MetricBatch(metric=metric, cost=C, batched=fast, eigenvalues=w, axes=V, exact_forms=exact)
+    return _finish_together([(metric, Q, fast, exact_constraints)], model, coupling)[metric]
+
+
+def _finish_together(
+    parts: Sequence[tuple[Metric, np.ndarray, np.ndarray, Callable[[int], tuple[Any, ...]]]],
+    model: ContactModel,
+    coupling: Coupling,
+) -> dict[Metric, MetricBatch]:
+    """:func:`finish` of several metrics ``(metric, Q, fast, exact_constraints)`` with one batched eigh."""
+    reduced = [_reduce(m, model, coupling, Q, fast) for m, Q, fast, _ in parts]
+    C_all = reduced[0][0] if len(reduced) == 1 else np.concatenate([C for C, _ in reduced])
+    w_all, V_all = np.linalg.eigh(C_all)  # reads one triangle: every C is symmetric to rounding
+    conditioned = _well_conditioned(w_all)
+    out: dict[Metric, MetricBatch] = {}
+    start = 0
+    for (m, _, _, rows), (C, fast) in zip(parts, reduced, strict=True):
+        sl = slice(start, start + C.shape[0])
+        start += C.shape[0]
+        out[m] = _decomposed(m, model, coupling, C, fast & conditioned[sl], w_all[sl], V_all[sl], rows)
+    return out
 
 
 @dataclass(frozen=True)
@@ -456,32 +509,28 @@ def assemble(
     J = np.asarray(J_contacts, dtype=float)
     r = np.asarray(r_ref_contacts, dtype=float)
     nrm = np.asarray(normals_world, dtype=float)
-    if not (np.isfinite(J).all() and np.isfinite(r).all() and np.isfinite(nrm).all()):
+    if not np.isfinite(J.sum() + r.sum() + nrm.sum()):  # an inf or NaN anywhere makes the sum non-finite
         from ..errors import ConfigurationError  # LAPACK would hang or fail on inf / NaN
 
-        raise ConfigurationError("the contact Jacobians, points or normals have non-finite entries")
+        raise ConfigurationError("the contact Jacobians, points or normals have non-finite (or overflowing) entries")
     if J.ndim == 3:
         J, r, nrm = J[None], r[None], nrm[None]
-    wanted = [Metric.parse(m, "metric") for m in metrics]
-    out: dict[Metric, MetricBatch] = {}
+    wanted = [m if isinstance(m, Metric) else Metric.parse(m, "metric") for m in metrics]
     if model is ContactModel.PAPER:  # one constraint per metric, all of the same shape: one batched SVD
         N = J.shape[0]
-        stacked = [metric_constraints(m, model, J, r, nrm) for m in wanted]
-        A = np.concatenate([a for a, _ in stacked]) if len(stacked) > 1 else stacked[0][0]
-        S = stacked[0][1]
+        A = _paper_rows(wanted, J, r).reshape(len(wanted) * N, 3 * J.shape[1], J.shape[-1])
+        S = _stacked_identity(J.shape[1])
         Q, fast, svd = _constraint_cost_svd(A, S)
+        parts = []
         for j, m in enumerate(wanted):
             sl = slice(j * N, (j + 1) * N)
             part = None if svd is None else (svd[0][sl], svd[1][sl])
-            out[m] = finish(m, model, coupling, Q[sl], fast[sl], _row_getter(A[sl], S, part))
-        return Assembly(model=model, coupling=None, metrics=out)
+            parts.append((m, Q[sl], fast[sl], _row_getter(A[sl], S, part)))
+        return Assembly(model=model, coupling=None, metrics=_finish_together(parts, model, coupling))
     A, S = metric_constraints(Metric.VELOCITY, model, J, r, nrm)
     Q, fast, svd = _constraint_cost_svd(A, S)
     rows = _row_getter(A, S, svd)
-
-    for m in wanted:
-        assert isinstance(m, Metric)
-        out[m] = finish(m, model, coupling, Q, fast, rows)
+    out = _finish_together([(m, Q, fast, rows) for m in wanted], model, coupling)
     return Assembly(
         model=model, coupling=coupling, metrics=out, twist_cost=Q, twist_batched=fast, twist_constraints=rows
     )

@@ -54,8 +54,8 @@ def _null_space(M: np.ndarray, scale: float) -> np.ndarray:
     d = M.shape[1]
     if M.shape[0] == 0:
         return np.eye(d)
-    _, s, vt = np.linalg.svd(M, full_matrices=True)
-    rank = int(np.sum(s > RANK_RTOL * max(scale, 1e-300)))
+    _, s, vt = np.linalg.svd(M, full_matrices=M.shape[0] < d)  # vt is (d, d) either way
+    rank = int(np.count_nonzero(s > RANK_RTOL * max(scale, 1e-300)))
     return vt[rank:].T.copy()
 
 
@@ -111,7 +111,7 @@ class Form:
         else:
             u, s = svd
         smax = float(s[0]) if s.size else 0.0
-        r = int(np.sum(s > RANK_RTOL * max(smax, 1e-300)))
+        r = int(np.count_nonzero(s > RANK_RTOL * max(smax, 1e-300)))
         Ur = u[:, :r]
         off_range = S - Ur @ (Ur.T @ S)  # component of S u outside range(A)
         B = _null_space(off_range, float(np.sqrt(np.sum(S * S))))  # Frobenius norm: the scale of S
