@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dexmanip.distributed import evaluate_design, run_study
 from dexmanip.io.studies import load_study
-from dexmanip.studies.study import evaluate_design, run_study
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 

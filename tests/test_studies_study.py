@@ -11,11 +11,11 @@ import pytest
 import yaml
 
 import dexmanip
+from dexmanip.distributed import run_study
 from dexmanip.errors import OutputError, VisualizationError
 from dexmanip.io.outputs import read_manifest
 from dexmanip.io.studies import load_study, read_designs
 from dexmanip.io.sweeps import load_sweep
-from dexmanip.studies.study import run_study
 from dexmanip.studies.sweep import solve_sweep
 from dexmanip.viz.study_plot import MARKER_COLOR, plot_study
 

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import yaml
 
+from dexmanip.distributed import run_study
 from dexmanip.io.outputs import read_manifest
 from dexmanip.io.studies import load_study, read_designs
-from dexmanip.studies.study import run_study
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 S1 = MODELS / "grasps" / "paper_s1.yaml"
@@ -183,10 +183,10 @@ def test_a_local_cluster_of_two_workers_equals_the_serial_run(serial, tmp_path, 
 def test_an_unreachable_scheduler_is_one_clear_error(serial, tmp_path, monkeypatch):
     import socket
 
+    from dexmanip import distributed
     from dexmanip.errors import ConfigurationError
-    from dexmanip.studies import study
 
-    monkeypatch.setattr(study, "CONNECT_TIMEOUT", 2.0)
+    monkeypatch.setattr(distributed, "CONNECT_TIMEOUT", 2.0)
     problem, _ = serial
     with socket.socket() as s:  # a free port nobody listens on
         s.bind(("127.0.0.1", 0))
@@ -196,3 +196,91 @@ def test_an_unreachable_scheduler_is_one_clear_error(serial, tmp_path, monkeypat
         run_study(problem, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}", progress=False)
     assert time.monotonic() - t0 < 20
     assert not (tmp_path / "out" / "designs").exists()
+
+
+# ---------------------------------------------------------------------- big sweeps on the cluster
+SWEEP_ARRAYS = (
+    "point_indices", "status_code", "ik_residual", "penetration", "task_values", "score", "maximum",
+    "max_axis", "minimum", "min_axis", "isotropy", "reachable_dim", "rank",
+)  # fmt: skip
+
+
+def write_sweep_file(tmp_path):
+    """A sweep of the built-in hand with unreachable and ok candidates and two task directions."""
+    data = {
+        "name": "cluster_sweep",
+        "base": str(S1),
+        "task_direction": [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+        "ik_restarts": 1,
+        "top_k": 3,
+        "regions": {
+            "c1": {"azimuth_deg": [150.0, 210.0], "elevation_deg": [-60.0, 60.0], "grid": [4, 5]},
+            "c2": {"azimuth_deg": [280.0, 320.0], "elevation_deg": [-30.0, 30.0], "samples": 7},
+            "c3": {"azimuth_deg": [40.0, 80.0], "elevation_deg": [-30.0, 30.0], "grid": [3, 3]},
+        },
+    }
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_a_sweep_on_the_cluster_equals_the_serial_run(scheduler_address, tmp_path):
+    """Both stages on two worker processes (IK tasks of 4 tuples, metric chunks of 1024): the serial table."""
+    from dexmanip.api import sweep
+    from dexmanip.distributed import DaskCluster, DaskSweep, sweep_digest, sweep_recipe
+    from dexmanip.io.sweeps import load_sweep
+    from dexmanip.studies.sweep import solve_sweep
+
+    address, _ = scheduler_address
+    file = write_sweep_file(tmp_path)
+    reference = sweep(file)
+    statuses = set(reference.status.tolist())
+    assert {"ok", "unreachable"} <= statuses and len(reference) == 20 * 7 * 9
+    problem = load_sweep(file)
+    with DaskCluster(address, None) as cluster:
+        result = solve_sweep(
+            problem,
+            executor=DaskSweep(cluster, sweep_recipe(file), sweep_digest(problem)),
+            group_task_size=4,
+            chunk_size=128,
+        )
+    for name in SWEEP_ARRAYS:
+        np.testing.assert_array_equal(getattr(result, name), getattr(reference, name), err_msg=name)
+    assert [result.reason(i) for i in range(len(result))] == [reference.reason(i) for i in range(len(reference))]
+    via_api = sweep(file, scheduler=address)
+    np.testing.assert_array_equal(via_api.score, reference.score)
+
+
+def test_dexmanip_sweep_with_two_local_workers_writes_the_serial_table(tmp_path):
+    import pyarrow.parquet as pq
+    import pyarrow.types as pa_types
+
+    file = write_sweep_file(tmp_path)
+    cmd = [sys.executable, "-m", "dexmanip.cli", "sweep", str(file), "--no-progress"]
+    serial = subprocess.run([*cmd, "-o", str(tmp_path / "serial")], capture_output=True, text=True, timeout=300)
+    assert serial.returncode == 0, serial.stderr
+    dask = subprocess.run(
+        [*cmd, "-o", str(tmp_path / "dask"), "--workers", "2"], capture_output=True, text=True, timeout=300
+    )
+    assert dask.returncode == 0, dask.stderr
+    a = pq.read_table(tmp_path / "serial" / "candidates.parquet")
+    b = pq.read_table(tmp_path / "dask" / "candidates.parquet")
+    assert a.num_rows == 20 * 7 * 9 and a.schema.equals(b.schema)
+    for name in a.column_names:  # NaN == NaN here (pyarrow's equals says NaN != NaN)
+        x, y = a.column(name).to_pylist(), b.column(name).to_pylist()
+        if pa_types.is_floating(a.schema.field(name).type):
+            np.testing.assert_array_equal(np.array(x, float), np.array(y, float), err_msg=name)
+        else:
+            assert x == y, name
+    for name in ("cluster_sweep_top01.yaml", "cluster_sweep_top03.yaml"):
+        assert (tmp_path / "serial" / name).read_text() == (tmp_path / "dask" / name).read_text()
+
+
+def test_a_sweep_on_dask_needs_its_file(tmp_path):
+    from dexmanip.api import sweep
+    from dexmanip.errors import ConfigurationError
+    from dexmanip.io.sweeps import load_sweep
+
+    problem = load_sweep(write_sweep_file(tmp_path))
+    with pytest.raises(ConfigurationError, match="needs its sweep file"):
+        sweep(problem, workers=2)

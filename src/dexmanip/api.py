@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import ConfigurationError
 from .grasp import Grasp, PlacedGrasp
 from .io.comparisons import comparison_of_files, load_comparison
 from .io.files import load_grasp
@@ -101,6 +102,8 @@ def sweep(
     max_candidates: int = MAX_CANDIDATES,
     max_ik_restarts: int = MAX_IK_RESTARTS,
     package_dirs: tuple[str, ...] = (),
+    scheduler: str | None = None,
+    workers: int | None = None,
     progress: bool | None = False,
     force: bool = False,
 ) -> SweepResult:
@@ -110,29 +113,46 @@ def sweep(
     files with explicit joints and ``summary.json``, through a claimed output folder (atomic files, a
     manifest; a second concurrent run into the same folder is refused).
 
+    With ``workers`` (local Dask worker processes, >= 1) or ``scheduler`` (an existing Dask cluster's
+    address) the IK of the point tuples and the metrics of the candidates run on Dask
+    (:mod:`dexmanip.distributed`); the result is the serial run's. The workers rebuild the sweep from its
+    file, so this needs a file, not a built problem. ``workers=0`` (or neither) runs here.
+
     Returns
     -------
     SweepResult
         Status and metrics of every candidate, ranked.
     """
+    on_dask = scheduler is not None or (workers is not None and workers > 0)
+    load: dict[str, Any] = {}
     if isinstance(source, SweepProblem):
+        if on_dask:
+            raise ConfigurationError("a sweep on Dask needs its sweep file: each worker rebuilds the sweep from it")
         problem = source
         inputs: tuple[str | Path, ...] = ()
     else:
         dirs = None if task_directions is None else [list(map(float, d)) for d in np.atleast_2d(task_directions)]
-        problem = load_sweep(
-            source,
-            max_candidates=max_candidates,
-            max_ik_restarts=max_ik_restarts,
-            coupling=coupling,
-            package_dirs=package_dirs,
-            metric=None if metric is None else str(metric),
-            task_direction=dirs,
-            top_k=top_k,
-            seed=seed,
-        )
+        load = {
+            "max_candidates": max_candidates,
+            "max_ik_restarts": max_ik_restarts,
+            "coupling": str(Coupling.parse(coupling, "coupling")),
+            "package_dirs": tuple(str(Path(d).resolve()) for d in package_dirs),
+            "metric": None if metric is None else str(metric),
+            "task_direction": dirs,
+            "top_k": top_k,
+            "seed": seed,
+        }
+        problem = load_sweep(source, **load)
         inputs = (source,)
-    result = solve_sweep(problem, progress=progress)
+    if on_dask:
+        from .distributed import solve_sweep_on, sweep_recipe
+
+        assert not isinstance(source, SweepProblem)
+        result = solve_sweep_on(
+            problem, sweep_recipe(source, **load), scheduler=scheduler, workers=workers, progress=progress
+        )
+    else:
+        result = solve_sweep(problem, progress=progress)
     if out_dir is not None:
         write_sweep(result, out_dir, fmt=table_format, top_k=top_k, inputs=inputs, force=force)
     return result

@@ -616,6 +616,28 @@ def compare(
     _emit(result.render(fmt), output, list(files), force, "comparison")
 
 
+def _opt_cluster(default_workers: str) -> Callable[[F], F]:
+    """``--scheduler ADDRESS`` and ``--workers N``: where the work runs (Dask), the same on every command."""
+
+    def wrap(f: F) -> F:
+        f = click.option(
+            "--workers",
+            type=click.IntRange(min=0),
+            default=None,
+            help=f"Worker processes of a local Dask cluster on 127.0.0.1 [default: {default_workers}]; "
+            "0: no Dask, in this process.",
+        )(f)
+        return click.option(
+            "--scheduler",
+            default=None,
+            metavar="ADDRESS",
+            help="Run on an existing Dask cluster: its scheduler's address (tcp://host:port). Workers read "
+            "the files by path: they need them at the same paths.",
+        )(f)
+
+    return wrap
+
+
 @cli.command()
 @click.argument("sweep_file", type=click.Path(dir_okay=False))
 @_opt_task_direction(multiple=True)
@@ -654,6 +676,7 @@ def compare(
     show_default=True,
     help="Budget: the most IK restarts a sweep file may ask for.",
 )
+@_opt_cluster("none: no Dask, in this process")
 @click.option("--no-progress", is_flag=True, help="No progress bar (it is shown only on a terminal anyway).")
 @_opt_force
 @_opt_package_dir
@@ -670,30 +693,37 @@ def sweep(
     fmt: str,
     max_candidates: int,
     max_ik_restarts: int,
+    scheduler: str | None,
+    workers: int | None,
     no_progress: bool,
     force: bool,
     package_dirs: tuple[str, ...],
 ) -> None:
-    """Sweep candidate contacts: IK, discard unreachable/colliding, rank, write the table and top-k grasp files."""
+    """Sweep candidate contacts: IK, discard unreachable/colliding, rank, write the table and top-k grasp files.
+
+    With --workers N or --scheduler ADDRESS the IK and the metrics run on Dask; the table is the same.
+    """
     import json
 
+    from .api import sweep as run_sweep
     from .io.outputs import safe_name
-    from .io.sweeps import load_sweep
     from .io.tables import sweep_summary, write_sweep
-    from .studies.sweep import solve_sweep
 
-    problem = load_sweep(
+    result = run_sweep(
         sweep_file,
-        max_candidates=max_candidates,
-        max_ik_restarts=max_ik_restarts,
-        coupling=coupling,
-        package_dirs=package_dirs,
+        task_directions=[list(d) for d in task_direction] or None,
         metric=metric_kind,
-        task_direction=[list(d) for d in task_direction] or None,
         top_k=top_k,
         seed=seed,
+        coupling=coupling,
+        max_candidates=max_candidates,
+        max_ik_restarts=max_ik_restarts,
+        package_dirs=package_dirs,
+        scheduler=scheduler,
+        workers=workers,
+        progress=False if no_progress else None,
     )
-    result = solve_sweep(problem, progress=False if no_progress else None)
+    problem = result.problem
     out = Path(out_dir) if out_dir is not None else Path("out") / "sweeps" / safe_name(problem.name)
     paths = write_sweep(result, out, fmt=table_format, top_k=top_k, inputs=(sweep_file,), force=force)
     if fmt == "json":
@@ -818,18 +848,7 @@ def optimize(
     help="Folder for the designs table, top-k grasp files and summary [default: out/studies/<study name>]. "
     "A rerun into the same folder resumes: only the designs not done yet run.",
 )
-@click.option(
-    "--scheduler",
-    default=None,
-    metavar="ADDRESS",
-    help="Run on an existing Dask cluster: its scheduler's address (tcp://host:port).",
-)
-@click.option(
-    "--workers",
-    type=click.IntRange(min=0),
-    default=None,
-    help="Worker processes of a local Dask cluster on 127.0.0.1 [default: one per CPU]; 0: no Dask, here.",
-)
+@_opt_cluster("one per CPU")
 @click.option("--top-k", type=click.IntRange(min=0), default=None, help="How many best designs' grasp files to write.")
 @click.option(
     "--max-designs",
@@ -875,10 +894,10 @@ def study(
     package_dirs: tuple[str, ...],
 ) -> None:
     """Run a hand-design study: every design's sweep on Dask, a resumable Parquet table, the best designs."""
+    from .distributed import run_study
     from .errors import ConfigurationError
     from .io.outputs import safe_name
     from .io.studies import load_study
-    from .studies.study import run_study
 
     if scheduler is not None and workers is not None:
         raise ConfigurationError("give --scheduler ADDRESS or --workers N, not both")

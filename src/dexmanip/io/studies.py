@@ -72,6 +72,7 @@ from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from ..errors import ConfigurationError, DataFileError, GraspSpecError, InvalidDirection, ModelLoadError
 from ..resources import BUILTIN_HANDS, builtin_path
+from ..studies.study import ranked_rows
 from ..studies.sweep import SweepProblem, surface_points, sweep_problem
 from ..vocabulary import Coupling, Status
 from .files import (
@@ -661,7 +662,7 @@ def column_value(variable: Variable, value: Any) -> Any:
 
 
 def rows_table(problem: StudyProblem, rows: Sequence[Mapping[str, Any]]) -> pa.Table:
-    """Result rows (dicts from :func:`~dexmanip.studies.study.evaluate_design`) as a designs table."""
+    """Result rows (dicts from :func:`~dexmanip.distributed.evaluate_design`) as a designs table."""
     import pyarrow as pa
 
     schema = design_schema(problem)
@@ -886,15 +887,6 @@ def write_top_designs(out: OutputDir, problem: StudyProblem, table: pa.Table) ->
             continue
         paths.append(out.write(f"{safe_name(problem.name)}_top{rank:02d}.yaml", text))
     return paths
-
-
-def ranked_rows(table: pa.Table) -> list[int]:
-    """Row indices of the ``ok`` designs, best objective first (ties: smaller design index first)."""
-    status = np.array(table.column("status").to_pylist(), dtype=object)
-    objective = table.column("objective").to_numpy(zero_copy_only=False).astype(float)
-    design = table.column("design").to_numpy()
-    ok = np.flatnonzero((status == str(Status.OK)) & np.isfinite(objective))
-    return [int(i) for i in ok[np.lexsort((design[ok], -objective[ok]))]]
 
 
 def study_summary(problem: StudyProblem, table: pa.Table, **run: Any) -> dict[str, Any]:

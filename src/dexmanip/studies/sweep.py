@@ -45,8 +45,9 @@ import itertools
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -297,11 +298,53 @@ def contact_groups(hand: Hand, contacts: Sequence) -> list[list[int]]:
     return list(groups.values())
 
 
-def _solve_group(p: SweepProblem, table: _GroupTable, p_ref: np.ndarray, progress: Callable[[], None]) -> None:
-    """IK of one group at every tuple of its points, then its Jacobian blocks, costs and collision checks."""
+@dataclass(frozen=True)
+class GroupRows:
+    """Rows ``[start, stop)`` of one group's table, solved (plain arrays: they cross process boundaries).
+
+    Attributes
+    ----------
+    group, start, stop
+        Which group and which of its point tuples.
+    code, reason, residual, depth, q
+        Status code (index into ok, unreachable, colliding), why, IK residual [m], deepest penetration
+        [m] and the group's joints [rad] of each tuple.
+    A, S, Q, fast
+        The group's metric constraint blocks, their unreduced cost and where it is batched.
+    """
+
+    group: int
+    start: int
+    stop: int
+    code: np.ndarray
+    reason: tuple[str, ...]
+    residual: np.ndarray
+    depth: np.ndarray
+    q: np.ndarray
+    A: np.ndarray
+    S: np.ndarray
+    Q: np.ndarray
+    fast: np.ndarray
+
+
+def solve_group_rows(
+    p: SweepProblem,
+    table: _GroupTable,
+    group: int,
+    start: int,
+    stop: int,
+    progress: Callable[[], None] | None = None,
+) -> GroupRows:
+    """IK of one group at its point tuples ``[start, stop)``, then their Jacobian blocks, costs and collisions.
+
+    Each tuple's result depends on the tuple alone (its IK is seeded by the problem's seed), so any split
+    of a group's tuples into ranges gives the rows of the whole group.
+    """
     hand, obj, base = p.hand, p.obj, p.base
+    p_ref = base.p_world_reference()
     contacts = [p.contacts[c] for c in table.contacts]
-    T, k = table.tuples.shape
+    tuples = table.tuples[start:stop]
+    T, k = tuples.shape
     n = hand.nv
     J = np.zeros((T, k, 6, n))
     r = np.zeros((T, k, 3))
@@ -316,7 +359,7 @@ def _solve_group(p: SweepProblem, table: _GroupTable, p_ref: np.ndarray, progres
     checker = checker_for(hand, obj)
     tol = p.penetration_tolerance
     for t in range(T):
-        p_world = [obj.to_world(p.candidates[ci][j]) for ci, j in zip(table.contacts, table.tuples[t], strict=True)]
+        p_world = [obj.to_world(p.candidates[ci][j]) for ci, j in zip(table.contacts, tuples[t], strict=True)]
         targets = {c.link: pw for c, pw in zip(contacts, p_world, strict=True)}
         res = solve_position_ik(
             hand,
@@ -332,7 +375,8 @@ def _solve_group(p: SweepProblem, table: _GroupTable, p_ref: np.ndarray, progres
         q[table.idx_q] = res.q[table.idx_q]
         qs[t] = q[table.idx_q]
         residual[t] = res.max_residual
-        progress()
+        if progress is not None:
+            progress()
         if not res.is_feasible():
             worst = max(res.residuals, key=lambda name: res.residuals[name])
             who = next(c.name for c in contacts if c.link == worst)
@@ -366,8 +410,36 @@ def _solve_group(p: SweepProblem, table: _GroupTable, p_ref: np.ndarray, progres
     A = A[:, :, table.idx_cols]
     S = np.broadcast_to(S, (T, *S.shape[-2:])) if S.ndim == 2 else S
     Q, fast = constraint_cost(A, S)
-    table.code, table.reason, table.residual, table.depth, table.q = code, reasons, residual, depth, qs
-    table.A, table.S, table.Q, table.fast = A, S, Q, fast & (code == 0)
+    return GroupRows(
+        group=group,
+        start=start,
+        stop=stop,
+        code=code,
+        reason=tuple(reasons),
+        residual=residual,
+        depth=depth,
+        q=qs,
+        A=np.ascontiguousarray(A),
+        S=np.ascontiguousarray(S),
+        Q=Q,
+        fast=fast & (code == 0),
+    )
+
+
+def _fill(table: _GroupTable, rows: Sequence[GroupRows]) -> None:
+    """Put a group's solved row ranges (covering its tuples once, in any order) into its table."""
+    rows = sorted(rows, key=lambda r: r.start)
+    if [r.start for r in rows] != [0, *(r.stop for r in rows[:-1])] or rows[-1].stop != len(table.tuples):
+        raise RuntimeError(f"the solved rows of group {rows[0].group} do not cover its {len(table.tuples)} tuples")
+    table.code = np.concatenate([r.code for r in rows])
+    table.reason = [x for r in rows for x in r.reason]
+    table.residual = np.concatenate([r.residual for r in rows])
+    table.depth = np.concatenate([r.depth for r in rows])
+    table.q = np.concatenate([r.q for r in rows])
+    table.A = np.concatenate([r.A for r in rows])
+    table.S = np.concatenate([r.S for r in rows])
+    table.Q = np.concatenate([r.Q for r in rows])
+    table.fast = np.concatenate([r.fast for r in rows])
 
 
 # ---------------------------------------------------------------------- results
@@ -535,31 +607,16 @@ class SweepResult:
 
 
 # ---------------------------------------------------------------------- solving
-def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> SweepResult:
-    """Evaluate every candidate of a sweep (see the module docstring for how the work is shared).
+def plan_groups(p: SweepProblem) -> tuple[list[_GroupTable], str]:
+    """The sweep's contact groups, each with its joints, fingers and point tuples (not solved yet).
 
-    Parameters
-    ----------
-    problem
-        The sweep.
-    progress
-        Show tqdm progress bars on stderr: True, False, or None (only on a terminal).
-
-    Returns
-    -------
-    SweepResult
-        Status and metrics of every candidate, ranked.
+    Also returns why the fingers that carry no contact collide with the object at the IK start ("" when
+    they do not). Deterministic: every process that plans the same problem gets the same groups.
     """
-    from tqdm import tqdm
-
-    p = problem
     hand = p.hand
     if hand.nq != hand.nv:
         raise ConfigurationError(f"sweeps need n_q == n_v (revolute/prismatic joints); {hand.source} has not")
-    model = ContactModel.parse(p.base.model)
-    assert isinstance(model, ContactModel)
     contacts = p.contacts
-    p_ref = p.base.p_world_reference()
     groups = contact_groups(hand, contacts)
     for members in groups:
         links = [contacts[c].link for c in members]
@@ -594,14 +651,185 @@ def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> Swee
         report0 = checker_for(hand, p.obj).report(hand.configuration(p.q_start), fingers=static, closest_only=True)
         pen = [d for d in report0.closest_per_finger() if d.penetrates(p.penetration_tolerance)]
         static_reason = "; ".join(d.describe() for d in pen)
+    return tables, static_reason
+
+
+@dataclass(frozen=True)
+class MetricInputs:
+    """What the metric stage needs, as plain arrays (no hand): the solved groups' cost blocks.
+
+    A candidate's unreduced cost is the sum of its groups' blocks Q_g (see the module docstring); the exact
+    path stacks the groups' constraint blocks A_g, S_g.
+    """
+
+    metric: Metric
+    model: ContactModel
+    coupling: Coupling
+    task_directions: np.ndarray | None
+    n_contacts: int
+    n_columns: int
+    shape: tuple[int, ...]
+    blocks: tuple[_GroupTable, ...]
+
+
+@dataclass(frozen=True)
+class ChunkMetrics:
+    """The metric at candidates ``index`` (their extrema, task values and how many took the exact path)."""
+
+    index: np.ndarray
+    maximum: np.ndarray
+    max_axis: np.ndarray
+    minimum: np.ndarray
+    min_axis: np.ndarray
+    isotropy: np.ndarray
+    reachable_dim: np.ndarray
+    task_values: np.ndarray
+    n_exact: int
+
+
+def metric_inputs(p: SweepProblem, tables: Sequence[_GroupTable]) -> MetricInputs:
+    """The metric stage's inputs of a sweep whose groups are solved (only their metric blocks are kept)."""
+    blocks = tuple(
+        _GroupTable(
+            contacts=t.contacts,
+            idx_q=t.idx_q,
+            idx_v=t.idx_v,
+            idx_cols=t.idx_cols,
+            fingers=t.fingers,
+            tuples=np.zeros((0, len(t.contacts)), dtype=int),
+            A=t.A,
+            S=t.S,
+            Q=t.Q,
+            fast=t.fast,
+        )
+        for t in tables
+    )
+    return MetricInputs(
+        metric=p.metric,
+        model=ContactModel.parse(p.base.model),  # type: ignore[arg-type]
+        coupling=p.coupling,
+        task_directions=p.task_directions,
+        n_contacts=len(p.contacts),
+        n_columns=p.hand.n_independent,
+        shape=tuple(len(t.tuples) for t in tables),
+        blocks=blocks,
+    )
+
+
+def metric_chunk(inputs: MetricInputs, index: np.ndarray) -> ChunkMetrics:
+    """The metric at candidates ``index`` (all reachable and clear): sums of group blocks, then ``finish``.
+
+    Each candidate's numbers depend on that candidate alone, so any split into chunks gives the same table.
+    """
+    idx = np.asarray(index, dtype=np.int64)
+    gi = np.stack(np.unravel_index(idx, inputs.shape), axis=1) if len(idx) else np.zeros((0, len(inputs.shape)), int)
+    tables = inputs.blocks
+    Q = sum(t.Q[gi[:, g]] for g, t in enumerate(tables))
+    fast = np.logical_and.reduce([t.fast[gi[:, g]] for g, t in enumerate(tables)])
+
+    def stacked(i: int) -> tuple[np.ndarray, np.ndarray]:
+        return _stacked_constraints(tables, gi[i], inputs.n_contacts, inputs.n_columns)
+
+    batch = finish(inputs.metric, inputs.model, inputs.coupling, np.asarray(Q), fast, stacked)
+    dirs = inputs.task_directions
+    return ChunkMetrics(
+        index=idx,
+        maximum=batch.maximum,
+        max_axis=batch.max_axis,
+        minimum=batch.minimum,
+        min_axis=batch.min_axis,
+        isotropy=batch.isotropy,
+        reachable_dim=batch.reachable_dim,
+        task_values=np.zeros((len(idx), 0)) if dirs is None else batch.values(dirs).reshape(len(idx), -1),
+        n_exact=batch.n_exact,
+    )
+
+
+class SweepExecutor(Protocol):
+    """Where a sweep's two stages run: in this process (the default), or on a Dask cluster.
+
+    Both methods yield results as they finish, in any order; :func:`solve_sweep` puts them in place, so
+    every executor gives the table of the serial run.
+    """
+
+    def solve_groups(
+        self, problem: SweepProblem, tables: Sequence[_GroupTable], tasks: Sequence[tuple[int, int, int]]
+    ) -> Iterator[GroupRows]:
+        """Solve each ``(group, start, stop)`` (:func:`solve_group_rows`)."""
+        ...
+
+    def metric_chunks(self, inputs: MetricInputs, chunks: Sequence[np.ndarray]) -> Iterator[ChunkMetrics]:
+        """The metric of each chunk of candidates (:func:`metric_chunk`)."""
+        ...
+
+
+class InProcess:
+    """Both stages one task after another in this process."""
+
+    def solve_groups(
+        self, problem: SweepProblem, tables: Sequence[_GroupTable], tasks: Sequence[tuple[int, int, int]]
+    ) -> Iterator[GroupRows]:
+        """Solve each ``(group, start, stop)`` here, in order."""
+        for g, a, b in tasks:
+            yield solve_group_rows(problem, tables[g], g, a, b)
+
+    def metric_chunks(self, inputs: MetricInputs, chunks: Sequence[np.ndarray]) -> Iterator[ChunkMetrics]:
+        """The metric of each chunk here, in order."""
+        for idx in chunks:
+            yield metric_chunk(inputs, idx)
+
+
+def split_tasks(tables: Sequence[_GroupTable], size: int) -> list[tuple[int, int, int]]:
+    """Each group's tuples in ranges of at most ``size``: the first stage's tasks ``(group, start, stop)``."""
+    return [(g, a, min(a + size, len(t.tuples))) for g, t in enumerate(tables) for a in range(0, len(t.tuples), size)]
+
+
+def solve_sweep(
+    problem: SweepProblem,
+    *,
+    progress: bool | None = False,
+    executor: SweepExecutor | None = None,
+    group_task_size: int = 64,
+    chunk_size: int = _CHUNK,
+) -> SweepResult:
+    """Evaluate every candidate of a sweep (see the module docstring for how the work is shared).
+
+    Parameters
+    ----------
+    problem
+        The sweep.
+    progress
+        Show tqdm progress bars on stderr: True, False, or None (only on a terminal).
+    executor
+        Where the two stages run (:class:`InProcess` by default; :mod:`dexmanip.distributed` runs them on
+        Dask). The result does not depend on it.
+    group_task_size, chunk_size
+        Point tuples per first-stage task, candidates per metric chunk.
+
+    Returns
+    -------
+    SweepResult
+        Status and metrics of every candidate, ranked.
+    """
+    from tqdm import tqdm
+
+    p = problem
+    hand = p.hand
+    executor = InProcess() if executor is None else executor
+    contacts = p.contacts
+    tables, static_reason = plan_groups(p)
 
     # ---- per-group IK, kinematics, blocks, collisions (once per group and point tuple)
     t0 = time.perf_counter()
     n_solves = sum(len(t.tuples) for t in tables)
     bar = tqdm(total=n_solves, desc="IK + Jacobians", unit="solve", file=sys.stderr, disable=_disable(progress))
-    for table in tables:
-        _solve_group(p, table, p_ref, lambda: bar.update(1))
+    solved: list[list[GroupRows]] = [[] for _ in tables]
+    for rows in executor.solve_groups(p, tables, split_tasks(tables, max(1, group_task_size))):
+        solved[rows.group].append(rows)
+        bar.update(rows.stop - rows.start)
     bar.close()
+    for table, rows_of_group in zip(tables, solved, strict=True):
+        _fill(table, rows_of_group)
     t1 = time.perf_counter()
 
     # ---- combinations
@@ -630,23 +858,15 @@ def solve_sweep(problem: SweepProblem, *, progress: bool | None = False) -> Swee
     ok_idx = np.flatnonzero(code == 0)
     n_exact = 0
     bar = tqdm(total=len(ok_idx), desc="metrics", unit="cand", file=sys.stderr, disable=_disable(progress))
-    for start in range(0, len(ok_idx), _CHUNK):
-        idx = ok_idx[start : start + _CHUNK]
-        gi = gidx[idx]
-        Q = sum(t.Q[gi[:, g]] for g, t in enumerate(tables))
-        fast = np.logical_and.reduce([t.fast[gi[:, g]] for g, t in enumerate(tables)])
-
-        def stacked(i: int, gi: np.ndarray = gi) -> tuple[np.ndarray, np.ndarray]:
-            return _stacked_constraints(tables, gi[i], len(contacts), hand.n_independent)
-
-        batch = finish(p.metric, model, p.coupling, np.asarray(Q), fast, stacked)
-        maximum[idx], minimum[idx], isotropy[idx] = batch.maximum, batch.minimum, batch.isotropy
-        max_axis[idx], min_axis[idx] = batch.max_axis, batch.min_axis
-        reachable[idx] = batch.reachable_dim
+    chunks = [ok_idx[a : a + chunk_size] for a in range(0, len(ok_idx), max(1, chunk_size))]
+    for part in executor.metric_chunks(metric_inputs(p, tables), chunks):
+        idx = part.index
+        maximum[idx], minimum[idx], isotropy[idx] = part.maximum, part.minimum, part.isotropy
+        max_axis[idx], min_axis[idx] = part.max_axis, part.min_axis
+        reachable[idx] = part.reachable_dim
         if n_dir:
-            assert p.task_directions is not None
-            task_values[idx] = batch.values(p.task_directions)
-        n_exact += batch.n_exact
+            task_values[idx] = part.task_values
+        n_exact += part.n_exact
         bar.update(len(idx))
     bar.close()
     t2 = time.perf_counter()

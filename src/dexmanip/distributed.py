@@ -1,0 +1,677 @@
+"""Running studies and big sweeps on Dask distributed: tasks from plain data, results written as they arrive.
+
+This module sits above :mod:`dexmanip.studies` and :mod:`dexmanip.io`: a task builds its problem in its
+worker from plain data (file paths and values: no Pinocchio object crosses the wire; ``load_hand`` caches
+per process), solves it with the solvers of :mod:`dexmanip.studies`, and returns plain data.
+
+Where the work runs (:class:`DaskCluster`): a new local cluster of worker processes on this machine
+(127.0.0.1 only, one thread each), or an existing cluster given by its scheduler's address (started with
+``dask scheduler`` and ``dask worker ADDRESS``, or dask-jobqueue / Kubernetes). Files are read by path on
+the workers: an existing cluster needs the project's files at the same paths (a shared file system).
+
+Studies (:func:`run_study`): whole designs are tasks (:func:`evaluate_design`). ``workers=0`` runs them
+one after another in this process, without Dask: the reference the cluster's results equal exactly
+(tests/test_study_cluster.py). Rows are written as Parquet partitions as they arrive, a rerun resumes,
+a failing design gets a row, Ctrl-C leaves a consistent table (see :mod:`dexmanip.studies.study`).
+
+Sweeps (:func:`solve_sweep_on`, :class:`DaskSweep`): the sweep's two stages run as tasks, the IK of point
+tuples of each contact group (each worker rebuilds the sweep from its file, checked against the client's
+by a digest of its candidates) and the metric of chunks of candidates (pure arrays); the client ranks.
+The table is the serial run's, bit for bit (tests/test_study_cluster.py).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import hashlib
+import importlib.util
+import json
+import logging
+import math
+import os
+import sys
+import time
+import uuid
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from .errors import ConfigurationError, DexmanipError
+from .io.files import dump_grasp_text
+from .io.outputs import OutputDir, safe_name
+from .io.studies import (
+    PartitionWriter,
+    design_sweep,
+    previous_partitions,
+    read_partition,
+    rows_table,
+    study_info,
+    study_summary,
+    write_study_json,
+    write_top_designs,
+)
+from .studies.study import SINGULAR_RTOL, Design, StudyProblem, StudyResult
+from .studies.sweep import (
+    ChunkMetrics,
+    GroupRows,
+    MetricInputs,
+    SweepProblem,
+    SweepResult,
+    _GroupTable,
+    metric_chunk,
+    plan_groups,
+    solve_group_rows,
+    solve_sweep,
+)
+from .vocabulary import Status
+
+#: Seconds to wait for an existing scheduler to answer, and for its first worker.
+CONNECT_TIMEOUT = 30.0
+_REASON_CHARS = 600
+
+
+# ---------------------------------------------------------------------- a study's task: one design
+def evaluate_design(common: Mapping[str, Any], design: Mapping[str, Any]) -> dict[str, Any]:
+    """Build and solve one design's sweep; a plain dict row whatever happens (never raises an Exception).
+
+    Parameters
+    ----------
+    common
+        :meth:`StudyProblem.task_data`.
+    design
+        :meth:`Design.task`: ``{"index": i, "variables": {name: value}}``.
+
+    Returns
+    -------
+    dict
+        ``design``, ``variables``, ``objective`` (the best candidate's score [metric units], NaN unless
+        ``ok`` or ``singular``), ``status``, ``reason``, ``seconds`` and ``cpu_seconds`` (wall and CPU
+        time [s]), ``worker``, ``candidates``,
+        ``ok_candidates``, ``best_candidate`` (-1: none), per contact ``<c>_azimuth_deg``,
+        ``<c>_elevation_deg``, ``<c>_{x,y,z}_m`` (the best candidate's point, object frame [m]) and
+        ``best_grasp`` (its grasp file's text, explicit joints).
+    """
+    t0 = time.perf_counter(), time.process_time()
+    index = int(design["index"])
+    values = dict(design["variables"])
+    row: dict[str, Any] = {
+        "design": index,
+        "variables": values,
+        "objective": math.nan,
+        "status": str(Status.FAILED),
+        "reason": "",
+        "worker": _worker_address(),
+        "candidates": 0,
+        "ok_candidates": 0,
+        "best_candidate": -1,
+        "best_grasp": None,
+    }
+    for c in common["contacts"]:
+        for s in ("azimuth_deg", "elevation_deg", "x_m", "y_m", "z_m"):
+            row[f"{c}_{s}"] = math.nan
+    try:
+        problem = design_sweep(common, values)
+    except DexmanipError as exc:
+        return _finish(row, Status.INVALID, _one_line(str(exc)), t0)
+    except Exception as exc:
+        return _finish(row, Status.FAILED, _one_line(f"while building: {type(exc).__name__}: {exc}"), t0)
+    try:
+        result = solve_sweep(problem, progress=False)
+    except DexmanipError as exc:
+        return _finish(row, Status.INVALID, _one_line(str(exc)), t0)
+    except Exception as exc:
+        return _finish(row, Status.FAILED, _one_line(f"while solving: {type(exc).__name__}: {exc}"), t0)
+    summary = result.summary
+    row["candidates"], row["ok_candidates"] = int(summary.evaluated), int(summary.ok)
+    if summary.best_index is None or summary.best_score is None:
+        status = Status.UNREACHABLE if summary.unreachable else Status.COLLIDING
+        code = 1 if summary.unreachable else 2
+        first = int(np.flatnonzero(result.status_code == code)[0])
+        why = (
+            f"no candidate is ok: {summary.unreachable} of {summary.evaluated} unreachable, "
+            f"{summary.colliding} colliding; "
+            f"e.g. candidate {first}: {result.reason(first)}"
+        )
+        return _finish(row, status, _one_line(why), t0)
+    try:
+        best = int(summary.best_index)
+        row["objective"] = float(summary.best_score)
+        row["best_candidate"] = best
+        pts = result.points_object(best)
+        for k, c in enumerate(common["contacts"]):
+            az, el = problem.angles_deg[k][int(result.point_indices[best, k])]
+            row[f"{c}_azimuth_deg"], row[f"{c}_elevation_deg"] = float(az), float(el)
+            for a, axis in enumerate("xyz"):
+                row[f"{c}_{axis}_m"] = float(pts[k, a])
+        row["best_grasp"] = _grasp_text(common, index, values, result, best)
+        scale = float(np.nanmax(result.maximum[result.status_code == 0]))
+        if not summary.best_score > SINGULAR_RTOL * scale:
+            why = (
+                f"the best candidate's {problem.metric.symbol} along the task is {summary.best_score:.3e} "
+                f"{problem.metric.units}: every ok candidate leaves the task outside its reachable subspace"
+            )
+            return _finish(row, Status.SINGULAR, why, t0)
+    except Exception as exc:
+        return _finish(row, Status.FAILED, _one_line(f"while reporting: {type(exc).__name__}: {exc}"), t0)
+    return _finish(row, Status.OK, "", t0)
+
+
+def _grasp_text(common: Mapping[str, Any], index: int, values: Mapping[str, Any], result: Any, best: int) -> str:
+    """The best candidate's grasp file (explicit joints), with a header saying which design it is."""
+    p = result.problem
+    name = f"{safe_name(str(common['study']))}_design{index:05d}"
+    dirs = "" if p.task_directions is None else f" along {np.round(p.task_directions, 6).tolist()}"
+    shown = ", ".join(f"{k} = {v}" for k, v in values.items())
+    header = (
+        f"dexmanip study {common['study']!r}: design {index} ({shown or 'the base'}), best of "
+        f"{result.summary.evaluated} candidates (candidate {best}).\n"
+        f"objective = best score ({p.metric} metric{dirs}) = {float(result.score[best]):.10e} {p.metric.units}.\n"
+        "Joints are explicit: `dexmanip analyze` reproduces the number."
+    )
+    return dump_grasp_text(result.grasp(best, name=name), out_dir=Path(common["out_dir"]), header=header)
+
+
+def _finish(row: dict[str, Any], status: Status, reason: str, t0: tuple[float, float]) -> dict[str, Any]:
+    row["status"], row["reason"] = str(status), reason
+    row["seconds"] = time.perf_counter() - t0[0]
+    row["cpu_seconds"] = time.process_time() - t0[1]  # the worker process's: one design at a time per process
+    return row
+
+
+def _one_line(text: str) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= _REASON_CHARS else text[: _REASON_CHARS - 3] + "..."
+
+
+def _worker_address() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return "local"
+
+
+def _failed_row(common: Mapping[str, Any], design: Design, exc: BaseException) -> dict[str, Any]:
+    """The row of a design whose task did not return (its worker died, the scheduler lost it)."""
+    row: dict[str, Any] = {
+        "design": design.index,
+        "variables": dict(design.variables),
+        "objective": math.nan,
+        "status": str(Status.FAILED),
+        "reason": _one_line(f"the task did not return: {type(exc).__name__}: {exc}"),
+        "seconds": math.nan,
+        "cpu_seconds": math.nan,
+        "worker": "",
+        "candidates": 0,
+        "ok_candidates": 0,
+        "best_candidate": -1,
+        "best_grasp": None,
+    }
+    for c in common["contacts"]:
+        for s in ("azimuth_deg", "elevation_deg", "x_m", "y_m", "z_m"):
+            row[f"{c}_{s}"] = math.nan
+    return row
+
+
+# ---------------------------------------------------------------------- where the work runs
+class _InProcess:
+    """Designs one after another in this process (``workers=0``): the reference run."""
+
+    address = "in-process"
+
+    def __enter__(self) -> _InProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    @property
+    def n_workers(self) -> int:
+        return 1
+
+    def describe(self) -> str:
+        return "in this process (no Dask)"
+
+
+class DaskCluster:
+    """A Dask client on a new local cluster of worker processes, or on an existing cluster.
+
+    ``scheduler``: an existing scheduler's address (``tcp://host:port``); None: a new local cluster of
+    ``workers`` processes (one thread each; None: one per CPU).
+
+    The local cluster listens on 127.0.0.1 only (its comms and its HTTP server, at a free port); its
+    dashboard link is printed when bokeh is installed (without it the HTTP server has no dashboard pages).
+    """
+
+    def __init__(self, scheduler: str | None, workers: int | None) -> None:
+        self.scheduler = scheduler
+        self.workers = workers
+        self.client: Any = None
+        self.cluster: Any = None
+        self.address = ""
+        self._futures: dict[str, Any] = {}
+
+    def __enter__(self) -> DaskCluster:
+        from dask.distributed import Client, LocalCluster
+
+        try:
+            if self.scheduler is not None:
+                try:
+                    self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
+                except (OSError, TimeoutError, ValueError) as exc:
+                    raise ConfigurationError(
+                        f"cannot connect to the Dask scheduler at {self.scheduler}: {exc}; start one "
+                        "(`dask scheduler`, `dask worker ADDRESS`) or run on this machine with --workers N"
+                    ) from None
+                try:
+                    self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+                except TimeoutError:
+                    raise ConfigurationError(
+                        f"the Dask scheduler at {self.scheduler} has no worker after {CONNECT_TIMEOUT:.0f} s; "
+                        "start some with `dask worker ADDRESS`"
+                    ) from None
+            else:
+                n = self.workers if self.workers is not None else (os.cpu_count() or 1)
+                self.cluster = LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address="127.0.0.1:0",  # a free port: never 0.0.0.0, never a clash on 8787
+                    worker_dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
+                self.client = Client(self.cluster, set_as_default=False)
+            self.address = str(self.client.scheduler.address)
+        except BaseException:
+            self._close()
+            raise
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self._close()
+
+    def _close(self) -> None:
+        if self.client is not None and self._futures:
+            with contextlib.suppress(Exception):
+                self.client.cancel(list(self._futures.values()), force=True)
+        self._futures = {}
+        for thing in (self.client, self.cluster):
+            if thing is not None:
+                with contextlib.suppress(Exception):
+                    thing.close()
+        self.client = self.cluster = None
+
+    @property
+    def n_workers(self) -> int:
+        """How many workers the scheduler knows now."""
+        try:
+            return len(self.client.scheduler_info()["workers"])
+        except Exception:
+            return 0
+
+    def dashboard_link(self) -> str | None:
+        """The dashboard's address, when there is one (a local cluster needs bokeh for it)."""
+        try:
+            services = self.client.scheduler_info().get("services", {})
+        except Exception:
+            return None
+        if "dashboard" not in services:
+            return None
+        if self.cluster is not None and importlib.util.find_spec("bokeh") is None:
+            return None
+        return str(self.client.dashboard_link)
+
+    def describe(self) -> str:
+        """Where the work runs, and the dashboard's address when there is one."""
+        where = (
+            f"on a local cluster of {self.n_workers} worker processes at {self.address}"
+            if self.cluster is not None
+            else f"on the Dask cluster at {self.address} ({self.n_workers} workers)"
+        )
+        link = self.dashboard_link()
+        return where + (f"; dashboard: {link}" if link else "")
+
+    def map_unordered(
+        self, fn: Callable[..., Any], shared: Any, tasks: Sequence[Any], *, name: str
+    ) -> Iterator[tuple[int, Any | BaseException]]:
+        """Run ``fn(shared, task)`` for every task on the cluster; yield ``(task number, result)`` as they finish.
+
+        ``shared`` is scattered to every worker once. A task that raises (or whose worker dies) yields
+        its exception instead of a result. Tasks still running when the caller stops are cancelled.
+        """
+        from dask.distributed import as_completed
+
+        [shared_future] = self.client.scatter([shared], broadcast=True, hash=False)
+        tag = uuid.uuid4().hex[:8]
+        number: dict[str, int] = {}
+        for i, task in enumerate(tasks):
+            fut = self.client.submit(fn, shared_future, task, key=f"dexmanip-{name}-{i}-{tag}", pure=False, retries=0)
+            self._futures[fut.key] = fut
+            number[fut.key] = i
+        try:
+            for fut in as_completed(list(self._futures.values()), loop=self.client.loop):
+                i = number.pop(fut.key)
+                try:
+                    result: Any = fut.result()
+                except Exception as exc:
+                    result = exc
+                self._futures.pop(fut.key, None)
+                fut.release()
+                yield i, result
+        finally:
+            if self._futures:
+                with contextlib.suppress(Exception):
+                    self.client.cancel(list(self._futures.values()), force=True)
+                self._futures = {}
+
+
+def _designs(
+    runner: _InProcess | DaskCluster, common: Mapping[str, Any], designs: list[Design]
+) -> Iterator[dict[str, Any]]:
+    """Each design's row, as the designs finish (in order when in-process)."""
+    if isinstance(runner, _InProcess):
+        for d in designs:
+            yield evaluate_design(common, d.task())
+        return
+    for i, result in runner.map_unordered(evaluate_design, dict(common), [d.task() for d in designs], name="design"):
+        yield _failed_row(common, designs[i], result) if isinstance(result, BaseException) else result
+
+
+# ---------------------------------------------------------------------- running a study
+def run_study(
+    problem: StudyProblem,
+    out_dir: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+    force: bool = False,
+    partition_rows: int | None = None,
+    flush_seconds: float = 15.0,
+    on_design: Callable[[Mapping[str, Any]], None] | None = None,
+) -> StudyResult:
+    """Evaluate every design of a study (resuming an earlier run into ``out_dir``) and write its results.
+
+    Parameters
+    ----------
+    problem
+        The study (:func:`dexmanip.io.studies.load_study`).
+    out_dir
+        The study's folder (claimed for the run: locked, every file atomic and in its manifest).
+    scheduler
+        Address of an existing Dask scheduler (``tcp://host:port``); None: a new local cluster.
+    workers
+        Worker processes of the local cluster (one thread each); None: one per CPU; 0: no Dask, the
+        designs run one after another in this process.
+    progress
+        A tqdm bar with ETA and the cluster's address (and dashboard, when there is one) on stderr.
+    force
+        Discard an earlier run's results in ``out_dir`` (also of another study) and overwrite files that
+        dexmanip did not write.
+    partition_rows, flush_seconds
+        A partition is written every ``partition_rows`` results (default: about 1/16 of the designs to run,
+        1 to 1000) or ``flush_seconds`` after the last one.
+    on_design
+        Called with each result row (a dict) after it is recorded.
+
+    Returns
+    -------
+    StudyResult
+        Every design's row (earlier runs' included), the top designs and the run's facts.
+
+    Raises
+    ------
+    OutputError
+        The folder is in use, holds another study's results (without ``force``) or a user's file.
+    ConfigurationError
+        The scheduler cannot be reached or has no worker.
+    KeyboardInterrupt
+        After the rows received so far are written (the manifest says ``complete: false``).
+    """
+    from tqdm import tqdm
+
+    if workers is not None and workers < 0:
+        raise ConfigurationError(f"workers must be >= 0 (0: in this process), got {workers}")
+    if scheduler is not None and workers is not None:
+        raise ConfigurationError("give a scheduler address or a number of local workers, not both")
+    t0 = time.perf_counter()
+    root = Path(out_dir)
+    with OutputDir(root, inputs=problem.inputs, force=force) as out:
+        earlier, next_part = previous_partitions(out, problem, force=force)
+        done = set() if earlier is None else {int(x) for x in earlier.column("design").to_pylist()}
+        write_study_json(out, "study.json", study_info(problem))
+        todo = [d for d in problem.designs if d.index not in done]
+        rows = partition_rows or min(1000, max(1, math.ceil(len(todo) / 16)))
+        writer = PartitionWriter(out, problem, start=next_part, rows=rows, seconds=flush_seconds)
+        common = problem.task_data(root)
+        runner: _InProcess | DaskCluster
+        if not todo or (scheduler is None and workers == 0):
+            runner = _InProcess()
+        else:
+            runner = DaskCluster(scheduler, workers)
+        n_workers, address = 1, runner.address
+        bar = None
+        try:
+            with runner:
+                n_workers, address = runner.n_workers, runner.address
+                if progress:
+                    print(
+                        f"study {problem.name!r}: {len(problem.designs)} designs, {len(done)} done earlier, "
+                        f"{len(todo)} to run {runner.describe()}",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                bar = tqdm(
+                    total=len(problem.designs),
+                    initial=len(done),
+                    desc=f"study {problem.name}",
+                    unit="design",
+                    file=sys.stderr,
+                    disable=not progress,
+                    dynamic_ncols=True,
+                )
+                for row in _designs(runner, common, todo):
+                    writer.add(row)
+                    bar.update(1)
+                    if on_design is not None:
+                        on_design(row)
+        except BaseException:
+            with contextlib.suppress(Exception):  # keep the complete rows; a second Ctrl-C still stops us
+                writer.flush()
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+        writer.flush()
+        import pyarrow as pa
+
+        parts = [out.path(n) for n in out.written if n.startswith("designs/part-")]
+        tables = [read_partition(p, problem.fingerprint) for p in parts]
+        table = pa.concat_tables(tables).sort_by("design") if tables else _empty(problem)
+        files = write_top_designs(out, problem, table)
+        seconds = time.perf_counter() - t0
+        summary = study_summary(
+            problem,
+            table,
+            ran=len(todo),
+            resumed=len(done),
+            seconds=seconds,
+            scheduler=address,
+            workers=n_workers,
+        )
+        files.append(write_study_json(out, "summary.json", summary))
+    return StudyResult(
+        problem=problem,
+        table=table,
+        out_dir=root,
+        ran=len(todo),
+        resumed=len(done),
+        seconds=seconds,
+        scheduler=address,
+        workers=n_workers,
+        files=tuple(files),
+        summary=summary,
+    )
+
+
+def _empty(problem: StudyProblem) -> Any:
+    return rows_table(problem, [])
+
+
+# ---------------------------------------------------------------------- big sweeps
+def sweep_recipe(path: str | Path, **load: Any) -> str:
+    """What a worker needs to rebuild a sweep, as JSON text.
+
+    The sweep file by absolute path, with its SHA-256, and the loader's arguments
+    (:func:`dexmanip.io.sweeps.load_sweep`: overrides and budgets).
+    """
+    file = Path(path).resolve()
+    return json.dumps(
+        {"path": str(file), "sha256": hashlib.sha256(file.read_bytes()).hexdigest(), "load": load},
+        sort_keys=True,
+        default=str,
+    )
+
+
+def sweep_digest(problem: SweepProblem) -> str:
+    """SHA-256 of everything a sweep's numbers depend on that a worker rebuilds: candidates, start, settings."""
+    h = hashlib.sha256()
+    for a in (*problem.candidates, np.asarray(problem.q_start, dtype=float)):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    dirs = None if problem.task_directions is None else problem.task_directions.tolist()
+    h.update(
+        json.dumps(
+            [str(problem.metric), str(problem.coupling), dirs, problem.seed, problem.ik_restarts,
+             problem.penetration_tolerance, str(problem.base.model), problem.base.ik_tolerance,
+             problem.hand.nq, [c.link for c in problem.contacts]],
+            default=str,
+        ).encode()
+    )  # fmt: skip
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=4)
+def _worker_sweep(recipe: str) -> tuple[SweepProblem, list[_GroupTable], str]:
+    """The sweep of a recipe, built once per worker process: (problem, its groups, its digest)."""
+    from .io.sweeps import load_sweep
+
+    data = json.loads(recipe)
+    file = Path(data["path"])
+    if not file.is_file():
+        raise ConfigurationError(
+            f"the sweep file {file} is not on worker {_worker_address()}: workers read files by path"
+        )
+    if hashlib.sha256(file.read_bytes()).hexdigest() != data["sha256"]:
+        raise ConfigurationError(f"the sweep file {file} on worker {_worker_address()} differs from the client's")
+    load = dict(data["load"])
+    load["package_dirs"] = tuple(load.get("package_dirs") or ())
+    problem = load_sweep(file, **load)
+    tables, _ = plan_groups(problem)
+    return problem, tables, sweep_digest(problem)
+
+
+def _group_task(shared: tuple[str, str], task: tuple[int, int, int]) -> GroupRows:
+    """First-stage task on a worker: the IK rows ``(group, start, stop)`` of the sweep ``shared = (recipe, digest)``."""
+    recipe, digest = shared
+    problem, tables, mine = _worker_sweep(recipe)
+    if mine != digest:
+        raise ConfigurationError(
+            f"worker {_worker_address()} built a different sweep from the same files (another dexmanip, numpy or "
+            "hand file there?)"
+        )
+    g, start, stop = task
+    return solve_group_rows(problem, tables[g], g, start, stop)
+
+
+class DaskSweep:
+    """A :class:`~dexmanip.studies.sweep.SweepExecutor` on a Dask cluster.
+
+    Parameters
+    ----------
+    cluster
+        An entered :class:`DaskCluster`.
+    recipe
+        :func:`sweep_recipe` of the sweep's file, from which each worker rebuilds the sweep.
+    digest
+        :func:`sweep_digest` of the client's problem: a worker whose rebuilt sweep differs refuses to work.
+    """
+
+    def __init__(self, cluster: DaskCluster, recipe: str, digest: str) -> None:
+        self.cluster = cluster
+        self.recipe = recipe
+        self.digest = digest
+
+    def solve_groups(
+        self, problem: SweepProblem, tables: Sequence[_GroupTable], tasks: Sequence[tuple[int, int, int]]
+    ) -> Iterator[GroupRows]:
+        """Each ``(group, start, stop)`` on a worker, as they finish."""
+        for _, result in self.cluster.map_unordered(_group_task, (self.recipe, self.digest), tasks, name="sweep-ik"):
+            yield _task_result(result)
+
+    def metric_chunks(self, inputs: MetricInputs, chunks: Sequence[np.ndarray]) -> Iterator[ChunkMetrics]:
+        """Each chunk's metric on a worker (the cost blocks are scattered once), as they finish."""
+        for _, result in self.cluster.map_unordered(metric_chunk, inputs, chunks, name="sweep-metrics"):
+            yield _task_result(result)
+
+
+def _task_result(result: Any) -> Any:
+    if isinstance(result, DexmanipError):
+        raise result
+    if isinstance(result, BaseException):
+        raise DexmanipError(f"a sweep task failed: {type(result).__name__}: {_one_line(str(result))}") from result
+    return result
+
+
+def solve_sweep_on(
+    problem: SweepProblem,
+    recipe: str,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool | None = False,
+) -> SweepResult:
+    """:func:`~dexmanip.studies.sweep.solve_sweep` with both stages on Dask: the serial run's result.
+
+    Parameters
+    ----------
+    problem
+        The sweep, built on the client from the file of ``recipe``.
+    recipe
+        :func:`sweep_recipe` of that file (the workers rebuild the sweep from it).
+    scheduler, workers
+        An existing scheduler's address, or the number of local worker processes (None: one per CPU).
+    progress
+        tqdm bars on stderr (True, False, or None: only on a terminal); the cluster's address is printed.
+    """
+    if workers is not None and workers < 1:
+        raise ConfigurationError(f"workers must be >= 1 on Dask, got {workers}")
+    if scheduler is not None and workers is not None:
+        raise ConfigurationError("give a scheduler address or a number of local workers, not both")
+    with DaskCluster(scheduler, workers) as cluster:
+        if progress or (progress is None and sys.stderr.isatty()):
+            print(f"sweep {problem.name!r} {cluster.describe()}", file=sys.stderr, flush=True)
+        group_task_size, chunk_size = task_sizes(problem, cluster.n_workers)
+        return solve_sweep(
+            problem,
+            progress=progress,
+            executor=DaskSweep(cluster, recipe, sweep_digest(problem)),
+            group_task_size=group_task_size,
+            chunk_size=chunk_size,
+        )
+
+
+def task_sizes(problem: SweepProblem, n_workers: int) -> tuple[int, int]:
+    """Point tuples per IK task and candidates per metric chunk: about four tasks per worker and stage."""
+    n = max(n_workers, 1)
+    tuples = sum(math.prod(len(problem.candidates[c]) for c in t.contacts) for t in plan_groups(problem)[0])
+    return max(1, min(256, math.ceil(tuples / (4 * n)))), max(
+        1024, min(65536, math.ceil(problem.n_candidates / (4 * n)))
+    )
