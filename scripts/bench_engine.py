@@ -15,23 +15,15 @@ import time
 from pathlib import Path
 
 import numpy as np
+from benchlib import best_of, wall
 
 ROOT = Path(__file__).resolve().parent.parent
 GRASPS = ROOT / "models" / "grasps"
 DEXMANIP = [sys.executable, "-m", "dexmanip.cli"]
 
 
-def best_of(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
-def wall(cmd: list[str], repeat: int, **kw) -> float:
-    return best_of(lambda: subprocess.run(cmd, check=True, capture_output=True, **kw), repeat)
+def best_time(fn, repeat: int) -> float:
+    return best_of(fn, repeat)[0]
 
 
 def main() -> None:
@@ -56,10 +48,10 @@ def main() -> None:
         for _ in range(n):
             dm.analyze(grasp)
 
-    t = best_of(lambda: analyze_n(s1), args.repeat)
+    t = best_time(lambda: analyze_n(s1), args.repeat)
     print(f"analyze(S1, placed):                 {t / n * 1e6:8.1f} us per grasp   (target <= 200 us)")
     g = dm.load_grasp(GRASPS / "paper_s1.yaml")
-    t = best_of(lambda: analyze_n(g), args.repeat)
+    t = best_time(lambda: analyze_n(g), args.repeat)
     print(f"analyze(S1, place + analyze):        {t / n * 1e6:8.1f} us per grasp")
 
     # ---- analyze_many over N postures, beside the bare Pinocchio Jacobian loop of the same postures
@@ -67,7 +59,7 @@ def main() -> None:
     rng = np.random.default_rng(0)
     lo, hi = hand.lower_limits, hand.upper_limits
     Q = rng.uniform(lo, hi, size=(args.postures, hand.nq))
-    t_many = best_of(lambda: dm.analyze_many(s1, Q).metrics[dm.Metric.VELOCITY].maximum, max(1, args.repeat // 2))
+    t_many = best_time(lambda: dm.analyze_many(s1, Q).metrics[dm.Metric.VELOCITY].maximum, max(1, args.repeat // 2))
     model, data = hand.model, hand.model.createData()
     fids = [hand.frame_id(c.contact.link) for c in s1.contact_states]
 
@@ -78,7 +70,7 @@ def main() -> None:
             for f in fids:
                 pin.getFrameJacobian(model, data, f, LOCAL_WORLD_ALIGNED)
 
-    t_pin = best_of(pinocchio_loop, max(1, args.repeat // 2))
+    t_pin = best_time(pinocchio_loop, max(1, args.repeat // 2))
     N = args.postures
     print(
         f"analyze_many ({N} postures, M_v + Problem 1): {t_many / N * 1e6:6.2f} us per posture   (target <= 25 us); "
@@ -99,7 +91,7 @@ def main() -> None:
     # ---- loading the Allegro grasp (the old Grasp.from_file): cached, and cold in a fresh process
     allegro = GRASPS / "allegro_sphere.yaml"
     dm.load_grasp(allegro)
-    t = best_of(lambda: dm.load_grasp(allegro), args.repeat)
+    t = best_time(lambda: dm.load_grasp(allegro), args.repeat)
     print(f"load_grasp(allegro), hand cached:    {t * 1e3:8.2f} ms   (target <= 10 ms)")
     code = (
         "import time, dexmanip as dm; from dexmanip.io.files import load_grasp; import pinocchio;"

@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from benchlib import best_of
 
 from dexmanip.distributed import DaskCluster, DaskSweep, sweep_digest, sweep_recipe, task_sizes
 from dexmanip.io.sweeps import load_sweep
@@ -29,16 +30,6 @@ ARRAYS = ("point_indices", "status_code", "task_values", "score", "maximum", "ma
 
 def same(a: SweepResult, b: SweepResult) -> bool:
     return all(np.array_equal(getattr(a, n), getattr(b, n), equal_nan=True) for n in ARRAYS)
-
-
-def best_of(fn, repeat: int) -> tuple[float, SweepResult]:
-    best, result = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        result = fn()
-        best = min(best, time.perf_counter() - t0)
-    assert result is not None
-    return best, result
 
 
 def main() -> None:

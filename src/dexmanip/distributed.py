@@ -98,21 +98,7 @@ def evaluate_design(common: Mapping[str, Any], design: Mapping[str, Any]) -> dic
     t0 = time.perf_counter(), time.process_time()
     index = int(design["index"])
     values = dict(design["variables"])
-    row: dict[str, Any] = {
-        "design": index,
-        "variables": values,
-        "objective": math.nan,
-        "status": str(Status.FAILED),
-        "reason": "",
-        "worker": _worker_address(),
-        "candidates": 0,
-        "ok_candidates": 0,
-        "best_candidate": -1,
-        "best_grasp": None,
-    }
-    for c in common["contacts"]:
-        for s in ("azimuth_deg", "elevation_deg", "x_m", "y_m", "z_m"):
-            row[f"{c}_{s}"] = math.nan
+    row = _blank_row(common, index, values, worker=_worker_address())
     try:
         problem = design_sweep(common, values)
     except DexmanipError as exc:
@@ -196,17 +182,15 @@ def _worker_address() -> str:
         return "local"
 
 
-def _failed_row(common: Mapping[str, Any], design: Design, exc: BaseException) -> dict[str, Any]:
-    """The row of a design whose task did not return (its worker died, the scheduler lost it)."""
+def _blank_row(common: Mapping[str, Any], index: int, values: Mapping[str, Any], *, worker: str) -> dict[str, Any]:
+    """A design's row before anything is known: status ``failed``, no objective, no best candidate."""
     row: dict[str, Any] = {
-        "design": design.index,
-        "variables": dict(design.variables),
+        "design": index,
+        "variables": dict(values),
         "objective": math.nan,
         "status": str(Status.FAILED),
-        "reason": _one_line(f"the task did not return: {type(exc).__name__}: {exc}"),
-        "seconds": math.nan,
-        "cpu_seconds": math.nan,
-        "worker": "",
+        "reason": "",
+        "worker": worker,
         "candidates": 0,
         "ok_candidates": 0,
         "best_candidate": -1,
@@ -215,6 +199,14 @@ def _failed_row(common: Mapping[str, Any], design: Design, exc: BaseException) -
     for c in common["contacts"]:
         for s in ("azimuth_deg", "elevation_deg", "x_m", "y_m", "z_m"):
             row[f"{c}_{s}"] = math.nan
+    return row
+
+
+def _failed_row(common: Mapping[str, Any], design: Design, exc: BaseException) -> dict[str, Any]:
+    """The row of a design whose task did not return (its worker died, the scheduler lost it)."""
+    row = _blank_row(common, design.index, design.variables, worker="")
+    row["reason"] = _one_line(f"the task did not return: {type(exc).__name__}: {exc}")
+    row["seconds"] = row["cpu_seconds"] = math.nan
     return row
 
 
