@@ -23,7 +23,6 @@ from hypothesis import strategies as st
 from dexmanip.errors import ConfigurationError
 from dexmanip.quality import (
     GraspQuality,
-    _hard_finger_grasp_matrix,
     epsilon_many,
     epsilon_quality,
     force_closure,
@@ -495,6 +494,14 @@ def test_epsilon_and_lp_agree_on_force_closure(grasp, mu):
 # sigma_min of the grasp matrix
 
 
+def hard_finger_grasp_matrix(p: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """G = [G_1 ... G_k], G_i = [[I], [r_i x]] with r_i = p_i - a, written out here."""
+    blocks = []
+    for x, y, z in p - a:
+        blocks.append(np.vstack([np.eye(3), [[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]]))
+    return np.hstack(blocks)
+
+
 @pytest.mark.parametrize("radius", [0.02, 2.0])
 def test_sigma_min_of_three_equatorial_contacts(radius):
     # G_i = [[I], [S_i]], S_i = [r_i x]. G G^T = sum_i [[I, S_i^T], [S_i, S_i S_i^T]] with sum_i S_i = 0
@@ -502,7 +509,7 @@ def test_sigma_min_of_three_equatorial_contacts(radius):
     #   G G^T = diag(3, 3, 3, 3 R^2 / 2, 3 R^2 / 2, 3 R^2),
     # sigma = sqrt(3) (x3), R sqrt(3/2) (x2), R sqrt(3): sigma_min = min(sqrt(3), R sqrt(3/2)).
     p, n = equator(radius=radius)
-    G = _hard_finger_grasp_matrix(p, ORIGIN)
+    G = hard_finger_grasp_matrix(p, ORIGIN)
     np.testing.assert_allclose(G @ G.T, np.diag([3, 3, 3, 1.5 * radius**2, 1.5 * radius**2, 3 * radius**2]), atol=1e-14)
     expected = min(SQRT3, radius * np.sqrt(1.5))
     assert grasp_matrix_sigma_min(G) == pytest.approx(expected, rel=1e-12)
@@ -513,7 +520,7 @@ def test_sigma_min_of_three_equatorial_contacts(radius):
 
 def test_sigma_min_is_zero_when_rank_deficient():
     p, _ = on_sphere([[1.0, 0, 0], [-1.0, 0, 0]])  # rotation about x is free: rank 5
-    G = _hard_finger_grasp_matrix(p, ORIGIN)
+    G = hard_finger_grasp_matrix(p, ORIGIN)
     assert np.linalg.matrix_rank(G) == 5
     assert grasp_matrix_sigma_min(G) == 0.0
     assert grasp_matrix_sigma_min(G[:, :5]) == 0.0  # fewer than 6 columns
@@ -529,7 +536,7 @@ def test_grasp_quality_record():
     q = grasp_quality(p, n, ORIGIN, friction=0.5, cone_edges=4, torque_length=R)
     W = wrenches(p, n, friction=0.5, cone_edges=4)
     assert q.epsilon == epsilon_quality(W) and q.force_closure
-    assert q.sigma_min_G == grasp_matrix_sigma_min(_hard_finger_grasp_matrix(p, ORIGIN))
+    assert q.sigma_min_G == grasp_matrix_sigma_min(hard_finger_grasp_matrix(p, ORIGIN))
     d = q.to_dict()
     assert json.loads(json.dumps(d)) == d
     assert {type(v) for v in d.values()} <= {bool, float, int}
@@ -646,7 +653,7 @@ def test_bad_grasp_matrices_and_batches_raise():
 # import hygiene
 
 
-def test_module_imports_only_numpy_errors_and_lazy_scipy():
+def test_module_imports_only_numpy_the_assembly_and_lazy_scipy():
     src = Path(__file__).resolve().parent.parent / "src" / "dexmanip" / "quality.py"
     tree = ast.parse(src.read_text())
     top = set()
@@ -655,7 +662,7 @@ def test_module_imports_only_numpy_errors_and_lazy_scipy():
             top.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
             top.add(("." * node.level) + (node.module or ""))
-    assert top <= {"__future__", "dataclasses", "numpy", ".errors"}
+    assert top <= {"__future__", "dataclasses", "numpy", ".errors", ".manipulability.assembly", ".vocabulary"}
     inner = set()
     for fn in ast.walk(tree):
         if isinstance(fn, ast.FunctionDef):

@@ -40,6 +40,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ConfigurationError, check_finite
+from .manipulability.assembly import grasp_matrix
+from .vocabulary import ContactModel
 
 __all__ = [
     "DEFAULT_FORCE_CLOSURE_TOL",
@@ -436,18 +438,6 @@ def force_closure_lp(W: np.ndarray) -> bool:
 # grasp matrix
 
 
-def _hard_finger_grasp_matrix(p_contacts: np.ndarray, p_reference: np.ndarray) -> np.ndarray:
-    """G = [G_1 ... G_k] (6, 3k), G_i = [[I], [r_i x]]: contact forces (world axes) -> wrench [f; m] at A."""
-    k = p_contacts.shape[0]
-    r = p_contacts - p_reference
-    G = np.zeros((6, 3 * k))
-    for i in range(k):
-        x, y, z = r[i]
-        G[:3, 3 * i : 3 * i + 3] = np.eye(3)
-        G[3:, 3 * i : 3 * i + 3] = ((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0))
-    return G
-
-
 def grasp_matrix_sigma_min(G: np.ndarray) -> float:
     """Smallest singular value sigma_6 of a grasp matrix G (6, c); 0.0 when rank G < 6.
 
@@ -563,7 +553,8 @@ def grasp_quality(
     )
     eps = epsilon_quality(W)
     if G is None:
-        G = _hard_finger_grasp_matrix(np.asarray(p_world_contacts, float), np.asarray(p_world_reference, float))
+        r = np.asarray(p_world_contacts, float) - np.asarray(p_world_reference, float)
+        G = grasp_matrix(r, np.asarray(normals_world, float), ContactModel.HARD_FINGER)
     return GraspQuality(
         force_closure=bool(eps > _scalar("tol", tol)),
         epsilon=eps,
