@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import umsgpack
-from conftest import S1_FILE
+from conftest import S1_FILE, S2_FILE
 
 import dexmanip
 from dexmanip import analyze, load_grasp, viz
@@ -179,6 +179,101 @@ def test_huge_mesh_is_simplified_under_the_budget(tmp_path):
     assert cmd["object"]["materials"][0]["color"] == 0xCC1A1A
 
 
+#: A real hand with a mesh over the budget: the Inspire hand's base (26,570 triangles in the GLB file).
+#: Its licence grants no rights to copy it, so it is read from ../shared/hands beside the repository.
+INSPIRE = ROOT.parent / "shared" / "hands" / "dex-urdf" / "inspire_hand" / "inspire_hand_right.urdf"
+#: "A few MB": the meshcat viewer's script is ~0.9 MB and a drawn triangle ~25 bytes (3 uint32 indices and
+#: ~half a float32 vertex, 18 B, in base64), so a page within TOTAL_FACE_BUDGET stays under
+#: 0.9 MB + 120,000 x 25 B = 3.9 MB. (This hand's page: 2.75 MB for 75,922 triangles.)
+FEW_MB = 4_000_000
+
+
+def hand_meshes(page: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Vertices (n, 3) and triangles (m, 3) of every hand visual embedded in a page, by visual name."""
+    out = {}
+    for c in scene_commands(page):
+        if c["type"] == "set_object" and "/hand/visuals/" in c["path"]:
+            data = c["object"]["geometries"][0]["data"]
+            v = np.frombuffer(data["attributes"]["position"]["array"].data, np.float32).reshape(-1, 3)
+            f = np.frombuffer(data["index"]["array"].data, np.uint32).reshape(-1, 3)
+            out[c["path"].rsplit("/", 1)[1]] = (v, f)
+    return out
+
+
+def test_real_hand_view_is_decimated_and_a_few_mb(tmp_path):
+    import os
+    import time
+    import xml.etree.ElementTree as ET
+
+    import trimesh
+    import yaml
+    from click.testing import CliRunner
+
+    from dexmanip.cli import cli
+
+    if not INSPIRE.is_file():
+        pytest.skip("the Inspire hand is not in ../shared/hands (its licence forbids a copy in the repository)")
+    # the original meshes, read by trimesh from the model's files: visual name (link_0) -> mesh
+    originals = {}
+    for link in ET.parse(INSPIRE).getroot().iter("link"):
+        mesh = link.find("visual/geometry/mesh")
+        if mesh is not None:
+            originals[f"{link.get('name')}_0"] = trimesh.load(
+                INSPIRE.parent / mesh.get("filename"), force="mesh", process=False
+            )
+    budget, total_budget = viz.meshcat_view.MESH_FACE_BUDGET, viz.meshcat_view.TOTAL_FACE_BUDGET
+    faces = {name: len(m.faces) for name, m in originals.items()}
+    assert sum(faces.values()) <= total_budget  # so each mesh's cap is the per-mesh budget
+    over = {name for name, n in faces.items() if n > budget}
+    assert over == {"hand_base_link_0"} and faces["hand_base_link_0"] == 26_570
+
+    # a grasp at mid-range joints (the couplings hold), the object through the five fingertips
+    hand = dexmanip.load_hand(INSPIRE)
+    lead = [hand.joint_q_index(j) for j in hand.coupling_map.independent]
+    q = hand.coupling_map.q((hand.lower_limits[lead] + hand.upper_limits[lead]) / 2)
+    tips = hand.fingertip_positions(q)
+    centre = np.mean(list(tips.values()), axis=0)
+    grasp = {
+        "name": "inspire",
+        "hand": os.path.relpath(INSPIRE, tmp_path),
+        "object": {"shape": "sphere", "position": centre.tolist(), "radius": 0.027},
+        "contacts": [
+            {"name": k, "link": hand.finger(k).tip_frame, "point": (p - centre).tolist()} for k, p in tips.items()
+        ],
+        "joints": {f.name: [float(q[i]) for i in f.idx_q] for f in hand.fingers},
+        "surface_tolerance": 0.05,
+    }
+    (tmp_path / "inspire.yaml").write_text(yaml.safe_dump(grasp))
+
+    start = time.perf_counter()
+    res = CliRunner().invoke(cli, ["view", str(tmp_path / "inspire.yaml"), "-o", str(tmp_path / "inspire.html")])
+    seconds = time.perf_counter() - start
+    assert res.exit_code == 0, res.output
+    assert seconds < 20.0
+    size = (tmp_path / "inspire.html").stat().st_size
+    (printed,) = re.findall(r"standalone: open it in any browser, (\d+\.\d\d) MB\)", res.output)
+    assert abs(float(printed) - size / 1e6) <= 0.005  # the printed size is the file's, to its two decimals
+    assert 1_000_000 < size < FEW_MB
+
+    drawn = hand_meshes((tmp_path / "inspire.html").read_text())
+    assert drawn.keys() == originals.keys()
+    assert sum(len(f) for _, f in drawn.values()) <= total_budget
+    for name, (v, f) in drawn.items():
+        n = len(f)
+        assert n <= budget and f.max() < len(v)
+        if name not in over:  # drawn as they are (assimp drops a few degenerate triangles)
+            assert faces[name] - 40 <= n <= faces[name], name
+            continue
+        assert budget // 4 < n < faces[name]  # decimated, not wiped out
+        # the decimated base still spans the original's box: each side within 1 % of the longest edge
+        # (vertex clustering draws each cluster at its vertices' mean: a side moves inward by less than one
+        # cell of the grid, 1/100 of that edge on the first pass; quadric decimation keeps the silhouette)
+        lo, hi = originals[name].bounds
+        tol = 0.01 * float(np.max(hi - lo))
+        np.testing.assert_allclose(v.min(axis=0), lo, atol=tol)
+        np.testing.assert_allclose(v.max(axis=0), hi, atol=tol)
+
+
 def test_simplify_mesh_keeps_the_shape():
     import trimesh
 
@@ -201,27 +296,98 @@ def test_legend_is_collapsible_and_collapsed_on_small_windows(s1):
     assert "max-width:min(30vw,380px)" in html
 
 
-def test_legend_does_not_cover_the_object(s1, tmp_path):
+def grasp_screen_box(result: dexmanip.GraspAnalysis, layer, camera: viz.Camera, w: int, h: int) -> np.ndarray:
+    """Pixel box (x0, y0, x1, y1) of the hand and the object in a w x h view, derived here.
+
+    Pinocchio places the hand's visual geometries at the grasp; every mesh vertex (a primitive: the corners
+    of its box) is projected; the sphere lies inside the cube of side 2r aligned with the camera's axes,
+    so the projections of that cube's corners bound its disc.
+    """
+    import coal
+    import pinocchio as pin
+
+    hand = viz.meshcat_view._with_visuals(result.grasp.hand)
+    assert hand.visual_model is not None and len(hand.visual_model.geometryObjects) > 0
+    vdata = hand.visual_model.createData()
+    pin.updateGeometryPlacements(hand.model, hand.model.createData(), hand.visual_model, vdata, result.q)
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    pts = []
+    for geom, placement in zip(hand.visual_model.geometryObjects, vdata.oMg, strict=True):
+        if isinstance(geom.geometry, coal.BVHModelBase):
+            local = np.asarray(geom.geometry.vertices(), float).reshape(-1, 3)
+        else:
+            geom.geometry.computeLocalAABB()
+            lo, hi = np.asarray(geom.geometry.aabb_local.min_), np.asarray(geom.geometry.aabb_local.max_)
+            local = (lo + hi) / 2 + signs * (hi - lo) / 2
+        pts.append(local @ np.asarray(placement.rotation).T + np.asarray(placement.translation))
+    f = camera.target - camera.position
+    f /= np.linalg.norm(f)
+    right = np.cross(f, camera.up)
+    right /= np.linalg.norm(right)
+    axes = np.array([right, np.cross(right, f), f])
+    obj = result.grasp.obj
+    pts.append(obj.position + obj.radius * signs @ axes)
+    px, depth = project(camera, np.vstack(pts) + layer.offset, w, h)
+    assert np.all(depth > 0)
+    return np.concatenate([px.min(axis=0), px.max(axis=0)])
+
+
+def legend_rectangle(page: Path, tmp_path: Path, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
+    """Screenshot of ``page`` and the legend's pixel box (x0, y0, x1, y1) in it.
+
+    The box is where the screenshot differs from one of the same page without the legend (SwiftShader
+    renders the same scene to the same pixels; the legend is the only difference).
+    """
     from PIL import Image
 
-    from dexmanip.viz.browser import find_chromium, screenshot
+    from dexmanip.viz.browser import screenshot
+
+    text = page.read_text()
+    bare = re.sub(r'<details id="dexmanip-legend".*?</details>', "", text, count=1, flags=re.S)
+    assert bare != text
+    (tmp_path / "bare.html").write_text(bare)
+    shot = np.asarray(Image.open(screenshot(page, tmp_path / "page.png", width=w, height=h)).convert("RGB"), int)
+    scene = np.asarray(
+        Image.open(screenshot(tmp_path / "bare.html", tmp_path / "bare.png", width=w, height=h)).convert("RGB"), int
+    )
+    ys, xs = np.nonzero(np.abs(shot - scene).sum(axis=2) > 0)
+    assert len(xs) > 0, "no legend in the screenshot"
+    return shot, np.array([xs.min(), ys.min(), xs.max(), ys.max()])
+
+
+@pytest.mark.parametrize(
+    ("grasps", "w", "h", "opens"),
+    [
+        # S1 alone at 1280 x 800 (>= LEGEND_OPEN_MIN_SIZE): there is room left of the grasp, the legend opens
+        pytest.param(("s1",), 1280, 800, True, id="s1-1280x800-open"),
+        # S1 and S2 side by side at 1200 x 910: open, the legend (x <= 379, y <= 397 px) would reach over
+        # paper_s1's hand and force ellipsoid (from x = 330, y = 372 px), so it stays collapsed. (Headless
+        # Chromium lays the page out 143 px shorter than the window while loading: 1200 x 767 here, enough
+        # for the legend's former size-only rule to open it over the grasp.)
+        pytest.param(("s1", "s2"), 1200, 910, False, id="s1+s2-1200x910-collapsed"),
+    ],
+)
+def test_legend_does_not_cover_the_object(grasps, w, h, opens, s1, tmp_path):
+    from dexmanip.viz.browser import find_chromium
 
     if find_chromium() is None:
         pytest.skip("Chromium is not installed")
-    w, h = viz.meshcat_view.LEGEND_OPEN_MIN_SIZE[0] + 80, viz.meshcat_view.LEGEND_OPEN_MIN_SIZE[1] + 40
-    out = tmp_path / "s1.html"
-    info = viz.export_html(s1, out)
-    img = np.asarray(Image.open(screenshot(out, tmp_path / "s1.png", width=w, height=h)).convert("RGB"), int)
-    (centre,), _ = project(info.camera, info.layers[0].p_scene_reference + np.zeros(3), w, h)
-    x, y = round(float(centre[0])), round(float(centre[1]))
-    patch = img[y - 3 : y + 4, x - 3 : x + 4].reshape(-1, 3)
-    # the legend is open at this size (its text is dark on white, top left)...
-    corner = img[10:60, 10:200].reshape(-1, 3)
-    assert (corner.sum(axis=1) < 200).mean() > 0.02
-    # ...and the object centre still shows the scene: not the legend's near-white panel
-    assert not np.all(patch.min(axis=1) > 235)
-    legend_right = 6 + min(0.30 * w, 380) + 14
-    assert x > legend_right
+    results = [s1 if g == "s1" else analyze(load_grasp(S2_FILE)) for g in grasps]
+    out = tmp_path / "scene.html"
+    info = viz.export_html(results, out)
+    img, (lx0, ly0, lx1, ly1) = legend_rectangle(out, tmp_path, w, h)
+    # the legend's initial state, told by its height: the summary line alone is ~20 px tall, open it lists
+    # a colour key and three ellipsoid lines per grasp
+    assert (lx0, ly0) == (6, 6)  # position:fixed; left:6px; top:6px
+    assert (ly1 - ly0 > 150) if opens else (ly1 - ly0 < 30), f"legend box {(lx0, ly0, lx1, ly1)}"
+    if opens:  # dark text on the near-white panel
+        panel = img[ly0:ly1, lx0:lx1].reshape(-1, 3)
+        assert (panel.sum(axis=1) < 200).mean() > 0.02
+    boxes = np.array([grasp_screen_box(r, g, info.camera, w, h) for r, g in zip(results, info.layers, strict=True)])
+    gx0, gy0 = boxes[:, 0].min(), boxes[:, 1].min()
+    assert 0 < gx0 and 0 < gy0 and boxes[:, 2].max() < w and boxes[:, 3].max() < h  # the grasps are in view
+    # the legend, in its initial state, does not overlap the hands' and objects' projected box
+    assert lx1 < gx0 or ly1 < gy0, f"legend {(lx0, ly0, lx1, ly1)} overlaps the grasps' box from {(gx0, gy0)}"
 
 
 def test_notebook_repr_embeds_the_standalone_scene(s1):

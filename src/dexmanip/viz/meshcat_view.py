@@ -124,6 +124,8 @@ MESH_FACE_BUDGET = 20_000
 TOTAL_FACE_BUDGET = 120_000
 #: Smallest window (width, height) [px] in which the legend opens at first; smaller ones show it collapsed.
 LEGEND_OPEN_MIN_SIZE = (1200, 760)
+#: Smallest gap [px] the open legend leaves to the grasps' projected box; else it stays collapsed.
+LEGEND_CLEARANCE_PX = 8
 
 METRIC_KINDS = ("velocity", "force", "angular")
 _UNITS = {"velocity": "m", "force": "m^-1", "angular": "1"}
@@ -251,6 +253,10 @@ class GraspLayer:
         Characteristic size of the object [m].
     bounds
         Lower and upper corners (2, 3) of the drawn content in scene coordinates [m].
+    outline
+        Points (n, 3) whose convex hull holds what is shown at first, in scene coordinates [m]: the hand's
+        visual vertices (or frames), the object's corners, the visible ellipsoids' boxes and arrow ends. The
+        legend opens only where it leaves their projection free (:meth:`SceneInfo.screen_box`).
     ellipsoids, axes
         How the ellipsoids and axes are drawn, by kind and by ``"<kind>_<max|min>"``.
     paths
@@ -268,6 +274,7 @@ class GraspLayer:
     paths: dict[str, str]
     object_description: str
     model: str
+    outline: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def p_scene_reference(self) -> np.ndarray:
@@ -343,8 +350,37 @@ class SceneInfo:
                 lines.append("  " + g.axes[key].describe())
         return lines
 
+    def screen_box(self) -> tuple[float, float, float, float]:
+        """Where the grasps appear in the initial view: ``(left, right, bottom, top)`` in half view heights.
+
+        Every :attr:`GraspLayer.outline` point projected by the initial camera (vertical field of view
+        ``fov_deg``, as three.js draws it in any window): in a W x H window a point at ``(a, b)`` is at pixel
+        ``(W/2 + a H/2, H/2 - b H/2)``. A point behind the camera makes the box the whole plane.
+        """
+        cam = self.camera
+        f = cam.target - cam.position
+        f = f / np.linalg.norm(f)
+        right = np.cross(f, cam.up)
+        right /= np.linalg.norm(right)
+        up = np.cross(right, f)
+        pts = [g.outline for g in self.layers if len(g.outline)]
+        if not pts:
+            return (0.0, 0.0, 0.0, 0.0)
+        d = np.vstack(pts) - cam.position
+        depth = d @ f
+        if np.any(depth <= 1e-9):
+            return (-math.inf, math.inf, -math.inf, math.inf)
+        t = math.tan(math.radians(cam.fov_deg) / 2.0)
+        a, b = (d @ right) / depth / t, (d @ up) / depth / t
+        return (float(a.min()), float(a.max()), float(b.min()), float(b.max()))
+
     def overlay_html(self) -> str:
-        """The legend as an HTML block for the viewer page (fixed at the top left)."""
+        """The legend as an HTML block for the viewer page (fixed at the top left).
+
+        Collapsed at first; it opens when the window is at least :data:`LEGEND_OPEN_MIN_SIZE` and the open
+        legend leaves the grasps' box (:meth:`screen_box`) free, and follows window resizes until the user
+        opens or closes it.
+        """
         sw = (
             '<span style="display:inline-block;width:0.85em;height:0.85em;margin-right:0.3em;'
             'vertical-align:-0.08em;border:1px solid #444;background:#{:06x}"></span>'
@@ -378,16 +414,28 @@ class SceneInfo:
             "max-width:min(30vw,380px);max-height:min(45vh,calc(100vh - 12px));overflow:auto;padding:3px 6px;"
             "background:rgba(255,255,255,0.86);border:1px solid #aaa;border-radius:4px;"
             'font:11px/1.3 sans-serif;color:#111"><summary style="cursor:pointer;font-weight:bold">'
-            "dexmanip legend</summary>" + "".join(rows) + "</details>" + _LEGEND_SCRIPT
+            "dexmanip legend</summary>" + "".join(rows) + "</details>" + _legend_script(self.screen_box())
         )
 
 
-#: Opens the legend (collapsed at first) when the window is large enough for it to leave the grasp free.
-_LEGEND_SCRIPT = (
-    "<script>(function(){var d=document.getElementById('dexmanip-legend');"
-    f"if(d&&window.innerWidth>={LEGEND_OPEN_MIN_SIZE[0]}&&window.innerHeight>={LEGEND_OPEN_MIN_SIZE[1]})"
-    "{d.open=true;}})();</script>"
-)
+def _legend_script(box: tuple[float, float, float, float]) -> str:
+    """The script that opens the legend (collapsed at first) when it fits and leaves the grasps free.
+
+    It opens when the window is at least :data:`LEGEND_OPEN_MIN_SIZE` and the open legend's rectangle (as laid
+    out) stays left of or above ``box`` (:meth:`SceneInfo.screen_box`) by :data:`LEGEND_CLEARANCE_PX`.
+    Evaluated at load and on every resize until the user toggles the legend: a window's size at load (an
+    iframe's, a headless browser's) is not always its final one.
+    """
+    left, _, _, top = (f"{x:.6g}" if math.isfinite(x) else ("-1e9" if x < 0 else "1e9") for x in box)
+    return (
+        "<script>(function(){var d=document.getElementById('dexmanip-legend');if(!d)return;var user=false;"
+        "d.querySelector('summary').addEventListener('click',function(){user=true;});"
+        "function fit(){if(user)return;var W=window.innerWidth,H=window.innerHeight,open=false;"
+        f"if(window.innerWidth>={LEGEND_OPEN_MIN_SIZE[0]}&&window.innerHeight>={LEGEND_OPEN_MIN_SIZE[1]})"
+        "{d.open=true;var r=d.getBoundingClientRect();"
+        f"open=r.right+{LEGEND_CLEARANCE_PX}<=W/2+{left}*H/2||r.bottom+{LEGEND_CLEARANCE_PX}<=H/2-{top}*H/2;}}"
+        "d.open=open;}fit();window.addEventListener('resize',fit);})();</script>"
+    )
 
 
 # ---------------------------------------------------------------------------- geometry helpers
@@ -915,7 +963,8 @@ def _draw_hand(
     path: str,
     trust_model: bool = False,
     budget: dict[str, int] | None = None,
-) -> list[MeshDisplay]:
+) -> tuple[list[MeshDisplay], np.ndarray]:
+    """Draw the hand (visual meshes, else a skeleton); the simplified meshes and its outline (world [m])."""
     hand = _with_visuals(result.grasp.hand, trust_model)
     if hand.visual_model is None:  # no visual geometry: a skeleton of rods between the frames' origins
         model, data = hand.model, hand.model.createData()
@@ -940,12 +989,35 @@ def _draw_hand(
                 vis[path]["skeleton"][f"{_safe_name(str(frame.name), set())}_joint"].set_transform(
                     _transform(translation=b)
                 )
-        return []
+        return [], _hand_points(result)
     from ..hand.policy import model_policy
 
     if not (trust_model or model_policy().trust_model):
         check_mesh_files(hand)
-    return _draw_hand_meshes(vis, hand, result.q, path, budget or {})
+    drawn = _draw_hand_meshes(vis, hand, result.q, path, budget or {})
+    return drawn, np.vstack([_hand_points(result), _visual_points(hand, result.q)])
+
+
+def _visual_points(hand: Hand, q: np.ndarray) -> np.ndarray:
+    """World positions [m] of the hand's visual geometry at q: mesh vertices, corners of primitives' boxes."""
+    import coal
+
+    assert hand.visual_model is not None
+    data = hand.model.createData()
+    vdata = hand.visual_model.createData()
+    pin.updateGeometryPlacements(hand.model, data, hand.visual_model, vdata, q)
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    pts = [np.zeros((0, 3))]
+    for geom, placement in zip(hand.visual_model.geometryObjects, vdata.oMg, strict=True):
+        shape = geom.geometry
+        if isinstance(shape, coal.BVHModelBase):
+            local = np.asarray(shape.vertices(), float).reshape(-1, 3)
+        else:
+            shape.computeLocalAABB()
+            lo, hi = np.asarray(shape.aabb_local.min_, float), np.asarray(shape.aabb_local.max_, float)
+            local = lo + corners * (hi - lo)
+        pts.append(local @ np.asarray(placement.rotation).T + np.asarray(placement.translation))
+    return np.vstack(pts)
 
 
 def _draw_grasp(
@@ -966,7 +1038,7 @@ def _draw_grasp(
     g.set_transform(_transform(translation=offset))
     paths = {name: f"{group}/{name}" for name in ("hand", "object", "contacts", "reference", "ellipsoids", "axes")}
 
-    drawn = _draw_hand(vis, result, paths["hand"], trust_model, budget or {})
+    drawn, hand_outline = _draw_hand(vis, result, paths["hand"], trust_model, budget or {})
     if meshes is not None:
         meshes.extend(drawn)
 
@@ -1038,6 +1110,10 @@ def _draw_grasp(
     pts = [_hand_points(result), _object_corners(obj), p_ref + np.array([[-1, -1, -1], [1, 1, 1]]) * 1.45 * target]
     allpts = np.vstack(pts) + offset
     bounds = np.array([allpts.min(axis=0), allpts.max(axis=0)])
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    shown = [hand_outline, _object_corners(obj)]
+    shown += [p_ref + (signs * e.display_semi_axes) @ np.asarray(e.axes).T for e in ellipsoids.values() if e.visible]
+    shown += [p_ref + np.outer([-1.0, 1.0], a.direction) * a.half_length for a in axes.values() if a.visible]
     return GraspLayer(
         name=result.name,
         group=group,
@@ -1050,6 +1126,7 @@ def _draw_grasp(
         paths=paths,
         object_description=obj.describe(),
         model=result.model,
+        outline=np.vstack(shown) + offset,
     )
 
 
