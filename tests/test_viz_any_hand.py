@@ -13,7 +13,7 @@ from conftest import S1_FILE, S2_FILE
 
 import dexmanip
 from dexmanip import analyze, load_grasp, viz
-from dexmanip.viz.meshcat_view import _content_points, _hand_points, palm_to_object, simplify_mesh
+from dexmanip.viz.meshcat_view import content_points, hand_points, palm_to_object, simplify_mesh
 
 ROOT = Path(__file__).resolve().parents[1]
 SHADOW = ROOT / "models" / "grasps" / "shadow_sphere.yaml"
@@ -63,7 +63,7 @@ def test_auto_camera_frames_object_and_fingertips_from_the_palm_side(which, requ
     cam, layer = info.camera, info.layers[0]
     obj = result.grasp.obj
     tips = np.array([c.p_world for c in result.contacts]) + layer.offset
-    hand = _hand_points(result) + layer.offset
+    hand = hand_points(result) + layer.offset
     framed = np.vstack([obj.position + layer.offset, tips, hand])
     px, depth = project(cam, framed, H, H)  # a square window: the narrower field of view
     assert np.all(depth > 0)
@@ -81,7 +81,7 @@ def test_auto_camera_frames_object_and_fingertips_from_the_palm_side(which, requ
     assert angle < 90.0
     # and not too far: halving the distance would push some framed point out of the view
     near = viz.Camera(cam.target + 0.5 * (cam.position - cam.target), cam.target, cam.fov_deg)
-    px_near, depth_near = project(near, _content_points(result, info.fraction) + layer.offset, H, H)
+    px_near, depth_near = project(near, content_points(result, info.fraction) + layer.offset, H, H)
     assert np.any((px_near < 0) | (px_near > H) | (depth_near[:, None] <= 0))
 
 

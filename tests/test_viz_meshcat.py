@@ -190,7 +190,7 @@ def test_degenerate_grasp_draws_clipped_force_ellipsoid(degenerate):
     assert "infinite semi-axes clipped" in "\n".join(info.legend_lines())
 
 
-def _content_points(result) -> np.ndarray:
+def content_points(result) -> np.ndarray:
     """Every hand frame, the object's extreme points and the drawn ellipsoid/arrow reach [m], world frame."""
     hand = result.grasp.hand
     pts = [hand.frame_position(f, result.q) for f in hand.frame_names]
@@ -210,7 +210,7 @@ def test_several_grasps_side_by_side_do_not_overlap(s1, s2, tmp_path):
     assert abs(u @ [0.0, 0.0, 1.0]) < 1e-12 and np.linalg.norm(u) == pytest.approx(1.0)
     spans = []
     for result, g in zip([s1, s2, s1], info.layers, strict=True):
-        along = (_content_points(result) + g.offset) @ u
+        along = (content_points(result) + g.offset) @ u
         spans.append((along.min(), along.max()))
     for (_, hi), (lo, _) in itertools.pairwise(spans):
         assert lo > hi + 0.005  # a visible gap, left to right

@@ -22,7 +22,7 @@ Coordinates: the scene is the first grasp's world (palm) frame [m]; grasp i is t
 orbit centre, the viewer's origin, is the middle of the scene); :class:`Camera` is given in scene
 coordinates.
 
-The live viewer runs meshcat's server bound to 127.0.0.1 only (:mod:`dexmanip.viz._server`): it answers
+The live viewer runs meshcat's server bound to 127.0.0.1 only (:mod:`dexmanip.viz.server`): it answers
 only requests whose ``Host`` (and ``Origin``) name it, and takes scene commands only with the secret token
 that it gives this process. Static HTML is produced without any server: the commands are replayed into
 meshcat's own scene tree and turned into its standalone page (what ``meshcat.Visualizer.static_html()``
@@ -544,7 +544,7 @@ def _object_corners(obj: GraspedObject) -> np.ndarray:
     return obj.to_world(signs * half)
 
 
-def _hand_points(result: GraspAnalysis) -> np.ndarray:
+def hand_points(result: GraspAnalysis) -> np.ndarray:
     """World positions of every frame and visual geometry of the hand at the grasp [m]."""
     hand = result.grasp.hand
     model = hand.model
@@ -591,7 +591,7 @@ class _SceneRecorder:
 class _Window:
     """A meshcat window that records every command (for static HTML) and forwards it to a live server.
 
-    Every command sent to the server starts with the session token frame (:mod:`dexmanip.viz._server`);
+    Every command sent to the server starts with the session token frame (:mod:`dexmanip.viz.server`);
     a reply other than ``ok`` (the server refused the command) or no reply within ``timeout`` seconds is a
     :class:`VisualizationError`.
     """
@@ -989,13 +989,13 @@ def _draw_hand(
                 vis[path]["skeleton"][f"{_safe_name(str(frame.name), set())}_joint"].set_transform(
                     _transform(translation=b)
                 )
-        return [], _hand_points(result)
+        return [], hand_points(result)
     from ..hand.policy import model_policy
 
     if not (trust_model or model_policy().trust_model):
         check_mesh_files(hand)
     drawn = _draw_hand_meshes(vis, hand, result.q, path, budget or {})
-    return drawn, np.vstack([_hand_points(result), _visual_points(hand, result.q)])
+    return drawn, np.vstack([hand_points(result), _visual_points(hand, result.q)])
 
 
 def _visual_points(hand: Hand, q: np.ndarray) -> np.ndarray:
@@ -1107,7 +1107,7 @@ def _draw_grasp(
     for key in axes:
         paths[f"axes/{key}"] = axes[key].path
 
-    pts = [_hand_points(result), _object_corners(obj), p_ref + np.array([[-1, -1, -1], [1, 1, 1]]) * 1.45 * target]
+    pts = [hand_points(result), _object_corners(obj), p_ref + np.array([[-1, -1, -1], [1, 1, 1]]) * 1.45 * target]
     allpts = np.vstack(pts) + offset
     bounds = np.array([allpts.min(axis=0), allpts.max(axis=0)])
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
@@ -1244,12 +1244,12 @@ def fit_camera(
     return Camera(position=target + distance * d, target=np.asarray(target, float).copy(), fov_deg=fov_deg)
 
 
-def _content_points(result: GraspAnalysis, fraction: float) -> np.ndarray:
+def content_points(result: GraspAnalysis, fraction: float) -> np.ndarray:
     """What the view must show of one grasp [m], world frame: hand points, object corners, ellipsoid box."""
     target = fraction * object_size(result.grasp.obj)
     p_ref = np.asarray(result.p_world_reference, float)
     box = p_ref + np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * 1.45 * target
-    return np.vstack([_hand_points(result), _object_corners(result.grasp.obj), box])
+    return np.vstack([hand_points(result), _object_corners(result.grasp.obj), box])
 
 
 def _layout_offsets(results: list[GraspAnalysis], fraction: float, u: np.ndarray | None = None) -> list[np.ndarray]:
@@ -1260,7 +1260,7 @@ def _layout_offsets(results: list[GraspAnalysis], fraction: float, u: np.ndarray
         size = object_size(r.grasp.obj)
         pts = np.vstack(
             [
-                _hand_points(r),
+                hand_points(r),
                 _object_corners(r.grasp.obj),
                 r.p_world_reference + np.array([[-1, 0, 0], [1, 0, 0]]) * 1.45 * fraction * size,
             ]
@@ -1348,7 +1348,7 @@ def _build_scene(
     hi = np.max([g.bounds[1] for g in layers], axis=0)
     centre = (lo + hi) / 2.0
     root.set_transform(_transform(translation=-centre))
-    points = np.vstack([_content_points(r, fraction) + off for r, off in zip(items, offsets, strict=True)])
+    points = np.vstack([content_points(r, fraction) + off for r, off in zip(items, offsets, strict=True)])
     camera = fit_camera(points, centre, direction)
     offset = camera.position - centre
     distance = float(np.linalg.norm(offset))
@@ -1583,7 +1583,7 @@ def _line_waiter(stream: IO[bytes]) -> Any:
 
 
 def _start_server(timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str, str, bytes]:
-    """Start :mod:`dexmanip.viz._server`; return the process, its ZeroMQ URL, its web URL and the token.
+    """Start :mod:`dexmanip.viz.server`; return the process, its ZeroMQ URL, its web URL and the token.
 
     The token arrives on the server's stdout pipe, which only this process reads; it never appears on a
     command line or in the environment.
@@ -1591,7 +1591,7 @@ def _start_server(timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str, 
     log: IO[bytes] = tempfile.TemporaryFile()
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "dexmanip.viz._server"],
+        [sys.executable, "-m", "dexmanip.viz.server"],
         bufsize=0,  # unbuffered: select() on the pipe then sees every line readline has not consumed
         stdout=subprocess.PIPE,
         stderr=log,
@@ -1639,7 +1639,7 @@ def show(
     """Start a meshcat server on 127.0.0.1, draw the grasps, and return the live view.
 
     The server answers only requests that name it (``Host`` / ``Origin`` 127.0.0.1, localhost or [::1] with
-    its port) and takes scene commands only from this process (see :mod:`dexmanip.viz._server`).
+    its port) and takes scene commands only from this process (see :mod:`dexmanip.viz.server`).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""A meshcat server that only the process which started it can drive (run as ``python -m dexmanip.viz._server``).
+"""A meshcat server that only the process which started it can drive (run as ``python -m dexmanip.viz.server``).
 
 meshcat's own ``ZMQWebSocketBridge`` binds its web server to every interface, answers any ``Host``, and takes
 scene commands on a TCP port from any local process. This subclass closes those doors:
