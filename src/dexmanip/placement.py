@@ -13,20 +13,25 @@ world frame [m]) are known. :func:`fit_object` fits a sphere, box or cylinder th
 
 :func:`place_object` then puts each contact at the surface point nearest its pad, lets inverse kinematics
 (starting from q) move the pads onto those points, and returns the grasp with its explicit joints: a grasp
-file of it reads back with ``dexmanip analyze``.
+file of it reads back with ``dexmanip analyze``. A hand with coupled fingers (mimic joints, tendons) may not
+put every pad on the first fit: the pads then move as close as they get, the object is fitted again through
+them, and so on, until IK reaches every contact (at most ``FIT_ROUNDS`` rounds, each bringing the worst pad
+closer), so the object is where the coupled pads can all touch it.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from .contacts import Contact
-from .errors import ConfigurationError
-from .grasp import Grasp, PlacedGrasp, place
-from .hand import Hand
+from .errors import ConfigurationError, UnreachableContact
+from .grasp import Grasp, PlacedGrasp, contact_offset, place
+from .hand import Finger, Hand
+from .ik import solve_position_ik
 from .objects import GraspedObject
 from .vocabulary import ContactModel, Shape
 
@@ -142,6 +147,12 @@ class Placement:
     joint_change: float
 
 
+#: Rounds of fit and IK (coupled fingers cannot put every pad on the first fit: the fit follows the pads).
+FIT_ROUNDS = 40
+#: A round that does not bring the worst pad this much closer (a factor) ends the rounds.
+FIT_PROGRESS = 0.95
+
+
 def place_object(
     hand: Hand,
     q: np.ndarray,
@@ -161,25 +172,50 @@ def place_object(
         When IK cannot put the pads onto the fitted surface.
     """
     chosen = [hand.finger(f) for f in fingers] if fingers else list(hand.fingers)
-    conf = hand.configuration(q)
-    pads = np.stack(
-        [
-            conf.position(f.tip_frame) if f.pad_point is None else conf.point_position(f.tip_frame, f.pad_point)
-            for f in chosen
-        ]
-    )
-    obj = fit_object(pads, shape)
-    on_surface = nearest_surface_point(obj, pads)
-    fit_residual = float(np.max(np.linalg.norm(obj.to_world(on_surface) - pads, axis=1)))
-    contacts = [Contact(name=f.name, link=f.tip_frame, p_object=p) for f, p in zip(chosen, on_surface, strict=True)]
-    draft = Grasp(hand=hand, obj=obj, contacts=contacts, ik_start=conf.q, name=name, model=model)
-    placed = place(draft)
+    q0 = hand.configuration(q).q
+    q_k = q0
+    fit_residual = math.nan
+    closest: UnreachableContact | None = None
+    for _ in range(FIT_ROUNDS):  # fit, IK as close as it gets, refit through where the pads went
+        pads = _pads(hand, chosen, q_k)
+        obj = fit_object(pads, shape)
+        on_surface = nearest_surface_point(obj, pads)
+        if math.isnan(fit_residual):
+            fit_residual = float(np.max(np.linalg.norm(obj.to_world(on_surface) - pads, axis=1)))
+        contacts = [Contact(name=f.name, link=f.tip_frame, p_object=p) for f, p in zip(chosen, on_surface, strict=True)]
+        draft = Grasp(hand=hand, obj=obj, contacts=contacts, ik_start=q_k, name=name, model=model)
+        try:
+            placed = place(draft)
+            break
+        except UnreachableContact as exc:
+            if closest is not None and exc.distance > FIT_PROGRESS * closest.distance:
+                raise closest from None  # the rounds stall: the pads cannot reach a common surface
+            closest = exc if closest is None or exc.distance < closest.distance else closest
+            points = {c.link: off for c in contacts if (off := contact_offset(hand, c)) is not None}
+            targets = {c.link: obj.to_world(c.p_object) for c in contacts}
+            q_k = solve_position_ik(
+                hand, targets, q_k, points=points, tolerance=draft.ik_tolerance, restarts=0, raise_on_failure=False
+            ).q
+    else:
+        assert closest is not None
+        raise closest
     grasp = Grasp(hand=hand, obj=obj, contacts=contacts, q=placed.q, name=name, model=model)
     return Placement(
         grasp=grasp,
         placed=place(grasp),
         fit_residual=fit_residual,
-        joint_change=float(np.max(np.abs(placed.q - conf.q))),
+        joint_change=float(np.max(np.abs(placed.q - q0))),
+    )
+
+
+def _pads(hand: Hand, fingers: Sequence[Finger], q: np.ndarray) -> np.ndarray:
+    """World positions [m] of the fingers' pads (tip frame origins where there is no pad) at q, (k, 3)."""
+    conf = hand.configuration(q)
+    return np.stack(
+        [
+            conf.position(f.tip_frame) if f.pad_point is None else conf.point_position(f.tip_frame, f.pad_point)
+            for f in fingers
+        ]
     )
 
 

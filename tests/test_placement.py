@@ -1,0 +1,119 @@
+"""Placing a first grasp (dexmanip.placement): fitted objects against constructions, placed pads on the surface."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import dexmanip
+from dexmanip.errors import ConfigurationError
+from dexmanip.placement import fit_object, named_posture, nearest_surface_point, place_object
+
+ROOT = Path(__file__).resolve().parent.parent
+INSPIRE = ROOT.parent / "shared" / "hands" / "dex-urdf" / "inspire_hand" / "inspire_hand_right.urdf"
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+# ---------------------------------------------------------------------- fits
+def test_sphere_through_points_on_a_known_sphere(rng):
+    centre, radius = np.array([0.01, -0.02, 0.05]), 0.037
+    d = rng.normal(size=(6, 3))
+    P = centre + radius * d / np.linalg.norm(d, axis=1, keepdims=True)
+    obj = fit_object(P, "sphere")
+    np.testing.assert_allclose(obj.position, centre, atol=1e-12)
+    assert obj.radius == pytest.approx(radius, rel=1e-12)
+
+
+def test_sphere_through_three_points_is_their_circumcircle_sphere():
+    # three points of a circle of radius 0.02 about (0, 0, 0.1) in the plane z = 0.1
+    a = np.radians([10.0, 130.0, 250.0])
+    P = np.column_stack([0.02 * np.cos(a), 0.02 * np.sin(a), np.full(3, 0.1)])
+    obj = fit_object(P, "sphere")
+    np.testing.assert_allclose(obj.position, [0.0, 0.0, 0.1], atol=1e-12)
+    assert obj.radius == pytest.approx(0.02, rel=1e-12)
+    two = fit_object(P[:2], "sphere")  # two points: the sphere with them as a diameter
+    assert two.radius == pytest.approx(np.linalg.norm(P[1] - P[0]) / 2, rel=1e-12)
+
+
+def test_box_and_cylinder_put_the_points_on_their_surface(rng):
+    R = random_rotation(rng)
+    centre = np.array([0.0, 0.03, 0.08])
+    # points on the faces of a 60 x 40 x 16 mm box (symmetric: centroid at its centre, its axes principal)
+    local = np.array([[0.03, 0, 0], [-0.03, 0, 0], [0, 0.02, 0], [0, -0.02, 0], [0, 0, 0.008], [0, 0, -0.008]])
+    box = fit_object(centre + local @ R.T, "box")
+    np.testing.assert_allclose(np.sort(box.size)[::-1], [0.06, 0.04, 0.016], rtol=1e-9)
+    np.testing.assert_allclose(box.position, centre, atol=1e-12)
+    a = np.radians([0.0, 100.0, 200.0, 300.0])
+    ring = np.column_stack([0.025 * np.cos(a), 0.025 * np.sin(a), np.zeros(4)]) @ R.T + centre
+    cyl = fit_object(ring, "cylinder")
+    assert cyl.radius == pytest.approx(0.025, rel=1e-9)
+    axis = cyl.rotation[:, 2]
+    assert abs(axis @ R[:, 2]) == pytest.approx(1.0, abs=1e-9)  # along the ring's normal
+    for obj, pts in ((box, centre + local @ R.T), (cyl, ring)):
+        on = obj.to_world(nearest_surface_point(obj, pts))
+        np.testing.assert_allclose(on, pts, atol=1e-9)
+
+
+def test_degenerate_pads_are_clear_errors():
+    with pytest.raises(ConfigurationError, match="at least 2 fingers"):
+        fit_object(np.zeros((1, 3)))
+    with pytest.raises(ConfigurationError, match="all at one place"):
+        fit_object(np.zeros((3, 3)))
+    with pytest.raises(ConfigurationError, match="collinear"):
+        fit_object(np.array([[0.0, 0, 0], [0.01, 0, 0], [0.02, 0, 0]]), "box")
+
+
+# ---------------------------------------------------------------------- placing
+def pads_in_world(hand: dexmanip.Hand, q: np.ndarray, fingers) -> np.ndarray:
+    """The fingers' pad points at q through Pinocchio's own frame placements."""
+    model = hand.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    out = []
+    for name in fingers:
+        f = hand.finger(name)
+        p = np.zeros(3) if f.pad_point is None else f.pad_point
+        out.append(data.oMf[model.getFrameId(f.tip_frame)].act(p))
+    return np.array(out)
+
+
+def surface_distance(obj, points: np.ndarray) -> np.ndarray:
+    return np.abs(np.linalg.norm(points - obj.position, axis=1) - obj.radius)
+
+
+def test_place_object_on_the_built_in_hand_puts_the_tips_on_the_sphere():
+    hand = dexmanip.load_hand("three_finger")
+    q = named_posture(hand, "mid")
+    result = place_object(hand, q)
+    g = result.grasp
+    assert g.obj.shape == "sphere" and len(g.contacts) == 3
+    tips = pads_in_world(hand, g.q, [f.name for f in hand.fingers])
+    assert surface_distance(g.obj, tips).max() <= 1e-6
+
+
+@pytest.mark.skipif(not INSPIRE.is_file(), reason="Inspire hand not in ../shared/hands")
+def test_place_object_on_a_hand_with_mimic_joints_fits_where_the_coupled_pads_can_touch():
+    """The Inspire hand's fingers are 1-DoF (mimic): its pads cannot all reach the first fit through them;
+    the rounds of fit and IK end with every pad on one sphere, and joints that keep the couplings."""
+    hand = dexmanip.load_hand(INSPIRE)
+    assert hand.n_independent == 6
+    q = named_posture(hand, "mid")
+    result = place_object(hand, q)
+    g = result.grasp
+    names = [c.name for c in g.contacts]
+    pads = pads_in_world(hand, g.q, names)
+    assert surface_distance(g.obj, pads).max() <= 1e-6
+    np.testing.assert_allclose(g.obj.to_world(np.stack([c.p_object for c in g.contacts])), pads, atol=1e-6)
+    # q - q0 lies in the range of B: the mimic joints follow their leaders
+    cm = hand.coupling_map
+    z, *_ = np.linalg.lstsq(cm.B, g.q - cm.q0, rcond=None)
+    np.testing.assert_allclose(cm.B @ z + cm.q0, g.q, atol=1e-9)
+    assert result.fit_residual > 1e-4  # the first fit was not reachable: the rounds were needed
