@@ -19,3 +19,6 @@ fi
 PY="$VENV/bin/python"
 export PATH="$VENV/bin:$PATH"
 export MPLBACKEND=Agg
+# Byte-compile the package (an editable install): Python reads the cached bytecode even where the
+# environment says PYTHONDONTWRITEBYTECODE (then every run would compile dexmanip's sources again, ~65 ms).
+"$PY" -m compileall -q "$ROOT/src/dexmanip" >/dev/null 2>&1 || true

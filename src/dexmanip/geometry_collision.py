@@ -45,6 +45,7 @@ between threads only with a lock (use one per process or thread).
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections import OrderedDict
 from collections.abc import Iterable, Sequence
@@ -301,18 +302,24 @@ class CollisionChecker:
         self._gm = gm
         self._gdata = self._geometry_data(range(len(gm.collisionPairs)))
         self._results = self._gdata.distanceResults  # a live view of the data's results
-        # one geometry data per group of pairs (a finger against the object, two fingers), only its pairs
-        # active: pin.computeDistances then returns the group's closest pair (closest_only reports)
+        self._data = model.createData()
+        self._point = coal.Sphere(0.0)
+        self._point_request = _tighten(coal.DistanceRequest())
+        self._pad_cache: dict[tuple[int, ...], tuple[int, ...]] = {}
+
+    @functools.cached_property
+    def _groups(self) -> dict[tuple[str, ...], tuple[pin.GeometryData, list[int]]]:
+        """One geometry data per group of pairs (a finger against the object, two fingers), only its pairs active.
+
+        ``pin.computeDistances`` then returns the group's closest pair (``closest_only`` reports). Built on
+        the first such report: a full report never needs them.
+        """
         members: dict[tuple[str, ...], list[int]] = {}
         for i, finger in enumerate(self._fingers):
             members.setdefault((finger,), []).append(self._object_pair[i])
         for k, i, j in self._finger_pairs:
             members.setdefault(tuple(sorted((self._fingers[i], self._fingers[j]))), []).append(k)
-        self._groups = {key: (self._geometry_data(ks), ks) for key, ks in members.items()}
-        self._data = model.createData()
-        self._point = coal.Sphere(0.0)
-        self._point_request = _tighten(coal.DistanceRequest())
-        self._pad_cache: dict[tuple[int, ...], tuple[int, ...]] = {}
+        return {key: (self._geometry_data(ks), ks) for key, ks in members.items()}
 
     def _geometry_data(self, active: Iterable[int]) -> pin.GeometryData:
         """Geometry data of the checker's model with only the pairs ``active`` switched on, signed distances."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import functools
 from pathlib import Path
 
@@ -32,16 +33,25 @@ def example_robot_data_share() -> Path:
     Found through the installed distribution's file list, so it works in any virtual environment.
     ``package://example-robot-data/...`` URIs resolve against this folder.
     """
-    try:
-        import importlib.metadata
+    import importlib.metadata
 
-        files = importlib.metadata.files("example-robot-data") or []
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
     except importlib.metadata.PackageNotFoundError as exc:
         raise ModelLoadError("example-robot-data is not installed; `pip install example-robot-data`") from exc
-    for f in files:
-        parts = Path(str(f)).parts
+    # The RECORD's lines are the distribution's file list (``dist.files``), in the same order; reading the
+    # few lines that name a package.xml is much faster than building a path object for each of its
+    # thousand files. Without a RECORD (other installers), the file list says.
+    record = dist.read_text("RECORD")
+    if record:
+        lines = [line for line in record.splitlines() if "package.xml" in line]
+        paths = [row[0] for row in csv.reader(lines) if row]
+    else:
+        paths = [str(f) for f in dist.files or []]
+    for path in paths:
+        parts = Path(path).parts
         if len(parts) >= 3 and parts[-1] == "package.xml" and parts[-2] == "example-robot-data":
-            return Path(str(f.locate())).resolve().parent.parent
+            return Path(str(dist.locate_file(path))).resolve().parent.parent
     raise ModelLoadError("example-robot-data is installed but its share folder was not found")
 
 

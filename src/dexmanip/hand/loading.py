@@ -315,16 +315,21 @@ def package_search_dirs(package_dirs: Sequence[str | Path] = ()) -> list[Path]:
     return dirs
 
 
+def _package_candidates(pkg: str, rel: str, model_dir: Path, package_dirs: Sequence[Path]) -> Iterator[Path]:
+    """Where ``package://pkg/rel`` may be, in search order (made one at a time: the first is usually it)."""
+    for d in package_dirs:
+        yield d / pkg / rel
+    for anc in (model_dir, *model_dir.parents):
+        if anc.name == pkg:
+            yield anc / rel
+        yield anc / pkg / rel
+
+
 def _resolve_mesh(uri: str, model_dir: Path, package_dirs: Sequence[Path]) -> Path | None:
     if uri.startswith("package://"):
         rest = uri[len("package://") :]
         pkg, _, rel = rest.partition("/")
-        candidates = [d / pkg / rel for d in package_dirs]
-        for anc in [model_dir, *model_dir.parents]:
-            if anc.name == pkg:
-                candidates.append(anc / rel)
-            candidates.append(anc / pkg / rel)
-        for c in candidates:
+        for c in _package_candidates(pkg, rel, model_dir, package_dirs):
             if c.is_file():
                 return c.resolve()
         return None

@@ -50,6 +50,10 @@ Geometry
     MuJoCo's default. ``meshPath`` stays empty: the file's vertices are neither recentred nor scaled. Plane,
     height-field and SDF geoms on a hand body are a :class:`ModelLoadError`. Names: the MJCF name, else
     ``<body>_geom<k>`` with k the geom's index among its body's geoms.
+    Without ``load_visuals``, the mesh files of the geoms that do not collide are not read when nothing
+    that reaches Pinocchio depends on them (their body declares its inertia, see :func:`_compile`): MuJoCo
+    then compiles a small stand-in mesh in their place, which saves reading and hulling megabytes of
+    visual meshes (Menagerie's Shadow hand).
 Couplings
     ``<equality><joint joint1 joint2 polycoef="c0 c1 0 0 0">``: MuJoCo's constraint is
     y - y0 = c0 + c1 (x - x0), y = qpos[joint1], x = qpos[joint2], y0 and x0 their ``ref``; in q = qpos this
@@ -208,7 +212,7 @@ def build_from_mjcf(
     if not path.is_file():
         raise ModelLoadError(f"{label}: MJCF file not found: {path}")
     _check_xml_numbers(path, label)
-    mj = _compile(path, label)
+    mj = _compile(path, label, load_visuals=load_visuals)
     return _Builder(mj, label).build(load_visuals)
 
 
@@ -267,13 +271,73 @@ def _scan_element(el: ET.Element, named_parent: str | None, label: str, where: s
         _scan_element(child, f"<{el.tag} name={name!r}>" if name else named_parent, label, where)
 
 
-def _compile(path: Path, label: str) -> mujoco.MjModel:
+def _compile(path: Path, label: str, *, load_visuals: bool = True) -> mujoco.MjModel:
+    """The compiled model; without ``load_visuals``, visual-only meshes need not be read (see below).
+
+    A geom that does not collide (``contype`` and ``conaffinity`` 0) only enters the visual model, and its
+    mesh only its own placement and its body's inertia. When its body's inertia does not come from its
+    geoms (an explicit ``<inertial>`` and ``inertiafromgeom`` not ``true``), such a geom's mesh is
+    replaced by a small stand-in (:func:`_without_visual_meshes`) and the files read by no other geom are
+    left unread: every number the Pinocchio model and the collision model are built from stays MuJoCo's.
+    Should that fail in any way, the file is compiled as it is, so errors are MuJoCo's own as before.
+    """
+    if not load_visuals:
+        try:
+            spec = _without_visual_meshes(mujoco.MjSpec.from_file(str(path)))
+            if spec is not None:
+                return spec.compile()
+        except Exception:  # whatever went wrong, compiling the file itself reports it in MuJoCo's words
+            pass
     try:
         return mujoco.MjModel.from_xml_path(str(path))
     except Exception as exc:  # mujoco raises ValueError for every compile error; be safe with others
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
         text = "; ".join(lines) or type(exc).__name__
         raise ModelLoadError(f"{label}: MuJoCo could not compile the model: {text}") from exc
+
+
+#: Vertices [m] of the stand-in for a visual-only mesh (a tetrahedron: MuJoCo needs a volume).
+_STAND_IN_VERTICES = [0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.01]
+
+
+def _without_visual_meshes(spec: mujoco.MjSpec) -> mujoco.MjSpec | None:
+    """``spec`` with its visual-only meshes replaced by one stand-in mesh, or None when there are none.
+
+    A mesh is replaced when every geom that uses it is a ``mesh`` geom that does not collide, on a body
+    whose inertia is not computed from its geoms; it is then deleted (MuJoCo does not read its file). The
+    geoms keep their order, names and bodies, and so do the other geoms, bodies, joints and sites.
+    """
+    inertia_from_geoms = spec.compiler.inertiafromgeom
+    if inertia_from_geoms == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE:
+        return None
+    auto = inertia_from_geoms == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_AUTO
+    users: dict[str, list[mujoco.MjsGeom]] = {}
+    visual: dict[str, bool] = {}
+    for geom in spec.geoms:
+        if not geom.meshname:
+            continue
+        body = geom.parent
+        only_visual = (
+            int(geom.type) == _MESH
+            and geom.contype == 0
+            and geom.conaffinity == 0
+            and not (auto and not body.explicitinertial)
+        )
+        users.setdefault(geom.meshname, []).append(geom)
+        visual[geom.meshname] = visual.get(geom.meshname, True) and only_visual
+    replaced = {m.name: m for m in spec.meshes if m.name and visual.get(m.name, False)}
+    if not replaced:
+        return None
+    taken = {m.name for m in spec.meshes}
+    stand_in = "dexmanip_visual_stand_in"
+    while stand_in in taken:
+        stand_in += "_"
+    spec.add_mesh(name=stand_in, uservert=_STAND_IN_VERTICES)
+    for name, mesh in replaced.items():
+        for geom in users[name]:
+            geom.meshname = stand_in
+        spec.delete(mesh)
+    return spec
 
 
 def _quat_to_rotation(quat: np.ndarray) -> np.ndarray:
@@ -330,6 +394,7 @@ class _Builder:
         self.site_names = [self._site_name(s) for s in range(mj.nsite)]
         self.skipped = self._skipped_bodies()
         self.frame_names_taken: set[str] = set()
+        self._hulls: dict[int, coal.ConvexBase] = {}  # convex hull of each collision mesh, by mesh id
 
     # ------------------------------------------------------------ names
     def _name(self, objtype: mujoco.mjtObj, i: int) -> str | None:
@@ -583,12 +648,20 @@ class _Builder:
         if gtype == _ELLIPSOID:
             return coal.Ellipsoid(size[0], size[1], size[2])
         if gtype == _MESH:
-            verts, faces = self._mesh(int(mj.geom_dataid[g]))
+            mesh_id = int(mj.geom_dataid[g])
             if collide:
+                # one hull per mesh (a mesh shared by several geoms, as the fingers' distal links share
+                # theirs, is hulled once); each geom gets its own copy
+                hull = self._hulls.get(mesh_id)
+                if hull is not None:
+                    return hull.clone()
                 points = coal.StdVec_Vec3s()
-                for v in verts:
+                for v in self._mesh(mesh_id)[0]:
                     points.append(v)
-                return coal.Convex.convexHull(points, True, "Qt")
+                hull = coal.Convex.convexHull(points, True, "Qt")
+                self._hulls[mesh_id] = hull
+                return hull
+            verts, faces = self._mesh(mesh_id)
             bvh = coal.BVHModelOBBRSS()
             bvh.beginModel(len(faces), len(verts))
             bvh.addVertices(verts)

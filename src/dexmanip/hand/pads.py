@@ -286,8 +286,13 @@ def pad_point(
     FrameNotFound, ConfigurationError
         An unknown tip frame, an invalid q.
     """
+    _frame_id(model, tip_frame)
+    return _pad_point(model, geometry_model, tip_frame, outward_direction(model, tip_frame, q))
+
+
+def _pad_point(model: pin.Model, geometry_model: pin.GeometryModel, tip_frame: str, u: np.ndarray) -> np.ndarray:
+    """:func:`pad_point` along the outward direction ``u`` (tip frame), already computed."""
     fid = _frame_id(model, tip_frame)
-    u = outward_direction(model, tip_frame, q)
     ids = tip_geometry_ids(model, geometry_model, tip_frame)
     if not ids:
         raise ModelLoadError(
@@ -335,9 +340,14 @@ def declared_pad_frame(model: pin.Model, tip_frame: str) -> str | None:
     rank are ambiguous and give None, as does no candidate (the caller then uses :func:`pad_point`).
     Call it on the model as loaded: frames added later (contact frames) can match the rule too.
     """
+    _frame_id(model, tip_frame)
+    return _declared_pad_frame(model, tip_frame, outward_direction(model, tip_frame))
+
+
+def _declared_pad_frame(model: pin.Model, tip_frame: str, u: np.ndarray) -> str | None:
+    """:func:`declared_pad_frame` with the outward direction ``u`` at the neutral configuration, already computed."""
     fid = _frame_id(model, tip_frame)
     joint = model.frames[fid].parentJoint
-    u = outward_direction(model, tip_frame)
     jMtip = model.frames[fid].placement
     by_rank: dict[int, list[str]] = {}
     for i, f in enumerate(model.frames):
@@ -368,11 +378,13 @@ def find_pad(
     direction for the geometric pad, as in :func:`pad_point`.
     """
     fid = _frame_id(model, tip_frame)
-    declared = declared_pad_frame(model, tip_frame)
+    u_neutral = outward_direction(model, tip_frame)
+    declared = _declared_pad_frame(model, tip_frame, u_neutral)
     if declared is not None:
         jMtip = model.frames[fid].placement
         jMf = model.frames[model.getFrameId(declared)].placement
         return Pad(tip_frame, np.asarray(jMtip.actInv(jMf).translation), f"frame {declared!r}")
     if geometry_model is None or not tip_geometry_ids(model, geometry_model, tip_frame):
         return None
-    return Pad(tip_frame, pad_point(model, geometry_model, tip_frame, q), "geometry")
+    u = u_neutral if q is None else outward_direction(model, tip_frame, q)
+    return Pad(tip_frame, _pad_point(model, geometry_model, tip_frame, u), "geometry")
