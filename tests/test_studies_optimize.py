@@ -24,6 +24,7 @@ from dexmanip.studies.optimize import (
     optimize,
     task_gradient,
 )
+from dexmanip.studies.optimize.evaluator import LocalFunctions
 from dexmanip.vocabulary import Status
 
 S1_FILE = MODELS / "grasps" / "paper_s1.yaml"
@@ -226,43 +227,35 @@ def test_gradient_matches_finite_differences(s1, hand, model, metric, coupling):
 
 def test_difference_fallback_equals_exact_gradient(s1):
     """Where the assembly takes its exact path the gradient is differenced in one assembly: same numbers."""
-    from dexmanip.studies.optimize import _Evaluator
-
     q = np.array(s1.q) + 0.1
     problem = optimization_problem(_at_tips(s1, q, "paper"), [[1.0, 0.0, 0.0], [0.0, 0.3, 1.0]])
-    ev = _Evaluator(problem)
-    kin = ev.kin(q)
-    values, fast = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
-    assert fast[0]
-    exact = ev.gradient(kin, values[0], True)
-    differenced = ev.gradient(kin, values[0], False)
+    functions = LocalFunctions(problem)
+    _, fast = functions.values(q)
+    assert fast
+    exact = functions.gradient(q, "exact")
+    differenced = functions.gradient(q, "differences")
     assert np.abs(exact - differenced).max() <= 1e-6 * np.abs(exact).max()
 
 
 def test_constraint_jacobians_match_finite_differences(s1):
     """Every constraint of the local solve: its Jacobian against central differences at a generic posture."""
-    from dexmanip.studies.optimize import _Evaluator
-
     rng = np.random.default_rng(5)
     q = np.array(s1.q) + rng.normal(0.0, 0.1, 9)
     problem = optimization_problem(_at_tips(s1, q, "paper"), [1.0, 0.0, 0.0])
-    ev = _Evaluator(problem)
-    assert ev.geometry  # the built-in hand has collision geometry
+    functions = LocalFunctions(problem)
+    assert functions.uses_geometry  # the built-in hand has collision geometry
 
-    functions = {
-        "surface": lambda kin: ev.surface(kin),
-        "half-space and segments": lambda kin: ev.object_clearance(kin, all_segments=True),
-        "finger segments": lambda kin: ev.finger_distances(kin, always=True),
-        "geometry": lambda kin: ev.geometry_constraints(kin),
-        "stability": lambda kin: tuple(np.atleast_1d(x) for x in ev.stability(kin)[:2]),
-    }
-    for name, fn in functions.items():
+    # object: the half-space of each last link and every segment; fingers: every segment pair
+    for name in ("surface", "object", "fingers", "geometry", "stability"):
         # coal's distances are good to about 1e-9 m (GJK): a larger step for them
         h, rtol = (1e-4, 1e-3) if name == "geometry" else (1e-6, 1e-4)
-        value, jac = fn(ev._kinematics(q))
+        value, jac = functions.constraint(name, q)
         jac = np.atleast_2d(jac)
         fd = np.stack(
-            [(fn(ev._kinematics(q + h * e))[0] - fn(ev._kinematics(q - h * e))[0]) / (2 * h) for e in np.eye(9)],
+            [
+                (functions.constraint(name, q + h * e)[0] - functions.constraint(name, q - h * e)[0]) / (2 * h)
+                for e in np.eye(9)
+            ],
             axis=-1,
         ).reshape(jac.shape)
         assert np.all(np.isfinite(value)), name

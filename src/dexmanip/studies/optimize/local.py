@@ -1,0 +1,164 @@
+"""The local, continuous stage: SLSQP (or trust-constr) over q from one start.
+
+The contact point is the link point c_i(q), held on the surface by sdf(c_i(q)) = 0; with ``objective="min"``
+over several axes the epigraph form is solved (maximise s subject to M(p_j) >= s). Each solve keeps its best
+feasible iterate, and a failed solve is run once more from its best point.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .evaluator import FORCE_CLOSURE_MARGIN, _Evaluator
+
+__all__: list[str] = []
+
+_FEASIBLE = 1e-6  # largest scaled constraint violation of an iterate counted as feasible (polished later)
+
+
+class _Local:
+    """One local solve's functions of x = q (or (q, s) in the epigraph form), cached per x."""
+
+    def __init__(self, ev: _Evaluator, scale: float, epigraph: bool) -> None:
+        self.ev = ev
+        self.scale = scale
+        self.epigraph = epigraph
+        self.n = ev.n
+        c = ev.problem.constraints
+        self.stable = c.stable
+        self.fingers = c.finger_collisions
+        self._v: tuple[bytes, dict[str, Any]] | None = None
+        self._g: tuple[bytes, dict[str, Any]] | None = None
+        self.best_value = -math.inf
+        self.best_q: np.ndarray | None = None
+
+    def _q(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(x[: self.n], dtype=float)
+
+    def values(self, x: np.ndarray) -> dict[str, Any]:
+        key = np.asarray(x, float).tobytes()
+        if self._v is not None and self._v[0] == key:
+            return self._v[1]
+        ev = self.ev
+        kin = ev._kinematics(self._q(x))
+        m, fast = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
+        out: dict[str, Any] = {"kin": kin, "m": m[0], "fast": bool(fast[0])}
+        out["eq"] = ev.surface(kin)[0]
+        ineq = [ev.regions(kin)[0], ev.object_clearance(kin, gradient=False)[0]]
+        if self.fingers:
+            ineq.append(ev.finger_distances(kin, gradient=False)[0])
+        ineq.append(ev.geometry_constraints(kin, gradient=False)[0])
+        if self.stable:
+            g, _, out["hull"] = ev.stability(kin, gradient=False)
+            ineq.append(np.array([(g - ev.problem.constraints.min_quality - FORCE_CLOSURE_MARGIN)]))
+        plain = np.concatenate(ineq) if ineq else np.zeros(0)
+        violation = max(float(np.max(np.abs(out["eq"]), initial=0.0)), -float(np.min(plain, initial=0.0)))
+        value = float(ev.objective(m[0]))
+        if violation <= _FEASIBLE and value > self.best_value:  # the best feasible iterate seen
+            self.best_value, self.best_q = value, np.array(self._q(x))
+        if self.epigraph:
+            ineq.append(m[0] / self.scale - x[-1])
+        out["ineq"] = np.concatenate(ineq) if ineq else np.zeros(0)
+        out["violation"], out["value"] = violation, value
+        self._v = (key, out)
+        return out
+
+    def gradients(self, x: np.ndarray) -> dict[str, Any]:
+        key = np.asarray(x, float).tobytes()
+        if self._g is not None and self._g[0] == key:
+            return self._g[1]
+        ev = self.ev
+        v = self.values(x)
+        kin = v["kin"]
+        n = self.n
+        nx = len(x)
+        G = ev.gradient(kin, v["m"], v["fast"])  # (m_u, n)
+        pad = (lambda M: np.hstack([M, np.zeros((M.shape[0], 1))])) if self.epigraph else (lambda M: M)
+        out: dict[str, Any] = {"m": G}
+        out["eq"] = pad(ev.surface(kin)[1])
+        rows = [pad(ev.regions(kin)[1]), pad(ev.object_clearance(kin)[1])]
+        if self.fingers:
+            rows.append(pad(ev.finger_distances(kin)[1]))
+        rows.append(pad(ev.geometry_constraints(kin)[1]))
+        if self.stable:
+            _, g, _ = ev.stability(kin, hull=v["hull"])
+            rows.append(pad(g[None, :]))
+        if self.epigraph:
+            E = np.hstack([G / self.scale, -np.ones((G.shape[0], 1))])
+            rows.append(E)
+        out["ineq"] = np.vstack(rows) if rows else np.zeros((0, nx))
+        assert out["ineq"].shape[1] == nx and out["eq"].shape[1] == nx and n <= nx
+        self._g = (key, out)
+        return out
+
+    # scipy callbacks
+    def fun(self, x: np.ndarray) -> float:
+        if self.epigraph:
+            return -float(x[-1])
+        return -float(self.ev.objective(self.values(x)["m"])) / self.scale
+
+    def jac(self, x: np.ndarray) -> np.ndarray:
+        if self.epigraph:
+            g = np.zeros(len(x))
+            g[-1] = -1.0
+            return g
+        G = self.gradients(x)["m"]
+        ev = self.ev
+        if ev.problem.objective == "min":  # one axis (the epigraph handles several)
+            return -G[0] / self.scale
+        return -(ev.weights @ G) / self.scale
+
+
+def _solve_local(ev: _Evaluator, q0: np.ndarray, scale: float) -> tuple[np.ndarray, Any]:
+    """Run the local solver from q0 (objective divided by ``scale``); return the final q and scipy's result.
+
+    The best feasible iterate seen is kept when the solver ends infeasible or below it, and a solve that
+    fails (SLSQP's line search, iteration limit) is run once more from its best point, rescaled to its value.
+    """
+    q, res, value = _solve_once(ev, q0, scale)
+    if not res.success and value > 0:
+        q2, res2, value2 = _solve_once(ev, q, value)
+        if value2 >= value:
+            return q2, res2
+    return q, res
+
+
+def _solve_once(ev: _Evaluator, q0: np.ndarray, scale: float) -> tuple[np.ndarray, Any, float]:
+    from scipy.optimize import minimize
+
+    p = ev.problem
+    epigraph = p.objective == "min" and len(ev.axes) > 1
+    local = _Local(ev, scale, epigraph)
+    lo, hi = ev.hand.lower_limits, ev.hand.upper_limits
+    q0 = np.clip(q0, lo, hi)
+    bounds = [
+        (float(a) if np.isfinite(a) else None, float(b) if np.isfinite(b) else None)
+        for a, b in zip(lo, hi, strict=True)
+    ]
+    x0 = q0
+    if epigraph:
+        m0 = local.values(q0)["m"]
+        x0 = np.append(q0, float(np.min(m0)) / scale)
+        bounds.append((None, None))
+    cons: list[dict[str, Any]] = [
+        {"type": "eq", "fun": lambda x: local.values(x)["eq"], "jac": lambda x: local.gradients(x)["eq"]}
+    ]
+    if len(local.values(x0)["ineq"]):
+        cons.append(
+            {"type": "ineq", "fun": lambda x: local.values(x)["ineq"], "jac": lambda x: local.gradients(x)["ineq"]}
+        )
+    s = p.search
+    if s.method == "SLSQP":
+        options: dict[str, Any] = {"maxiter": s.max_iterations, "ftol": s.ftol}
+    else:
+        options = {"maxiter": s.max_iterations, "gtol": s.ftol, "xtol": 1e-12, "verbose": 0}
+    res = minimize(local.fun, x0, jac=local.jac, bounds=bounds, constraints=cons, method=s.method, options=options)
+    q = np.clip(np.asarray(res.x[: ev.n], float), lo, hi)
+    final = local.values(np.concatenate([q, res.x[ev.n :]]))
+    value = final["value"] if final["violation"] <= _FEASIBLE else -math.inf
+    if local.best_q is not None and local.best_value > value:
+        q, value = local.best_q, local.best_value  # the solver ended infeasible or below an iterate it visited
+    return q, res, value

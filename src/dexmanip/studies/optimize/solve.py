@@ -1,0 +1,259 @@
+"""Solving Problem 2: the base grasp, the coarse and local stages, and the checked final grasps.
+
+:func:`optimize` runs the stages of :mod:`dexmanip.studies.optimize` in order. Each optimum's contacts are
+put exactly on the surface, IK polishes q onto them, the grasp is placed and checked (its
+:class:`~dexmanip.studies.optimize.results.ConstraintReport`), and every final grasp is evaluated in one
+assembly, as :func:`dexmanip.analysis.analyze` evaluates it.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from ...collision import finger_clearances
+from ...errors import ConfigurationError, DexmanipError
+from ...grasp import Grasp, PlacedGrasp, place
+from ...ik import solve_position_ik
+from ...manipulability.assembly import assemble
+from ...quality import grasp_quality
+from ..sweep import surface_points
+from .evaluator import _Evaluator, _violation
+from .local import _solve_local
+from .problem import OptimizationProblem
+from .results import ConstraintReport, OptimizationResult, StartResult, _angles_deg
+from .starts import _coarse, _recombine, _Start
+
+__all__ = ["optimize"]
+
+
+# ---------------------------------------------------------------------- final grasps
+def _surface_grasp(problem: OptimizationProblem, ev: _Evaluator, q: np.ndarray, name: str) -> tuple[Grasp, float]:
+    """The grasp at q with its contacts on the surface (and q polished by IK onto them); its IK residual."""
+    obj, hand = problem.obj, problem.hand
+    kin = ev._kinematics(q, chain=False)
+    pts_obj = obj.to_object(kin.p)
+    az = np.arctan2(pts_obj[:, 1], pts_obj[:, 0])
+    el = np.arctan2(pts_obj[:, 2], np.hypot(pts_obj[:, 0], pts_obj[:, 1]))
+    surf = surface_points(obj, az, el)  # (k, 3) object frame, exactly on the surface
+    targets = {c.link: obj.to_world(sp) for c, sp in zip(problem.contacts, surf, strict=True)}
+    points = {c.link: ev.offsets[i] for i, c in enumerate(problem.contacts)}
+    before = float(np.max(np.linalg.norm(kin.p - obj.to_world(surf), axis=1)))
+    q_out = np.array(q)
+    if before > 0.0:
+        ik = solve_position_ik(
+            hand, targets, q, points=points, tolerance=problem.base.ik_tolerance, restarts=0, raise_on_failure=False
+        )
+        if ik.max_residual < before:
+            q_out, before = np.array(ik.q), ik.max_residual
+    q_out = np.clip(q_out, hand.lower_limits, hand.upper_limits)
+    after = ev._kinematics(q_out, chain=False)
+    residual = float(np.max(np.linalg.norm(after.p - obj.to_world(surf), axis=1)))
+    contacts = [replace(c, p_object=np.array(sp)) for c, sp in zip(problem.contacts, surf, strict=True)]
+    grasp = replace(problem.base, contacts=contacts, q=q_out, ik_start=None, name=name)
+    return grasp, residual
+
+
+def _report(problem: OptimizationProblem, ev: _Evaluator, placed: PlacedGrasp, ik_residual: float) -> ConstraintReport:
+    """The constraint report of a placed grasp."""
+    c = problem.constraints
+    states = placed.contact_states
+    P = np.stack([s.p_world for s in states])
+    N = np.stack([s.normal_world for s in states])
+    quality = grasp_quality(
+        P,
+        N,
+        placed.p_world_reference(),
+        friction=c.friction,
+        cone_edges=c.cone_edges,
+        torque_length=problem.torque_length,
+    )
+    worst = min(finger_clearances(placed.configuration, problem.obj), key=lambda fc: fc.clearance)
+    kin = ev._kinematics(placed.q)
+    ff, ff_where = ev.finger_distance_report(kin)
+    q = placed.q
+    lo, hi = problem.hand.lower_limits, problem.hand.upper_limits
+    margins = np.minimum(q - lo, hi - q)
+    j = int(np.argmin(margins))
+    names = problem.hand._q_index_names()
+    region = 0.0
+    for cont, st in zip(problem.contacts, states, strict=True):
+        reg = problem.regions[cont.name]
+        az, el = _angles_deg(problem.obj.to_object(st.p_world))
+        a0, a1 = reg.azimuth_deg
+        if a1 - a0 < 360.0 - 1e-9:
+            mid, half = (a0 + a1) / 2, (a1 - a0) / 2
+            delta = (az - mid + 180.0) % 360.0 - 180.0
+            region = max(region, abs(delta) - half)
+        e0, e1 = reg.elevation_deg
+        region = max(region, e0 - el, el - e1)
+    # the collision report place() makes (compare's check), from this run's own checker
+    geo = ev.checker.report(placed.configuration, contact_links=ev.links, contact_points_world=P)
+    g_fo, g_ff = geo.min_finger_object(), geo.min_finger_finger()
+    return ConstraintReport(
+        geometry_method=str(geo.method),
+        geometry_finger_object=None if g_fo is None else float(g_fo.distance),
+        geometry_finger_object_where="" if g_fo is None else g_fo.describe(),
+        geometry_finger_finger=None if g_ff is None else float(g_ff.distance),
+        geometry_finger_finger_where="" if g_ff is None else g_ff.describe(),
+        epsilon=float(quality.epsilon),
+        force_closure=bool(quality.force_closure),
+        finger_object_clearance=float(worst.clearance),
+        finger_object=f"finger {worst.finger!r} segment {worst.segment[0]} -> {worst.segment[1]}",
+        finger_finger_distance=ff,
+        finger_finger=ff_where,
+        ik_residual=ik_residual,
+        surface_distance=float(max(abs(s.surface_distance) for s in states)),
+        joint_limit_margin=float(margins[j]),
+        joint_limit_joint=names[j],
+        region_violation_deg=max(0.0, float(region)),
+    )
+
+
+def _placed_values(problem: OptimizationProblem, placed: Sequence[PlacedGrasp]) -> np.ndarray:
+    """M(p_j) of placed grasps (N, m) in ONE assembly, exactly as :func:`dexmanip.analysis.analyze` has them."""
+    J = np.stack([g.contact_jacobians() for g in placed])
+    r = np.stack([np.stack([s.p_world for s in g.contact_states]) - g.p_world_reference() for g in placed])
+    N = np.stack([np.stack([s.normal_world for s in g.contact_states]) for g in placed])
+    asm = assemble(J, r, N, model=problem.model, coupling=problem.coupling, metrics=(problem.metric,))
+    return np.atleast_2d(asm[problem.metric].values(problem.directions))
+
+
+def _objective(problem: OptimizationProblem, values: np.ndarray) -> np.ndarray:
+    if problem.objective == "min":
+        return np.min(values, axis=-1)
+    return np.mean(values, axis=-1)
+
+
+# ---------------------------------------------------------------------- solving
+def optimize(problem: OptimizationProblem, *, progress: bool | None = False) -> OptimizationResult:
+    """Solve Problem 2: coarse seeded multi-start, local constrained refinement, checked final grasps.
+
+    Parameters
+    ----------
+    problem
+        The optimisation (:func:`optimization_problem`).
+    progress
+        tqdm progress bars on stderr: True, False, or None (only on a terminal).
+
+    Returns
+    -------
+    OptimizationResult
+        The best grasp (explicit joints), its value, the base grasp's value, every start, the constraint
+        report. Same problem and seed, same numbers.
+    """
+    from tqdm import tqdm
+
+    t0 = time.perf_counter()
+    p = problem
+    ev = _Evaluator(p)
+    disable = None if progress is None else not progress
+
+    # ---- the base grasp
+    base_placed: PlacedGrasp | None
+    try:
+        base_placed = place(p.base)
+    except DexmanipError:
+        base_placed = None
+    base_value = base_report = None
+    if base_placed is not None:
+        base_value = float(_objective(p, _placed_values(p, [base_placed]))[0])
+        res = base_placed.ik.max_residual if base_placed.ik is not None else 0.0
+        base_report = _report(p, ev, base_placed, res)
+
+    # ---- coarse: the sweep's machinery, one sweep per IK seed
+    coarse, chosen = _coarse(p, ev, progress)
+    t1 = time.perf_counter()
+    starts: list[_Start] = []
+    if base_placed is not None:
+        kin = ev._kinematics(base_placed.q)
+        v, _ = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
+        starts.append(_Start("base", base_placed.q, float(ev.objective(v[0]))))
+    starts += chosen
+    if not starts:
+        raise ConfigurationError(
+            f"optimisation {p.name!r}: no start: the base grasp cannot be placed and no coarse candidate is "
+            "reachable without collision; widen the regions or raise samples_per_contact"
+        )
+    top = max((abs(st.value) for st in starts if math.isfinite(st.value) and st.value > 0), default=1.0)
+
+    # ---- local refinement: round 1 from the starts, round 2 from recombined optima
+    finals: list[tuple[Grasp, float, Any, bool, int, float]] = []
+    bar = tqdm(
+        total=len(starts) + p.search.recombinations, desc="optimize", unit="start", file=sys.stderr, disable=disable
+    )
+
+    def solve(st: _Start) -> None:
+        ts = time.perf_counter()
+        e0 = ev.evaluations
+        try:
+            scale = st.value if math.isfinite(st.value) and st.value > 1e-6 * top else top
+            q, raw = _solve_local(ev, st.q, scale)
+            converged = bool(raw.success)
+        except (np.linalg.LinAlgError, ValueError, DexmanipError):
+            q, raw, converged = np.array(st.q), None, False
+        grasp, residual = _surface_grasp(p, ev, q, f"{p.name}_start{len(finals)}")
+        finals.append((grasp, residual, raw, converged, ev.evaluations - e0, time.perf_counter() - ts))
+        bar.update(1)
+
+    for st in starts:
+        solve(st)
+    optima = []
+    for grasp, *_ in finals:
+        assert grasp.q is not None
+        kin = ev._kinematics(grasp.q)
+        value = float(ev.objective(ev.values_at(kin.J[None], kin.p[None], kin.normals[None])[0][0]))
+        optima.append((np.array(grasp.q), value if _violation(ev, kin) <= 1e-4 else -math.inf))
+    extra = _recombine(ev, optima, [st.q for st in starts] + [q for q, _ in optima], p.search.recombinations)
+    for st in extra:
+        solve(st)
+    bar.close()
+    starts += extra
+
+    # ---- final grasps: placed, checked, evaluated in one assembly
+    placed = [place(g) for g, *_ in finals]
+    values = _placed_values(p, placed)
+    ev.evaluations += len(placed)
+    objective = _objective(p, values)
+    results = []
+    for idx, ((grasp, residual, raw, converged, n_eval, secs), pg) in enumerate(zip(finals, placed, strict=True)):
+        rep = _report(p, ev, pg, residual)
+        results.append(
+            StartResult(
+                index=idx,
+                origin=starts[idx].origin,
+                start_value=float(starts[idx].value),
+                value=float(objective[idx]),
+                status=rep.status(p.constraints),
+                reason="; ".join(rep.violations(p.constraints)),
+                converged=converged,
+                grasp=grasp,
+                report=rep,
+                raw=raw,
+                evaluations=n_eval,
+                seconds=secs,
+            )
+        )
+    feasible = [r for r in results if r.ok]
+    best = max(feasible or results, key=lambda r: (r.value, -r.index))
+    return OptimizationResult(
+        problem=p,
+        best=replace(best.grasp, name=f"{p.name}_best"),
+        value=best.value,
+        values=values[best.index],
+        base_value=base_value,
+        base_report=base_report,
+        best_start=best.index,
+        starts=tuple(results),
+        report=best.report,
+        evaluations=ev.evaluations,
+        seconds=time.perf_counter() - t0,
+        seconds_coarse=t1 - t0,
+        coarse=tuple(coarse),
+    )
