@@ -474,3 +474,21 @@ def test_property_mesh_pad_is_at_least_as_far_out_as_every_vertex(seed, xyz, qua
     pts = np.asarray(hull.vertices) @ tipMg.rotation.T + tipMg.translation
     assert float(u @ pad) >= float(np.max(pts @ u)) - 1e-15
     assert np.min(np.linalg.norm(pts - pad, axis=1)) <= 1e-15  # the pad is one of the vertices
+
+
+def test_a_tip_link_with_only_visual_geometry_gets_its_pad_from_it(tmp_path):
+    """A URDF whose distal link has a <visual> box and no <collision>: the pad is the box's analytic support
+    point, whether or not the caller loads visuals, and the proximal link's collision box stays the
+    collision geometry."""
+    from dexmanip.hand import load_hand
+
+    visual = collision('<box size="0.01 0.02 0.006"/>').replace("collision>", "visual>")
+    file = tmp_path / "finger.urdf"
+    file.write_text(finger_urdf(visual))
+    expected = box_support((0.01, 0.02, 0.006), u_tip_at_neutral())
+    for load_visuals in (False, True):
+        hand = load_hand(file, fingers=["distal"], load_visuals=load_visuals)
+        [finger] = hand.fingers
+        assert finger.pad_source == "visual geometry"
+        np.testing.assert_allclose(finger.pad_point, expected, rtol=0, atol=1e-12)
+        assert hand.collision_model is not None and hand.collision_model.ngeoms == 1  # the proximal box

@@ -21,7 +21,7 @@ import re
 import sys
 import tempfile
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -172,15 +172,33 @@ def _load_hand_uncached(
     suffix = path.name.lower()
     if xacro_args and not suffix.endswith(".xacro"):
         raise ModelLoadError(f"{label}: xacro args {sorted(xacro_args)} given, but the model is not a xacro file")
-    if suffix.endswith(".xacro"):
-        xml = _process_xacro(path, label, xacro_args)
-        return _hand_from_urdf_string(xml, path, label, fingers, package_dirs, load_visuals, opts)
-    if suffix.endswith(".urdf"):
-        xml = read_text(path, what="URDF", kind="model")
-        return _hand_from_urdf_string(xml, path, label, fingers, package_dirs, load_visuals, opts)
-    if suffix.endswith(".xml") or suffix.endswith(".mjcf"):
-        return _hand_from_mjcf(path, label, fingers, load_visuals, opts)
-    raise ModelLoadError(f"{label}: unknown model type; expected .urdf, .xacro / .urdf.xacro or an MJCF .xml")
+    build: Callable[[bool], Hand]
+    if suffix.endswith(".xacro") or suffix.endswith(".urdf"):
+        xml = (
+            _process_xacro(path, label, xacro_args)
+            if suffix.endswith(".xacro")
+            else read_text(path, what="URDF", kind="model")
+        )
+
+        def build(visuals: bool) -> Hand:
+            return _hand_from_urdf_string(xml, path, label, fingers, package_dirs, visuals, opts)
+
+    elif suffix.endswith(".xml") or suffix.endswith(".mjcf"):
+
+        def build(visuals: bool) -> Hand:
+            return _hand_from_mjcf(path, label, fingers, visuals, opts)
+
+    else:
+        raise ModelLoadError(f"{label}: unknown model type; expected .urdf, .xacro / .urdf.xacro or an MJCF .xml")
+    hand = build(load_visuals)
+    if not load_visuals and not hand.point_tips and any(f.pad_source == "tip frame origin" for f in hand.fingers):
+        # a tip link without collision geometry: its pad comes from its visual geometry, which is loaded
+        # for that (the same pads whether or not the caller asked for visuals)
+        with contextlib.suppress(ModelLoadError):  # meshes not found: the pads stay at the tip origins
+            with_visuals = build(True)
+            if any(f.pad_source == "visual geometry" for f in with_visuals.fingers):
+                hand = with_visuals
+    return hand
 
 
 def _process_xacro(path: Path, label: str, args: Mapping[str, object]) -> str:

@@ -134,6 +134,7 @@ class Hand:
         except (ConfigurationError, ModelLoadError) as exc:
             raise ModelLoadError(f"{source}: {exc}") from None
         self.coupling_map: CouplingMap = cmap
+        self.point_tips = point_tips
         self.fingers: tuple[Finger, ...] = self._make_fingers(fingers, point_tips)
         if not self.fingers:
             raise ModelLoadError(f"{source}: no finger found (no leaf frame moved by a joint); name them with fingers=")
@@ -351,7 +352,13 @@ class Hand:
                 raise ModelLoadError(f"finger {fname!r}: tip frame {tip!r} has no actuated joint")
             idx_q = tuple(int(self.model.idx_qs[j]) + k for j in joints for k in range(self.model.nqs[j]))
             idx_v = tuple(int(self.model.idx_vs[j]) + k for j in joints for k in range(self.model.nvs[j]))
-            pad = None if point_tips else find_pad(self.model, self.collision_model or self.visual_model, tip)
+            pad, source = None, "tip frame origin"
+            if not point_tips:  # the collision geometry's pad; the visual geometry's where the tip has none
+                for geometry, kind in ((self.collision_model, ""), (self.visual_model, "visual ")):
+                    pad = find_pad(self.model, geometry, tip)
+                    if pad is not None:
+                        source = pad.source if pad.source != "geometry" else f"{kind}geometry"
+                        break
             out.append(
                 Finger(
                     name=fname,
@@ -360,7 +367,7 @@ class Hand:
                     idx_q=idx_q,
                     idx_v=idx_v,
                     pad_point=None if pad is None else np.array(pad.p_tip_pad, dtype=float),
-                    pad_source="tip frame origin" if pad is None else pad.source,
+                    pad_source=source,
                 )
             )
         return tuple(out)
