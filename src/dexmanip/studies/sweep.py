@@ -61,7 +61,8 @@ from ..manipulability.assembly import constraint_cost, finish, metric_constraint
 from ..objects import GraspedObject
 from ..vocabulary import ContactModel, Coupling, Metric, Status
 
-_CHUNK = 65536
+#: Candidates per metric chunk (the batched assembly's batch).
+CHUNK = 65536
 _CODES = (Status.OK, Status.UNREACHABLE, Status.COLLIDING)
 
 
@@ -655,11 +656,36 @@ def plan_groups(p: SweepProblem) -> tuple[list[_GroupTable], str]:
 
 
 @dataclass(frozen=True)
+class CostBlock:
+    """One contact group's metric blocks at T point tuples (or solutions): what a combination sums.
+
+    Attributes
+    ----------
+    contacts
+        The group's contacts (indices into the problem's contacts, in the rows' order).
+    idx_cols
+        The columns of the full constraint matrix its rows occupy (joints, or z on a coupled hand).
+    A, S
+        Constraint blocks (T, m_g, len(idx_cols)) and (T, m_g, d) (:func:`metric_constraints`).
+    Q, fast
+        Their unreduced costs (T, d, d) (:func:`constraint_cost`) and where those are batched (T,).
+    """
+
+    contacts: Sequence[int]
+    idx_cols: np.ndarray
+    A: np.ndarray
+    S: np.ndarray
+    Q: np.ndarray
+    fast: np.ndarray
+
+
+@dataclass(frozen=True)
 class MetricInputs:
-    """What the metric stage needs, as plain arrays (no hand): the solved groups' cost blocks.
+    """What the metric stage needs, as plain arrays (no hand): the groups' cost blocks.
 
     A candidate's unreduced cost is the sum of its groups' blocks Q_g (see the module docstring); the exact
-    path stacks the groups' constraint blocks A_g, S_g.
+    path stacks the groups' constraint blocks A_g, S_g. ``shape`` is the number of entries per group; a
+    candidate's index is its position in the C-order grid of one entry per group.
     """
 
     metric: Metric
@@ -669,7 +695,7 @@ class MetricInputs:
     n_contacts: int
     n_columns: int
     shape: tuple[int, ...]
-    blocks: tuple[_GroupTable, ...]
+    blocks: tuple[CostBlock, ...]
 
 
 @dataclass(frozen=True)
@@ -689,21 +715,6 @@ class ChunkMetrics:
 
 def metric_inputs(p: SweepProblem, tables: Sequence[_GroupTable]) -> MetricInputs:
     """The metric stage's inputs of a sweep whose groups are solved (only their metric blocks are kept)."""
-    blocks = tuple(
-        _GroupTable(
-            contacts=t.contacts,
-            idx_q=t.idx_q,
-            idx_v=t.idx_v,
-            idx_cols=t.idx_cols,
-            fingers=t.fingers,
-            tuples=np.zeros((0, len(t.contacts)), dtype=int),
-            A=t.A,
-            S=t.S,
-            Q=t.Q,
-            fast=t.fast,
-        )
-        for t in tables
-    )
     return MetricInputs(
         metric=p.metric,
         model=ContactModel.parse(p.base.model),  # type: ignore[arg-type]
@@ -712,7 +723,7 @@ def metric_inputs(p: SweepProblem, tables: Sequence[_GroupTable]) -> MetricInput
         n_contacts=len(p.contacts),
         n_columns=p.hand.n_independent,
         shape=tuple(len(t.tuples) for t in tables),
-        blocks=blocks,
+        blocks=tuple(CostBlock(t.contacts, t.idx_cols, t.A, t.S, t.Q, t.fast) for t in tables),
     )
 
 
@@ -790,7 +801,7 @@ def solve_sweep(
     progress: bool | None = False,
     executor: SweepExecutor | None = None,
     group_task_size: int = 64,
-    chunk_size: int = _CHUNK,
+    chunk_size: int = CHUNK,
 ) -> SweepResult:
     """Evaluate every candidate of a sweep (see the module docstring for how the work is shared).
 
@@ -938,7 +949,7 @@ def solve_sweep(
 
 
 def _stacked_constraints(
-    tables: Sequence[_GroupTable], gi: np.ndarray, n_contacts: int, nv: int
+    tables: Sequence[CostBlock], gi: np.ndarray, n_contacts: int, nv: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """The full (A, S) of one candidate, in contact order, from its groups' cached blocks (exact path).
 

@@ -19,7 +19,18 @@ import numpy as np
 from ...collision import finger_clearances
 from ...ik import solve_position_ik
 from ...manipulability.assembly import metric_constraints
-from ..sweep import Region, SweepResult, contact_groups, solve_sweep, surface_points, sweep_problem
+from ..sweep import (
+    CHUNK,
+    CostBlock,
+    MetricInputs,
+    Region,
+    SweepResult,
+    contact_groups,
+    metric_chunk,
+    solve_sweep,
+    surface_points,
+    sweep_problem,
+)
 from .evaluator import _Evaluator, _Kin, _violation
 from .problem import OptimizationProblem
 
@@ -27,7 +38,6 @@ __all__ = ["COARSE_COMBINATIONS"]
 
 #: The most combinations of pooled coarse IK solutions ranked (one entry per finger group).
 COARSE_COMBINATIONS = 500_000
-_CHUNK = 65536
 
 
 @dataclass(frozen=True)
@@ -105,7 +115,7 @@ def _coarse(
     in batches through the assembly: the constraint matrix is block-diagonal over groups, so the unreduced
     cost is the sum of the groups' costs (``constraint_cost``), reduced by ``finish`` (as in the sweep).
     """
-    from ...manipulability.assembly import constraint_cost, finish
+    from ...manipulability.assembly import constraint_cost
 
     p, s = problem, problem.search
     regions = {c.name: _sampling_region(p.regions[c.name], s.samples_per_contact) for c in p.contacts}
@@ -175,28 +185,19 @@ def _coarse(
     shape = tuple(len(e) for e in entries)
     total = math.prod(shape)
     scores = np.empty(total)
-    n_contacts = len(p.contacts)
-    for start in range(0, total, _CHUNK):
-        flat = np.arange(start, min(start + _CHUNK, total))
-        gi = np.stack(np.unravel_index(flat, shape), axis=1)
-        Qsum = sum(blocks[g][2][gi[:, g]] for g in range(len(groups)))
-        fast = np.logical_and.reduce([blocks[g][3][gi[:, g]] for g in range(len(groups))])
-
-        def stacked(i: int, gi: np.ndarray = gi) -> tuple[np.ndarray, np.ndarray]:
-            rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-            for g, members in enumerate(groups):
-                A_g, S_g = blocks[g][0][gi[i, g]], blocks[g][1][gi[i, g]]
-                m_c = A_g.shape[0] // len(members)
-                for j, c in enumerate(members):
-                    A_c = np.zeros((m_c, ev.n))
-                    A_c[:, idx_q[g]] = A_g[j * m_c : (j + 1) * m_c]
-                    rows[c] = (A_c, S_g[j * m_c : (j + 1) * m_c])
-            return np.vstack([rows[c][0] for c in range(n_contacts)]), np.vstack(
-                [rows[c][1] for c in range(n_contacts)]
-            )
-
-        batch = finish(p.metric, p.model, p.coupling, np.asarray(Qsum), fast, stacked)
-        scores[flat] = ev.objective(np.atleast_2d(batch.values(ev.axes)))
+    inputs = MetricInputs(
+        metric=p.metric,
+        model=p.model,
+        coupling=p.coupling,
+        task_directions=ev.axes,
+        n_contacts=len(p.contacts),
+        n_columns=ev.n,
+        shape=shape,
+        blocks=tuple(CostBlock(members, idx_q[g], *blocks[g][:4]) for g, members in enumerate(groups)),
+    )
+    for start in range(0, total, CHUNK):  # every combination through the sweep's metric stage
+        flat = np.arange(start, min(start + CHUNK, total))
+        scores[flat] = ev.objective(metric_chunk(inputs, flat).task_values)
         ev.evaluations += len(flat)
 
     # ---- starts: half down the overall ranking, then each group's best distinct solutions in turn
