@@ -117,7 +117,7 @@ def _printable(text: str, limit: int = 200) -> str:
 class InputFileError(DexmanipError):
     """A file that could not be read or parsed safely: unreadable, too large, not UTF-8, malformed, over a limit.
 
-    Raised by :mod:`dexmanip.io.safe` as one of its two subclasses, so that existing handlers keep working:
+    Raised by :mod:`dexmanip.untrusted` as one of its two subclasses, so that existing handlers keep working:
     :class:`ModelFileError` (also a :class:`ModelLoadError`) for hand models, :class:`DataFileError` (also a
     :class:`GraspSpecError`, field ``"(file)"``) for grasp, comparison and sweep files. Catch this class for
     both. The message is one line, ``"<what> <path>:<line>:<column>: <reason>"`` (line and column when known,

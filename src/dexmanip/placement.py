@@ -234,7 +234,7 @@ def named_posture(hand: Hand, posture: str, keyframes: str | None = None) -> np.
         finite = np.isfinite(lo) & np.isfinite(hi)
         q[finite] = 0.5 * (lo[finite] + hi[finite])
         return q
-    from .io.safe import parse_xml_file
+    from .untrusted import parse_xml_file
 
     sources = [s for s in (keyframes, hand.origin.source) if s and str(s).lower().endswith(".xml")]
     for src in sources:

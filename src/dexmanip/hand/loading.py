@@ -1,6 +1,6 @@
 """Loading a hand: built-in names, URDF, xacro and MJCF files, into an immutable :class:`Hand`.
 
-- URDF and xacro: the XML is read with the limits of :mod:`dexmanip.io.safe`, checked structurally (the
+- URDF and xacro: the XML is read with the limits of :mod:`dexmanip.untrusted`, checked structurally (the
   mistakes urdfdom reports obscurely), ``<mimic>`` tags become joint couplings
   (:mod:`dexmanip.hand.couplings`), mesh paths are resolved (``package://`` against the model's folder
   and its ancestors, ``package_dirs``, ``ROS_PACKAGE_PATH``, ``AMENT_PREFIX_PATH`` and example-robot-data),
@@ -30,8 +30,8 @@ import pinocchio as pin
 from ..errors import (
     ModelLoadError,
 )
-from ..io.safe import parse_xml, read_text
 from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
+from ..untrusted import parse_xml, read_text
 from .couplings import urdf_couplings
 from .model import Hand, HandOrigin
 from .policy import allowed_roots, check_confined, model_policy

@@ -92,7 +92,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelLoadError
-from ..io.safe import parse_xml_file
+from ..untrusted import parse_xml_file
 from .couplings import JointCoupling
 from .policy import allowed_roots, check_confined
 
@@ -229,7 +229,7 @@ def _check_xml_numbers(main: Path, label: str) -> None:
             return
         seen.add(resolved)
         where = "" if depth == 0 else f"included file {file.name}: "
-        # bounded size, strict UTF-8, depth and element limits, no entities (dexmanip.io.safe)
+        # bounded size, strict UTF-8, depth and element limits, no entities (dexmanip.untrusted)
         root = parse_xml_file(file, what="MJCF" if depth == 0 else "included MJCF")
         if root.tag != "mujoco":
             raise ModelLoadError(f"{label}: {where}not an MJCF file (root element <{root.tag}>, expected <mujoco>)")

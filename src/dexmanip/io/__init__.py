@@ -1,1 +1,1 @@
-"""The file layer at the edge: reading untrusted bytes, schemas, loading and dumping every file kind."""
+"""The file layer at the edge: schemas, loading and dumping every file kind (untrusted bytes: dexmanip.untrusted)."""

@@ -37,7 +37,7 @@ from ..hand import Hand, load_hand
 from ..hand.policy import check_confined
 from ..objects import GraspedObject
 from ..resources import BUILTIN_HANDS
-from .safe import load_yaml_file
+from ..untrusted import load_yaml_file
 from .schemas import EXPECTED, GraspSpec, validate
 
 

@@ -33,7 +33,7 @@ from types import TracebackType
 from typing import IO, Any, Literal
 
 from ..errors import InputFileError, OutputError
-from .safe import read_text
+from ..untrusted import read_text
 
 try:
     import fcntl

@@ -508,7 +508,7 @@ def _check_xacro_args(
     args: Sequence[str], label: str, where: str, grasp_data: Mapping[str, Any], grasp_dir: Path
 ) -> None:
     """Refuse a xacro arg the hand's xacro file does not declare (xacro itself ignores unknown args)."""
-    from .safe import parse_xml_file
+    from ..untrusted import parse_xml_file
 
     path = _hand_file(grasp_data, grasp_dir)
     if path is None or not path.name.endswith(".xacro"):

@@ -50,7 +50,7 @@ import defusedxml.ElementTree as DET
 import yaml
 from defusedxml import DefusedXmlException
 
-from ..errors import DataFileError, InputFileError, ModelFileError
+from .errors import DataFileError, InputFileError, ModelFileError
 
 __all__ = [
     "DEFAULT_MAX_BYTES",

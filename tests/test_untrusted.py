@@ -24,7 +24,7 @@ from dexmanip.errors import (
     ModelFileError,
     ModelLoadError,
 )
-from dexmanip.io.safe import (
+from dexmanip.untrusted import (
     YAML_MAX_DEPTH,
     load_yaml,
     load_yaml_file,
