@@ -197,3 +197,9 @@ def test_neutral_within_limits(name):
     hand = dexmanip.load_hand(name)
     q = hand.neutral()
     assert np.all(q >= hand.lower_limits) and np.all(q <= hand.upper_limits)
+
+
+@pytest.mark.parametrize("source", [None, 3, ["three_finger"]])
+def test_a_source_that_is_no_path_is_one_clear_error(source):
+    with pytest.raises(dexmanip.ModelLoadError, match="hand source must be a model file path or a built-in hand"):
+        dexmanip.load_hand(source)

@@ -85,6 +85,11 @@ def load_hand(
     ModelLoadError
         Missing file, malformed XML, xacro error, unresolvable mesh, or a model Pinocchio rejects.
     """
+    if not isinstance(source, (str, os.PathLike)):
+        raise ModelLoadError(
+            f"hand source must be a model file path or a built-in hand ({', '.join(BUILTIN_HANDS)}), "
+            f"got {type(source).__name__}"
+        )
     args = {**(xacro_args or {}), **more_xacro_args}
     name = str(source)
     finger_key: tuple[Any, ...] | None
