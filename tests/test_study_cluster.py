@@ -284,3 +284,20 @@ def test_a_sweep_on_dask_needs_its_file(tmp_path):
     problem = load_sweep(write_sweep_file(tmp_path))
     with pytest.raises(ConfigurationError, match="needs its sweep file"):
         sweep(problem, workers=2)
+
+
+@pytest.mark.parametrize("command", ["sweep", "study"])
+def test_a_malformed_scheduler_address_is_one_line_and_quick(command, tmp_path):
+    file = write_sweep_file(tmp_path) if command == "sweep" else write_study(tmp_path)
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        [sys.executable, "-m", "dexmanip.cli", command, str(file), "--scheduler", "not an address", "-o",
+         str(tmp_path / "out"), "--no-progress"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "dexmanip: error: not a Dask scheduler address: 'not an address' (missing port number in address "
+        "'not an address'); expected tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786"
+    ]
+    assert time.monotonic() - t0 < 30  # no client left to time out at exit

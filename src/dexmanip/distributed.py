@@ -210,6 +210,22 @@ def _failed_row(common: Mapping[str, Any], design: Design, exc: BaseException) -
     return row
 
 
+def _check_address(address: str) -> None:
+    """A scheduler address ``[protocol://]host:port``, checked before Dask tries it (a bad one hangs its client)."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        protocol, location = parse_address(address, strict=False)
+        if protocol in ("tcp", "tls", "ws", "wss", "ucx"):
+            _, port = parse_host_port(location)
+            if not port:
+                raise ValueError("port 0")
+    except (ValueError, TypeError) as exc:
+        raise ConfigurationError(
+            f"not a Dask scheduler address: {address!r} ({exc}); expected tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786"
+        ) from None
+
+
 # ---------------------------------------------------------------------- where the work runs
 class _InProcess:
     """Designs one after another in this process (``workers=0``): the reference run."""
@@ -253,6 +269,7 @@ class DaskCluster:
 
         try:
             if self.scheduler is not None:
+                _check_address(self.scheduler)
                 try:
                     self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
                 except (OSError, TimeoutError, ValueError) as exc:
