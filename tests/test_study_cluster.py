@@ -301,3 +301,15 @@ def test_a_malformed_scheduler_address_is_one_line_and_quick(command, tmp_path):
         "'not an address'); expected tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786"
     ]
     assert time.monotonic() - t0 < 30  # no client left to time out at exit
+
+
+def test_too_many_local_workers_is_refused_before_any_starts(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "dexmanip.cli", "sweep", str(write_sweep_file(tmp_path)), "--workers", "10000",
+         "-o", str(tmp_path / "out"), "--no-progress"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    [line] = proc.stderr.strip().splitlines()
+    assert line.startswith(f"dexmanip: error: 10000 local workers on {os.cpu_count()} CPUs: at most ")
+    assert not (tmp_path / "out").exists()

@@ -71,6 +71,8 @@ from .vocabulary import Status
 
 #: Seconds to wait for an existing scheduler to answer, and for its first worker.
 CONNECT_TIMEOUT = 30.0
+#: Local worker processes allowed per CPU (each holds its own hands and numpy: about 200 MB).
+MAX_LOCAL_WORKERS_PER_CPU = 4
 _REASON_CHARS = 600
 
 
@@ -286,6 +288,12 @@ class DaskCluster:
                     ) from None
             else:
                 n = self.workers if self.workers is not None else (os.cpu_count() or 1)
+                most = MAX_LOCAL_WORKERS_PER_CPU * (os.cpu_count() or 1)
+                if n > most:  # each worker process holds its own hands and numpy (~200 MB)
+                    raise ConfigurationError(
+                        f"{n} local workers on {os.cpu_count()} CPUs: at most {most} here; for more, start a "
+                        "cluster (`dask scheduler`, `dask worker`) and pass --scheduler ADDRESS"
+                    )
                 self.cluster = LocalCluster(
                     n_workers=n,
                     threads_per_worker=1,
