@@ -100,3 +100,27 @@ def test_lazy_exports():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout) == []  # importing the package loads no numerical library
+
+
+def test_a_study_in_a_few_lines_of_python(tmp_path):
+    """dexmanip.study runs a study file (here in this process) and returns the table it wrote."""
+    from dexmanip.io.studies import read_designs
+
+    file = tmp_path / "tiny.yaml"
+    file.write_text(
+        "name: tiny\n"
+        "base:\n"
+        "  sweep:\n"
+        f"    base: {S1_FILE}\n"
+        "    task_direction: [1, 0, 0]\n"
+        "    ik_restarts: 0\n"
+        "    regions:\n"
+        "      c1: {azimuth_deg: [170, 190], elevation_deg: [-10, 10], grid: [2, 2]}\n"
+        "variables:\n"
+        "  l3: {values: [0.02, 0.03], units: m}\n"
+    )
+    result = dm.study(file, tmp_path / "out", workers=0)
+    assert len(result) == 2 and result.is_complete() and result.ran == 2
+    assert read_designs(tmp_path / "out").column("objective").to_pylist() == result.objective.tolist()
+    again = dm.study(file, tmp_path / "out", workers=0)  # resumes: nothing left to run
+    assert again.ran == 0 and again.resumed == 2 and again.objective.tolist() == result.objective.tolist()

@@ -47,6 +47,7 @@ _EXPORTS = {
     "compare": "dexmanip.api",
     "sweep": "dexmanip.api",
     "optimize": "dexmanip.api",
+    "study": "dexmanip.api",
     "ConfigurationError": "dexmanip.errors",
     "DexmanipError": "dexmanip.errors",
     "FingerNotFound": "dexmanip.errors",
@@ -96,6 +97,7 @@ __all__ = [
     "optimize",
     "place",
     "solve_position_ik",
+    "study",
     "sweep",
 ]
 
@@ -114,7 +116,7 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerly
     from .analysis import GraspAnalysis, analyze, analyze_many
-    from .api import compare, load_grasp, optimize, sweep
+    from .api import compare, load_grasp, optimize, study, sweep
     from .contacts import Contact
     from .errors import (
         ConfigurationError,

@@ -26,6 +26,7 @@ from .io.sweeps import MAX_CANDIDATES, MAX_IK_RESTARTS, load_sweep
 from .io.tables import write_sweep
 from .studies.compare import ComparisonResult, SetFailure
 from .studies.compare import compare as compare_grasps
+from .studies.study import StudyProblem, StudyResult
 from .studies.sweep import SweepProblem, SweepResult, solve_sweep
 from .vocabulary import Coupling, Metric
 
@@ -202,3 +203,46 @@ def optimize(
     if out_dir is not None:
         write_optimization(result, out_dir, inputs=inputs, force=force)
     return result
+
+
+def study(
+    source: str | Path | StudyProblem,
+    out_dir: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    top_k: int | None = None,
+    max_designs: int | None = None,
+    max_candidates: int = MAX_CANDIDATES,
+    max_ik_restarts: int = MAX_IK_RESTARTS,
+    package_dirs: tuple[str, ...] = (),
+    progress: bool = False,
+    force: bool = False,
+) -> StudyResult:
+    """Run a hand-design study (a study file or a built problem) into ``out_dir``; resumes an earlier run there.
+
+    Every design's sweep runs as a Dask task (:mod:`dexmanip.distributed`): on a new local cluster of
+    ``workers`` processes (None: one per CPU; 0: in this process, no Dask) or on the cluster at
+    ``scheduler``. ``out_dir`` gets the designs table (Parquet partitions, written as results arrive), the
+    best designs' grasp files and ``summary.json``.
+
+    Returns
+    -------
+    StudyResult
+        Every design's row (earlier runs' included), the top designs and where they ran.
+    """
+    from .distributed import run_study
+    from .io.studies import MAX_DESIGNS, load_study
+
+    if isinstance(source, StudyProblem):
+        problem = source
+    else:
+        problem = load_study(
+            source,
+            max_designs=MAX_DESIGNS if max_designs is None else max_designs,
+            max_candidates=max_candidates,
+            max_ik_restarts=max_ik_restarts,
+            package_dirs=package_dirs,
+            top_k=top_k,
+        )
+    return run_study(problem, out_dir, scheduler=scheduler, workers=workers, progress=progress, force=force)

@@ -894,7 +894,7 @@ def study(
     package_dirs: tuple[str, ...],
 ) -> None:
     """Run a hand-design study: every design's sweep on Dask, a resumable Parquet table, the best designs."""
-    from .distributed import run_study
+    from .api import study as run_study
     from .errors import ConfigurationError
     from .io.outputs import safe_name
     from .io.studies import load_study
