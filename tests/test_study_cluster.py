@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -177,6 +178,7 @@ def test_a_local_cluster_of_two_workers_equals_the_serial_run(serial, tmp_path, 
     assert_same_table(result.table, reference.table)
     err = capfd.readouterr().err
     assert "local cluster of 2 worker processes at tcp://127.0.0.1:" in err
+    assert re.search(r"; dashboard: http://127\.0\.0\.1:\d+/status", err)  # bokeh serves it, on this machine only
     assert "8/8" in err  # the progress bar, on stderr
 
 
