@@ -9,6 +9,7 @@ it needs.
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Sequence
 from functools import wraps
@@ -955,6 +956,9 @@ def plot_study_command(
 
 def main() -> None:
     """Console-script entry point."""
+    # this process validates its own files only: pydantic's plugin discovery (it scans every installed
+    # package's entry points, ~20-30 ms) is skipped unless the user's environment says otherwise
+    os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
     cli(prog_name="dexmanip")
 
 
