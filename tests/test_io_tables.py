@@ -221,3 +221,47 @@ def test_a_rerun_with_the_same_seed_writes_the_same_csv(tmp_path):
     assert a.read_bytes() == b.read_bytes()
     c = write_sweep(solve_sweep(load_sweep(path, seed=12)), tmp_path / "c", fmt="csv")[0]
     assert c.read_bytes() != a.read_bytes()
+
+
+# ---------------------------------------------------------------------- folders of other runs, inputs
+def test_a_sweep_refuses_the_folder_of_another_run_and_writes_nothing(tmp_path):
+    a = solve_sweep(load_sweep(small_sweep(tmp_path, name="first")))
+    b = solve_sweep(load_sweep(small_sweep(tmp_path, name="second")))
+    out = tmp_path / "out"
+    write_sweep(a, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    with pytest.raises(OutputError, match=r"holds the results of another run \(sweep first"):
+        write_sweep(b, out)
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".dexmanip.lock"} == {
+        k: v for k, v in before.items() if k != ".dexmanip.lock"
+    }
+    write_sweep(a, out)  # a rerun of the same sweep replaces its own files
+    write_sweep(b, out, force=True)  # and --force replaces the other's
+    assert (out / "second_top01.yaml").is_file() and not (out / "first_top01.yaml").exists()
+
+
+def test_a_users_file_among_the_outputs_is_refused_before_anything_is_written(tmp_path):
+    result = solve_sweep(load_sweep(small_sweep(tmp_path, name="small")))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "small_top03.yaml").write_text("mine\n")
+    with pytest.raises(OutputError, match=r"small_top03\.yaml"):
+        write_sweep(result, out)
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["small_top03.yaml"]
+    assert (out / "small_top03.yaml").read_text() == "mine\n"
+
+
+def test_the_base_grasp_of_a_sweep_is_an_input_even_with_force(tmp_path):
+    import shutil
+
+    from conftest import S1_FILE
+
+    base = tmp_path / "s1_top01.yaml"  # named like the sweep's first output
+    shutil.copy(S1_FILE, base)
+    text = small_sweep(tmp_path, name="s1").read_text().replace(str(S1_FILE), str(base))
+    (tmp_path / "s1.yaml").write_text(text)
+    problem = load_sweep(tmp_path / "s1.yaml")
+    assert str(base.resolve()) in problem.inputs
+    with pytest.raises(OutputError, match="input"):
+        dexmanip.sweep(tmp_path / "s1.yaml", out_dir=tmp_path, force=True)
+    assert base.read_text() == S1_FILE.read_text()

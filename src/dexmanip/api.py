@@ -144,7 +144,7 @@ def sweep(
             "seed": seed,
         }
         problem = load_sweep(source, **load)
-        inputs = (source,)
+        inputs = problem.inputs or (source,)
     if on_dask:
         from .distributed import solve_sweep_on, sweep_recipe
 
@@ -198,7 +198,7 @@ def optimize(
             seed=seed,
             starts=starts,
         )
-        inputs = (source,)
+        inputs = problem.inputs or (source,)
     result = solve_optimization(problem, progress=progress)
     if out_dir is not None:
         write_optimization(result, out_dir, inputs=inputs, force=force)

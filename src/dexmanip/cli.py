@@ -312,8 +312,12 @@ def place(
         name=name or out.stem,
         model=model or "paper",
     )
+    command = f"dexmanip place {source} --posture {posture!r}"
+    command += f" --keyframes {keyframes}" if keyframes else ""
+    command += "".join(f" --joints {pair}" for pair in joint_values)
+    command += f" --fingers {fingers}" if fingers else ""
     header = (
-        f"Placed by `dexmanip place {source} --posture {posture!r} --object {shape}`: the {shape} fitted through\n"
+        f"Placed by `{command} --object {shape}`: the {shape} fitted through\n"
         f"the pads of {', '.join(c.name for c in result.grasp.contacts)}; joints by IK from that posture.\n"
         f"Fit residual {result.fit_residual * 1e3:.3f} mm before IK; "
         f"largest joint change {result.joint_change:.4f} rad."
@@ -322,7 +326,7 @@ def place(
     atomic_write(
         out,
         dump_grasp_text(result.grasp, out_dir=out.resolve().parent, header=header),
-        inputs=[p for p in (hand_path,) if p is not None],
+        inputs=[p for p in (hand_path, Path(keyframes) if keyframes else None) if p is not None],
         force=force,
     )
     click.echo(f"{result.grasp.obj.describe()}")
@@ -726,7 +730,7 @@ def sweep(
     )
     problem = result.problem
     out = Path(out_dir) if out_dir is not None else Path("out") / "sweeps" / safe_name(problem.name)
-    paths = write_sweep(result, out, fmt=table_format, top_k=top_k, inputs=(sweep_file,), force=force)
+    paths = write_sweep(result, out, fmt=table_format, top_k=top_k, inputs=problem.inputs or (sweep_file,), force=force)
     if fmt == "json":
         click.echo(json.dumps({**sweep_summary(result), "files": [str(p) for p in paths]}, indent=2))
         return
@@ -826,7 +830,7 @@ def optimize(
     )
     result = solve_optimization(problem, progress=False if no_progress else None)
     out = Path(out_dir) if out_dir is not None else Path("out") / "optimizations" / safe_name(problem.name)
-    paths = write_optimization(result, out, inputs=(optimization_file,), force=force)
+    paths = write_optimization(result, out, inputs=result.problem.inputs or (optimization_file,), force=force)
     if fmt == "json":
         click.echo(json.dumps({**optimization_summary(result), "files": [str(p) for p in paths]}, indent=2))
     else:

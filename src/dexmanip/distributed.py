@@ -461,7 +461,7 @@ def run_study(
         raise ConfigurationError("give a scheduler address or a number of local workers, not both")
     t0 = time.perf_counter()
     root = Path(out_dir)
-    with OutputDir(root, inputs=problem.inputs, force=force) as out:
+    with OutputDir(root, inputs=problem.inputs, force=force, run=f"study {problem.name}") as out:
         earlier, next_part = previous_partitions(out, problem, force=force)
         done = set() if earlier is None else {int(x) for x in earlier.column("design").to_pylist()}
         write_study_json(out, "study.json", study_info(problem))

@@ -75,6 +75,17 @@ def base_grasp(
         raise GraspSpecError(path, f"{prefix}.{exc.field}", exc.reason) from None
 
 
+def files_read(path: str | Path, grasp_label: str, inline: bool, grasp: Grasp) -> tuple[str, ...]:
+    """The files a sweep, optimisation or study file was read from: itself, its base grasp file, the hand."""
+    files = [str(Path(path).resolve())]
+    if not inline:
+        files.append(str(Path(grasp_label).resolve()))
+    hand = Path(grasp.hand.source)
+    if grasp.hand.source not in BUILTIN_HANDS and hand.is_file():
+        files.append(str(hand.resolve()))
+    return tuple(dict.fromkeys(files))
+
+
 def resolve_path(value: str, base_dir: Path) -> Path:
     """A path from a file, relative to that file's folder (``~`` expanded)."""
     p = Path(value).expanduser()

@@ -54,7 +54,7 @@ from ..studies.optimize import (
     SearchSettings,
     optimization_problem,
 )
-from .files import base_grasp, dump_grasp_text, read_data_file
+from .files import base_grasp, dump_grasp_text, files_read, read_data_file
 from .outputs import OutputDir
 from .schemas import CouplingName, Integer, MetricName, Number, StrictModel, Vec3, check_patch, validate
 from .sweeps import directions_array, regions_from_specs
@@ -214,7 +214,7 @@ def load_optimization(
         dirs = directions_array(raw)
     except InvalidDirection as exc:
         raise GraspSpecError(label, field, str(exc)) from None
-    base, _, _ = base_grasp(spec.base, label, package_dirs=package_dirs)
+    base, grasp_label, prefix = base_grasp(spec.base, label, package_dirs=package_dirs)
     regions = regions_from_specs(rspecs)
     counts = []
     for c in base.contacts:
@@ -266,6 +266,7 @@ def load_optimization(
             coupling=spec.coupling,
             name=spec.name or Path(path).stem,
             source=label,
+            inputs=files_read(path, grasp_label, bool(prefix), base),
         )
     except ConfigurationError as exc:
         where = "regions" if str(exc).startswith("regions.") else "base"
@@ -299,7 +300,8 @@ def write_optimization(
         f"Constraints: {p.constraints.describe(p.torque_length, result.report.geometry_method == 'geometry')}.\n"
         "Joints are explicit: `dexmanip analyze` reproduces the value."
     )
-    with OutputDir(out_dir, inputs=inputs, force=force) as out:
+    with OutputDir(out_dir, inputs=inputs, force=force, run=f"optimize {p.name}") as out:
+        out.check_writable(["best.yaml", "result.json"])
         text = dump_grasp_text(result.best, out_dir=out.root, header=header)
         paths = [out.write("best.yaml", text)]
         paths.append(out.write("result.json", json.dumps(optimization_summary(result), indent=2) + "\n"))

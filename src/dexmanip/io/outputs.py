@@ -403,6 +403,8 @@ class Manifest:
         Process id of the run.
     updated
         When the manifest was written (UTC, ISO 8601).
+    run
+        What wrote the folder (``"sweep paper_s1_contacts"``), or ``""`` when the manifest does not say.
     """
 
     complete: bool
@@ -410,6 +412,7 @@ class Manifest:
     stale: tuple[str, ...]
     pid: int | None
     updated: str
+    run: str = ""
     _records: dict[str, _Record | None] = field(default_factory=dict, repr=False, compare=False)
 
 
@@ -435,6 +438,7 @@ def read_manifest(folder: StrPath) -> Manifest | None:
         stale=tuple(stale),
         pid=pid if isinstance(pid, int) and not isinstance(pid, bool) else None,
         updated=str(data.get("updated", "")),
+        run=str(data.get("run", "")),
         _records={**stale, **files},
     )
 
@@ -492,13 +496,18 @@ class OutputDir:
     inputs
         Files this run reads; none of them is ever written over or removed.
     force
-        Overwrite files in the folder that dexmanip did not write (the user asked for it).
+        Overwrite files in the folder that dexmanip did not write (the user asked for it), and replace
+        another run's results.
+    run
+        What this run is (``"sweep NAME"``, ``"study NAME"``): a folder holding the results of another
+        run is refused without ``force`` (a rerun of the same replaces its own files).
     """
 
-    def __init__(self, path: StrPath, *, inputs: Iterable[StrPath] = (), force: bool = False) -> None:
+    def __init__(self, path: StrPath, *, inputs: Iterable[StrPath] = (), force: bool = False, run: str = "") -> None:
         self.root = Path(path)
         self.inputs = tuple(Path(p) for p in inputs)
         self.force = force
+        self.run = run
         self._lock_fd: int | None = None
         self._previous: Manifest | None = None
         self._owned: dict[str, _Record | None] = {}
@@ -527,6 +536,15 @@ class OutputDir:
         self._lock()
         try:
             self._previous = read_manifest(self.root)
+            before = self._previous
+            if before is not None and before.run and self.run and before.run != self.run and not self.force:
+                kept = [n for n in before.files if os.path.lexists(self.root / n)]
+                if kept:
+                    raise OutputError(
+                        self.root,
+                        f"it holds the results of another run ({before.run}: {len(kept)} files); choose another "
+                        "folder, or pass --force to replace them",
+                    )
             self._owned = dict(self._previous._records) if self._previous is not None else {}
             self._stale = {name: rec for name, rec in self._owned.items() if os.path.lexists(self.root / name)}
             self._written = {}
@@ -660,7 +678,15 @@ class OutputDir:
         self._written[rel] = _record(target)
         self._save(complete=False)
 
-    def _claim(self, name: str | os.PathLike[str]) -> tuple[str, Path, tuple[bool, bool, _Record | None]]:
+    def check_writable(self, names: Iterable[str | os.PathLike[str]]) -> None:
+        """Refuse now, before anything is written, if any of ``names`` could not be written (see :meth:`write`).
+
+        A run that knows its outputs checks them all first, so that a refusal leaves the folder as it was.
+        """
+        for name in names:
+            self._check(name)
+
+    def _check(self, name: str | os.PathLike[str]) -> tuple[str, Path]:
         if self._lock_fd is None:
             raise OutputError(self.root, "the OutputDir is not open; use it in a `with` block")
         target = self.path(name)
@@ -672,6 +698,10 @@ class OutputDir:
             else:
                 why = "it exists and was not written by dexmanip into this folder"
             raise OutputError(target, f"{why}; pass --force (force=True) to overwrite it, or choose another folder")
+        return rel, target
+
+    def _claim(self, name: str | os.PathLike[str]) -> tuple[str, Path, tuple[bool, bool, _Record | None]]:
+        rel, target = self._check(name)
         before = (rel in self._written, rel in self._stale, self._written.get(rel, self._stale.get(rel)))
         self._stale.pop(rel, None)
         self._written[rel] = None  # recorded before it is written: a killed run still owns it
@@ -737,6 +767,7 @@ class OutputDir:
             "complete": complete,
             "pid": os.getpid(),
             "updated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "run": self.run,
             "files": records(self._written),
             "stale": records(self._stale),
         }

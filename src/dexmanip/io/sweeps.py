@@ -31,7 +31,7 @@ from ..directions import normalize_directions
 from ..errors import ConfigurationError, GraspSpecError, InvalidDirection
 from ..studies.sweep import Region, SweepProblem, sweep_problem
 from ..vocabulary import Coupling
-from .files import base_grasp, read_data_with_overrides
+from .files import base_grasp, files_read, read_data_with_overrides
 from .schemas import SweepSpec, validate
 
 #: Default budgets (raised on the command line, never by the file).
@@ -92,7 +92,7 @@ def load_sweep(
             dirs = directions_array(spec.task_direction)
         except InvalidDirection as exc:
             raise GraspSpecError(label, "task_direction", str(exc)) from None
-    base, _, _ = base_grasp(spec.base, label, package_dirs=package_dirs)
+    base, grasp_label, prefix = base_grasp(spec.base, label, package_dirs=package_dirs)
     regions = regions_from_specs(spec.regions)
     try:
         return sweep_problem(
@@ -108,6 +108,7 @@ def load_sweep(
             coupling=coupling,
             max_candidates=max_candidates,
             source=label,
+            inputs=files_read(path, grasp_label, bool(prefix), base),
         )
     except ConfigurationError as exc:
         raise GraspSpecError(label, "regions", str(exc)) from None

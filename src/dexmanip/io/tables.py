@@ -202,8 +202,16 @@ def write_sweep(
     inputs: tuple[str | Path, ...] = (),
     force: bool = False,
 ) -> list[Path]:
-    """Write a sweep's table, top-k grasp files and ``summary.json`` into ``out_dir`` (claimed for the run)."""
-    with OutputDir(out_dir, inputs=inputs, force=force) as out:
+    """Write a sweep's table, top-k grasp files and ``summary.json`` into ``out_dir`` (claimed for the run).
+
+    The folder is refused if it holds another run's results (a study, another sweep) unless ``force``; every
+    output name is checked before the first is written.
+    """
+    p = result.problem
+    with OutputDir(out_dir, inputs=inputs, force=force, run=f"sweep {p.name}") as out:
+        table = "candidates.csv" if fmt == "csv" else "candidates.parquet"
+        tops = [f"{safe_name(p.name)}_top{int(result.rank[i]):02d}.yaml" for i in result.top(top_k)]
+        out.check_writable([table, *tops, "summary.json"])
         paths = [write_sweep_table(result, out, fmt=fmt)]
         paths += write_top_k(result, out, top_k)
         paths.append(out.write("summary.json", json.dumps(sweep_summary(result), indent=2)))

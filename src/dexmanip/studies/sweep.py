@@ -147,6 +147,8 @@ class SweepProblem:
         Where each IK starts, shape (n_q,).
     coupling
         ``pure`` or ``free`` (standard contact models).
+    inputs
+        The files it was read from (sweep, base grasp, hand model): outputs never go over them.
     """
 
     name: str
@@ -162,6 +164,7 @@ class SweepProblem:
     penetration_tolerance: float = PENETRATION_TOLERANCE
     coupling: Coupling = Coupling.PURE
     source: str = ""
+    inputs: tuple[str, ...] = ()
 
     @property
     def hand(self) -> Hand:
@@ -198,6 +201,7 @@ def sweep_problem(
     coupling: Coupling | str = Coupling.PURE,
     max_candidates: int = 2_000_000,
     source: str = "",
+    inputs: Sequence[str] = (),
 ) -> SweepProblem:
     """Build a sweep: sample each region (seeded), place the candidate points on the object's surface.
 
@@ -251,6 +255,7 @@ def sweep_problem(
         penetration_tolerance=penetration_tolerance,
         coupling=Coupling.parse(coupling, "coupling"),  # type: ignore[arg-type]
         source=source,
+        inputs=tuple(inputs),
     )
 
 

@@ -275,6 +275,7 @@ class OptimizationProblem:
     search: SearchSettings
     coupling: Coupling = Coupling.PURE
     source: str = ""
+    inputs: tuple[str, ...] = ()  # the files it was read from: outputs never go over them
 
     @property
     def hand(self) -> Hand:
@@ -323,6 +324,7 @@ def optimization_problem(
     coupling: Coupling | str = Coupling.PURE,
     name: str = "optimization",
     source: str = "",
+    inputs: Sequence[str] = (),
 ) -> OptimizationProblem:
     """Build an optimisation problem (nothing is solved).
 
@@ -372,4 +374,5 @@ def optimization_problem(
         search=search or SearchSettings(),
         coupling=Coupling.parse(coupling, "coupling"),  # type: ignore[arg-type]
         source=source,
+        inputs=tuple(inputs),
     )
