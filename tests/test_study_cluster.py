@@ -315,3 +315,26 @@ def test_too_many_local_workers_is_refused_before_any_starts(tmp_path):
     [line] = proc.stderr.strip().splitlines()
     assert line.startswith(f"dexmanip: error: 10000 local workers on {os.cpu_count()} CPUs: at most ")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_port_where_no_dask_scheduler_answers_is_one_line(tmp_path, monkeypatch):
+    """An HTTP server on the port: Dask's client would wait for ever; the identity probe gives up in time."""
+    import http.server
+    import threading
+
+    from dexmanip import distributed
+    from dexmanip.errors import ConfigurationError
+
+    monkeypatch.setattr(distributed, "CONNECT_TIMEOUT", 2.0)
+    server = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(ConfigurationError, match=r"cannot connect to the Dask scheduler at tcp://127\.0\.0\.1:"):
+            with distributed.DaskCluster(f"tcp://127.0.0.1:{server.server_address[1]}", None):
+                pass
+        assert time.monotonic() - t0 < 15
+    finally:
+        server.shutdown()
+    with pytest.raises(ConfigurationError, match="tcp:// only"):
+        distributed.DaskCluster("tls://127.0.0.1:8786", None).__enter__()

@@ -213,19 +213,53 @@ def _failed_row(common: Mapping[str, Any], design: Design, exc: BaseException) -
 
 
 def _check_address(address: str) -> None:
-    """A scheduler address ``[protocol://]host:port``, checked before Dask tries it (a bad one hangs its client)."""
+    """A scheduler address ``[tcp://]host:port``, checked before Dask tries it (a bad one hangs its client).
+
+    Then the peer is asked who it is (Dask's ``identity`` call) within ``CONNECT_TIMEOUT``: a port where no
+    Dask scheduler answers (an HTTP server, say) is one clear error instead of a client waiting for ever.
+    """
     from distributed.comm.addressing import parse_address, parse_host_port
 
     try:
         protocol, location = parse_address(address, strict=False)
-        if protocol in ("tcp", "tls", "ws", "wss", "ucx"):
-            _, port = parse_host_port(location)
-            if not port:
-                raise ValueError("port 0")
+        if protocol != "tcp":
+            raise ValueError(f"protocol {protocol!r}: dexmanip connects over tcp:// only")
+        _, port = parse_host_port(location)
+        if not port or not 0 < int(port) < 65536:
+            raise ValueError(f"port {port}")
     except (ValueError, TypeError) as exc:
         raise ConfigurationError(
             f"not a Dask scheduler address: {address!r} ({exc}); expected tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786"
         ) from None
+    _probe(address)
+
+
+def _probe(address: str) -> None:
+    """Ask the peer at ``address`` for its identity; a ConfigurationError unless a Dask scheduler answers in time."""
+    import asyncio
+
+    from distributed.core import rpc
+
+    async def ask() -> Any:
+        async with rpc(address, timeout=CONNECT_TIMEOUT) as peer:
+            return await peer.identity()
+
+    try:
+        who = asyncio.run(asyncio.wait_for(ask(), CONNECT_TIMEOUT))
+    except (TimeoutError, asyncio.TimeoutError):
+        why = f"no Dask scheduler answered within {CONNECT_TIMEOUT:.0f} s"
+    except (OSError, MemoryError, ValueError, TypeError, EOFError) as exc:
+        why = f"{type(exc).__name__}: {_one_line(str(exc))}" if str(exc) else type(exc).__name__
+    except Exception as exc:  # whatever a peer that does not speak Dask's protocol makes it raise
+        why = f"it does not speak Dask's protocol ({type(exc).__name__})"
+    else:
+        if isinstance(who, dict) and who.get("type") == "Scheduler":
+            return
+        why = f"the peer there is not a Dask scheduler ({who.get('type') if isinstance(who, dict) else who!r})"
+    raise ConfigurationError(
+        f"cannot connect to the Dask scheduler at {address}: {why}; start one (`dask scheduler`, `dask worker "
+        "ADDRESS`) or run on this machine with --workers N"
+    )
 
 
 # ---------------------------------------------------------------------- where the work runs
