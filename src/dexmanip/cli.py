@@ -714,23 +714,33 @@ def sweep(
     from .io.outputs import safe_name
     from .io.tables import sweep_summary, write_sweep
 
-    result = run_sweep(
-        sweep_file,
-        task_directions=[list(d) for d in task_direction] or None,
-        metric=metric_kind,
-        top_k=top_k,
-        seed=seed,
-        coupling=coupling,
-        max_candidates=max_candidates,
-        max_ik_restarts=max_ik_restarts,
-        package_dirs=package_dirs,
-        scheduler=scheduler,
-        workers=workers,
-        progress=False if no_progress else None,
-    )
-    problem = result.problem
-    out = Path(out_dir) if out_dir is not None else Path("out") / "sweeps" / safe_name(problem.name)
-    paths = write_sweep(result, out, fmt=table_format, top_k=top_k, inputs=problem.inputs or (sweep_file,), force=force)
+    try:
+        result = run_sweep(
+            sweep_file,
+            task_directions=[list(d) for d in task_direction] or None,
+            metric=metric_kind,
+            top_k=top_k,
+            seed=seed,
+            coupling=coupling,
+            max_candidates=max_candidates,
+            max_ik_restarts=max_ik_restarts,
+            package_dirs=package_dirs,
+            scheduler=scheduler,
+            workers=workers,
+            progress=False if no_progress else None,
+        )
+        problem = result.problem
+        out = Path(out_dir) if out_dir is not None else Path("out") / "sweeps" / safe_name(problem.name)
+        paths = write_sweep(
+            result, out, fmt=table_format, top_k=top_k, inputs=problem.inputs or (sweep_file,), force=force
+        )
+    except KeyboardInterrupt:
+        click.echo(
+            "dexmanip: interrupted; no complete result was written (a folder already started says "
+            "`complete: false` in its manifest). Run the same command again.",
+            err=True,
+        )
+        sys.exit(130)
     if fmt == "json":
         click.echo(json.dumps({**sweep_summary(result), "files": [str(p) for p in paths]}, indent=2))
         return

@@ -328,15 +328,23 @@ class DaskCluster:
                         f"{n} local workers on {os.cpu_count()} CPUs: at most {most} here; for more, start a "
                         "cluster (`dask scheduler`, `dask worker`) and pass --scheduler ADDRESS"
                     )
-                self.cluster = LocalCluster(
-                    n_workers=n,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address="127.0.0.1:0",  # a free port: never 0.0.0.0, never a clash on 8787
-                    worker_dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
+                try:
+                    self.cluster = LocalCluster(
+                        n_workers=n,
+                        threads_per_worker=1,
+                        processes=True,
+                        host="127.0.0.1",
+                        dashboard_address="127.0.0.1:0",  # a free port: never 0.0.0.0, never a clash on 8787
+                        worker_dashboard_address=None,
+                        silence_logs=logging.ERROR,
+                    )
+                except RuntimeError as exc:
+                    if "failed to start" not in str(exc):
+                        raise
+                    raise ConfigurationError(
+                        f"the local Dask workers did not start ({exc}); in a Python script, call dexmanip under "
+                        "`if __name__ == '__main__':` (each worker process imports the script again)"
+                    ) from None
                 self.client = Client(self.cluster, set_as_default=False)
             self.address = str(self.client.scheduler.address)
         except BaseException:
