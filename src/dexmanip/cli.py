@@ -94,7 +94,7 @@ def _opt_output(f: F) -> F:
 
 
 def _opt_force(f: F) -> F:
-    return click.option("--force", is_flag=True, help="Overwrite an existing output file that dexmanip did not write.")(
+    return click.option("--force", is_flag=True, help="Overwrite an existing output file (never an input of the run).")(
         f
     )
 
