@@ -287,3 +287,25 @@ def test_sweep_flags_replace_the_files_fields(runner, tmp_path):
     assert res.exit_code == 2 and "64 candidates exceed the budget of 10" in res.output
     res = runner.invoke(cli, ["sweep", str(small_sweep(tmp_path, ik_restarts=9)), "--max-ik-restarts", "8"])
     assert res.exit_code == 2 and "9 exceeds the budget of 8" in res.output
+
+
+def test_place_refuses_given_joints_that_break_a_coupling(tmp_path):
+    """Shadow's J1 follows J2 (an MJCF equality): setting J1 alone is an error, not silently replaced."""
+    from conftest import MODELS as MODEL_DIR
+
+    hand = MODEL_DIR / "hands" / "shadow_hand"
+    args = [
+        "place",
+        str(hand / "right_hand.xml"),
+        "--posture",
+        "grasp hard",
+        "--keyframes",
+        str(hand / "keyframes.xml"),
+    ]
+    out = tmp_path / "g.yaml"
+    res = CliRunner().invoke(cli, [*args, "--joints", "rh_FFJ1=0.5", "-o", str(out)])
+    assert res.exit_code == 2 and not out.exists()
+    assert "the joints given by --joints rh_FFJ1=0.5 break the hand's couplings by 0.459 rad" in res.output
+    ok = CliRunner().invoke(cli, [*args, "-o", str(out)])
+    assert ok.exit_code == 0, ok.output
+    assert "--keyframes" in out.read_text().splitlines()[0]  # the header repeats the whole command

@@ -303,6 +303,9 @@ def place(
             vals = [float(v) for v in value.split(",")]
             given[key] = vals if any(f.name == key for f in hand.fingers) else vals[0]
         q = hand.q_from_fingers(given, q0=q)
+        from .grasp import check_couplings
+
+        check_couplings(hand, q, what="the joints given by --joints " + " ".join(joint_values))
     out = _output_path(output)
     result = place_object(
         hand,

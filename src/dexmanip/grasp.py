@@ -321,16 +321,7 @@ def place(grasp: Grasp) -> PlacedGrasp:
         residuals = [ik.residuals[c.link] for c in grasp.contacts]
     else:
         q = grasp.q
-        if hand.is_coupled:
-            violation = hand.coupling_map.residual(q)
-            worst = int(np.argmax(np.abs(violation)))
-            if abs(float(violation[worst])) > 1e-9:
-                names = [c.follower for c in hand.coupling_map.couplings] + [n for n, _ in hand.coupling_map.locks]
-                raise ConfigurationError(
-                    f"the given joints break the hand's couplings by {abs(float(violation[worst])):.3g} rad "
-                    f"(coupled or locked joints: {', '.join(names[:8])}); give joints that satisfy them, "
-                    "e.g. from `dexmanip place` or IK"
-                )
+        check_couplings(hand, q)
     conf = hand.configuration(q)
     warnings: list[str] = []
     states = []
@@ -377,6 +368,27 @@ def place(grasp: Grasp) -> PlacedGrasp:
         warnings=tuple(warnings),
         ik=ik,
     )
+
+
+def check_couplings(hand: Hand, q: np.ndarray, what: str = "the given joints") -> None:
+    """Refuse joint values that break the hand's couplings (q = q0 + B z) by more than 1e-9 rad.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming the size of the violation and the coupled or locked joints.
+    """
+    if not hand.is_coupled:
+        return
+    violation = hand.coupling_map.residual(q)
+    worst = int(np.argmax(np.abs(violation)))
+    if abs(float(violation[worst])) > 1e-9:
+        names = [c.follower for c in hand.coupling_map.couplings] + [n for n, _ in hand.coupling_map.locks]
+        raise ConfigurationError(
+            f"{what} break the hand's couplings by {abs(float(violation[worst])):.3g} rad "
+            f"(coupled or locked joints: {', '.join(names[:8])}); give joints that satisfy them, "
+            "e.g. from `dexmanip place` or IK"
+        )
 
 
 def contact_offset(hand: Hand, contact: Contact) -> np.ndarray | None:
