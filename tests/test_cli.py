@@ -309,3 +309,14 @@ def test_place_refuses_given_joints_that_break_a_coupling(tmp_path):
     ok = CliRunner().invoke(cli, [*args, "-o", str(out)])
     assert ok.exit_code == 0, ok.output
     assert "--keyframes" in out.read_text().splitlines()[0]  # the header repeats the whole command
+
+
+def test_a_sweep_with_no_ok_candidate_says_why_on_the_console(tmp_path):
+    file = tmp_path / "none.yaml"
+    file.write_text(
+        f"name: none\nbase: {S1_FILE}\ntask_direction: [0, 0, 1]\nregions:\n"
+        "  c1: {azimuth_deg: [0.0, 20.0], elevation_deg: [-10.0, 10.0], grid: [2, 2]}\n"
+    )
+    res = CliRunner().invoke(cli, ["sweep", str(file), "-o", str(tmp_path / "out"), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    assert "no candidate is ok: 0 of 4 unreachable, 4 colliding; e.g. candidate 0: finger 'f1'" in res.output

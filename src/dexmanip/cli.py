@@ -754,6 +754,8 @@ def sweep(
     else:
         click.echo("no task direction: score = the metric's minimum over all directions")
     click.echo(result.summary.describe())
+    if result.why_none_ok():
+        click.echo(result.why_none_ok())
     if len(result.top()):
         click.echo("")
         click.echo(result.table())

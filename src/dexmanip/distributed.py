@@ -117,14 +117,7 @@ def evaluate_design(common: Mapping[str, Any], design: Mapping[str, Any]) -> dic
     row["candidates"], row["ok_candidates"] = int(summary.evaluated), int(summary.ok)
     if summary.best_index is None or summary.best_score is None:
         status = Status.UNREACHABLE if summary.unreachable else Status.COLLIDING
-        code = 1 if summary.unreachable else 2
-        first = int(np.flatnonzero(result.status_code == code)[0])
-        why = (
-            f"no candidate is ok: {summary.unreachable} of {summary.evaluated} unreachable, "
-            f"{summary.colliding} colliding; "
-            f"e.g. candidate {first}: {result.reason(first)}"
-        )
-        return _finish(row, status, _one_line(why), t0)
+        return _finish(row, status, _one_line(result.why_none_ok()), t0)
     try:
         best = int(summary.best_index)
         row["objective"] = float(summary.best_score)

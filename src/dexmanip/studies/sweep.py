@@ -575,6 +575,18 @@ class SweepResult:
         msgs.append(self.overlaps.get(int(i), ""))
         return "; ".join(m for m in msgs if m)
 
+    def why_none_ok(self) -> str:
+        """Why no candidate is ok ("" when some is): the counts, and the first unreachable or colliding one."""
+        s = self.summary
+        if s.ok or not len(self):
+            return ""
+        code = 1 if s.unreachable else 2
+        first = int(np.flatnonzero(self.status_code == code)[0])
+        return (
+            f"no candidate is ok: {s.unreachable} of {s.evaluated} unreachable, {s.colliding} colliding; "
+            f"e.g. candidate {first}: {self.reason(first)}"
+        )
+
     def grasp(self, i: int, name: str | None = None) -> Grasp:
         """Candidate i as a :class:`Grasp` with its explicit joints (what the top-k files hold)."""
         from dataclasses import replace as dc_replace
