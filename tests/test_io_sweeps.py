@@ -113,3 +113,20 @@ def test_sweep_file_errors_name_the_field(tmp_path, change, field, words):
 def test_directions_array():
     np.testing.assert_allclose(directions_array([0, 0, 2]), [[0.0, 0.0, 1.0]])
     np.testing.assert_allclose(directions_array([[1, 0, 0], [0, 2, 0]]), np.eye(3)[:2])
+
+
+def test_a_bad_region_is_one_plain_sentence(tmp_path):
+    from conftest import S1_FILE
+
+    from dexmanip.errors import GraspSpecError
+
+    file = tmp_path / "bad.yaml"
+    file.write_text(
+        f"name: bad\nbase: {S1_FILE}\nregions:\n"
+        "  c2: {azimuth_deg: [280.0, 320.0], elevation_deg: [-30.0, 130.0], grid: [2, 2]}\n"
+    )
+    with pytest.raises(GraspSpecError) as info:
+        load_sweep(file)
+    assert str(info.value).endswith(
+        "field 'regions.c2': elevation_deg must be [low, high] within [-90, 90], got [-30.0, 130.0]"
+    )

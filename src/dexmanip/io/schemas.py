@@ -284,6 +284,8 @@ def validation_error(
         reason = f"unknown key; expected one of: {', '.join(schema.model_fields)}"
     elif err["type"] == "missing":
         reason = "required field is missing" + (f"; expected {want}" if want else "")
+    elif err["type"] == "value_error" and ", got " in str(err["msg"]):  # our own check: it says both already
+        reason = str(err["msg"]).removeprefix("Value error, ")
     else:
         msg = str(err["msg"]).removeprefix("Value error, ")
         reason = f"{msg} (got {_short(err.get('input'))})" + (f"; expected {want}" if want else "")
