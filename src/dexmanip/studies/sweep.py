@@ -542,6 +542,14 @@ class SweepResult:
     def __len__(self) -> int:
         return int(self.status_code.shape[0])
 
+    def __repr__(self) -> str:
+        s = self.summary
+        best = "none" if s.best_score is None else f"{s.best_score:.4e} {s.metric.units} (candidate {s.best_index})"
+        return (
+            f"SweepResult({self.problem.name!r}, {s.evaluated} candidates: {s.ok} ok, {s.unreachable} unreachable, "
+            f"{s.colliding} colliding; best {best})"
+        )
+
     @property
     def status(self) -> np.ndarray:
         """Status of each candidate (``ok``, ``unreachable``, ``colliding``), (N,) strings."""
