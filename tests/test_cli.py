@@ -320,3 +320,11 @@ def test_a_sweep_with_no_ok_candidate_says_why_on_the_console(tmp_path):
     res = CliRunner().invoke(cli, ["sweep", str(file), "-o", str(tmp_path / "out"), "--no-progress"])
     assert res.exit_code == 0, res.output
     assert "no candidate is ok: 0 of 4 unreachable, 4 colliding; e.g. candidate 0: finger 'f1'" in res.output
+
+
+def test_place_that_cannot_touch_the_fitted_object_says_what_to_try(tmp_path):
+    res = CliRunner().invoke(
+        cli, ["place", "three_finger", "--posture", "mid", "--object", "box", "-o", str(tmp_path / "g.yaml")]
+    )
+    assert res.exit_code == 2 and not (tmp_path / "g.yaml").exists()
+    assert "the pads cannot all touch a box fitted through them at this posture; try --object sphere" in res.output

@@ -307,14 +307,23 @@ def place(
 
         check_couplings(hand, q, what="the joints given by --joints " + " ".join(joint_values))
     out = _output_path(output)
-    result = place_object(
-        hand,
-        q,
-        fingers=None if fingers is None else [f.strip() for f in fingers.split(",") if f.strip()],
-        shape=shape,
-        name=name or out.stem,
-        model=model or "paper",
-    )
+    from .errors import ConfigurationError, UnreachableContact
+
+    try:
+        result = place_object(
+            hand,
+            q,
+            fingers=None if fingers is None else [f.strip() for f in fingers.split(",") if f.strip()],
+            shape=shape,
+            name=name or out.stem,
+            model=model or "paper",
+        )
+    except UnreachableContact as exc:
+        others = "--object sphere, " if shape != "sphere" else ""
+        raise ConfigurationError(
+            f"{exc}: the pads cannot all touch a {shape} fitted through them at this posture; try {others}"
+            "other --fingers or another --posture"
+        ) from None
     command = f"dexmanip place {source} --posture {posture!r}"
     command += f" --keyframes {keyframes}" if keyframes else ""
     command += "".join(f" --joints {pair}" for pair in joint_values)
