@@ -412,10 +412,7 @@ def solve_group_rows(
     model = ContactModel.parse(base.model)
     if hand.is_coupled:  # the metric lives in the hand's independent coordinates z (q = q0 + B z)
         J = J @ hand.coupling_map.B
-    A, S = metric_constraints(p.metric, model, J, r, normals)
-    A = A[:, :, table.idx_cols]
-    S = np.broadcast_to(S, (T, *S.shape[-2:])) if S.ndim == 2 else S
-    Q, fast = constraint_cost(A, S)
+    block = CostBlock.build(p.metric, model, table.contacts, table.idx_cols, J, r, normals)
     return GroupRows(
         group=group,
         start=start,
@@ -425,10 +422,10 @@ def solve_group_rows(
         residual=residual,
         depth=depth,
         q=qs,
-        A=np.ascontiguousarray(A),
-        S=np.ascontiguousarray(S),
-        Q=Q,
-        fast=fast & (code == 0),
+        A=block.A,
+        S=block.S,
+        Q=block.Q,
+        fast=block.fast & (code == 0),
     )
 
 
@@ -702,6 +699,28 @@ class CostBlock:
     S: np.ndarray
     Q: np.ndarray
     fast: np.ndarray
+
+    @classmethod
+    def build(
+        cls,
+        metric: Metric,
+        model: ContactModel,
+        contacts: Sequence[int],
+        idx_cols: np.ndarray,
+        J_contacts: np.ndarray,
+        r_ref_contacts: np.ndarray,
+        normals_world: np.ndarray,
+    ) -> CostBlock:
+        """The group's blocks from its contacts' Jacobians (T, k_g, 6, n), r and normals (T, k_g, 3).
+
+        ``metric_constraints`` on the group's contacts, cut to its columns ``idx_cols``, then their costs
+        from one batched SVD (``constraint_cost``).
+        """
+        A, S = metric_constraints(metric, model, J_contacts, r_ref_contacts, normals_world)
+        A = np.ascontiguousarray(A[:, :, idx_cols])
+        S = np.ascontiguousarray(np.broadcast_to(S, (A.shape[0], *S.shape[-2:])) if S.ndim == 2 else S)
+        Q, fast = constraint_cost(A, S)
+        return cls(contacts, idx_cols, A, S, Q, fast)
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,6 @@ import numpy as np
 
 from ...collision import finger_clearances
 from ...ik import solve_position_ik
-from ...manipulability.assembly import metric_constraints
 from ..sweep import (
     CHUNK,
     CostBlock,
@@ -115,8 +114,6 @@ def _coarse(
     in batches through the assembly: the constraint matrix is block-diagonal over groups, so the unreduced
     cost is the sum of the groups' costs (``constraint_cost``), reduced by ``finish`` (as in the sweep).
     """
-    from ...manipulability.assembly import constraint_cost
-
     p, s = problem, problem.search
     regions = {c.name: _sampling_region(p.regions[c.name], s.samples_per_contact) for c in p.contacts}
     rng = np.random.default_rng(s.seed)
@@ -176,12 +173,11 @@ def _coarse(
         Qg = np.tile(q_base, (len(entries[g]), 1))
         Qg[:, idx_q[g]] = np.stack([q for _, q, _ in entries[g]])
         J, P, N = ev.contact_kinematics_many(Qg)
-        idx_v = idx_q[g]  # n_q == n_v (checked by optimization_problem): the same indices
-        A, S = metric_constraints(p.metric, p.model, J[:, members], P[:, members] - ev.p_ref, N[:, members])
-        A = A[:, :, idx_v]
-        S = np.broadcast_to(S, (A.shape[0], *S.shape[-2:])) if S.ndim == 2 else S
-        Qc, fast = constraint_cost(A, S)
-        blocks.append((A, S, Qc, fast, Qg))
+        # n_q == n_v (checked by optimization_problem): the joints' q indices are their columns
+        block = CostBlock.build(
+            p.metric, p.model, members, idx_q[g], J[:, members], P[:, members] - ev.p_ref, N[:, members]
+        )
+        blocks.append((block, Qg))
     shape = tuple(len(e) for e in entries)
     total = math.prod(shape)
     scores = np.empty(total)
@@ -193,7 +189,7 @@ def _coarse(
         n_contacts=len(p.contacts),
         n_columns=ev.n,
         shape=shape,
-        blocks=tuple(CostBlock(members, idx_q[g], *blocks[g][:4]) for g, members in enumerate(groups)),
+        blocks=tuple(block for block, _ in blocks),
     )
     for start in range(0, total, CHUNK):  # every combination through the sweep's metric stage
         flat = np.arange(start, min(start + CHUNK, total))
@@ -209,7 +205,7 @@ def _coarse(
         gi = np.unravel_index(int(flat), shape)
         q = q_base.copy()
         for g in range(len(groups)):
-            q[idx_q[g]] = blocks[g][4][gi[g]][idx_q[g]]
+            q[idx_q[g]] = blocks[g][1][gi[g]][idx_q[g]]
         return q
 
     head = max(1, s.starts // 3)
