@@ -116,4 +116,4 @@ def test_place_object_on_a_hand_with_mimic_joints_fits_where_the_coupled_pads_ca
     cm = hand.coupling_map
     z, *_ = np.linalg.lstsq(cm.B, g.q - cm.q0, rcond=None)
     np.testing.assert_allclose(cm.B @ z + cm.q0, g.q, atol=1e-9)
-    assert result.fit_residual > 1e-4  # the first fit was not reachable: the rounds were needed
+    assert result.fit_residual > 1e-4  # the first fit misses the pads by 0.4 mm: one fit and IK could not place it

@@ -319,6 +319,7 @@ def test_too_many_local_workers_is_refused_before_any_starts(tmp_path):
 
 def test_a_port_where_no_dask_scheduler_answers_is_one_line(tmp_path, monkeypatch):
     """An HTTP server on the port: Dask's client would wait for ever; the identity probe gives up in time."""
+    import asyncio
     import http.server
     import threading
 
@@ -334,6 +335,12 @@ def test_a_port_where_no_dask_scheduler_answers_is_one_line(tmp_path, monkeypatc
             with distributed.DaskCluster(f"tcp://127.0.0.1:{server.server_address[1]}", None):
                 pass
         assert time.monotonic() - t0 < 15
+
+        async def inside_a_running_loop() -> None:  # as in a Jupyter notebook
+            distributed.DaskCluster(f"tcp://127.0.0.1:{server.server_address[1]}", None).__enter__()
+
+        with pytest.raises(ConfigurationError, match="no Dask scheduler answered within 2 s"):
+            asyncio.run(inside_a_running_loop())
     finally:
         server.shutdown()
     with pytest.raises(ConfigurationError, match="tcp:// only"):

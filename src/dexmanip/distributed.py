@@ -62,6 +62,7 @@ from .studies.sweep import (
     SweepProblem,
     SweepResult,
     _GroupTable,
+    contact_groups,
     metric_chunk,
     plan_groups,
     solve_group_rows,
@@ -230,6 +231,7 @@ def _check_address(address: str) -> None:
 def _probe(address: str) -> None:
     """Ask the peer at ``address`` for its identity; a ConfigurationError unless a Dask scheduler answers in time."""
     import asyncio
+    import concurrent.futures
 
     from distributed.core import rpc
 
@@ -237,8 +239,9 @@ def _probe(address: str) -> None:
         async with rpc(address, timeout=CONNECT_TIMEOUT) as peer:
             return await peer.identity()
 
-    try:
-        who = asyncio.run(asyncio.wait_for(ask(), CONNECT_TIMEOUT))
+    try:  # in a thread of its own: the caller may be inside a running event loop (a Jupyter notebook)
+        with concurrent.futures.ThreadPoolExecutor(1) as pool:
+            who = pool.submit(asyncio.run, asyncio.wait_for(ask(), CONNECT_TIMEOUT)).result()
     except (TimeoutError, asyncio.TimeoutError):
         why = f"no Dask scheduler answered within {CONNECT_TIMEOUT:.0f} s"
     except (OSError, MemoryError, ValueError, TypeError, EOFError) as exc:
@@ -723,7 +726,8 @@ def solve_sweep_on(
 def task_sizes(problem: SweepProblem, n_workers: int) -> tuple[int, int]:
     """Point tuples per IK task and candidates per metric chunk: about four tasks per worker and stage."""
     n = max(n_workers, 1)
-    tuples = sum(math.prod(len(problem.candidates[c]) for c in t.contacts) for t in plan_groups(problem)[0])
+    groups = contact_groups(problem.hand, problem.contacts)
+    tuples = sum(math.prod(len(problem.candidates[c]) for c in members) for members in groups)
     return max(1, min(256, math.ceil(tuples / (4 * n)))), max(
         1024, min(65536, math.ceil(problem.n_candidates / (4 * n)))
     )
