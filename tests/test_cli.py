@@ -322,7 +322,14 @@ def test_a_sweep_with_no_ok_candidate_says_why_on_the_console(tmp_path):
     assert "no candidate is ok: 0 of 4 unreachable, 4 colliding; e.g. candidate 0: finger 'f1'" in res.output
 
 
-def test_place_that_cannot_touch_the_fitted_object_says_what_to_try(tmp_path):
+def test_place_that_cannot_touch_the_fitted_object_says_what_to_try(tmp_path, monkeypatch):
+    import dexmanip.placement as placement
+    from dexmanip.errors import UnreachableContact
+
+    def unreachable(*args, **kwargs):  # a hand whose pads cannot all touch the fitted box
+        raise UnreachableContact("f3 (link f3_tip)", [0.027, -0.04, 0.019], 1e-5, 1e-6)
+
+    monkeypatch.setattr(placement, "place_object", unreachable)
     res = CliRunner().invoke(
         cli, ["place", "three_finger", "--posture", "mid", "--object", "box", "-o", str(tmp_path / "g.yaml")]
     )

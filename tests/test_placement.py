@@ -62,6 +62,29 @@ def test_box_and_cylinder_put_the_points_on_their_surface(rng):
         np.testing.assert_allclose(on, pts, atol=1e-9)
 
 
+def test_a_box_through_coplanar_points_has_the_extreme_points_on_its_faces(rng):
+    """Three points in a plane, not symmetric about their centroid: the box spans their extent along each
+    principal axis, so each side's outermost point is on a face, and it is a slab a quarter as thick as
+    its smaller edge."""
+    R = random_rotation(rng)
+    centre = np.array([0.01, -0.02, 0.05])
+    local = np.array([[-0.046, 0.009, 0.0], [0.003, -0.019, 0.0], [0.044, 0.010, 0.0]])
+    P = centre + local @ R.T
+    box = fit_object(P, "box")
+    inside = box.to_object(P)
+    half = np.asarray(box.size) / 2
+    # each point lies on the box (within its half edges) and on at least one face
+    assert np.all(np.abs(inside) <= half + 1e-12)
+    on_face = np.isclose(np.abs(inside), half, atol=1e-12)
+    assert on_face.any(axis=1).all()
+    # the two in-plane edges are the points' spans along the principal axes, the third a quarter of the smaller
+    c = P.mean(axis=0)
+    _, _, vt = np.linalg.svd(P - c)
+    spans = np.ptp((P - c) @ vt[:2].T, axis=0)
+    np.testing.assert_allclose(np.sort(box.size)[::-1], [spans.max(), spans.min(), spans.min() / 4], rtol=1e-9)
+    np.testing.assert_allclose(box.to_world(nearest_surface_point(box, P)), P, atol=1e-12)
+
+
 def test_degenerate_pads_are_clear_errors():
     with pytest.raises(ConfigurationError, match="at least 2 fingers"):
         fit_object(np.zeros((1, 3)))
@@ -97,6 +120,18 @@ def test_place_object_on_the_built_in_hand_puts_the_tips_on_the_sphere():
     assert g.obj.shape == "sphere" and len(g.contacts) == 3
     tips = pads_in_world(hand, g.q, [f.name for f in hand.fingers])
     assert surface_distance(g.obj, tips).max() <= 1e-6
+
+
+@pytest.mark.parametrize("shape", ["box", "cylinder"])
+@pytest.mark.parametrize("posture", ["mid", "neutral"])
+def test_place_a_box_or_cylinder_on_the_built_in_hand_puts_every_tip_on_its_surface(shape, posture):
+    hand = dexmanip.load_hand("three_finger")
+    result = place_object(hand, named_posture(hand, posture), shape=shape)
+    g = result.grasp
+    tips = pads_in_world(hand, g.q, [c.name for c in g.contacts])
+    on = g.obj.to_world(nearest_surface_point(g.obj, tips))  # the surface point nearest each tip: the tip itself
+    assert np.linalg.norm(on - tips, axis=1).max() <= 1e-6
+    np.testing.assert_allclose(g.obj.to_world(np.stack([c.p_object for c in g.contacts])), tips, atol=1e-6)
 
 
 @pytest.mark.skipif(not INSPIRE.is_file(), reason="Inspire hand not in ../shared/hands")

@@ -8,15 +8,18 @@ world frame [m]) are known. :func:`fit_object` fits a sphere, box or cylinder th
   in their plane (the smallest sphere through them);
 - cylinder: its axis along the normal of the points' best-fit plane (their direction of least spread), the
   circle fitted in that plane for centre and radius, length 2 R;
-- box: axes along the points' principal directions, centred at their centroid, each half edge the largest
-  distance of a point along that axis (so the outermost points lie on faces).
+- box: axes along the points' principal directions, each edge spanning the points' extent along its axis
+  (centred between the extremes, so the outermost point on each side lies on a face); along a direction of
+  no spread (coplanar points) the box is a slab a quarter of its smaller other edge thick (at least 1 mm).
 
 :func:`place_object` then puts each contact at the surface point nearest its pad, lets inverse kinematics
 (starting from q) move the pads onto those points, and returns the grasp with its explicit joints: a grasp
 file of it reads back with ``dexmanip analyze``. A hand with coupled fingers (mimic joints, tendons) may not
 put every pad on the first fit: the pads then move as close as they get, the object is fitted again through
-them, and so on, until IK reaches every contact (at most ``FIT_ROUNDS`` rounds, each bringing the worst pad
-closer), so the object is where the coupled pads can all touch it.
+them, and so on, until IK reaches every contact. The rounds run IK from the last posture without restarts,
+at most ``FIT_ROUNDS`` of them; after ``FIT_PATIENCE`` rounds in a row that bring the worst pad less than 5 %
+closer, IK tries its seeded restarts on that fit, and the rounds end when those do no better. The final fit
+is placed with :func:`~dexmanip.grasp.place`. So the object is where the coupled pads can all touch it.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .contacts import Contact
-from .errors import ConfigurationError, UnreachableContact
+from .errors import ConfigurationError
 from .grasp import Grasp, PlacedGrasp, contact_offset, place
 from .hand import Finger, Hand
 from .ik import solve_position_ik
@@ -90,8 +93,12 @@ def fit_object(p_world_points: np.ndarray, shape: Shape | str = Shape.SPHERE) ->
         centre, radius = _circle(P, c, R[:, 0], R[:, 1])
         return GraspedObject("cylinder", centre, R, radius=radius, length=2 * radius)
     local = (P - c) @ R
-    half = np.maximum(np.abs(local).max(axis=0), 1e-3)
-    return GraspedObject("box", c, R, size=2 * half)
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    half = (hi - lo) / 2
+    # a flat spread (coplanar pads): a slab of a quarter of its smaller edge, at least 1 mm thick
+    floor = max(0.25 * float(np.min(half[:2])), 1e-3)
+    half = np.maximum(half, floor)
+    return GraspedObject("box", c + R @ ((lo + hi) / 2), R, size=2 * half)
 
 
 def nearest_surface_point(obj: GraspedObject, p_world: np.ndarray) -> np.ndarray:
@@ -148,9 +155,11 @@ class Placement:
 
 
 #: Rounds of fit and IK (coupled fingers cannot put every pad on the first fit: the fit follows the pads).
-FIT_ROUNDS = 40
-#: A round that does not bring the worst pad this much closer (a factor) ends the rounds.
+FIT_ROUNDS = 100
+#: A round that does not bring the worst pad this much closer (a factor) makes no progress ...
 FIT_PROGRESS = 0.95
+#: ... and this many such rounds in a row end the rounds.
+FIT_PATIENCE = 3
 
 
 def place_object(
@@ -175,30 +184,34 @@ def place_object(
     q0 = hand.configuration(q).q
     q_k = q0
     fit_residual = math.nan
-    closest: UnreachableContact | None = None
-    for _ in range(FIT_ROUNDS):  # fit, IK as close as it gets, refit through where the pads went
+    closest, stalled = math.inf, 0
+    for _ in range(FIT_ROUNDS):  # fit, IK as close as it gets (no restarts), refit through where the pads went
         pads = _pads(hand, chosen, q_k)
         obj = fit_object(pads, shape)
         on_surface = nearest_surface_point(obj, pads)
         if math.isnan(fit_residual):
             fit_residual = float(np.max(np.linalg.norm(obj.to_world(on_surface) - pads, axis=1)))
         contacts = [Contact(name=f.name, link=f.tip_frame, p_object=p) for f, p in zip(chosen, on_surface, strict=True)]
-        draft = Grasp(hand=hand, obj=obj, contacts=contacts, ik_start=q_k, name=name, model=model)
-        try:
-            placed = place(draft)
-            break
-        except UnreachableContact as exc:
-            if closest is not None and exc.distance > FIT_PROGRESS * closest.distance:
-                raise closest from None  # the rounds stall: the pads cannot reach a common surface
-            closest = exc if closest is None or exc.distance < closest.distance else closest
-            points = {c.link: off for c in contacts if (off := contact_offset(hand, c)) is not None}
-            targets = {c.link: obj.to_world(c.p_object) for c in contacts}
-            q_k = solve_position_ik(
-                hand, targets, q_k, points=points, tolerance=draft.ik_tolerance, restarts=0, raise_on_failure=False
-            ).q
-    else:
-        assert closest is not None
-        raise closest
+        points = {c.link: off for c in contacts if (off := contact_offset(hand, c)) is not None}
+        targets = {c.link: obj.to_world(c.p_object) for c in contacts}
+        ik = solve_position_ik(
+            hand, targets, q_k, points=points, tolerance=Grasp.ik_tolerance, restarts=0, raise_on_failure=False
+        )
+        if ik.is_feasible():
+            break  # every pad reaches the fitted surface
+        stalled = stalled + 1 if ik.max_residual > FIT_PROGRESS * closest else 0
+        if stalled == FIT_PATIENCE:  # the rounds stall: try IK's seeded restarts on this fit once
+            ik = solve_position_ik(
+                hand, targets, q_k, points=points, tolerance=Grasp.ik_tolerance, raise_on_failure=False
+            )
+            if ik.is_feasible() or ik.max_residual > FIT_PROGRESS * closest:
+                break  # reached, or the pads cannot reach a common surface from here
+            stalled = 0
+        closest = min(closest, ik.max_residual)
+        q_k = ik.q
+    # the last fit, from where the pads got to: when they fell short, IK's restarts are tried, and
+    # UnreachableContact names the contact if those fail too
+    placed = place(Grasp(hand=hand, obj=obj, contacts=contacts, ik_start=ik.q, name=name, model=model))
     grasp = Grasp(hand=hand, obj=obj, contacts=contacts, q=placed.q, name=name, model=model)
     return Placement(
         grasp=grasp,
