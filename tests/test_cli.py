@@ -335,3 +335,51 @@ def test_place_that_cannot_touch_the_fitted_object_says_what_to_try(tmp_path, mo
     )
     assert res.exit_code == 2 and not (tmp_path / "g.yaml").exists()
     assert "the pads cannot all touch a box fitted through them at this posture; try --object sphere" in res.output
+
+
+def test_sweep_and_study_print_csv_markdown_and_json(runner, tmp_path):
+    """--format on the commands that write folders: csv is the ranked table alone (one CSV on stdout),
+    markdown the report with a Markdown table, json the summary; the rows are the summary's."""
+    path = small_sweep(tmp_path)
+    out = tmp_path / "sweep"
+    base = ["sweep", str(path), "-o", str(out), "--top-k", "3", "--no-progress", "--force"]
+    res = runner.invoke(cli, [*base, "--format", "csv"])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(io.StringIO(res.output)))
+    summary = json.loads((out / "summary.json").read_text())
+    assert [r["rank"] for r in rows] == ["1", "2", "3"]
+    assert [int(r["candidate"]) for r in rows] == [t["candidate"] for t in summary["top"]]
+    assert [float(r["score [m^2]"]) for r in rows] == pytest.approx([t["score"] for t in summary["top"]], rel=1e-4)
+    md = runner.invoke(cli, [*base, "--format", "markdown"])
+    assert md.exit_code == 0, md.output
+    table = [line for line in md.output.splitlines() if line.startswith("|")]
+    assert len(table) == 2 + 3 and table[0].startswith("| rank | candidate | score [m^2] |")
+    assert "evaluated 64 candidates" in md.output
+
+    study = tmp_path / "study.yaml"
+    regions = {
+        "c1": {"azimuth_deg": [170.0, 190.0], "elevation_deg": [-10.0, 10.0], "grid": [2, 1]},
+        "c2": {"azimuth_deg": [290.0, 310.0], "elevation_deg": [-10.0, 10.0], "grid": [2, 1]},
+    }
+    study.write_text(
+        yaml.safe_dump(
+            {
+                "name": "study",
+                "base": {
+                    "sweep": {"base": str(S1_FILE), "task_direction": [1, 0, 0], "ik_restarts": 0, "regions": regions}
+                },
+                "top_k": 2,
+                "variables": {"l2": {"values": [0.025, 0.030], "units": "m"}},
+            }
+        )
+    )
+    args = ["study", str(study), "-o", str(tmp_path / "study"), "--workers", "0", "--no-progress", "--force"]
+    res = runner.invoke(cli, [*args, "--format", "csv"])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(io.StringIO(res.output)))
+    top = json.loads(runner.invoke(cli, [*args, "--format", "json"]).output)["top"]
+    assert [int(r["design"]) for r in rows] == [t["design"] for t in top]
+    assert [float(r["l2 [m]"]) for r in rows] == [t["variables"]["l2"] for t in top]
+    assert [float(r["objective M_v [m^2]"]) for r in rows] == pytest.approx([t["objective"] for t in top], rel=1e-4)
+    md = runner.invoke(cli, [*args, "--format", "markdown"]).output
+    assert "| rank | design | l2 [m] | objective M_v [m^2] |" in md

@@ -413,3 +413,13 @@ def test_other_objects_models_metrics(s1, shape, model, metric):
     analysis = analyze(result.best)
     assert analysis.metric(metric, np.array([1.0, 0.0, 0.0])) == pytest.approx(result.value, rel=1e-9, abs=1e-300)
     assert all(abs(s.surface_distance) < 1e-9 for s in analysis.contacts)
+
+
+def test_records_are_the_starts_and_describe_renders_them(push_x):
+    rows = push_x.records()
+    assert [r["start"] for r in rows] == [str(s.index) for s in push_x.starts]
+    assert [float(r["value [m^2]"]) for r in rows] == pytest.approx([s.value for s in push_x.starts], rel=1e-4)
+    best = rows[push_x.best_start]
+    assert best["from the best [mm]"] == "0.0" and best["status"] == "ok"
+    table = [line for line in push_x.describe("markdown").splitlines() if line.startswith("|")]
+    assert len(table) == 2 + len(push_x.starts) and table[0].startswith("| start | origin |")

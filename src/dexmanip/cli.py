@@ -723,6 +723,7 @@ def sweep(
     import json
 
     from .api import sweep as run_sweep
+    from .formatting import shown_path
     from .io.outputs import safe_name
     from .io.tables import sweep_summary, write_sweep
 
@@ -756,7 +757,10 @@ def sweep(
     if fmt == "json":
         click.echo(json.dumps({**sweep_summary(result), "files": [str(p) for p in paths]}, indent=2))
         return
-    click.echo(f"Sweep {problem.name!r}: {problem.metric} metric, hand {problem.hand.source}")
+    if fmt == "csv":  # the top-k table alone, so that stdout is one CSV
+        click.echo(result.table(fmt="csv"))
+        return
+    click.echo(f"Sweep {problem.name!r}: {problem.metric} metric, hand {shown_path(problem.hand.source)}")
     if problem.task_directions is not None:
         dirs = ", ".join("[" + " ".join(f"{x:+.3f}" for x in d) + "]" for d in problem.task_directions)
         click.echo(f"task direction(s) (world): {dirs}; score = smallest M over them")
@@ -767,7 +771,7 @@ def sweep(
         click.echo(result.why_none_ok())
     if len(result.top()):
         click.echo("")
-        click.echo(result.table())
+        click.echo(result.table(fmt=fmt))
     click.echo("")
     click.echo(f"all candidates: {paths[0]}")
     for path in paths[1:-1]:
@@ -839,6 +843,7 @@ def optimize(
 
     from .io.optimizations import load_optimization, optimization_summary, write_optimization
     from .io.outputs import safe_name
+    from .present import render_records
     from .studies.optimize import optimize as solve_optimization
 
     problem = load_optimization(
@@ -857,8 +862,10 @@ def optimize(
     paths = write_optimization(result, out, inputs=result.problem.inputs or (optimization_file,), force=force)
     if fmt == "json":
         click.echo(json.dumps({**optimization_summary(result), "files": [str(p) for p in paths]}, indent=2))
+    elif fmt == "csv":  # the starts alone, so that stdout is one CSV
+        click.echo(render_records(result.records(), "csv"))
     else:
-        click.echo(result.describe())
+        click.echo(result.describe(fmt))
         click.echo("")
         click.echo(f"best grasp: {paths[0]} (dexmanip analyze, view and compare read it)")
         click.echo(f"result: {paths[1]}")
@@ -907,6 +914,7 @@ def optimize(
     help="Start over: discard the results already in the folder (also another study's) and overwrite files "
     "dexmanip did not write.",
 )
+@_opt_format
 @_opt_package_dir
 @_user_errors
 def study(
@@ -920,13 +928,17 @@ def study(
     max_ik_restarts: int,
     no_progress: bool,
     force: bool,
+    fmt: str,
     package_dirs: tuple[str, ...],
 ) -> None:
     """Run a hand-design study: every design's sweep on Dask, a resumable Parquet table, the best designs."""
+    import json
+
     from .api import study as run_study
     from .errors import ConfigurationError
     from .io.outputs import safe_name
     from .io.studies import load_study
+    from .present import render_records
 
     if scheduler is not None and workers is not None:
         raise ConfigurationError("give --scheduler ADDRESS or --workers N, not both")
@@ -948,7 +960,13 @@ def study(
             err=True,
         )
         sys.exit(130)
-    click.echo(result.describe())
+    if fmt == "json":
+        click.echo(json.dumps({**result.summary, "files": [str(p) for p in result.files]}, indent=2))
+        return
+    if fmt == "csv":  # the best designs alone, so that stdout is one CSV
+        click.echo(render_records(result.records(), "csv"))
+        return
+    click.echo(result.describe(fmt))
     click.echo("")
     click.echo(f"designs table: {out / 'designs'} (one Parquet partition per batch of results)")
     for path in result.files[:-1]:

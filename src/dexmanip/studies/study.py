@@ -32,7 +32,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..vocabulary import Metric, Status
+from ..present import render_records
+from ..vocabulary import Metric, OutputFormat, Status
 
 #: Relative threshold below which a design's best score counts as zero (``singular``): best <= SINGULAR_RTOL * max.
 SINGULAR_RTOL = 1e-9
@@ -248,8 +249,24 @@ class StudyResult:
         out.update({v.name: self.table.column(v.name)[i].as_py() for v in self.problem.variables})
         return out
 
-    def describe(self) -> str:
-        """A few lines for the terminal: counts, timing, the best designs."""
+    def records(self, k: int | None = None) -> list[dict[str, str]]:
+        """The k best designs (default: the study's top_k) as rows of text cells.
+
+        Rank, design, each variable (its units in the column name), the objective.
+        """
+        p = self.problem
+        rows = []
+        for rank, d in enumerate(self.top(k), start=1):
+            i = int(np.flatnonzero(self.design == d)[0])
+            row = {"rank": str(rank), "design": str(int(d))}
+            for v in p.variables:
+                row[f"{v.name} [{v.units}]" if v.units else v.name] = _shown(self.table.column(v.name)[i].as_py())
+            row[f"objective {p.metric.symbol} [{p.metric.units}]"] = f"{self.objective[i]:.4e}"
+            rows.append(row)
+        return rows
+
+    def describe(self, fmt: OutputFormat | str = OutputFormat.TABLE) -> str:
+        """A few lines for the terminal: counts, timing, and the best designs as a table (or ``markdown``)."""
         p = self.problem
         counts = {str(s): int(np.sum(self.status == str(s))) for s in Status}
         shown = ", ".join(f"{n} {s}" for s, n in counts.items() if n)
@@ -258,13 +275,9 @@ class StudyResult:
             f"{self.resumed} from an earlier run; {self.seconds:.1f} s on {self.workers} worker(s) ({self.scheduler})",
             f"objective: best {p.metric.symbol} of each design's sweep [{p.metric.units}]",
         ]
-        for rank, d in enumerate(self.top(), start=1):
-            i = int(np.flatnonzero(self.design == d)[0])
-            vals = ", ".join(
-                f"{v.name} = {_shown(self.table.column(v.name)[i].as_py())}{' ' + v.units if v.units else ''}"
-                for v in p.variables
-            )
-            lines.append(f"  {rank}. design {int(d)}: {vals}: {self.objective[i]:.4e} {p.metric.units}")
+        records = self.records()
+        if records:
+            lines += ["", render_records(records, fmt)]
         return "\n".join(lines)
 
 

@@ -59,7 +59,8 @@ from ..hand import Hand
 from ..ik import solve_position_ik
 from ..manipulability.assembly import constraint_cost, finish, metric_constraints
 from ..objects import GraspedObject
-from ..vocabulary import ContactModel, Coupling, Metric, Status
+from ..present import render_records
+from ..vocabulary import ContactModel, Coupling, Metric, OutputFormat, Status
 
 #: Candidates per metric chunk (the batched assembly's batch).
 CHUNK = 65536
@@ -607,26 +608,30 @@ class SweepResult:
             name=name or f"{self.problem.name}_candidate{i}",
         )
 
-    def table(self, k: int | None = None) -> str:
-        """The top-k candidates as aligned text."""
+    def records(self, k: int | None = None) -> list[dict[str, str]]:
+        """The top-k candidates as rows of text cells (rank, candidate, score, max M and axis, isotropy, points)."""
         p = self.problem
         sym = p.metric.symbol
-        cols = ["rank", "candidate", f"score [{p.metric.units}]", f"max {sym}", "max axis (world)", "isotropy"]
-        cols += [f"{c.name} (az, el) [deg]" for c in p.contacts]
-        body = []
+        rows = []
         for i in self.top(k):
             ax = " ".join(f"{x:+.3f}" for x in np.where(np.abs(self.max_axis[i]) < 5e-4, 0.0, self.max_axis[i]))
-            row = [str(int(self.rank[i])), str(int(i)), f"{self.score[i]:.4e}", f"{self.maximum[i]:.4e}", f"[{ax}]"]
-            row.append(f"{self.isotropy[i]:.4f}")
-            for c in range(len(p.contacts)):
+            row = {
+                "rank": str(int(self.rank[i])),
+                "candidate": str(int(i)),
+                f"score [{p.metric.units}]": f"{self.score[i]:.4e}",
+                f"max {sym}": f"{self.maximum[i]:.4e}",
+                "max axis (world)": f"[{ax}]",
+                "isotropy": f"{self.isotropy[i]:.4f}",
+            }
+            for c, contact in enumerate(p.contacts):
                 az, el = p.angles_deg[c][int(self.point_indices[i, c])]
-                row.append("fixed" if np.isnan(az) else f"{az:.1f}, {el:.1f}")
-            body.append(row)
-        widths = [max(len(c), *(len(r[j]) for r in body)) if body else len(c) for j, c in enumerate(cols)]
-        lines = ["  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True)).rstrip()]
-        lines.append("  ".join("-" * w for w in widths))
-        lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in body]
-        return "\n".join(lines)
+                row[f"{contact.name} (az, el) [deg]"] = "fixed" if np.isnan(az) else f"{az:.1f}, {el:.1f}"
+            rows.append(row)
+        return rows
+
+    def table(self, k: int | None = None, fmt: OutputFormat | str = OutputFormat.TABLE) -> str:
+        """The top-k candidates as aligned text (or ``markdown``, ``csv``, ``json``)."""
+        return render_records(self.records(k), fmt)
 
 
 # ---------------------------------------------------------------------- solving

@@ -13,9 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from ...formatting import json_number
+from ...formatting import json_number, shown_path
 from ...grasp import Grasp
-from ...vocabulary import ContactModel, Status
+from ...present import render_records
+from ...vocabulary import ContactModel, OutputFormat, Status
 from ..sweep import SweepResult
 from .problem import Constraints, OptimizationProblem
 
@@ -275,13 +276,37 @@ class OptimizationResult:
         best = _points(self.best)
         return np.array([float(np.max(np.linalg.norm(_points(s.grasp) - best, axis=1))) for s in self.starts])
 
-    def describe(self) -> str:
-        """A few lines for the terminal: the value, the improvement over the base grasp, the starts."""
+    def records(self) -> list[dict[str, str]]:
+        """Every start as a row of text cells.
+
+        Origin, value before and after the local solve, convergence, distance of its contacts from the best's,
+        status.
+        """
+        units = self.problem.metric.units
+        dist = self.optimum_distances()
+        return [
+            {
+                "start": str(s.index),
+                "origin": s.origin,
+                f"start value [{units}]": f"{s.start_value:.4e}",
+                f"value [{units}]": f"{s.value:.4e}",
+                "converged": "yes" if s.converged else "no",
+                "from the best [mm]": f"{dist[s.index] * 1e3:.1f}",
+                "status": "ok" if s.ok else f"{s.status}: {s.reason}",
+            }
+            for s in self.starts
+        ]
+
+    def describe(self, fmt: OutputFormat | str = OutputFormat.TABLE) -> str:
+        """A few lines for the terminal: the value, the improvement over the base grasp, the starts.
+
+        The starts are an aligned table (``fmt="markdown"``: a Markdown table).
+        """
         p = self.problem
         units = p.metric.units
         lines = [
             f"Optimisation {p.name!r}: {p.describe_objective()}, {p.metric} metric, {p.model} model, "
-            f"hand {p.hand.source}",
+            f"hand {shown_path(p.hand.source)}",
             f"constraints: {p.constraints.describe(p.torque_length, self.report.geometry_method == 'geometry')}",
         ]
         feasible = self.is_feasible()
@@ -323,12 +348,7 @@ class OptimizationResult:
                 f"feasible optima: {vals.min():.4e} .. {vals.max():.4e} {units}; {near} within 0.1% of the best; "
                 f"contacts up to {max(float(dist[s.index]) for s in ok) * 1e3:.1f} mm from the best's"
             )
-        for s in self.starts:
-            tag = "ok" if s.ok else f"{s.status}: {s.reason}"
-            lines.append(
-                f"  start {s.index:2d} ({s.origin}): {s.start_value:.4e} -> {s.value:.4e} {units}, "
-                f"{'converged' if s.converged else 'not converged'}, {dist[s.index] * 1e3:.1f} mm from the best; {tag}"
-            )
+        lines += ["", render_records(self.records(), fmt), ""]
         local = self.seconds - self.seconds_coarse
         rate = self.evaluations / self.seconds if self.seconds > 0 else math.inf
         lines.append(
