@@ -1,4 +1,4 @@
-"""Number spelling (dexmanip.formatting): one spelling of inf, zero and missing values everywhere."""
+"""Number and path spelling (dexmanip.formatting): one spelling of inf, zero and missing values everywhere."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from dexmanip.formatting import csv_number, fmt_value, json_matrix, json_number, json_vector
+from dexmanip.formatting import csv_number, fmt_value, json_matrix, json_number, json_vector, shown_path
 
 
 def test_fmt_value():
@@ -36,3 +36,23 @@ def test_csv_number_round_trips_exactly(rng):
         assert float(csv_number(x)) == x
     assert csv_number(None) == "" and csv_number(math.nan) == ""
     assert csv_number(math.inf) == "inf" and csv_number(-math.inf) == "-inf"
+
+
+def test_shown_path_resolves_dot_dot_and_is_relative_to_the_working_folder(tmp_path, monkeypatch):
+    (tmp_path / "models" / "hands").mkdir(parents=True)
+    (tmp_path / "models" / "grasps").mkdir()
+    hand = tmp_path / "models" / "hands" / "h.xml"
+    hand.write_text("<mujoco/>")
+    given = str(tmp_path / "models" / "grasps" / ".." / "hands" / "h.xml")
+    monkeypatch.chdir(tmp_path)
+    assert shown_path(given) == "models/hands/h.xml"
+    monkeypatch.chdir(tmp_path / "models" / "grasps")  # outside the working folder: the absolute real path
+    assert shown_path(given) == str(hand.resolve())
+    # through a symlink the physical parent counts, as when the file is opened
+    (tmp_path / "elsewhere" / "grasps").mkdir(parents=True)
+    (tmp_path / "elsewhere" / "hands").mkdir()
+    (tmp_path / "elsewhere" / "hands" / "h.xml").write_text("<mujoco/>")
+    (tmp_path / "link").symlink_to(tmp_path / "elsewhere" / "grasps")
+    monkeypatch.chdir(tmp_path)
+    assert shown_path(str(tmp_path / "link" / ".." / "hands" / "h.xml")) == "elsewhere/hands/h.xml"
+    assert shown_path("three_finger") == "three_finger"  # a built-in hand's name stays as it is

@@ -1,4 +1,4 @@
-"""Numbers for people and for files: one spelling of inf, zero and missing values everywhere.
+"""Numbers and paths for people and for files: one spelling of inf, zero and missing values everywhere.
 
 JSON has no infinity, so an unbounded metric is the string ``"inf"``; CSV cells leave missing values empty.
 """
@@ -6,6 +6,7 @@ JSON has no infinity, so an unbounded metric is the string ``"inf"``; CSV cells 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -50,3 +51,19 @@ def csv_number(x: float | None) -> str:
     if math.isinf(x):
         return "inf" if x > 0 else "-inf"
     return repr(x)
+
+
+def shown_path(source: str) -> str:
+    """A model path as people read it: resolved (no ``..``), relative to the working folder when inside it.
+
+    ``grasps/../hands/h.xml`` prints as ``models/hands/h.xml`` run from the project folder. Only for display:
+    files are always opened by the path as given. A name that is not a file (a built-in hand) is unchanged.
+    """
+    path = Path(source)
+    if not path.is_file():
+        return source
+    real = path.resolve()
+    try:
+        return str(real.relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(real)

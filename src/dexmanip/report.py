@@ -6,7 +6,7 @@ import numpy as np
 
 from .analysis import GraspAnalysis
 from .directions import axis_angles
-from .formatting import fmt_value
+from .formatting import fmt_value, shown_path
 from .vocabulary import ContactModel, Metric
 
 
@@ -43,7 +43,7 @@ def analysis_report(result: GraspAnalysis) -> str:
     """Multi-line human-readable report of an analysis."""
     g = result.grasp
     lines = [
-        f"Grasp {g.name!r}: hand {g.hand.source}, contact model {result.model}"
+        f"Grasp {g.name!r}: hand {shown_path(g.hand.source)}, contact model {result.model}"
         + (f" (coupling: {result.coupling})" if result.model is not ContactModel.PAPER else ""),
         "  world frame = palm frame {B}; units SI; twists [v; w], wrenches [f; m] at the reference point",
         f"  object: {g.obj.describe()}",

@@ -23,6 +23,7 @@ from ..errors import (
     ModelLoadError,
     check_finite,
 )
+from ..formatting import shown_path
 from ..resources import BUILTIN_HANDS
 from .configuration import Configuration
 from .couplings import CouplingMap, JointCoupling
@@ -468,7 +469,7 @@ class Hand:
     def describe(self) -> str:
         """Multi-line description: joints with limits, fingers and tips, frames."""
         lines = [
-            f"hand: {self.source}",
+            f"hand: {shown_path(self.source)}",
             f"  n_q = {self.nq}, n_v = {self.nv}, independent coordinates n_z = {self.n_independent}, "
             f"palm frame: {self.palm_frame}",
         ]
