@@ -20,6 +20,7 @@ from benchlib import best_of, wall
 ROOT = Path(__file__).resolve().parent.parent
 GRASPS = ROOT / "models" / "grasps"
 DEXMANIP = [sys.executable, "-m", "dexmanip.cli"]
+QUIET = {"check": True, "capture_output": True, "text": True}
 
 
 def best_time(fn, repeat: int) -> float:
@@ -94,14 +95,20 @@ def main() -> None:
     t = best_time(lambda: dm.load_grasp(allegro), args.repeat)
     print(f"load_grasp(allegro), hand cached:    {t * 1e3:8.2f} ms   (target <= 10 ms)")
     code = (
-        "import time, dexmanip as dm; from dexmanip.io.files import load_grasp; import pinocchio;"
-        f"t=time.perf_counter(); load_grasp({str(allegro)!r}); print(time.perf_counter()-t)"
+        "import time; import numpy, pinocchio, pydantic, yaml; t0=time.perf_counter();"
+        "from dexmanip.io.files import load_grasp; t1=time.perf_counter();"
+        f"load_grasp({str(allegro)!r}); print(time.perf_counter()-t1, t1-t0)"
     )
-    colds = [
-        float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
+    runs = [
+        [float(x) for x in subprocess.run([sys.executable, "-c", code], **QUIET).stdout.split()]
         for _ in range(args.repeat)
     ]
-    print(f"load_grasp(allegro), cold process:   {min(colds) * 1e3:8.2f} ms   (target <= 30 ms; imports excluded)")
+    cold, layer = min(r[0] for r in runs), min(r[1] for r in runs)
+    print(f"load_grasp(allegro), cold process:   {cold * 1e3:8.2f} ms   (target <= 30 ms; imports excluded)")
+    print(
+        f"  import of dexmanip's file layer:    {layer * 1e3:8.2f} ms   (its modules and the grasp "
+        "schema compiled; numpy, pinocchio, pydantic imported before)"
+    )
 
     # ---- a 1M-candidate sweep, end to end with its Parquet table
     if args.skip_sweep:

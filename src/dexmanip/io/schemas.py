@@ -147,6 +147,11 @@ class GraspSpec(StrictModel):
         return v
 
 
+# Every command and script that reads this module reads grasp files: their validator is compiled here, once,
+# not on the first file (the other schemas stay deferred to their first use).
+GraspSpec.model_rebuild(force=True)
+
+
 # ---------------------------------------------------------------------- comparison files
 class SetSpec(StrictModel):
     """One entry of ``sets``: a grasp file and/or grasp fields replacing the base's."""
