@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -345,3 +346,46 @@ def test_a_port_where_no_dask_scheduler_answers_is_one_line(tmp_path, monkeypatc
         server.shutdown()
     with pytest.raises(ConfigurationError, match="tcp:// only"):
         distributed.DaskCluster("tls://127.0.0.1:8786", None).__enter__()
+
+
+def test_ctrl_c_on_a_sweep_with_local_workers_is_one_line_and_exit_130(tmp_path):
+    """Ctrl-C in a terminal signals the whole foreground group, the worker processes too: they ignore it
+    (they would each print a KeyboardInterrupt traceback), this process closes the cluster."""
+    import pty
+    import select
+
+    master, slave = pty.openpty()  # a terminal, so that the command prints its cluster line and bars
+    cmd = [sys.executable, "-m", "dexmanip.cli", "sweep", str(MODELS / "sweeps" / "shadow_sphere.yaml")]
+    proc = subprocess.Popen(
+        [*cmd, "--workers", "2", "-o", str(tmp_path / "out")],
+        stdin=slave, stdout=slave, stderr=slave, start_new_session=True, close_fds=True,
+    )  # fmt: skip
+    os.close(slave)
+    seen, deadline = b"", time.monotonic() + 120
+    try:
+        while b"on a local cluster of 2 worker processes" not in seen and time.monotonic() < deadline:
+            if select.select([master], [], [], 1.0)[0]:
+                seen += os.read(master, 65536)
+        assert b"on a local cluster" in seen, seen.decode(errors="replace")
+        time.sleep(1.0)  # the workers are solving the IK
+        assert proc.poll() is None, "the sweep ended before the interrupt"
+        os.killpg(proc.pid, signal.SIGINT)  # what the terminal does on Ctrl-C
+        while proc.poll() is None and time.monotonic() < deadline:
+            if select.select([master], [], [], 0.5)[0]:
+                try:
+                    seen += os.read(master, 65536)
+                except OSError:  # the terminal closed
+                    break
+        proc.wait(timeout=30)
+        with contextlib.suppress(OSError):
+            while select.select([master], [], [], 0.2)[0]:
+                chunk = os.read(master, 65536)
+                if not chunk:
+                    break
+                seen += chunk
+    finally:
+        os.close(master)
+        _stop(proc)
+    text = seen.decode(errors="replace")
+    assert proc.returncode == 130, text
+    assert "dexmanip: interrupted" in text and "Traceback" not in text and "KeyboardInterrupt" not in text, text

@@ -30,7 +30,9 @@ import json
 import logging
 import math
 import os
+import signal
 import sys
+import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -278,6 +280,27 @@ class _InProcess:
         return "in this process (no Dask)"
 
 
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c() -> Iterator[None]:
+    """Start local worker processes with SIGINT ignored (they inherit it), so Ctrl-C reaches this process alone.
+
+    A terminal's Ctrl-C goes to every process of the foreground group: each worker printed its own
+    KeyboardInterrupt traceback. This process handles it and closes the cluster, which stops the workers.
+    The cost: a Ctrl-C while the cluster starts (about 2 s) is not seen; the next one is. (Blocking SIGINT
+    instead would keep it pending, but the workers are spawned from Dask's event-loop thread, whose signal
+    mask this thread does not set; an ignored signal is ignored process-wide and across exec.) Only the main
+    thread can change signal handling; elsewhere (a notebook's worker thread) nothing changes.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class DaskCluster:
     """A Dask client on a new local cluster of worker processes, or on an existing cluster.
 
@@ -325,15 +348,16 @@ class DaskCluster:
                         "cluster (`dask scheduler`, `dask worker`) and pass --scheduler ADDRESS"
                     )
                 try:
-                    self.cluster = LocalCluster(
-                        n_workers=n,
-                        threads_per_worker=1,
-                        processes=True,
-                        host="127.0.0.1",
-                        dashboard_address="127.0.0.1:0",  # a free port: never 0.0.0.0, never a clash on 8787
-                        worker_dashboard_address=None,
-                        silence_logs=logging.ERROR,
-                    )
+                    with _workers_ignore_ctrl_c():
+                        self.cluster = LocalCluster(
+                            n_workers=n,
+                            threads_per_worker=1,
+                            processes=True,
+                            host="127.0.0.1",
+                            dashboard_address="127.0.0.1:0",  # a free port: never 0.0.0.0, never a clash on 8787
+                            worker_dashboard_address=None,
+                            silence_logs=logging.ERROR,
+                        )
                 except RuntimeError as exc:
                     if "failed to start" not in str(exc):
                         raise
