@@ -56,6 +56,36 @@ def test_xacro_error(tmp_path):
         dexmanip.load_hand(bad)
 
 
+def test_xacro_budgets_are_one_line_errors_naming_the_budget(tmp_path):
+    """A 10 GB string in a xacro expression is refused by the loader's own memory cap (in this process), and
+    a slow expansion by the time budget, whose message names the flag that raises it."""
+    import resource
+
+    from dexmanip.hand.policy import ModelPolicy, using_policy
+
+    before = resource.getrlimit(resource.RLIMIT_AS)
+    bomb = tmp_path / "bomb.urdf.xacro"
+    bomb.write_text(
+        '<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro"><link name="base"/>'
+        "<link name=\"tip_${len('a'*10**10)}\"/></robot>"
+    )
+    with pytest.raises(ModelLoadError, match=r"bomb\.urdf\.xacro: xacro expansion needed more than 2 GiB of memory"):
+        dexmanip.load_hand(bomb)
+    assert resource.getrlimit(resource.RLIMIT_AS) == before  # the cap is lifted again
+    slow = tmp_path / "slow.urdf.xacro"
+    slow.write_text(
+        '<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro"><link name="base"/>'
+        '<link name="tip_${9**9**9}"/></robot>'
+    )
+    with (
+        using_policy(ModelPolicy(xacro_seconds=0.2)),
+        pytest.raises(
+            ModelLoadError, match=r"took longer than 0.2 s \(the budget; raise it with dexmanip --max-xacro-seconds"
+        ),
+    ):
+        dexmanip.load_hand(slow)
+
+
 def test_unknown_xacro_arg():
     with pytest.raises(ModelLoadError, match=r"unknown xacro arg.*'l9'.*l1"):
         dexmanip.load_hand("three_finger", l9=0.1)

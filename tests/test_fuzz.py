@@ -81,6 +81,9 @@ FIXED = {
     "urdf_limit_vector.urdf",  # a joint limit of several numbers: now a one-line ModelLoadError
     "grasp_ik_offset_10m.yaml",  # a singular IK step (a contact 10 m off its link): now no step, unreachable
     "grasp_hand_name_too_long.yaml",  # ENAMETOOLONG from Path.is_file(): now a ModelLoadError
+    # a 10 GB string in a xacro expression: the loader caps the address space of a xacro expansion (2 GiB,
+    # RLIMIT_AS, in-process too) and says so in one line
+    "xacro_string_bomb.urdf.xacro",
 }
 
 # ---------------------------------------------------------------------------- mutations
@@ -455,7 +458,7 @@ def run_inline(path: Path, dog: _Watchdog | None) -> Outcome:
         outcome = Outcome("ok")
     except DexmanipError as exc:
         cause = _memory_error_in(exc)
-        if cause is None:
+        if cause is None or "of memory (the budget)" in str(exc):  # none, or the loader's own memory budget
             outcome = Outcome("error")
         else:  # the budget was hit (RLIMIT_AS in a child), however the loader reported it
             outcome = Outcome("memory", "MemoryError", f"memory@{signature(cause).split('@', 1)[1]}", _last_line(exc))

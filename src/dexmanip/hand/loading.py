@@ -223,7 +223,11 @@ def _process_xacro(path: Path, label: str, args: Mapping[str, object]) -> str:
     try:
         budget = model_policy().xacro_seconds
         with (
-            _time_budget(budget, f"{label}: xacro expansion took longer than {budget:g} s (the budget)"),
+            _time_budget(
+                budget,
+                f"{label}: xacro expansion took longer than {budget:g} s (the budget; raise it with "
+                "dexmanip --max-xacro-seconds S, or ModelPolicy(xacro_seconds=S))",
+            ),
             _memory_budget(XACRO_BYTES),
         ):
             doc = xacro.process_file(str(path), mappings=mappings)
@@ -232,12 +236,26 @@ def _process_xacro(path: Path, label: str, args: Mapping[str, object]) -> str:
     except RecursionError:
         raise ModelLoadError(f"{label}: xacro failed: macros nested too deeply") from None
     except MemoryError:
-        raise ModelLoadError(
-            f"{label}: xacro expansion needed more than {XACRO_BYTES / 2**30:g} GiB of memory (the budget)"
-        ) from None
+        raise ModelLoadError(_xacro_memory_message(label)) from None
     except Exception as exc:  # xacro raises many exception types (XacroException, ParseError, ...)
+        if any(isinstance(e, MemoryError) for e in _causes(exc)):  # xacro wraps the error of an expression
+            raise ModelLoadError(f"{_xacro_memory_message(label)}: {_first_line(exc)[:300]}") from None
         raise ModelLoadError(f"{label}: xacro failed: {_first_line(exc)[:300]}") from exc
     return str(doc.toxml())
+
+
+def _xacro_memory_message(label: str) -> str:
+    return f"{label}: xacro expansion needed more than {XACRO_BYTES / 2**30:g} GiB of memory (the budget)"
+
+
+def _causes(exc: BaseException) -> Iterator[BaseException]:
+    """``exc`` and the exceptions behind it (``__cause__`` or ``__context__``), each once."""
+    seen: set[int] = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        yield e
+        e = e.__cause__ or e.__context__
 
 
 _XACRO_READS = re.compile(r"load_yaml\s*\(|\$\(\s*(env|optenv)\b|__import__|\bopen\s*\(")
