@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -383,3 +384,31 @@ def test_sweep_and_study_print_csv_markdown_and_json(runner, tmp_path):
     assert [float(r["objective M_v [m^2]"]) for r in rows] == pytest.approx([t["objective"] for t in top], rel=1e-4)
     md = runner.invoke(cli, [*args, "--format", "markdown"]).output
     assert "| rank | design | l2 [m] | objective M_v [m^2] |" in md
+
+
+def test_no_output_goes_over_a_model_file_the_command_read(runner, tmp_path):
+    """-o over the hand model of the grasp (xacro or MJCF, named by the grasp file, not on the command line)
+    is refused even with --force: every file a command reads is an input."""
+    import shutil
+
+    hands = Path(__file__).resolve().parent.parent / "models"
+    xacro = tmp_path / "hand.urdf.xacro"
+    shutil.copyfile(hands / "three_finger_hand.urdf.xacro", xacro)
+    grasp = tmp_path / "g.yaml"
+    data = yaml.safe_load(S1_FILE.read_text())
+    grasp.write_text(yaml.safe_dump({**data, "hand": "hand.urdf.xacro"}))
+    shutil.copytree(hands / "hands" / "wonik_allegro", tmp_path / "allegro")
+    mjcf = tmp_path / "allegro" / "right_hand.xml"
+    allegro = tmp_path / "allegro.yaml"
+    data = yaml.safe_load((hands / "grasps" / "menagerie_allegro_sphere.yaml").read_text())
+    allegro.write_text(yaml.safe_dump({**data, "hand": "allegro/right_hand.xml"}))
+    before = {p: p.read_bytes() for p in (xacro, mjcf)}
+    for args, model in (
+        (["analyze", str(grasp)], xacro),
+        (["metric", str(grasp), "--task-direction", "1", "0", "0"], xacro),
+        (["compare", str(grasp), str(allegro)], mjcf),
+    ):
+        res = runner.invoke(cli, [*args, "-o", str(model), "--force"])
+        assert res.exit_code == 2, (args, res.output)
+        assert f"it is an input of this run ({model})" in res.output, res.output
+    assert {p: p.read_bytes() for p in before} == before

@@ -165,7 +165,9 @@ def _emit(text: str, output: str | None, inputs: Sequence[str], force: bool, wha
         return
     from .io.outputs import atomic_write
 
-    atomic_write(_output_path(output), text if text.endswith("\n") else text + "\n", inputs=inputs, force=force)
+    atomic_write(
+        _output_path(output), text if text.endswith("\n") else text + "\n", inputs=_inputs(*inputs), force=force
+    )
     click.echo(f"{what} written to {output}", err=True)
 
 
@@ -209,9 +211,22 @@ def cli(ctx: click.Context, trust_model: bool, max_joints: int, max_xacro_second
     and the package folders, within the budgets above; see the README's "Trust and limits".
     """
     from .hand.policy import ModelPolicy, using_policy
+    from .untrusted import recording_reads
 
     policy = ModelPolicy(trust_model=trust_model, max_joints=max_joints, xacro_seconds=max_xacro_seconds)
     ctx.with_resource(using_policy(policy))
+    ctx.meta[_READS] = ctx.with_resource(recording_reads())  # every file the command reads: never an output
+
+
+#: Where the command's list of files read lives (``click.Context.meta``).
+_READS = "dexmanip.files_read"
+
+
+def _inputs(*given: str | Path) -> list[str]:
+    """The command's inputs: the files named on the command line and every file it has read so far."""
+    ctx = click.get_current_context(silent=True)
+    reads = ctx.meta.get(_READS, []) if ctx is not None else []
+    return [str(p) for p in given] + list(reads)
 
 
 @cli.command()
@@ -338,7 +353,7 @@ def place(
     atomic_write(
         out,
         dump_grasp_text(result.grasp, out_dir=out.resolve().parent, header=header),
-        inputs=[p for p in (hand_path, Path(keyframes) if keyframes else None) if p is not None],
+        inputs=_inputs(*[p for p in (hand_path, Path(keyframes) if keyframes else None) if p is not None]),
         force=force,
     )
     click.echo(f"{result.grasp.obj.describe()}")
@@ -514,7 +529,7 @@ def view(
     results = [_load_analysis(path, model, coupling, package_dirs) for path in grasp_files]
     if html_out is not None:
         info = export_html(
-            results, _output_path(html_out), fraction=fraction, inputs=grasp_files, force=force, camera=camera
+            results, _output_path(html_out), fraction=fraction, inputs=_inputs(*grasp_files), force=force, camera=camera
         )
         click.echo("\n".join(info.legend_lines()))
         size = "" if info.size_bytes is None else f", {info.size_bytes / 1e6:.2f} MB"
@@ -585,7 +600,9 @@ def plot(
     from .viz.plots import plot_surfaces
 
     result = _load_analysis(grasp_file, model, coupling, package_dirs)
-    info = plot_surfaces(result, _output_path(output), step_deg=step_deg, dpi=dpi, inputs=[grasp_file], force=force)
+    info = plot_surfaces(
+        result, _output_path(output), step_deg=step_deg, dpi=dpi, inputs=_inputs(grasp_file), force=force
+    )
     width, height = info.size_px
     click.echo(f"surfaces written to {output} ({width} x {height} px)")
     for kind, (alpha, beta) in info.optimum_deg.items():
@@ -745,7 +762,7 @@ def sweep(
         problem = result.problem
         out = Path(out_dir) if out_dir is not None else Path("out") / "sweeps" / safe_name(problem.name)
         paths = write_sweep(
-            result, out, fmt=table_format, top_k=top_k, inputs=problem.inputs or (sweep_file,), force=force
+            result, out, fmt=table_format, top_k=top_k, inputs=tuple(_inputs(*problem.inputs, sweep_file)), force=force
         )
     except KeyboardInterrupt:
         click.echo(
@@ -859,7 +876,9 @@ def optimize(
     )
     result = solve_optimization(problem, progress=False if no_progress else None)
     out = Path(out_dir) if out_dir is not None else Path("out") / "optimizations" / safe_name(problem.name)
-    paths = write_optimization(result, out, inputs=result.problem.inputs or (optimization_file,), force=force)
+    paths = write_optimization(
+        result, out, inputs=tuple(_inputs(*result.problem.inputs, optimization_file)), force=force
+    )
     if fmt == "json":
         click.echo(json.dumps({**optimization_summary(result), "files": [str(p) for p in paths]}, indent=2))
     elif fmt == "csv":  # the starts alone, so that stdout is one CSV

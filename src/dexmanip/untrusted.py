@@ -38,10 +38,12 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import os
 import stat
 import xml.etree.ElementTree as ET
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, NoReturn, cast
@@ -63,11 +65,45 @@ __all__ = [
     "input_error",
     "load_yaml",
     "load_yaml_file",
+    "note_reads",
     "parse_xml",
     "parse_xml_file",
     "read_text",
+    "recording_reads",
     "snippet",
 ]
+
+#: The files read inside :func:`recording_reads` blocks (None outside them).
+_READ_LOG: contextvars.ContextVar[list[str] | None] = contextvars.ContextVar("dexmanip_read_log", default=None)
+
+
+@contextlib.contextmanager
+def recording_reads() -> Iterator[list[str]]:
+    """Record every file :func:`read_text` reads inside the block: resolved paths, once each, in order.
+
+    A command's outputs must never go over one of its inputs; every grasp, comparison, sweep and model file
+    (a built-in hand's too) is read here, so the list is what the command read, whichever way it got there.
+    """
+    log: list[str] = []
+    outer = _READ_LOG.get()
+    token = _READ_LOG.set(log)
+    try:
+        yield log
+    finally:
+        _READ_LOG.reset(token)
+        if outer is not None:  # blocks nest: the enclosing one has read these files too
+            note_reads(log)
+
+
+def note_reads(paths: Iterator[str] | list[str] | tuple[str, ...]) -> None:
+    """Add files read earlier (resolved paths) to the enclosing :func:`recording_reads` block, if any.
+
+    For results reused from a cache: the hand cache replays the files its hand was built from.
+    """
+    log = _READ_LOG.get()
+    if log is not None:
+        log.extend(p for p in paths if p not in log)
+
 
 FileKind = Literal["model", "data"]
 """What a file is for, which chooses the error class: ``"model"`` (hand models) or ``"data"`` (YAML files)."""
@@ -205,6 +241,9 @@ def read_text(path: str | os.PathLike[str], *, what: str, kind: FileKind, max_by
     data = b"".join(chunks)
     if len(data) > max_bytes:
         fail(f"is more than the limit of {max_bytes:,} bytes")
+    if _READ_LOG.get() is not None:
+        with contextlib.suppress(OSError, RuntimeError):
+            note_reads([str(Path(p).resolve())])
     return _decode(data, fail)
 
 

@@ -31,12 +31,12 @@ from ..errors import (
     ModelLoadError,
 )
 from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
-from ..untrusted import parse_xml, read_text
+from ..untrusted import note_reads, parse_xml, read_text, recording_reads
 from .couplings import urdf_couplings
 from .model import Hand, HandOrigin
 from .policy import allowed_roots, check_confined, model_policy
 
-_CACHE: dict[tuple[Any, ...], Hand] = {}
+_CACHE: dict[tuple[Any, ...], tuple[Hand, tuple[str, ...]]] = {}  # the hand and the files it was built from
 _CACHE_SIZE = 16
 
 
@@ -127,21 +127,24 @@ def load_hand(
         model_policy(),
     )
     if cache and key in _CACHE:
-        return _CACHE[key]
-    hand = _load_hand_uncached(
-        source,
-        fingers=fingers,
-        package_dirs=package_dirs,
-        load_visuals=load_visuals,
-        xacro_args=args,
-        locked_joints=dict(locks),
-        root=root,
-    )
+        hand, built_from = _CACHE[key]
+        note_reads(built_from)  # the files it was built from are inputs of this caller too
+        return hand
+    with recording_reads() as files:
+        hand = _load_hand_uncached(
+            source,
+            fingers=fingers,
+            package_dirs=package_dirs,
+            load_visuals=load_visuals,
+            xacro_args=args,
+            locked_joints=dict(locks),
+            root=root,
+        )
     hand.origin = origin
     if cache:
         if len(_CACHE) >= _CACHE_SIZE:
             _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = hand
+        _CACHE[key] = (hand, tuple(files))
     return hand
 
 
