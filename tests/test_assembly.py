@@ -304,3 +304,43 @@ def test_analyze_many_checks_its_input(three_finger):
         analyze_many(s1_grasp(), np.zeros((3, 4)))
     with pytest.raises(dexmanip.ConfigurationError, match="non-finite"):
         analyze_many(s1_grasp(), np.full((2, 9), np.nan))
+
+
+@pytest.mark.parametrize(("q3", "near"), [(1e-9, True), (0.3, False), (0.0, False)])
+def test_near_singular_is_the_kept_singular_value_ratio_of_each_metrics_jacobian(q3, near):
+    """A finger all but straight (its last joint at 1e-9 rad) cannot push along itself: the stacked J_v
+    (the paper model's force constraint) keeps a singular value 1e-9-ish of its largest. At 0.3 rad it is
+    well conditioned; exactly straight, the rank drops and the exact path takes the subspace (no warning)."""
+    import pinocchio as pin
+
+    hand = dexmanip.load_hand("three_finger")
+    q = np.array([0.0, 0.6, 1.2, 2.1, 0.6, 1.2, 4.2, 0.4, q3])
+    model, data = hand.model, hand.model.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    tips = [f"f{i}_tip" for i in (1, 2, 3)]
+    J = np.stack([pin.getFrameJacobian(model, data, model.getFrameId(t), pin.LOCAL_WORLD_ALIGNED) for t in tips])
+    p = np.stack([data.oMf[model.getFrameId(t)].translation for t in tips])
+    r = p - p.mean(axis=0)
+    normals = -r / np.linalg.norm(r, axis=1, keepdims=True)
+    asm = assemble(J, r, normals, model="paper")
+    s = np.linalg.svd(J[:, :3, :].reshape(9, -1), compute_uv=False)  # the force metric's A: stacked J_v
+    kept = s[s > 1e-10 * s[0]]
+    flagged = asm.near_singular(0)
+    assert (Metric.FORCE in flagged) is near
+    assert asm.conditioning(Metric.FORCE)[0] == pytest.approx(kept[-1] / kept[0], rel=1e-6)
+    if near:
+        assert flagged[Metric.FORCE] == pytest.approx(asm.conditioning(Metric.FORCE)[0], rel=1e-12)
+
+
+def test_analyze_warns_near_a_singularity():
+    hand = dexmanip.load_hand("three_finger")
+    q = np.array([0.0, 0.6, 1.2, 2.1, 0.6, 1.2, -2.1, 0.4, 1e-9])
+    tips = np.stack([hand.configuration(q).position(f"f{i}_tip") for i in (1, 2, 3)])
+    centre = tips.mean(axis=0)
+    obj = GraspedObject.sphere(float(np.linalg.norm(tips - centre, axis=1).mean()), centre)
+    contacts = [Contact(name=f"c{i}", link=f"f{i}_tip", p_object=tips[i - 1] - centre) for i in (1, 2, 3)]
+    result = analyze(dexmanip.Grasp(hand=hand, obj=obj, contacts=contacts, q=q))
+    (line,) = [w for w in result.warnings if "singularity" in w]
+    assert line.startswith("near a kinematic singularity (force metric)")
+    assert result.force.extrema.max > 1e12 * result.force.extrema.min  # what the warning is about

@@ -328,6 +328,16 @@ def analyze(
             )
         if form.free_dim > 0:  # directions produced at no cost: max M = inf
             warnings.append(f"{kind.value} metric: unbounded along some direction (the hand resists it with no torque)")
+    near = asm.near_singular(0)
+    if near:
+        worst = min(near.values())
+        which = ", ".join(str(k.value) for k in near)
+        warnings.append(
+            f"near a kinematic singularity ({which} metric{'s' if len(near) > 1 else ''}): the constraint "
+            f"Jacobian's smallest singular value is {worst:.1e} of its largest, so M along some direction is "
+            f"about {worst**-2:.0e} times M along another; such values (the largest M) describe the "
+            "singular posture, not a grasp to rely on"
+        )
     if twist is not None and twist.reachable_dim < 6:
         warnings.append(
             f"the object's 6-D twist is reachable only in a {twist.reachable_dim}-D subspace under the {model} model"

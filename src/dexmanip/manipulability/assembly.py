@@ -42,6 +42,10 @@ from .form import RANK_RTOL, Ellipsoid, Extrema, Form, canonical_signs, extrema
 #: A posture takes the batched path when its smallest singular value (and its reduced cost's smallest
 #: eigenvalue) exceeds FAST_RTOL times the largest; otherwise the exact ``Form`` path decides ranks.
 FAST_RTOL = 1e3 * RANK_RTOL
+#: Below this ratio s_min / s_max of a constraint Jacobian's kept singular values the posture counts as next to
+#: a kinematic singularity (M along some direction is 1e12 times M along another): see
+#: :meth:`Assembly.near_singular`.
+NEAR_SINGULAR_RTOL = 1e-6
 _V = slice(0, 3)
 _W = slice(3, 6)
 _E_V = np.vstack([np.eye(3), np.zeros((3, 3))])
@@ -455,6 +459,38 @@ class Assembly:
     twist_cost: np.ndarray | None = None
     twist_batched: np.ndarray | None = None
     twist_constraints: Callable[[int], tuple[Any, ...]] | None = field(default=None, repr=False)
+    singular_values: dict[Metric, np.ndarray] = field(default_factory=dict, repr=False)
+
+    def conditioning(self, metric: Metric) -> np.ndarray:
+        """s_min / s_max of the metric's constraint Jacobian A at every posture (N,), NaN where unknown.
+
+        s_min is A's smallest singular value above the rank tolerance (``RANK_RTOL`` s_max): A has full rank
+        in that count, yet M along some directions is (s_max / s_min)^2 times M along others.
+        """
+        s = self.singular_values.get(metric)
+        if s is None:  # no batched SVD (more constraint rows than joints)
+            n = len(next(iter(self.metrics.values())))
+            return np.full(n, np.nan)
+        smax = s[:, 0]
+        smin = np.where(s > RANK_RTOL * smax[:, None], s, np.inf).min(axis=1)
+        return np.divide(smin, smax, out=np.full_like(smax, np.nan), where=smax > 0)
+
+    def near_singular(self, i: int, rtol: float = NEAR_SINGULAR_RTOL) -> dict[Metric, float]:
+        """The metrics whose constraint Jacobian is nearly singular at posture i: s_min / s_max below ``rtol``.
+
+        Such a posture is next to a kinematic singularity (a straight finger, say): M along some direction
+        is (s_max / s_min)^2 times M along another, which describes the singular posture, not a grasp one can
+        use. See :meth:`conditioning`.
+        """
+        out = {}
+        for metric, s in self.singular_values.items():
+            si = s[i]
+            smax = float(si[0])
+            if smax > 0.0:
+                ratio = float(si[si > RANK_RTOL * smax][-1]) / smax  # singular values are in descending order
+                if ratio < rtol:
+                    out[metric] = ratio
+        return out
 
     def __getitem__(self, metric: Metric | str) -> MetricBatch:
         return self.metrics[Metric.parse(metric, "metric")]  # type: ignore[index]
@@ -522,22 +558,33 @@ def assemble(
         S = _stacked_identity(J.shape[1])
         Q, fast, svd = _constraint_cost_svd(A, S)
         parts = []
+        singular_values = {}
         for j, m in enumerate(wanted):
             sl = slice(j * N, (j + 1) * N)
             part = None if svd is None else (svd[0][sl], svd[1][sl])
             parts.append((m, Q[sl], fast[sl], _row_getter(A[sl], S, part)))
-        return Assembly(model=model, coupling=None, metrics=_finish_together(parts, model, coupling))
+            if svd is not None:
+                singular_values[m] = svd[1][sl]
+        batches = _finish_together(parts, model, coupling)
+        return Assembly(model=model, coupling=None, metrics=batches, singular_values=singular_values)
     A, S = metric_constraints(Metric.VELOCITY, model, J, r, nrm)
     Q, fast, svd = _constraint_cost_svd(A, S)
     rows = _row_getter(A, S, svd)
     out = _finish_together([(m, Q, fast, rows) for m in wanted], model, coupling)
     return Assembly(
-        model=model, coupling=coupling, metrics=out, twist_cost=Q, twist_batched=fast, twist_constraints=rows
+        model=model,
+        coupling=coupling,
+        metrics=out,
+        twist_cost=Q,
+        twist_batched=fast,
+        twist_constraints=rows,
+        singular_values={} if svd is None else dict.fromkeys(wanted, svd[1]),  # one A (the twist's) for all
     )
 
 
 __all__ = [
     "FAST_RTOL",
+    "NEAR_SINGULAR_RTOL",
     "Assembly",
     "Ellipsoid",
     "Extrema",
