@@ -306,7 +306,13 @@ def test_place_refuses_given_joints_that_break_a_coupling(tmp_path):
     out = tmp_path / "g.yaml"
     res = CliRunner().invoke(cli, [*args, "--joints", "rh_FFJ1=0.5", "-o", str(out)])
     assert res.exit_code == 2 and not out.exists()
-    assert "the joints given by --joints rh_FFJ1=0.5 break the hand's couplings by 0.459 rad" in res.output
+    # the keyframe is projected onto the couplings first: only the value given breaks them
+    assert "the joints given by --joints rh_FFJ1=0.5 break the hand's couplings by 0.123 rad" in res.output
+    both = CliRunner().invoke(cli, [*args, "--joints", "rh_ffdistal=0,0,0,0.5,0.5,0.5", "-o", str(out)])
+    assert both.exit_code == 0, both.output  # J1 = J2 given together hold the coupling
+    placed = load_grasp(out)
+    assert np.abs(placed.hand.coupling_map.residual(placed.q)).max() < 1e-9
+    out.unlink()
     ok = CliRunner().invoke(cli, [*args, "-o", str(out)])
     assert ok.exit_code == 0, ok.output
     assert "--keyframes" in out.read_text().splitlines()[0]  # the header repeats the whole command
@@ -412,3 +418,43 @@ def test_no_output_goes_over_a_model_file_the_command_read(runner, tmp_path):
         assert res.exit_code == 2, (args, res.output)
         assert f"it is an input of this run ({model})" in res.output, res.output
     assert {p: p.read_bytes() for p in before} == before
+
+
+@pytest.mark.parametrize(
+    ("joints", "words"),
+    [
+        (["f1="], "the values must be numbers"),
+        (["f1=a,b,c"], "the values must be numbers"),
+        (["f1_joint2=1,2"], "'f1_joint2' is a joint, not a finger: it takes one value"),
+        (["f1=0,0.5,1", "f1=0,0.5,1"], "'f1' is given twice"),
+        (["f1_joint2=5"], "joint outside its limits: f1_joint2 = 5 not in [-1.5708, 1.5708]"),
+        (["f1_joint2=1.6"], "joint outside its limits: f1_joint2 = 1.6 not in [-1.5708, 1.5708]"),
+    ],
+)
+def test_place_refuses_bad_joints_in_one_line(runner, tmp_path, joints, words):
+    """--joints values are numbers within the limits (a grasp file's rule); before, text gave a traceback
+    and 5 rad was silently wrapped to 5 - 2 pi."""
+    args = ["place", "three_finger", "-o", str(tmp_path / "g.yaml")]
+    for j in joints:
+        args += ["--joints", j]
+    res = runner.invoke(cli, args)
+    assert res.exit_code == 2, res.output
+    assert words in res.output and "Traceback" not in res.output
+    assert not (tmp_path / "g.yaml").exists()
+
+
+INSPIRE = Path(__file__).resolve().parent.parent.parent / "shared" / "hands" / "dex-urdf" / "inspire_hand"
+
+
+@pytest.mark.skipif(not INSPIRE.is_dir(), reason="Inspire hand not in ../shared/hands")
+def test_place_joints_of_one_finger_of_a_mimic_hand(runner, tmp_path):
+    """The neutral posture breaks the Inspire's mimic offsets (intermediate = -0.04545 + 1.064 proximal):
+    it is projected first, so values for one finger that hold its own mimic (to 6 digits) are accepted."""
+    out = tmp_path / "g.yaml"
+    args = ["place", str(INSPIRE / "inspire_hand_right.urdf"), "--posture", "neutral", "-o", str(out)]
+    res = runner.invoke(cli, [*args, "--joints", "index=0.5,0.486545"])
+    assert res.exit_code == 0, res.output
+    g = load_grasp(out)
+    assert np.abs(g.hand.coupling_map.residual(g.q)).max() < 1e-9
+    bad = runner.invoke(cli, [*args, "--joints", "index=0.5,0.2", "--force"])
+    assert bad.exit_code == 2 and "break the hand's couplings by" in bad.output

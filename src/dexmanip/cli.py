@@ -19,7 +19,10 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import click
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from .analysis import GraspAnalysis
+    from .hand import Hand
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -181,6 +184,64 @@ def _load_analysis(
     return analyze(grasp, coupling=coupling)
 
 
+#: Largest coupling violation [rad] accepted from joint values typed on the command line (6 digits or so);
+#: the values are then projected onto the couplings.
+TYPED_COUPLING_TOLERANCE = 1e-6
+
+
+def _posture_with_joints(hand: Hand, q: np.ndarray, joint_values: Sequence[str]) -> np.ndarray:
+    """The posture q with the ``--joints NAME=V[,V...]`` values put in, within the limits and the couplings.
+
+    A finger name takes its joints in chain order, a joint name one value. On a coupled hand the posture is
+    projected onto the couplings first, so that only the values given can break them; values that hold to
+    ``TYPED_COUPLING_TOLERANCE`` are projected, others are an error.
+    """
+    import numpy as np
+
+    from .errors import ConfigurationError
+    from .grasp import check_couplings
+
+    given: dict[str, list[float] | float] = {}
+    fingers = {f.name: f for f in hand.fingers}
+    for pair in joint_values:
+        key, sep, value = pair.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise click.BadParameter(f"expected NAME=V[,V...], got {pair!r}", param_hint="--joints")
+        try:
+            vals = [float(v) for v in value.split(",")]
+        except ValueError:
+            raise click.BadParameter(
+                f"{pair!r}: the values must be numbers [rad or m] separated by commas (one --joints per finger "
+                "or joint)",
+                param_hint="--joints",
+            ) from None
+        if key in given:
+            raise click.BadParameter(f"{key!r} is given twice", param_hint="--joints")
+        if key not in fingers and len(vals) != 1:
+            raise click.BadParameter(
+                f"{pair!r}: {key!r} is a joint, not a finger: it takes one value "
+                f"(fingers: {', '.join(fingers) or 'none'})",
+                param_hint="--joints",
+            )
+        given[key] = vals if key in fingers else vals[0]
+    what = "the joints given by --joints " + " ".join(joint_values)
+    if hand.is_coupled:
+        cm = hand.coupling_map
+        q = cm.q(cm.z(q))  # the posture itself may not hold the couplings (a keyframe, the middle of the ranges)
+    q = hand.q_from_fingers(given, q0=q)
+    try:
+        hand.check_q(q, enforce_limits=True)
+    except ConfigurationError as exc:
+        raise ConfigurationError(f"{what}: {exc}") from None
+    if hand.is_coupled:
+        cm = hand.coupling_map
+        if float(np.max(np.abs(cm.residual(q)))) <= TYPED_COUPLING_TOLERANCE:
+            q = cm.q(cm.z(q))
+        check_couplings(hand, q, what=what)
+    return q
+
+
 # ---------------------------------------------------------------------- commands
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="dexmanip")
@@ -310,17 +371,7 @@ def place(
     hand = load_hand(source, xacro_args=_parse_xacro_args(xacro_args), package_dirs=package_dirs)
     q = named_posture(hand, posture, keyframes)
     if joint_values:
-        given: dict[str, list[float] | float] = {}
-        for pair in joint_values:
-            key, sep, value = pair.partition("=")
-            if not sep:
-                raise click.BadParameter(f"expected NAME=V[,V...], got {pair!r}", param_hint="--joints")
-            vals = [float(v) for v in value.split(",")]
-            given[key] = vals if any(f.name == key for f in hand.fingers) else vals[0]
-        q = hand.q_from_fingers(given, q0=q)
-        from .grasp import check_couplings
-
-        check_couplings(hand, q, what="the joints given by --joints " + " ".join(joint_values))
+        q = _posture_with_joints(hand, q, joint_values)
     out = _output_path(output)
     from .errors import ConfigurationError, UnreachableContact
 
