@@ -458,3 +458,21 @@ def test_place_joints_of_one_finger_of_a_mimic_hand(runner, tmp_path):
     assert np.abs(g.hand.coupling_map.residual(g.q)).max() < 1e-9
     bad = runner.invoke(cli, [*args, "--joints", "index=0.5,0.2", "--force"])
     assert bad.exit_code == 2 and "break the hand's couplings by" in bad.output
+
+
+def test_analyze_prints_csv_and_markdown(runner):
+    """--format csv: one row per metric at full precision (the JSON's numbers); markdown: a table of them."""
+    data = json.loads(runner.invoke(cli, ["analyze", str(S2_FILE), "--format", "json"]).output)
+    res = runner.invoke(cli, ["analyze", str(S2_FILE), "--format", "csv"])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(io.StringIO(res.output)))
+    assert [r["metric"] for r in rows] == ["velocity", "angular", "force"]
+    for r in rows:
+        d = data[r["metric"]]
+        assert float(r["max"]) == d["max"] and float(r["min"]) == d["min"]  # full precision: equal
+        assert [float(r[f"max_axis_{c}"]) for c in "xyz"] == d["max_axis"]
+        assert int(r["reachable_dim"]) == d["reachable_dim"]
+    md = runner.invoke(cli, ["analyze", str(S2_FILE), "--format", "markdown"]).output
+    table = [line for line in md.splitlines() if line.startswith("|")]
+    assert len(table) == 2 + 3 and "| velocity | M_v | m^2 | 3 | 1.4855e-04 |" in md
+    assert "force closure" in md

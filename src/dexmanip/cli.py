@@ -439,6 +439,15 @@ def analyze(
         import json
 
         text = json.dumps(result.to_dict(), indent=2)
+    elif fmt == "csv":  # one row per metric: Problem 1 and the global measures
+        from .present import render_records
+        from .report import analysis_values
+
+        text = render_records(analysis_values(result), "csv")
+    elif fmt == "markdown":
+        from .report import analysis_markdown
+
+        text = analysis_markdown(result)
     else:
         from .report import analysis_report
 

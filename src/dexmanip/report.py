@@ -139,3 +139,64 @@ def metric_values(result: GraspAnalysis, direction: np.ndarray) -> list[dict[str
             }
         )
     return rows
+
+
+def analysis_values(result: GraspAnalysis) -> list[dict[str, object]]:
+    """The three metrics' Problem 1 and global measures as records, one per metric (CSV, Markdown).
+
+    Full-precision numbers; ``"inf"`` for an unbounded value; axes in the world frame, one column each.
+    """
+    from .formatting import json_number
+
+    rows: list[dict[str, object]] = []
+    for kind in Metric:
+        s = result.summary(kind)
+        ex, el = s.extrema, s.ellipsoid
+        row: dict[str, object] = {
+            "metric": str(kind),
+            "symbol": kind.symbol,
+            "units": kind.units,
+            "reachable_dim": ex.reachable_dim,
+            "max": json_number(ex.max),
+        }
+        row.update({f"max_axis_{c}": float(v) for c, v in zip("xyz", ex.max_axis, strict=True)})
+        row["min"] = json_number(ex.min)
+        row.update({f"min_axis_{c}": float(v) for c, v in zip("xyz", ex.min_axis, strict=True)})
+        row["isotropy"] = json_number(el.isotropy)
+        row["volume"] = json_number(el.volume)
+        rows.append(row)
+    return rows
+
+
+def analysis_markdown(result: GraspAnalysis) -> str:
+    """The analysis as Markdown: a title, the metrics table (4 significant digits), quality and warnings."""
+    from .present import render_records
+
+    g = result.grasp
+    shown = []
+    for row in analysis_values(result):
+        cells: dict[str, object] = {k: row[k] for k in ("metric", "symbol", "units", "reachable_dim")}
+        for end in ("max", "min"):
+            cells[end] = _shown_number(row[end])
+            cells[f"{end} axis (world)"] = fmt_vec(np.array([row[f"{end}_axis_{c}"] for c in "xyz"], dtype=float))
+        for key in ("isotropy", "volume"):
+            cells[key] = _shown_number(row[key])
+        shown.append(cells)
+    qual = result.quality
+    lines = [
+        f"**Grasp {g.name!r}**: hand `{shown_path(g.hand.source)}`, contact model {result.model}; SI units, "
+        "world frame = palm frame",
+        "",
+        render_records(shown, "markdown"),
+        "",
+        f"Grasp quality (mu = {qual.friction:g}, {qual.cone_edges}-edge pyramids): force closure "
+        f"{'yes' if qual.force_closure else 'no'}, epsilon {qual.epsilon:.4g}, sigma_min(G) {qual.sigma_min_G:.4g}",
+    ]
+    if result.warnings:
+        lines += ["", "Warnings:", ""] + [f"- {w}" for w in result.warnings]
+    return "\n".join(lines)
+
+
+def _shown_number(value: object) -> object:
+    """A record's number with 4 significant digits (``"inf"`` and the like as they are)."""
+    return fmt_value(value) if isinstance(value, float) else value
