@@ -327,6 +327,13 @@ def test_a_sweep_with_no_ok_candidate_says_why_on_the_console(tmp_path):
     res = CliRunner().invoke(cli, ["sweep", str(file), "-o", str(tmp_path / "out"), "--no-progress"])
     assert res.exit_code == 0, res.output
     assert "no candidate is ok: 0 of 4 unreachable, 4 colliding; e.g. candidate 0: finger 'f1'" in res.output
+    as_csv = CliRunner().invoke(
+        cli, ["sweep", str(file), "-o", str(tmp_path / "out"), "--no-progress", "--force", "--format", "csv"]
+    )
+    assert as_csv.exit_code == 0, as_csv.output
+    (header,) = list(csv.reader(io.StringIO(as_csv.output)))  # the header, even with no row
+    assert header[:6] == ["rank", "candidate", "score [m^2]", "max M_v", "max axis (world)", "isotropy"]
+    assert header[6:] == [f"c{i} (az, el) [deg]" for i in (1, 2, 3)]
 
 
 def test_place_that_cannot_touch_the_fitted_object_says_what_to_try(tmp_path, monkeypatch):
@@ -390,6 +397,17 @@ def test_sweep_and_study_print_csv_markdown_and_json(runner, tmp_path):
     assert [float(r["objective M_v [m^2]"]) for r in rows] == pytest.approx([t["objective"] for t in top], rel=1e-4)
     md = runner.invoke(cli, [*args, "--format", "markdown"]).output
     assert "| rank | design | l2 [m] | objective M_v [m^2] |" in md
+    # off a terminal (here) the study shows no bar and no cluster line, as sweep and optimize
+    quiet = runner.invoke(cli, [a for a in args if a != "--no-progress"])
+    assert quiet.exit_code == 0 and "design/s" not in quiet.output and "%|" not in quiet.output, quiet.output
+
+
+def test_compare_csv_is_one_record_per_set(runner):
+    res = runner.invoke(cli, ["compare", str(S1_VS_S2_FILE), "--format", "csv"])
+    assert res.exit_code == 0, res.output
+    assert res.output.endswith("\n") and not res.output.endswith("\n\n")  # no empty last record
+    rows = list(csv.reader(io.StringIO(res.output)))
+    assert len(rows) == 1 + 2 and all(rows)
 
 
 def test_no_output_goes_over_a_model_file_the_command_read(runner, tmp_path):

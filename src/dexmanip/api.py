@@ -216,7 +216,7 @@ def study(
     max_candidates: int = MAX_CANDIDATES,
     max_ik_restarts: int = MAX_IK_RESTARTS,
     package_dirs: tuple[str, ...] = (),
-    progress: bool = False,
+    progress: bool | None = False,
     force: bool = False,
 ) -> StudyResult:
     """Run a hand-design study (a study file or a built problem) into ``out_dir``; resumes an earlier run there.

@@ -986,7 +986,11 @@ def optimize(
     show_default=True,
     help="Budget: the most IK restarts the base sweep may ask for.",
 )
-@click.option("--no-progress", is_flag=True, help="No progress bar and no cluster addresses on stderr.")
+@click.option(
+    "--no-progress",
+    is_flag=True,
+    help="No progress bar and no cluster addresses on stderr (they are shown only on a terminal anyway).",
+)
 @click.option(
     "--force",
     is_flag=True,
@@ -1031,7 +1035,9 @@ def study(
     )
     out = Path(out_dir) if out_dir is not None else Path("out") / "studies" / safe_name(problem.name)
     try:
-        result = run_study(problem, out, scheduler=scheduler, workers=workers, progress=not no_progress, force=force)
+        result = run_study(
+            problem, out, scheduler=scheduler, workers=workers, progress=False if no_progress else None, force=force
+        )
     except KeyboardInterrupt:
         click.echo(
             f"dexmanip: interrupted; the designs finished so far are kept in {out}/designs. "
@@ -1043,7 +1049,7 @@ def study(
         click.echo(json.dumps({**result.summary, "files": [str(p) for p in result.files]}, indent=2))
         return
     if fmt == "csv":  # the best designs alone, so that stdout is one CSV
-        click.echo(render_records(result.records(), "csv"))
+        click.echo(render_records(result.records(), "csv", columns=result.record_columns()))
         return
     click.echo(result.describe(fmt))
     click.echo("")

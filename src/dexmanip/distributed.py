@@ -471,7 +471,7 @@ def run_study(
     *,
     scheduler: str | None = None,
     workers: int | None = None,
-    progress: bool = True,
+    progress: bool | None = True,
     force: bool = False,
     partition_rows: int | None = None,
     flush_seconds: float = 15.0,
@@ -491,7 +491,8 @@ def run_study(
         Worker processes of the local cluster (one thread each); None: one per CPU; 0: no Dask, the
         designs run one after another in this process.
     progress
-        A tqdm bar with ETA and the cluster's address (and dashboard, when there is one) on stderr.
+        A tqdm bar with ETA and the cluster's address (and dashboard, when there is one) on stderr: True,
+        False, or None for only when stderr is a terminal.
     force
         Discard an earlier run's results in ``out_dir`` (also of another study) and overwrite files that
         dexmanip did not write.
@@ -517,6 +518,8 @@ def run_study(
     """
     from tqdm import tqdm
 
+    if progress is None:
+        progress = sys.stderr.isatty()
     if workers is not None and workers < 0:
         raise ConfigurationError(f"workers must be >= 0 (0: in this process), got {workers}")
     if scheduler is not None and workers is not None:

@@ -11,12 +11,17 @@ from typing import Any
 from .vocabulary import OutputFormat
 
 
-def render_records(rows: Sequence[dict[str, Any]], fmt: OutputFormat | str) -> str:
-    """Rows of plain values (same keys) as an aligned ``table``, ``markdown``, ``csv`` or ``json``."""
+def render_records(
+    rows: Sequence[dict[str, Any]], fmt: OutputFormat | str, columns: Sequence[str] | None = None
+) -> str:
+    """Rows of plain values (same keys) as an aligned ``table``, ``markdown``, ``csv`` or ``json``.
+
+    ``columns``: the column names, for a header even when there is no row (default: the first row's keys).
+    """
     fmt = OutputFormat.parse(fmt, "format")
     if fmt is OutputFormat.JSON:
         return json.dumps(list(rows), indent=2)
-    cols = list(rows[0]) if rows else []
+    cols = list(columns) if columns is not None else (list(rows[0]) if rows else [])
     cells = [["" if r[c] is None else str(r[c]) for c in cols] for r in rows]
     if fmt is OutputFormat.CSV:
         buf = io.StringIO()

@@ -347,7 +347,7 @@ class ComparisonResult:
                     " | ".join(r.warnings),
                 ]
             )
-        return buf.getvalue()
+        return buf.getvalue().rstrip("\n")  # the printer ends the line (as for every format)
 
 
 # ---------------------------------------------------------------------- solving

@@ -255,15 +255,21 @@ class StudyResult:
         Rank, design, each variable (its units in the column name), the objective.
         """
         p = self.problem
+        cols = self.record_columns()
         rows = []
         for rank, d in enumerate(self.top(k), start=1):
             i = int(np.flatnonzero(self.design == d)[0])
-            row = {"rank": str(rank), "design": str(int(d))}
-            for v in p.variables:
-                row[f"{v.name} [{v.units}]" if v.units else v.name] = _shown(self.table.column(v.name)[i].as_py())
-            row[f"objective {p.metric.symbol} [{p.metric.units}]"] = f"{self.objective[i]:.4e}"
-            rows.append(row)
+            cells = [str(rank), str(int(d))]
+            cells += [_shown(self.table.column(v.name)[i].as_py()) for v in p.variables]
+            cells.append(f"{self.objective[i]:.4e}")
+            rows.append(dict(zip(cols, cells, strict=True)))
         return rows
+
+    def record_columns(self) -> list[str]:
+        """The columns of :meth:`records`."""
+        p = self.problem
+        names = [f"{v.name} [{v.units}]" if v.units else v.name for v in p.variables]
+        return ["rank", "design", *names, f"objective {p.metric.symbol} [{p.metric.units}]"]
 
     def describe(self, fmt: OutputFormat | str = OutputFormat.TABLE) -> str:
         """A few lines for the terminal: counts, timing, and the best designs as a table (or ``markdown``)."""

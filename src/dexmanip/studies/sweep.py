@@ -608,30 +608,30 @@ class SweepResult:
             name=name or f"{self.problem.name}_candidate{i}",
         )
 
+    def record_columns(self) -> list[str]:
+        """The columns of :meth:`records`."""
+        p = self.problem
+        cols = ["rank", "candidate", f"score [{p.metric.units}]", f"max {p.metric.symbol}", "max axis (world)"]
+        return cols + ["isotropy"] + [f"{c.name} (az, el) [deg]" for c in p.contacts]
+
     def records(self, k: int | None = None) -> list[dict[str, str]]:
         """The top-k candidates as rows of text cells (rank, candidate, score, max M and axis, isotropy, points)."""
         p = self.problem
-        sym = p.metric.symbol
+        cols = self.record_columns()
         rows = []
         for i in self.top(k):
             ax = " ".join(f"{x:+.3f}" for x in np.where(np.abs(self.max_axis[i]) < 5e-4, 0.0, self.max_axis[i]))
-            row = {
-                "rank": str(int(self.rank[i])),
-                "candidate": str(int(i)),
-                f"score [{p.metric.units}]": f"{self.score[i]:.4e}",
-                f"max {sym}": f"{self.maximum[i]:.4e}",
-                "max axis (world)": f"[{ax}]",
-                "isotropy": f"{self.isotropy[i]:.4f}",
-            }
-            for c, contact in enumerate(p.contacts):
+            cells = [str(int(self.rank[i])), str(int(i)), f"{self.score[i]:.4e}", f"{self.maximum[i]:.4e}", f"[{ax}]"]
+            cells.append(f"{self.isotropy[i]:.4f}")
+            for c in range(len(p.contacts)):
                 az, el = p.angles_deg[c][int(self.point_indices[i, c])]
-                row[f"{contact.name} (az, el) [deg]"] = "fixed" if np.isnan(az) else f"{az:.1f}, {el:.1f}"
-            rows.append(row)
+                cells.append("fixed" if np.isnan(az) else f"{az:.1f}, {el:.1f}")
+            rows.append(dict(zip(cols, cells, strict=True)))
         return rows
 
     def table(self, k: int | None = None, fmt: OutputFormat | str = OutputFormat.TABLE) -> str:
-        """The top-k candidates as aligned text (or ``markdown``, ``csv``, ``json``)."""
-        return render_records(self.records(k), fmt)
+        """The top-k candidates as aligned text (or ``markdown``, ``csv``, ``json``); a header when there is none."""
+        return render_records(self.records(k), fmt, columns=self.record_columns())
 
 
 # ---------------------------------------------------------------------- solving
