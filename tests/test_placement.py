@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 
 import dexmanip
 from dexmanip.errors import ConfigurationError
-from dexmanip.placement import fit_object, named_posture, nearest_surface_point, place_object
+from dexmanip.placement import Placement, fit_object, named_posture, nearest_surface_point, place_object
 
 ROOT = Path(__file__).resolve().parent.parent
 INSPIRE = ROOT.parent / "shared" / "hands" / "dex-urdf" / "inspire_hand" / "inspire_hand_right.urdf"
@@ -85,6 +86,22 @@ def test_a_box_through_coplanar_points_has_the_extreme_points_on_its_faces(rng):
     np.testing.assert_allclose(box.to_world(nearest_surface_point(box, P)), P, atol=1e-12)
 
 
+def test_nearly_coplanar_pads_fit_the_sphere_on_their_circle(rng):
+    """Four pads near a 30 mm circle (a few % off it), 0.1 mm out of its plane (fingers side by side): the
+    sphere through them is 0.6 m wide (it used to be taken), the sphere on their best-fit circle about 30 mm."""
+    R = random_rotation(rng)
+    a = np.radians([10.0, 60.0, 115.0, 170.0])
+    rho = 0.03 * np.array([1.0, 1.02, 1.0, 0.97])
+    local = np.column_stack([rho * np.cos(a), 0.03 * np.sin(a), [1e-4, -1e-4, -1e-4, 1e-4]])
+    P = np.array([0.01, 0.02, 0.05]) + local @ R.T
+    M = np.column_stack([2 * P, np.ones(4)])  # the least-squares sphere, for the record
+    sol = np.linalg.lstsq(M, np.sum(P**2, axis=1), rcond=None)[0]
+    assert np.sqrt(sol[3] + sol[:3] @ sol[:3]) > 0.3
+    obj = fit_object(P, "sphere")
+    assert obj.radius == pytest.approx(0.03, rel=0.03)
+    assert np.abs(np.linalg.norm(P - obj.position, axis=1) - obj.radius).max() < 1.5e-3
+
+
 def test_degenerate_pads_are_clear_errors():
     with pytest.raises(ConfigurationError, match="at least 2 fingers"):
         fit_object(np.zeros((1, 3)))
@@ -152,3 +169,18 @@ def test_place_object_on_a_hand_with_mimic_joints_fits_where_the_coupled_pads_ca
     z, *_ = np.linalg.lstsq(cm.B, g.q - cm.q0, rcond=None)
     np.testing.assert_allclose(cm.B @ z + cm.q0, g.q, atol=1e-9)
     assert result.fit_residual > 1e-4  # the first fit misses the pads by 0.4 mm: one fit and IK could not place it
+
+
+def test_a_fit_far_larger_than_the_pads_spread_is_a_warning():
+    g = dexmanip.load_grasp(Path(__file__).resolve().parent.parent / "models" / "grasps" / "paper_s1.yaml")
+    pads = np.stack([g.obj.to_world(c.p_object) for c in g.contacts])
+    huge = dexmanip.GraspedObject.sphere(1.0, pads.mean(axis=0) - [0.0, 0.0, 1.0])  # 1 m ball under the pads
+    contacts = [replace(c, p_object=huge.to_object(p)) for c, p in zip(g.contacts, pads, strict=True)]
+    grasp = replace(g, obj=huge, contacts=contacts)
+    result = Placement(grasp=grasp, placed=dexmanip.place(grasp), fit_residual=0.0, joint_change=0.0)
+    spread = max(np.linalg.norm(a - b) for a in pads for b in pads)
+    (line,) = [w for w in result.warnings if "times as large as the pads' spread" in w]
+    assert f"({spread * 1e3:.1f} mm)" in line and f"{1.0 / spread:.1f} times" in line
+    assert set(result.placed.warnings) <= set(result.warnings)
+    s1 = Placement(grasp=g, placed=dexmanip.place(g), fit_residual=0.0, joint_change=0.0)
+    assert not [w for w in s1.warnings if "times as large" in w]  # S1: a 20 mm ball, pads 35 mm apart

@@ -409,7 +409,7 @@ def place(
     )
     click.echo(f"{result.grasp.obj.describe()}")
     click.echo(f"grasp written to {output} ({len(result.grasp.contacts)} contacts, explicit joints)")
-    for w in result.placed.warnings:
+    for w in result.warnings:
         click.echo(f"  warning: {w}")
 
 

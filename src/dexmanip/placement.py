@@ -4,8 +4,9 @@ At a posture q the chosen fingers' touching points (their pads, :attr:`~dexmanip
 world frame [m]) are known. :func:`fit_object` fits a sphere, box or cylinder through them:
 
 - sphere: the least-squares sphere |p - c|^2 = R^2, linear in (c, R^2 - |c|^2); when the points are
-  coplanar (three fingers, or four in a plane) the sphere through their circumscribed circle with its centre
-  in their plane (the smallest sphere through them);
+  coplanar (three fingers, or four in a plane), or so nearly so that the least-squares sphere is more than
+  ``SPHERE_SIZE_RATIO`` times their extent, the sphere through their best-fit circle with its centre in
+  their plane (the smallest sphere through them);
 - cylinder: its axis along the normal of the points' best-fit plane (their direction of least spread), the
   circle fitted in that plane for centre and radius, length 2 R;
 - box: axes along the points' principal directions, each edge spanning the points' extent along its axis
@@ -57,6 +58,17 @@ def _circle(points: np.ndarray, centroid: np.ndarray, e1: np.ndarray, e2: np.nda
     return centroid + cx * e1 + cy * e2, radius
 
 
+#: A least-squares sphere larger than this many times the pads' extent (their largest distance) is refused
+#: for the sphere on their best-fit circle: nearly coplanar pads give a sphere metres wide.
+SPHERE_SIZE_RATIO = 2.0
+
+
+def _extent(points: np.ndarray) -> float:
+    """Largest distance between two of the points (k, 3) [m]."""
+    d = points[:, None, :] - points[None, :, :]
+    return float(np.sqrt(np.max(np.sum(d * d, axis=-1))))
+
+
 def fit_object(p_world_points: np.ndarray, shape: Shape | str = Shape.SPHERE) -> GraspedObject:
     """The sphere, cylinder or box through (or near) the points (k, 3) [m]; see the module docstring.
 
@@ -81,7 +93,9 @@ def fit_object(p_world_points: np.ndarray, shape: Shape | str = Shape.SPHERE) ->
             sol, *_ = np.linalg.lstsq(M, np.sum(P**2, axis=1), rcond=None)
             centre = sol[:3]
             radius = float(np.sqrt(max(sol[3] + centre @ centre, 0.0)))
-            return GraspedObject.sphere(radius, centre)
+            if radius <= SPHERE_SIZE_RATIO * _extent(P):
+                return GraspedObject.sphere(radius, centre)
+            # nearly coplanar pads (four fingers side by side): the sphere through them is huge and far off
         centre, radius = _circle(P, c, axes[:, 0], axes[:, 1])
         return GraspedObject.sphere(radius, centre)
     if spread[1] < 1e-6 * spread[0]:
@@ -152,6 +166,24 @@ class Placement:
     placed: PlacedGrasp
     fit_residual: float
     joint_change: float
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """The placed grasp's warnings, and one when the object is far larger than the pads' spread.
+
+        Pads nearly in a line (straight fingers side by side) fit only a huge object: the grasp is then not
+        one a hand makes, and its metrics are dominated by the distance to a far-away centre.
+        """
+        pads = np.stack([self.grasp.obj.to_world(c.p_object) for c in self.grasp.contacts])
+        size, spread = self.grasp.obj.characteristic_length, _extent(pads)
+        out = list(self.placed.warnings)
+        if spread > 0 and size > SPHERE_SIZE_RATIO * spread:
+            out.append(
+                f"the fitted {self.grasp.obj.shape} ({size * 1e3:.1f} mm) is {size / spread:.1f} times as large as "
+                f"the pads' spread ({spread * 1e3:.1f} mm): the pads are nearly in a line at this posture; try "
+                "another --posture (mid, a keyframe), --joints or --fingers"
+            )
+        return tuple(out)
 
 
 #: Rounds of fit and IK (coupled fingers cannot put every pad on the first fit: the fit follows the pads).
