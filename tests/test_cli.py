@@ -494,3 +494,22 @@ def test_analyze_prints_csv_and_markdown(runner):
     table = [line for line in md.splitlines() if line.startswith("|")]
     assert len(table) == 2 + 3 and "| velocity | M_v | m^2 | 3 | 1.4855e-04 |" in md
     assert "force closure" in md
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["analyze", "models/sweeps/paper_s1_contacts.yaml"], "this is a sweep file (it has `regions` and no `hand`)"),
+        (["compare", "models/sweeps/paper_s1_contacts.yaml"], "run `dexmanip sweep models/sweeps/paper_s1_contacts"),
+        (["metric", "models/comparisons/paper_s1_vs_s2.yaml", "--task-direction", "1", "0", "0"], "a comparison file"),
+        (["compare", "models/comparisons/paper_s1_vs_s2.yaml", "models/grasps/paper_s1.yaml"], "is compared alone"),
+        (["sweep", "models/grasps/paper_s1.yaml"], "this is a grasp file (it has `hand`), not a sweep file"),
+        (["optimize", "models/grasps/paper_s1.yaml"], "not an optimisation file; run `dexmanip analyze"),
+        (["study", "models/grasps/paper_s1.yaml"], "not a study file"),
+    ],
+)
+def test_a_file_of_another_kind_says_which_command_reads_it(runner, args, words, monkeypatch):
+    monkeypatch.chdir(Path(__file__).resolve().parent.parent)
+    res = runner.invoke(cli, args)
+    assert res.exit_code == 2, res.output
+    assert words in res.output, res.output

@@ -700,6 +700,18 @@ def compare(
 
     first = read_data_file(files[0]) if len(files) == 1 else None
     source: str | list[str] = files[0] if isinstance(first, dict) and "sets" in first else list(files)
+    if isinstance(source, list):  # grasp files compared as they are: refuse the other kinds of file
+        from .errors import ConfigurationError
+        from .io.files import refuse_other_kind
+
+        for f in files:
+            data = first if first is not None else read_data_file(f)
+            if isinstance(data, dict) and "sets" in data:
+                raise ConfigurationError(
+                    f"{f} is a comparison file: it is compared alone (`dexmanip compare {f}`); several files "
+                    "are grasp files compared as they are"
+                )
+            refuse_other_kind(data, f, "grasp")
     result = compare_sets(
         source,
         task_direction=task_direction,

@@ -44,7 +44,7 @@ from ..errors import DexmanipError, GraspSpecError, InvalidDirection
 from ..grasp import Grasp
 from ..studies.compare import SetFailure
 from ..vocabulary import Coupling, Metric
-from .files import grasp_from_spec, hand_for, read_data_file, resolve_base, resolve_path
+from .files import grasp_from_spec, hand_for, read_data_file, refuse_other_kind, resolve_base, resolve_path
 from .schemas import EXPECTED, ComparisonSpec, GraspSpec, SetSpec, validate
 
 
@@ -116,7 +116,9 @@ def load_comparison(path: str | Path) -> ComparisonFile:
     """
     path = Path(path)
     label = str(path)
-    spec: ComparisonSpec = validate(ComparisonSpec, read_data_file(path), label)
+    data = read_data_file(path)
+    refuse_other_kind(data, label, "comparison")
+    spec: ComparisonSpec = validate(ComparisonSpec, data, label)
     here = path.resolve().parent
     p_task = None
     if spec.task_direction is not None:

@@ -227,7 +227,53 @@ def load_grasp(path: str | Path, *, package_dirs: tuple[str, ...] = (), **overri
     ``overrides`` replace top-level fields before validation (e.g. ``model="hard_finger"``).
     """
     data = read_data_with_overrides(path, overrides)
+    refuse_other_kind(data, str(path), "grasp")
     return grasp_from_data(data, str(path), base_dir=Path(path).resolve().parent, package_dirs=package_dirs)
+
+
+#: The other files dexmanip reads, each told by a field of its own: (field, kind, the command that reads it).
+FILE_KINDS = (
+    ("sets", "comparison", "compare"),
+    ("variables", "study", "study"),
+    ("constraints", "optimisation", "optimize"),
+    ("starts", "optimisation", "optimize"),
+    ("objective", "optimisation", "optimize"),
+    ("regions", "sweep", "sweep"),
+)
+
+
+def _a(word: str) -> str:
+    return ("an " if word[0] in "aeiou" else "a ") + word
+
+
+def refuse_other_kind(data: object, path: str, expected: str) -> None:
+    """A file of another kind than ``expected`` is one clear error naming the command that reads it.
+
+    Told by the fields: a grasp file has ``hand``; comparison, sweep, optimisation and study files have a
+    ``base`` and a field of their own (:data:`FILE_KINDS`). A grasp file given as another kind, and another
+    kind given as a grasp file, are caught here; between the other kinds the schema's unknown fields say it.
+    """
+    if not isinstance(data, Mapping):
+        return
+    if "hand" in data:
+        if expected != "grasp" and "base" not in data:
+            raise GraspSpecError(
+                path,
+                "(top level)",
+                f"this is a grasp file (it has `hand`), not {_a(expected)} file; run `dexmanip analyze {path}`, "
+                f"or name it as the {expected} file's `base`",
+            )
+        return
+    if expected != "grasp":
+        return  # a sweep, optimisation, study or comparison file of the wrong kind: its schema says which field
+    for key, kind, command in FILE_KINDS:
+        if key in data:
+            raise GraspSpecError(
+                path,
+                "(top level)",
+                f"this is {_a(kind)} file (it has `{key}` and no `hand`), not {_a(expected)} file; run "
+                f"`dexmanip {command} {path}`",
+            )
 
 
 # ---------------------------------------------------------------------- writing

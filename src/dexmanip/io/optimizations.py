@@ -54,7 +54,7 @@ from ..studies.optimize import (
     SearchSettings,
     optimization_problem,
 )
-from .files import base_grasp, dump_grasp_text, files_read, read_data_file
+from .files import base_grasp, dump_grasp_text, files_read, read_data_file, refuse_other_kind
 from .outputs import OutputDir
 from .schemas import CouplingName, Integer, MetricName, Number, StrictModel, Vec3, check_patch, validate
 from .sweeps import directions_array, regions_from_specs
@@ -186,6 +186,7 @@ def load_optimization(
     """
     label = str(path)
     data = read_data_file(path)
+    refuse_other_kind(data, label, "optimisation")
     if isinstance(data, dict):
         given = {k: v for k, v in overrides.items() if v is not None}
         if "task_direction" in given:

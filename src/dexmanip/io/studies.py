@@ -79,6 +79,7 @@ from .files import (
     grasp_from_data,
     read_data_file,
     read_data_with_overrides,
+    refuse_other_kind,
     resolve_base,
     resolve_hand_source,
     resolve_path,
@@ -250,7 +251,9 @@ def load_study(
     from ..studies.study import Design, StudyProblem, Variable
 
     label = str(path)
-    spec: StudySpec = _validate(StudySpec, read_data_with_overrides(path, overrides), label)
+    data = read_data_with_overrides(path, overrides)
+    refuse_other_kind(data, label, "study")
+    spec: StudySpec = _validate(StudySpec, data, label)
     here = Path(path).resolve().parent
     base_spec: StudyBaseSpec = _validate(StudyBaseSpec, spec.base, label, prefix="base")
 

@@ -31,7 +31,7 @@ from ..directions import normalize_directions
 from ..errors import ConfigurationError, GraspSpecError, InvalidDirection
 from ..studies.sweep import Region, SweepProblem, sweep_problem
 from ..vocabulary import Coupling
-from .files import base_grasp, files_read, read_data_with_overrides
+from .files import base_grasp, files_read, read_data_with_overrides, refuse_other_kind
 from .schemas import SweepSpec, validate
 
 #: Default budgets (raised on the command line, never by the file).
@@ -81,7 +81,9 @@ def load_sweep(
         Naming the file, the field and what was expected (also when a budget is exceeded).
     """
     label = str(path)
-    spec: SweepSpec = validate(SweepSpec, read_data_with_overrides(path, overrides), label)
+    data = read_data_with_overrides(path, overrides)
+    refuse_other_kind(data, label, "sweep")
+    spec: SweepSpec = validate(SweepSpec, data, label)
     if spec.ik_restarts > max_ik_restarts:
         raise GraspSpecError(
             label, "ik_restarts", f"{spec.ik_restarts} exceeds the budget of {max_ik_restarts}; raise --max-ik-restarts"
