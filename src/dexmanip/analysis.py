@@ -321,12 +321,16 @@ def analyze(
     for kind in Metric:
         form = asm.metrics[kind].form(0)
         summaries[kind] = MetricSummary(kind=kind, form=form)
-        if form.reachable_dim < 3:
+        if form.reachable_dim == 0:
+            warnings.append(f"{kind.value} metric: no direction is reachable; M = 0 in every direction")
+        elif form.reachable_dim < 3:
             warnings.append(
                 f"{kind.value} metric: only a {form.reachable_dim}-D subspace of directions is reachable; "
                 "every other direction has M = 0"
             )
-        if form.free_dim > 0:  # directions produced at no cost: max M = inf
+        if form.free_dim >= 3:  # every direction produced at no cost
+            warnings.append(f"{kind.value} metric: unbounded in every direction (the hand resists any with no torque)")
+        elif form.free_dim > 0:  # directions produced at no cost: max M = inf
             warnings.append(f"{kind.value} metric: unbounded along some direction (the hand resists it with no torque)")
     near = asm.near_singular(0)
     if near:

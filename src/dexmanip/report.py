@@ -73,6 +73,9 @@ def analysis_report(result: GraspAnalysis) -> str:
     for kind in Metric:
         ex = result.summary(kind).extrema
         lines.append(f"  {kind.symbol} [{kind.units_text}]  reachable subspace: {ex.reachable_dim}-D")
+        if ex.reachable_dim == 0:
+            lines.append("    M = 0 in every direction (no direction is reachable)")
+            continue
         best = fmt_span(ex.max_span, ex.max_axis)
         lines.append(f"    best  {fmt_value(ex.max):>11}  on axis {fmt_vec(ex.max_axis)}  {best}")
         if ex.reachable_dim < ex.dim:

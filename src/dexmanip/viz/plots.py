@@ -191,8 +191,10 @@ def plot_surfaces(
             vmax = ex.max  # the exact optimum may fall between grid points (a reachable axis or circle)
         if vmax <= 0:
             vmax = 1.0
-        if ex.reachable_dim < 3:
-            what = {0: "no direction is", 1: "a single axis is", 2: "one plane (a great circle) is"}
+        if ex.reachable_dim == 0:
+            notes.append("no direction is reachable (reachable_dim = 0): M = 0 everywhere")
+        elif ex.reachable_dim < 3:
+            what = {1: "a single axis is", 2: "one plane (a great circle) is"}
             notes.append(
                 f"only {what[ex.reachable_dim]} reachable (reachable_dim = {ex.reachable_dim}): M = 0 elsewhere"
             )
