@@ -321,7 +321,7 @@ def test_complete_constraint_s1_cannot_move(three_finger):
     assert res.twist.reachable_dim == 0
     assert res.velocity.extrema.max == 0.0
     assert np.isinf(res.force.extrema.max)
-    assert any("resists it with no torque" in w for w in res.warnings)
+    assert any("unbounded in every direction (the hand resists any with no torque)" in w for w in res.warnings)
     assert res.to_dict()["force"]["max"] == "inf"
 
 
