@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import skew, unit_sphere_directions
+from conftest import s1_grasp, skew, unit_sphere_directions
 
 import dexmanip
 from dexmanip import analyze, analyze_many
@@ -344,3 +344,13 @@ def test_analyze_warns_near_a_singularity():
     (line,) = [w for w in result.warnings if "singularity" in w]
     assert line.startswith("near a kinematic singularity (force metric)")
     assert result.force.extrema.max > 1e12 * result.force.extrema.min  # what the warning is about
+
+
+def test_free_coupling_under_the_paper_model_is_an_error():
+    """The paper model has no twist form to take a Schur complement of: 'free' was silently ignored."""
+    s1 = dexmanip.place(s1_grasp())
+    J = s1.contact_jacobians()
+    r = s1.p_world_contacts - s1.p_world_reference(None)
+    with pytest.raises(dexmanip.ConfigurationError, match="coupling 'free' is for the standard contact models"):
+        assemble(J, r, s1.normals_world, model="paper", coupling="free")
+    assemble(J, r, s1.normals_world, model="paper", coupling="pure")  # the default is fine

@@ -542,6 +542,13 @@ def assemble(
     """
     model = ContactModel.parse(model, "contact model")
     coupling = Coupling.parse(coupling, "coupling")
+    if model is ContactModel.PAPER and coupling is Coupling.FREE:
+        from ..errors import ConfigurationError
+
+        raise ConfigurationError(
+            "coupling 'free' is for the standard contact models (hard_finger, soft_finger, complete); the paper "
+            "model has a constraint of its own per metric (use --model to choose a standard one)"
+        )
     J = np.asarray(J_contacts, dtype=float)
     r = np.asarray(r_ref_contacts, dtype=float)
     nrm = np.asarray(normals_world, dtype=float)
