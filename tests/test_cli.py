@@ -513,3 +513,29 @@ def test_a_file_of_another_kind_says_which_command_reads_it(runner, args, words,
     res = runner.invoke(cli, args)
     assert res.exit_code == 2, res.output
     assert words in res.output, res.output
+
+
+@pytest.mark.parametrize(
+    ("extra", "words"),
+    [
+        (["--fingers", ""], "no finger chosen"),
+        (["--fingers", "f1,f1,f2"], "finger(s) 'f1' given twice"),
+        (["--posture", "grasp hard"], "or a keyframe name with --keyframes FILE"),
+        (["--keyframes", "README.md", "--posture", "x"], "expected an MJCF .xml file"),
+        (["--fingers", "f1,f2", "--object", "box"], "a box is fitted through the pads of 3 fingers or more"),
+    ],
+)
+def test_place_input_errors_say_what_to_give(runner, tmp_path, monkeypatch, extra, words):
+    monkeypatch.chdir(Path(__file__).resolve().parent.parent)
+    res = runner.invoke(cli, ["place", "three_finger", *extra, "-o", str(tmp_path / "g.yaml")])
+    assert res.exit_code == 2 and words in res.output, res.output
+
+
+def test_an_unknown_keyframe_lists_the_files_keyframes(runner, tmp_path):
+    hand = Path(__file__).resolve().parent.parent / "models" / "hands" / "shadow_hand"
+    res = runner.invoke(
+        cli,
+        ["place", str(hand / "right_hand.xml"), "--keyframes", str(hand / "keyframes.xml"), "--posture", "nope",
+         "-o", str(tmp_path / "g.yaml")],
+    )  # fmt: skip
+    assert res.exit_code == 2 and "'scissors'" in res.output and "'open hand'" in res.output, res.output

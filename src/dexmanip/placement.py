@@ -98,6 +98,8 @@ def fit_object(p_world_points: np.ndarray, shape: Shape | str = Shape.SPHERE) ->
             # nearly coplanar pads (four fingers side by side): the sphere through them is huge and far off
         centre, radius = _circle(P, c, axes[:, 0], axes[:, 1])
         return GraspedObject.sphere(radius, centre)
+    if len(P) == 2:
+        raise ConfigurationError(f"a {shape} is fitted through the pads of 3 fingers or more; with 2, use a sphere")
     if spread[1] < 1e-6 * spread[0]:
         raise ConfigurationError(f"the pads are collinear: no {shape} fits between them; use a sphere")
     R = axes.copy()
@@ -212,6 +214,11 @@ def place_object(
     UnreachableContact
         When IK cannot put the pads onto the fitted surface.
     """
+    if fingers is not None and not fingers:
+        raise ConfigurationError("no finger chosen: name the fingers whose pads touch, or all of them by default")
+    repeated = sorted({f for f in fingers or () if list(fingers or ()).count(f) > 1})
+    if repeated:
+        raise ConfigurationError(f"finger(s) {', '.join(map(repr, repeated))} given twice")
     chosen = [hand.finger(f) for f in fingers] if fingers else list(hand.fingers)
     q0 = hand.configuration(q).q
     q_k = q0
@@ -281,13 +288,23 @@ def named_posture(hand: Hand, posture: str, keyframes: str | None = None) -> np.
         return q
     from .untrusted import parse_xml_file
 
+    if keyframes is not None and not str(keyframes).lower().endswith(".xml"):
+        raise ConfigurationError(f"--keyframes {keyframes}: expected an MJCF .xml file of <key name=... qpos=...>")
     sources = [s for s in (keyframes, hand.origin.source) if s and str(s).lower().endswith(".xml")]
+    names: list[str] = []
     for src in sources:
         root = parse_xml_file(src, what="MJCF keyframes")
         for key in root.iter("key"):
             if key.attrib.get("name") == posture:
                 return _qpos_to_q(hand, key.attrib.get("qpos", ""), src)
-    choices = "neutral, mid" + (" or a keyframe name of " + ", ".join(map(str, sources)) if sources else "")
+            names.append(repr(key.attrib.get("name", "")))
+    if keyframes is not None and not names:
+        raise ConfigurationError(f"--keyframes {keyframes}: the file has no <key> element (no keyframe)")
+    if names:
+        more = f" and {len(names) - 30} more" if len(names) > 30 else ""
+        choices = f"neutral, mid or a keyframe of {', '.join(map(str, sources))}: {', '.join(names[:30])}{more}"
+    else:
+        choices = "neutral, mid, or a keyframe name with --keyframes FILE (an MJCF file of <key> postures)"
     raise ConfigurationError(f"posture {posture!r} unknown; expected {choices}")
 
 
