@@ -28,7 +28,7 @@ import numpy as np
 
 from .directions import DirectionGrid, axis_angles, direction_grid
 from .errors import ConfigurationError
-from .formatting import json_matrix, json_number, json_vector
+from .formatting import json_matrix, json_number, json_vector, resolved_path
 from .grasp import ContactState, Grasp, PlacedGrasp, place
 from .manipulability import Ellipsoid, Extrema, Form, extrema
 from .manipulability.assembly import Assembly, assemble, constraint_rows, grasp_matrix, shift_jacobian
@@ -229,7 +229,7 @@ class GraspAnalysis:
         g = self.grasp
         out: dict[str, object] = {
             "name": g.name,
-            "hand": g.hand.source,
+            "hand": resolved_path(g.hand.source),
             "world_frame": "the hand model's world frame (for a fixed-base hand, its root link: the palm)",
             "model": str(self.model),
             "coupling": str(self.coupling) if self.model is not ContactModel.PAPER else None,

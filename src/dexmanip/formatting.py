@@ -67,3 +67,9 @@ def shown_path(source: str) -> str:
         return str(real.relative_to(Path.cwd().resolve()))
     except ValueError:
         return str(real)
+
+
+def resolved_path(source: str) -> str:
+    """A model path for files and JSON: absolute, resolved (no ``..``); a built-in hand's name unchanged."""
+    path = Path(source)
+    return str(path.resolve()) if path.is_file() else source

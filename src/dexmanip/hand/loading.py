@@ -176,7 +176,8 @@ def _load_hand_uncached(
             raise ModelLoadError(f"hand model {label[:80]!r} is not a usable path: {exc}") from None
         if not found:
             known = ", ".join(BUILTIN_HANDS)
-            raise ModelLoadError(f"hand model {label[:200]!r} not found: not a file, nor a built-in hand ({known})")
+            shown = os.path.normpath(label) if ("/.." in label or "/./" in label) else label  # display only
+            raise ModelLoadError(f"hand model {shown[:200]!r} not found: not a file, nor a built-in hand ({known})")
     suffix = path.name.lower()
     if xacro_args and not suffix.endswith(".xacro"):
         raise ModelLoadError(f"{label}: xacro args {sorted(xacro_args)} given, but the model is not a xacro file")

@@ -23,7 +23,7 @@ from ..errors import (
     ModelLoadError,
     check_finite,
 )
-from ..formatting import shown_path
+from ..formatting import resolved_path, shown_path
 from ..resources import BUILTIN_HANDS
 from .configuration import Configuration
 from .couplings import CouplingMap, JointCoupling
@@ -434,7 +434,7 @@ class Hand:
                 }
             )
         return {
-            "source": self.source,
+            "source": resolved_path(self.source),
             "n_q": self.nq,
             "n_v": self.nv,
             "palm_frame": self.palm_frame,

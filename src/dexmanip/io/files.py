@@ -290,7 +290,10 @@ def grasp_to_data(grasp: Grasp | PlacedGrasp, *, out_dir: Path | None = None, na
     hand_field = origin.source
     if not origin.is_builtin:
         src = Path(origin.source).resolve()
-        hand_field = str(src) if out_dir is None else os.path.relpath(src, Path(out_dir).resolve())
+        here = None if out_dir is None else Path(out_dir).resolve()
+        # relative to the file's folder (the pair moves together), unless they share no folder but the root
+        shared = None if here is None else os.path.commonpath([src, here])
+        hand_field = str(src) if here is None or shared == here.anchor else os.path.relpath(src, here)
     data: dict[str, Any] = {"name": name or g.name, "hand": hand_field}
     if origin.xacro_args:
         data["hand_args"] = {k: _yaml_scalar(v) for k, v in origin.xacro_args}
