@@ -95,13 +95,13 @@ class ConstraintReport:
         if self.geometry_finger_object is not None and self.geometry_finger_object < -(
             constraints.penetration_tolerance + tol
         ):
-            out.append((Status.COLLIDING, f"{self.geometry_finger_object_where} ({self.geometry_method})"))
+            out.append((Status.COLLIDING, _with_method(self.geometry_finger_object_where, self.geometry_method)))
         if (
             constraints.finger_collisions
             and self.geometry_finger_finger is not None
             and self.geometry_finger_finger < -(constraints.penetration_tolerance + tol)
         ):
-            out.append((Status.COLLIDING, f"{self.geometry_finger_finger_where} ({self.geometry_method})"))
+            out.append((Status.COLLIDING, _with_method(self.geometry_finger_finger_where, self.geometry_method)))
         if self.joint_limit_margin < -1e-9:
             out.append(
                 (
@@ -329,7 +329,8 @@ class OptimizationResult:
         ff = "n/a" if r.finger_finger_distance is None else f"{r.finger_finger_distance * 1e3:.3f} mm"
         lines.append(
             f"at the best: epsilon {r.epsilon:.4f} ({'force closure' if r.force_closure else 'not force closure'}), "
-            f"link-object clearance {r.finger_object_clearance * 1e3:.4f} mm, finger-finger {ff}, "
+            f"centre-line clearance (the smooth constraint) {r.finger_object_clearance * 1e3:.4f} mm, "
+            f"finger-finger {ff}, "
             f"IK residual {r.ik_residual:.1e} m, joint-limit margin {r.joint_limit_margin:.3f} rad"
         )
         if r.geometry_method:
@@ -338,14 +339,25 @@ class OptimizationResult:
             lines.append(f"collision check ({r.geometry_method}): finger-object {fo}, finger-finger {gg}")
         ok = [s for s in self.starts if s.ok]
         dist = self.optimum_distances()
+        kinds: dict[str, int] = {}
+        for st in self.starts:  # "base", "coarse combination 28", "recombined 2+2+1"
+            kind = "the base grasp" if st.origin == "base" else st.origin.rsplit(" ", 1)[0]
+            kinds[kind] = kinds.get(kind, 0) + 1
+        plural = {"coarse combination": "coarse combinations", "recombined": "recombinations"}
+        single = {"recombined": "recombination"}
+        made = ", ".join(
+            k if k == "the base grasp" else f"{n} {plural.get(k, k) if n > 1 else single.get(k, k)}"
+            for k, n in kinds.items()
+        )
         lines.append(
-            f"starts: {len(self.starts)}; {self.n_converged} converged to a feasible grasp, {len(ok)} feasible in all"
+            f"starts: {len(self.starts)} ({made}); {self.n_converged} converged to a feasible grasp, {len(ok)} "
+            "feasible in all"
         )
         if ok:
             vals = np.array([s.value for s in ok])
             near = sum(1 for s in ok if abs(s.value - self.value) <= 1e-3 * abs(self.value))
             lines.append(
-                f"feasible optima: {vals.min():.4e} .. {vals.max():.4e} {units}; {near} within 0.1% of the best; "
+                f"feasible end points: {vals.min():.4e} .. {vals.max():.4e} {units}; {near} within 0.1% of the best; "
                 f"contacts up to {max(float(dist[s.index]) for s in ok) * 1e3:.1f} mm from the best's"
             )
         lines += ["", render_records(self.records(), fmt), ""]
@@ -427,3 +439,8 @@ def _angles_deg(p_object: np.ndarray) -> tuple[float, float]:
     """(azimuth, elevation) [deg] of an object-frame point seen from the CoM."""
     x, y, z = p_object
     return math.degrees(math.atan2(y, x)), math.degrees(math.atan2(z, math.hypot(x, y)))
+
+
+def _with_method(where: str, method: str) -> str:
+    """A collision's description with the check that found it, once (it may name it already)."""
+    return where if f"({method}" in where else f"{where} ({method})"
