@@ -56,3 +56,11 @@ def test_markdown_lists_every_row(rep):
     assert "13 of 15 rows differ from the paper; each names its erratum." in md
     for e in ("E1", "E2", "E3", "E4", "E5", "E6", "E7", "S2"):
         assert f"- **{e}** " in md
+
+
+def test_table_format_is_aligned_text_not_markdown(rep):
+    text = rep.render("table")
+    assert "|" not in text.split("Errata")[0]  # no Markdown table
+    rows = [line for line in text.splitlines() if line.startswith(("S1 ", "S2 "))]
+    assert len(rows) == len(rep.rows)
+    assert "13 of 15 rows differ from the paper; each names its erratum." in text

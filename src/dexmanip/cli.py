@@ -528,8 +528,8 @@ def reproduce(output: str | None, fmt: str, force: bool) -> None:
         click.echo(json.dumps(data, indent=2))
     elif fmt == "csv":
         click.echo(render_records(data["rows"], "csv"))  # type: ignore[arg-type]
-    else:  # the table is a Markdown table: the same for table and markdown
-        click.echo(report.markdown())
+    else:
+        click.echo(report.render(fmt))
     target = _output_path(str(REPRODUCTION_JSON if output is None else output))
     atomic_write(target, json.dumps(data, indent=2) + "\n", force=force, owned=output is None)
     click.echo(f"JSON written to {target}", err=True)

@@ -63,20 +63,30 @@ class Reproduction:
 
     def markdown(self) -> str:
         """The table in Markdown, followed by the errata it cites."""
-        out = [
-            "## The seed paper's results beside dexmanip's",
-            "",
-            "| grasp | quantity | paper | dexmanip | ratio (dexmanip / paper) | same? | explained by |",
-            "|---|---|---|---|---|---|---|",
+        return self.render("markdown")
+
+    def render(self, fmt: str = "table") -> str:
+        """The table as aligned text (``table``) or ``markdown``, followed by the errata it cites."""
+        from .present import render_records
+
+        markdown = fmt == "markdown"
+        records = [
+            {
+                "grasp": r.grasp,
+                "quantity": r.quantity,
+                "paper": r.paper,
+                "dexmanip": r.dexmanip,
+                "ratio (dexmanip / paper)": "" if r.ratio is None else f"{r.ratio:.4g}",
+                "same?": "yes" if r.agrees else ("**no**" if markdown else "no"),
+                "explained by": "; ".join(x for x in (r.erratum, r.note) if x),
+            }
+            for r in self.rows
         ]
-        for r in self.rows:
-            ratio = "" if r.ratio is None else f"{r.ratio:.4g}"
-            same = "yes" if r.agrees else "**no**"
-            explained = "; ".join(x for x in (r.erratum, r.note) if x)
-            out.append(f"| {r.grasp} | {r.quantity} | {r.paper} | {r.dexmanip} | {ratio} | {same} | {explained} |")
+        title = "The seed paper's results beside dexmanip's"
+        out = [f"## {title}" if markdown else title, "", render_records(records, fmt)]
         cited = sorted({e.strip() for r in self.rows for e in r.erratum.split(",") if e.strip() in ERRATA})
         out += ["", "Errata (see shared paper-notes):", ""]
-        out += [f"- **{e}** {ERRATA[e]}" for e in cited]
+        out += [f"- **{e}** {ERRATA[e]}" if markdown else f"  {e}: {ERRATA[e]}" for e in cited]
         n_diff = sum(not r.agrees for r in self.rows)
         out += ["", f"{n_diff} of {len(self.rows)} rows differ from the paper; each names its erratum."]
         return "\n".join(out)
