@@ -158,7 +158,7 @@ def test_info_text_and_json(runner):
 
 def test_reproduce_writes_json(runner, tmp_path):
     out = tmp_path / "repro.json"
-    res = runner.invoke(cli, ["reproduce", "-o", str(out)])
+    res = runner.invoke(cli, ["reproduce", "-o", str(out), "--format", "markdown"])
     assert res.exit_code == 0, res.output
     assert "| S1 | max M_Cv [m^2] | 4.2440e-04 | 2.0080e-04 |" in res.output
     d = json.loads(out.read_text())

@@ -307,3 +307,15 @@ def test_result_is_frozen_data(s1_vs_s2):
     assert isinstance(s1_vs_s2, ComparisonResult)
     with pytest.raises(AttributeError):
         s1_vs_s2.rows = ()  # type: ignore[misc]
+
+
+def test_a_collision_the_status_names_is_not_noted_again():
+    """A colliding row's reason lists its collisions; the same analysis warnings are not notes of their own."""
+    result = compare([load_grasp(S2_FILE)])
+    (row,) = result.rows
+    assert str(row.status) == "colliding" and row.warnings
+    text = result.render("table")
+    notes = [line for line in text.splitlines() if line.startswith("[")]
+    for w in row.warnings:
+        if w in row.reason:
+            assert sum(w in n for n in notes) == 1  # only inside the reason's note

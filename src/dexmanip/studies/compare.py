@@ -271,7 +271,8 @@ class ComparisonResult:
         notes: list[str] = []
         body = []
         for r in self.rows:
-            msgs = ([r.reason] if r.reason else []) + list(r.warnings)
+            # a warning the status reason already says (a collision it names) is not a note of its own
+            msgs = ([r.reason] if r.reason else []) + [w for w in r.warnings if not (r.reason and w in r.reason)]
             refs = []
             for m in msgs:
                 if m not in notes:
