@@ -27,6 +27,7 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 import dexmanip
+from dexmanip.errors import ConfigurationError
 from dexmanip.manipulability.assembly import assemble, constraint_rows, contact_twist_maps, shift_jacobian
 from dexmanip.vocabulary import ContactModel, Coupling, Metric
 
@@ -127,7 +128,14 @@ def conditioned(batch) -> bool:
 
 def assembled(*args, **kwargs):
     """:func:`assemble`, rejecting the example on the known LinAlgError of ``Form.dual`` (see
-    :func:`test_force_metric_at_a_near_singular_posture`) so that the other properties stay checked."""
+    :func:`test_force_metric_at_a_near_singular_posture`) so that the other properties stay checked.
+
+    The paper model has no coupling: 'free' is refused there, and the example runs with 'pure'."""
+    model = ContactModel.parse(kwargs.get("model", ContactModel.PAPER))
+    if model is ContactModel.PAPER and Coupling.parse(kwargs.get("coupling", Coupling.PURE)) is Coupling.FREE:
+        with pytest.raises(ConfigurationError, match="coupling 'free' is for the standard contact models"):
+            assemble(*args, **kwargs)
+        kwargs["coupling"] = Coupling.PURE
     try:
         return assemble(*args, **kwargs)
     except np.linalg.LinAlgError:
