@@ -304,10 +304,14 @@ def test_place_refuses_given_joints_that_break_a_coupling(tmp_path):
         str(hand / "keyframes.xml"),
     ]
     out = tmp_path / "g.yaml"
-    res = CliRunner().invoke(cli, [*args, "--joints", "rh_FFJ1=0.5", "-o", str(out)])
+    bad = ["--joints", "rh_FFJ1=0.5", "--joints", "rh_FFJ2=0.3"]
+    res = CliRunner().invoke(cli, [*args, *bad, "-o", str(out)])
     assert res.exit_code == 2 and not out.exists()
-    # the keyframe is projected onto the couplings first: only the value given breaks them
-    assert "the joints given by --joints rh_FFJ1=0.5 break the hand's couplings by 0.123 rad" in res.output
+    # J1 = J2: two values that disagree break the coupling between themselves (0.2 rad apart, 0.1 each)
+    assert "--joints rh_FFJ1=0.5 rh_FFJ2=0.3 break the hand's couplings by 0.1 rad between themselves" in res.output
+    one = CliRunner().invoke(cli, [*args, "--joints", "rh_FFJ1=0.5", "-o", str(out)])
+    assert one.exit_code == 0, one.output  # a follower alone moves its leader
+    out.unlink()
     both = CliRunner().invoke(cli, [*args, "--joints", "rh_ffdistal=0,0,0,0.5,0.5,0.5", "-o", str(out)])
     assert both.exit_code == 0, both.output  # J1 = J2 given together hold the coupling
     placed = load_grasp(out)
@@ -499,7 +503,7 @@ def test_analyze_prints_csv_and_markdown(runner):
 @pytest.mark.parametrize(
     ("args", "words"),
     [
-        (["analyze", "models/sweeps/paper_s1_contacts.yaml"], "this is a sweep file (it has `regions` and no `hand`)"),
+        (["analyze", "models/sweeps/paper_s1_contacts.yaml"], "this is a sweep or optimisation file (it has `regions`"),
         (["compare", "models/sweeps/paper_s1_contacts.yaml"], "run `dexmanip sweep models/sweeps/paper_s1_contacts"),
         (["metric", "models/comparisons/paper_s1_vs_s2.yaml", "--task-direction", "1", "0", "0"], "a comparison file"),
         (["compare", "models/comparisons/paper_s1_vs_s2.yaml", "models/grasps/paper_s1.yaml"], "is compared alone"),

@@ -546,3 +546,25 @@ def test_bad_synergies_raise(S, names, words):
     _, _, cmap = mimic_pair(COUPLED)
     with pytest.raises(ConfigurationError, match=words):
         cmap.with_synergies(S, names)
+
+
+def test_hold_keeps_the_given_joints_and_moves_their_partners(rng):
+    """q3 = q2 + pi/3 in each finger of the coupled hand: holding q2 sets q3 (and holding q3 sets q2); the
+    joints not held take the least-squares nearest coupled values; held values that disagree are refused."""
+    from dexmanip import load_hand
+
+    hand = load_hand(COUPLED)
+    cm = hand.coupling_map
+    q = rng.uniform(hand.lower_limits, hand.upper_limits) * 0.3
+    i2, i3 = hand.joint_q_index("f1_joint2"), hand.joint_q_index("f1_joint3")
+    q[i2] = 0.4
+    held = cm.hold(q, [i2])
+    assert held[i2] == pytest.approx(0.4, abs=1e-12) and held[i3] == pytest.approx(0.4 + OFFSET, abs=1e-12)
+    assert np.abs(cm.residual(held)).max() < 1e-12
+    np.testing.assert_allclose(np.delete(held, [i2, i3]), np.delete(cm.q(cm.z(q)), [i2, i3]), atol=1e-12)
+    q[i3] = 1.9
+    follower = cm.hold(q, [i3])  # a follower held moves its leader
+    assert follower[i3] == pytest.approx(1.9, abs=1e-12) and follower[i2] == pytest.approx(1.9 - OFFSET, abs=1e-12)
+    q[i2], q[i3] = 0.4, 0.4 + OFFSET + 0.05
+    with pytest.raises(ConfigurationError, match=r"couplings by 0.025 rad between themselves"):  # 0.05 split in two
+        cm.hold(q, [i2, i3])

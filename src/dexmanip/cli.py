@@ -192,12 +192,11 @@ TYPED_COUPLING_TOLERANCE = 1e-6
 def _posture_with_joints(hand: Hand, q: np.ndarray, joint_values: Sequence[str]) -> np.ndarray:
     """The posture q with the ``--joints NAME=V[,V...]`` values put in, within the limits and the couplings.
 
-    A finger name takes its joints in chain order, a joint name one value. On a coupled hand the posture is
-    projected onto the couplings first, so that only the values given can break them; values that hold to
-    ``TYPED_COUPLING_TOLERANCE`` are projected, others are an error.
+    A finger name takes its joints in chain order, a joint name one value. On a coupled hand the values given
+    are held and the other joints take the coupled posture nearest the named one
+    (:meth:`~dexmanip.hand.couplings.CouplingMap.hold`); values that break a coupling between themselves by
+    more than ``TYPED_COUPLING_TOLERANCE`` are an error.
     """
-    import numpy as np
-
     from .errors import ConfigurationError
     from .grasp import check_couplings
 
@@ -226,19 +225,24 @@ def _posture_with_joints(hand: Hand, q: np.ndarray, joint_values: Sequence[str])
             )
         given[key] = vals if key in fingers else vals[0]
     what = "the joints given by --joints " + " ".join(joint_values)
-    if hand.is_coupled:
-        cm = hand.coupling_map
-        q = cm.q(cm.z(q))  # the posture itself may not hold the couplings (a keyframe, the middle of the ranges)
     q = hand.q_from_fingers(given, q0=q)
+    if hand.is_coupled and hand.coupling_map.is_vector_space:
+        # the values given stay; the other joints take the coupled posture nearest the named one (a follower
+        # given moves its leader, a leader its followers); values that break a coupling between themselves
+        # are an error
+        held = [i for key in given for i in (fingers[key].idx_q if key in fingers else [hand.joint_q_index(key)])]
+        try:
+            q = hand.coupling_map.hold(q, held, tol=TYPED_COUPLING_TOLERANCE)
+        except ConfigurationError as exc:
+            names = [c.follower for c in hand.coupling_map.couplings] + [n for n, _ in hand.coupling_map.locks]
+            raise ConfigurationError(
+                f"{what} {exc} (coupled or locked joints: {', '.join(names[:8])}); give values that satisfy them"
+            ) from None
     try:
         hand.check_q(q, enforce_limits=True)
     except ConfigurationError as exc:
         raise ConfigurationError(f"{what}: {exc}") from None
-    if hand.is_coupled:
-        cm = hand.coupling_map
-        if float(np.max(np.abs(cm.residual(q)))) <= TYPED_COUPLING_TOLERANCE:
-            q = cm.q(cm.z(q))
-        check_couplings(hand, q, what=what)
+    check_couplings(hand, q, what=what)
     return q
 
 
@@ -531,7 +535,7 @@ def reproduce(output: str | None, fmt: str, force: bool) -> None:
     else:
         click.echo(report.render(fmt))
     target = _output_path(str(REPRODUCTION_JSON if output is None else output))
-    atomic_write(target, json.dumps(data, indent=2) + "\n", force=force, owned=output is None)
+    atomic_write(target, json.dumps(data, indent=2) + "\n", inputs=_inputs(), force=force, owned=output is None)
     click.echo(f"JSON written to {target}", err=True)
 
 
@@ -701,11 +705,14 @@ def compare(
     first = read_data_file(files[0]) if len(files) == 1 else None
     source: str | list[str] = files[0] if isinstance(first, dict) and "sets" in first else list(files)
     if isinstance(source, list):  # grasp files compared as they are: refuse the other kinds of file
-        from .errors import ConfigurationError
+        from .errors import ConfigurationError, DexmanipError
         from .io.files import refuse_other_kind
 
         for f in files:
-            data = first if first is not None else read_data_file(f)
+            try:
+                data = first if first is not None else read_data_file(f)
+            except DexmanipError:
+                continue  # an unreadable file is its own `invalid` row; the others are compared
             if isinstance(data, dict) and "sets" in data:
                 raise ConfigurationError(
                     f"{f} is a comparison file: it is compared alone (`dexmanip compare {f}`); several files "
@@ -1085,7 +1092,7 @@ def plot_study_command(
     """Plot a study's objective over two design variables (heat map or scatter), the best design marked."""
     from .viz.study_plot import plot_study
 
-    info = plot_study(study_dir, _output_path(output), x=x_var, y=y_var, force=force, dpi=dpi)
+    info = plot_study(study_dir, _output_path(output), x=x_var, y=y_var, force=force, dpi=dpi, inputs=_inputs())
     click.echo(f"{info.kind} of {info.points} points written to {output}")
     if info.best_design is None:
         click.echo("no design is ok: nothing to mark")

@@ -297,8 +297,8 @@ def _workers_ignore_ctrl_c() -> Iterator[None]:
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    finally:  # None: a handler installed outside Python (an embedding host); the default stands in for it
+        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
 
 
 class DaskCluster:

@@ -11,7 +11,8 @@ world frame [m]) are known. :func:`fit_object` fits a sphere, box or cylinder th
   circle fitted in that plane for centre and radius, length 2 R;
 - box: axes along the points' principal directions, each edge spanning the points' extent along its axis
   (centred between the extremes, so the outermost point on each side lies on a face); along a direction of
-  no spread (coplanar points) the box is a slab a quarter of its smaller other edge thick (at least 1 mm).
+  little spread (coplanar or nearly coplanar points: half an edge under a quarter of the smaller other) the
+  box is a slab a quarter of its smaller other edge thick (at least 1 mm), the points inside its thickness.
 
 :func:`place_object` then puts each contact at the surface point nearest its pad, lets inverse kinematics
 (starting from q) move the pads onto those points, and returns the grasp with its explicit joints: a grasp

@@ -147,7 +147,8 @@ def metric_values(result: GraspAnalysis, direction: np.ndarray) -> list[dict[str
 def analysis_values(result: GraspAnalysis) -> list[dict[str, object]]:
     """The three metrics' Problem 1 and global measures as records, one per metric (CSV, Markdown).
 
-    Full-precision numbers; ``"inf"`` for an unbounded value; axes in the world frame, one column each.
+    Full-precision numbers; ``"inf"`` for an unbounded value; axes in the world frame, one column each (empty
+    when no direction is reachable).
     """
     from .formatting import json_number
 
@@ -162,9 +163,10 @@ def analysis_values(result: GraspAnalysis) -> list[dict[str, object]]:
             "reachable_dim": ex.reachable_dim,
             "max": json_number(ex.max),
         }
-        row.update({f"max_axis_{c}": float(v) for c, v in zip("xyz", ex.max_axis, strict=True)})
+        none = ex.reachable_dim == 0  # no direction is reachable: no axis to name (M = 0 everywhere)
+        row.update({f"max_axis_{c}": None if none else float(v) for c, v in zip("xyz", ex.max_axis, strict=True)})
         row["min"] = json_number(ex.min)
-        row.update({f"min_axis_{c}": float(v) for c, v in zip("xyz", ex.min_axis, strict=True)})
+        row.update({f"min_axis_{c}": None if none else float(v) for c, v in zip("xyz", ex.min_axis, strict=True)})
         row["isotropy"] = json_number(el.isotropy)
         row["volume"] = json_number(el.volume)
         rows.append(row)
@@ -181,7 +183,8 @@ def analysis_markdown(result: GraspAnalysis) -> str:
         cells: dict[str, object] = {k: row[k] for k in ("metric", "symbol", "units", "reachable_dim")}
         for end in ("max", "min"):
             cells[end] = _shown_number(row[end])
-            cells[f"{end} axis (world)"] = fmt_vec(np.array([row[f"{end}_axis_{c}"] for c in "xyz"], dtype=float))
+            axis = [row[f"{end}_axis_{c}"] for c in "xyz"]
+            cells[f"{end} axis (world)"] = "" if None in axis else fmt_vec(np.array(axis, dtype=float))
         for key in ("isotropy", "volume"):
             cells[key] = _shown_number(row[key])
         shown.append(cells)

@@ -504,6 +504,39 @@ class CouplingMap:
         return JJ @ self.B
 
     # -------------------------------------------------------------- helpers
+    def hold(self, q: np.ndarray | Sequence[float], fixed: Sequence[int], tol: float = 1e-6) -> np.ndarray:
+        """The configuration of the map nearest q whose joints ``fixed`` keep q's values.
+
+        With d = q - q0 split into the held rows F and the others R: z solves B_F z = d_F (to ``tol``), and
+        among those z, the least-squares B_R z = d_R. A leader held moves its followers; a follower held
+        moves its leader. Vector-space maps only (n_q = n_v: ``fixed`` indexes both).
+
+        Raises
+        ------
+        ConfigurationError
+            The held values break a coupling between themselves by more than ``tol`` [rad or m] (no
+            configuration of the map has them all), naming the size.
+        """
+        if not self.is_vector_space:
+            raise ConfigurationError("holding joints needs a hand whose joints all have n_q = n_v")
+        d = self._offsets(q)
+        F = np.asarray(sorted(set(int(i) for i in fixed)), dtype=int)
+        if F.size == 0:
+            return self.q(self.z(q))
+        R = np.setdiff1d(np.arange(d.shape[-1]), F)
+        BF = self.B[F]
+        z, *_ = np.linalg.lstsq(BF, d[F], rcond=None)
+        gap = float(np.max(np.abs(BF @ z - d[F])))
+        if gap > tol:
+            raise ConfigurationError(f"break the hand's couplings by {gap:.3g} rad between themselves")
+        _, sv, vt = np.linalg.svd(BF, full_matrices=True)
+        rank = int(np.sum(sv > 1e-10 * max(float(sv[0]) if sv.size else 0.0, 1e-300)))
+        N = vt[rank:].T  # directions of z that leave the held joints as they are
+        if N.shape[1] and R.size:
+            w, *_ = np.linalg.lstsq(self.B[R] @ N, d[R] - self.B[R] @ z, rcond=None)
+            z = z + N @ w
+        return self.q(z)
+
     def _offsets(self, q: np.ndarray | Sequence[float]) -> np.ndarray:
         qq = self._check_last(q, self.model.nq, "q")
         if self.is_vector_space:

@@ -141,11 +141,24 @@ def load_hand(
             root=root,
         )
     hand.origin = origin
+    files.extend(p for p in _mesh_paths(hand) if p not in files)  # URDF meshes Pinocchio read (MJCF: mjcf.py)
+    note_reads(files)
     if cache:
         if len(_CACHE) >= _CACHE_SIZE:
             _CACHE.pop(next(iter(_CACHE)))
         _CACHE[key] = (hand, tuple(files))
     return hand
+
+
+def _mesh_paths(hand: Hand) -> list[str]:
+    """The mesh files of the hand's geometry models (``meshPath``), resolved."""
+    out = []
+    for geometry in (hand.collision_model, hand.visual_model):
+        for obj in [] if geometry is None else geometry.geometryObjects:
+            path = getattr(obj, "meshPath", "")
+            if path and Path(path).is_file():
+                out.append(str(Path(path).resolve()))
+    return out
 
 
 def _load_hand_uncached(
@@ -234,7 +247,9 @@ def _process_xacro(path: Path, label: str, args: Mapping[str, object]) -> str:
             ),
             _memory_budget(XACRO_BYTES),
         ):
+            included = len(xacro.all_includes)
             doc = xacro.process_file(str(path), mappings=mappings)
+            note_reads([str(Path(f).resolve()) for f in xacro.all_includes[included:]])  # inputs, never outputs
     except ModelLoadError:
         raise
     except RecursionError:

@@ -92,7 +92,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelLoadError
-from ..untrusted import parse_xml_file
+from ..untrusted import note_reads, parse_xml_file
 from .couplings import JointCoupling
 from .policy import allowed_roots, check_confined
 
@@ -271,6 +271,29 @@ def _scan_element(el: ET.Element, named_parent: str | None, label: str, where: s
         _scan_element(child, f"<{el.tag} name={name!r}>" if name else named_parent, label, where)
 
 
+def mesh_files(model: Path | str, spec: mujoco.MjSpec | None = None) -> list[Path]:
+    """The mesh files an MJCF model makes MuJoCo read, resolved as MuJoCo does (``meshdir`` / ``assetdir``).
+
+    ``spec``: the model's parsed spec, when the caller has it (else the file is parsed here; a file that
+    cannot be parsed names no mesh).
+    """
+    model = Path(model)
+    if spec is None:
+        try:
+            spec = mujoco.MjSpec.from_file(str(model))
+        except Exception:
+            return []
+    base = Path(spec.modelfiledir or model.parent)
+    meshdir = Path(spec.meshdir) if spec.meshdir else Path()
+    folder = meshdir if meshdir.is_absolute() else base / meshdir
+    files = []
+    for mesh in spec.meshes:
+        if mesh.file:
+            f = Path(mesh.file)
+            files.append((f if f.is_absolute() else folder / f).resolve())
+    return files
+
+
 def _compile(path: Path, label: str, *, load_visuals: bool = True) -> mujoco.MjModel:
     """The compiled model; without ``load_visuals``, visual-only meshes need not be read (see below).
 
@@ -283,11 +306,15 @@ def _compile(path: Path, label: str, *, load_visuals: bool = True) -> mujoco.MjM
     """
     if not load_visuals:
         try:
-            spec = _without_visual_meshes(mujoco.MjSpec.from_file(str(path)))
+            parsed = mujoco.MjSpec.from_file(str(path))
+            note_reads([str(f) for f in mesh_files(path, parsed)])  # inputs of the command (never an output)
+            spec = _without_visual_meshes(parsed)
             if spec is not None:
                 return spec.compile()
         except Exception:  # whatever went wrong, compiling the file itself reports it in MuJoCo's words
             pass
+    else:
+        note_reads([str(f) for f in mesh_files(path)])
     try:
         return mujoco.MjModel.from_xml_path(str(path))
     except Exception as exc:  # mujoco raises ValueError for every compile error; be safe with others

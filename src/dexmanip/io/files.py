@@ -268,12 +268,21 @@ def refuse_other_kind(data: object, path: str, expected: str) -> None:
         return  # a sweep, optimisation, study or comparison file of the wrong kind: its schema says which field
     for key, kind, command in FILE_KINDS:
         if key in data:
+            if key == "regions":  # an optimisation file may give regions and take the defaults for the rest
+                kind, command = "sweep or optimisation", f"sweep {path}` or `dexmanip optimize"
             raise GraspSpecError(
                 path,
                 "(top level)",
                 f"this is {_a(kind)} file (it has `{key}` and no `hand`), not {_a(expected)} file; run "
                 f"`dexmanip {command} {path}`",
             )
+    if "base" in data:
+        raise GraspSpecError(
+            path,
+            "(top level)",
+            f"this file has a `base` and no `hand`: a comparison, sweep, optimisation or study file, not "
+            f"{_a(expected)} file",
+        )
 
 
 # ---------------------------------------------------------------------- writing

@@ -71,6 +71,7 @@ from ..directions import axis_angles
 from ..errors import ConfigurationError, VisualizationError
 from ..formatting import fmt_value
 from ..hand import Hand
+from ..hand.mjcf import mesh_files
 from ..objects import GraspedObject
 
 # ---------------------------------------------------------------------------- colours (0xRRGGBB)
@@ -699,28 +700,6 @@ def _collada_images(dae: Path) -> list[Path]:
     return images
 
 
-def _mjcf_mesh_files(model: Path) -> list[Path]:
-    """The mesh files an MJCF model makes MuJoCo read, resolved as MuJoCo does (``meshdir`` / ``assetdir``).
-
-    The compiled vertices of these files become the hand's visual geometry, and so the page's.
-    """
-    import mujoco
-
-    try:
-        spec = mujoco.MjSpec.from_file(str(model))
-    except Exception:  # the loader compiled this file already; a file it cannot parse now embeds nothing
-        return []
-    base = Path(spec.modelfiledir or model.parent)
-    meshdir = Path(spec.meshdir) if spec.meshdir else Path()
-    folder = meshdir if meshdir.is_absolute() else base / meshdir
-    files = []
-    for mesh in spec.meshes:
-        if mesh.file:
-            f = Path(mesh.file)
-            files.append((f if f.is_absolute() else folder / f).resolve())
-    return files
-
-
 def check_mesh_files(hand: Hand) -> None:
     """Refuse to embed a mesh (or a COLLADA texture) from outside :func:`mesh_roots`.
 
@@ -744,7 +723,7 @@ def check_mesh_files(hand: Hand) -> None:
     o = hand.origin
     source = Path(o.source).expanduser()
     if not o.is_builtin and source.suffix.lower() in (".xml", ".mjcf"):
-        for f in _mjcf_mesh_files(source):  # MJCF visuals keep no meshPath: ask the file what MuJoCo read
+        for f in mesh_files(source):  # MJCF visuals keep no meshPath: ask the file what MuJoCo read
             if not _inside(f, roots):
                 raise VisualizationError(
                     f"{o.source}: mesh file {f} (an MJCF <mesh file>, with its <compiler meshdir/assetdir>) is "

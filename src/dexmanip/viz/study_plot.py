@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -99,6 +100,7 @@ def plot_study(
     *,
     force: bool = False,
     dpi: int = 120,
+    inputs: Sequence[str | Path] = (),
 ) -> StudyPlotInfo:
     """Plot a study's objective over design variables ``x`` and ``y`` into ``path_png``, the best design marked.
 
@@ -114,6 +116,8 @@ def plot_study(
         Overwrite an existing image.
     dpi
         Resolution [dots per inch].
+    inputs
+        Files the image must never go over (the study's own files always count).
 
     Returns
     -------
@@ -299,7 +303,8 @@ def plot_study(
 
         buf = io.BytesIO()
         fig.savefig(buf, dpi=dpi, format=out.suffix.lstrip(".").lower() or "png")
-        atomic_write(out, buf.getvalue(), force=force)
+        study_files = [f for f in Path(out_dir).rglob("*") if f.is_file()]  # the study's table, summary, grasps
+        atomic_write(out, buf.getvalue(), inputs=[*inputs, *study_files], force=force)
     except OSError as exc:
         raise VisualizationError(f"cannot write {out}: {exc.strerror or exc}") from exc
     except ValueError as exc:  # matplotlib: unknown file extension
