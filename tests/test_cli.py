@@ -543,3 +543,27 @@ def test_an_unknown_keyframe_lists_the_files_keyframes(runner, tmp_path):
          "-o", str(tmp_path / "g.yaml")],
     )  # fmt: skip
     assert res.exit_code == 2 and "'scissors'" in res.output and "'open hand'" in res.output, res.output
+
+
+def test_no_output_goes_over_a_xacro_include(runner, tmp_path):
+    """A file the xacro includes is read by xacro itself: it is an input too."""
+    text = (Path(__file__).resolve().parent.parent / "models" / "three_finger_hand.urdf.xacro").read_text()
+    tag = '<robot name="three_finger_hand" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+    assert tag in text
+    (tmp_path / "hand.urdf.xacro").write_text(text.replace(tag, tag + '\n  <xacro:include filename="props.xacro"/>'))
+    props = tmp_path / "props.xacro"
+    props.write_text(
+        '<robot xmlns:xacro="http://www.ros.org/wiki/xacro"><xacro:property name="unused" value="1"/></robot>'
+    )
+    grasp = tmp_path / "g.yaml"
+    grasp.write_text(yaml.safe_dump({**yaml.safe_load(S1_FILE.read_text()), "hand": "hand.urdf.xacro"}))
+    before = props.read_bytes()
+    res = runner.invoke(cli, ["analyze", str(grasp), "-o", str(props), "--force"])
+    assert res.exit_code == 2 and f"it is an input of this run ({props})" in res.output, res.output
+    assert props.read_bytes() == before
+
+
+def test_compare_of_several_files_keeps_an_unreadable_one_as_a_row(runner, tmp_path):
+    res = runner.invoke(cli, ["compare", str(S1_FILE), str(tmp_path / "missing.yaml")])
+    assert res.exit_code == 0, res.output
+    assert "invalid" in res.output and "missing.yaml" in res.output and "paper_s1" in res.output
