@@ -177,6 +177,12 @@ def test_the_fingerprint_follows_what_the_results_depend_on(tmp_path):
         ),
         ({"base": {"sweep": tiny_sweep(ik_restarts=-1)}}, "base.sweep.ik_restarts", "greater than or equal"),
         ({"objective": "mean"}, "objective", "best"),
+        (
+            {"variables": {"l2": {"values": [0.03, 0.04]}, "x": {"values": [0.03], "targets": ["l2"]}}},
+            "variables.x.targets",
+            "'l2' is set by variable 'l2' already",
+        ),
+        ({"top_k": 1_000_000}, "top_k", "less than or equal to 1000"),
         ({"variables": {}}, "variables", "at least 1"),
         ({"varaibles": {}}, "varaibles", "unknown key"),
         ({"task_direction": [0.0, 0.0, 0.0]}, "task_direction", "zero"),

@@ -756,7 +756,7 @@ def _opt_cluster(default_workers: str) -> Callable[[F], F]:
 @_opt_task_direction(multiple=True)
 @_opt_metric
 @_opt_coupling
-@click.option("--top-k", type=click.IntRange(min=0), default=None, help="How many best candidates to write.")
+@click.option("--top-k", type=click.IntRange(0, 1000), default=None, help="How many best candidates to write.")
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Override the file's seed (samples, IK).")
 @click.option(
     "--out-dir",
@@ -983,7 +983,9 @@ def optimize(
     "A rerun into the same folder resumes: only the designs not done yet run.",
 )
 @_opt_cluster("one per CPU")
-@click.option("--top-k", type=click.IntRange(min=0), default=None, help="How many best designs' grasp files to write.")
+@click.option(
+    "--top-k", type=click.IntRange(0, 1000), default=None, help="How many best designs' grasp files to write."
+)
 @click.option(
     "--max-designs",
     type=click.IntRange(min=1),

@@ -86,12 +86,12 @@ _EXPECTED = {
     "link_radius": "a length >= 0 [m]",
     "torque_length": "a positive length [m] or null",
     "starts": "an integer >= 0",
-    "samples_per_contact": "an integer >= 1",
-    "manifold_samples": "an integer >= 0",
-    "ik_seeds": "an integer >= 1",
-    "recombinations": "an integer >= 0",
-    "cone_edges": "an integer >= 3",
-    "max_iterations": "an integer >= 1",
+    "samples_per_contact": "an integer from 1 to 100000",
+    "manifold_samples": "an integer from 0 to 100000",
+    "ik_seeds": "an integer from 1 to 64",
+    "recombinations": "an integer from 0 to 1000",
+    "cone_edges": "an integer from 3 to 64",
+    "max_iterations": "an integer from 1 to 100000",
     "method": "SLSQP or trust-constr",
     "constraints": "a mapping of stability, friction, min_quality, finger_collisions, penetration_tolerance, ...",
 }
@@ -140,13 +140,13 @@ class OptimizationSpec(StrictModel):
     constraints: dict[str, Any] = Field(default_factory=dict)
     seed: Integer = Field(default=0, ge=0)
     starts: Integer = Field(default=12, ge=0)
-    samples_per_contact: Integer = Field(default=32, ge=1)
-    manifold_samples: Integer = Field(default=48, ge=0)
-    ik_seeds: Integer = Field(default=1, ge=1)
+    samples_per_contact: Integer = Field(default=32, ge=1, le=100_000)
+    manifold_samples: Integer = Field(default=48, ge=0, le=100_000)
+    ik_seeds: Integer = Field(default=1, ge=1, le=64)
     ik_restarts: Integer = Field(default=0, ge=0)
-    recombinations: Integer = Field(default=4, ge=0)
-    cone_edges: Integer = Field(default=8, ge=3)
-    max_iterations: Integer = Field(default=200, ge=1)
+    recombinations: Integer = Field(default=4, ge=0, le=1_000)
+    cone_edges: Integer = Field(default=8, ge=3, le=64)
+    max_iterations: Integer = Field(default=200, ge=1, le=100_000)
     method: Literal["SLSQP", "trust-constr"] = "SLSQP"
 
     @model_validator(mode="after")

@@ -85,7 +85,7 @@ EXPECTED = {
     "grid": "[n_azimuth, n_elevation], integers >= 1",
     "samples": "an integer >= 1",
     "seed": "an integer >= 0",
-    "top_k": "an integer >= 0",
+    "top_k": "an integer from 0 to 1000 (grasp files written)",
     "ik_restarts": "an integer >= 0 (at most the --max-ik-restarts budget)",
 }
 
@@ -220,7 +220,7 @@ class SweepSpec(StrictModel):
     task_direction: Vec3 | Annotated[list[Vec3], Field(min_length=1)] | None = None
     regions: dict[str, RegionSpec] = Field(min_length=1)
     seed: Integer = Field(default=0, ge=0)
-    top_k: Integer = Field(default=5, ge=0)
+    top_k: Integer = Field(default=5, ge=0, le=1_000)
     ik_restarts: Integer = Field(default=4, ge=0)
     penetration_tolerance: Number = Field(default=2e-4, ge=0)
 

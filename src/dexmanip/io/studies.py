@@ -199,7 +199,7 @@ class StudySpec(StrictModel):
     task_direction: Vec3 | Annotated[list[Vec3], Field(min_length=1)] | None = None
     objective: Literal["best"] = "best"
     seed: Integer = Field(default=0, ge=0)
-    top_k: Integer = Field(default=5, ge=0)
+    top_k: Integer = Field(default=5, ge=0, le=1_000)
     variables: dict[str, Any] = Field(min_length=1)
 
 
@@ -316,8 +316,16 @@ def load_study(
 
     # ---- variables
     variables: list[Variable] = []
+    set_by: dict[str, str] = {}
     for name, raw in spec.variables.items():
-        variables.append(_variable(name, raw, label, base_problem, grasp_data, grasp_dir, Variable))
+        v = _variable(name, raw, label, base_problem, grasp_data, grasp_dir, Variable)
+        for t in v.targets:  # two variables setting one target: the second would silently win
+            if t in set_by:
+                raise GraspSpecError(
+                    label, f"variables.{name}.targets", f"{t!r} is set by variable {set_by[t]!r} already"
+                )
+            set_by[t] = name
+        variables.append(v)
     sampled = [v for v in variables if v.kind == "samples"]
     counts = {int(v.samples or 0) for v in sampled}
     if len(counts) > 1:
