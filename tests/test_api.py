@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -124,3 +125,20 @@ def test_a_study_in_a_few_lines_of_python(tmp_path):
     assert read_designs(tmp_path / "out").column("objective").to_pylist() == result.objective.tolist()
     again = dm.study(file, tmp_path / "out", workers=0)  # resumes: nothing left to run
     assert again.ran == 0 and again.resumed == 2 and again.objective.tolist() == result.objective.tolist()
+
+
+@pytest.mark.parametrize(
+    ("call", "words"),
+    [
+        (lambda: dm.analyze(str(S1_FILE)), "analyze takes a Grasp or a PlacedGrasp, got str; read a grasp file"),
+        (lambda: dm.compare([]), "compare needs at least one contact set"),
+        (lambda: dm.compare(5), "compare takes a comparison file or a list of grasps"),
+        (lambda: dm.compare([S1_FILE], penetration_tolerance=float("nan")), "penetration_tolerance must be a finite"),
+        (lambda: dm.compare([S1_FILE], penetration_tolerance=float("inf")), "penetration_tolerance must be a finite"),
+        (lambda: dm.compare([S1_FILE], penetration_tolerance=-1.0), "penetration_tolerance must be a finite"),
+    ],
+)
+def test_api_misuse_is_a_dexmanip_error_naming_it(call, words):
+    """A NaN tolerance made every collision pass (S2 came out ok); the others were raw TypeErrors."""
+    with pytest.raises(dm.ConfigurationError, match=re.escape(words)):
+        call()

@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -304,6 +305,9 @@ def analyze(
     coupling = Coupling.parse(coupling, "coupling")  # type: ignore[assignment]
     if isinstance(grasp, Grasp):
         grasp = place(grasp)
+    elif not isinstance(grasp, PlacedGrasp):
+        hint = "; read a grasp file with dexmanip.load_grasp(path)" if isinstance(grasp, str | Path) else ""
+        raise ConfigurationError(f"analyze takes a Grasp or a PlacedGrasp, got {type(grasp).__name__}{hint}")
     model = grasp.model
     p_ref = grasp.p_world_reference(reference_point)
     Js = grasp.contact_jacobians()

@@ -62,6 +62,21 @@ def compare(
     ComparisonResult
         One row per set, ranked by M(p_task) when there is a task direction; ``render(fmt)`` prints it.
     """
+    from .errors import ConfigurationError
+
+    if penetration_tolerance is not None and not (
+        isinstance(penetration_tolerance, int | float) and 0.0 <= float(penetration_tolerance) < float("inf")
+    ):
+        raise ConfigurationError(
+            f"penetration_tolerance must be a finite length >= 0 [m], got {penetration_tolerance!r}"
+        )
+    if not isinstance(source, str | Path):
+        if not isinstance(source, Sequence) or isinstance(source, bytes):
+            raise ConfigurationError(
+                f"compare takes a comparison file or a list of grasps (files or objects), got {type(source).__name__}"
+            )
+        if not source:
+            raise ConfigurationError("compare needs at least one contact set (a comparison file or grasps)")
     if isinstance(source, str | Path):
         cmp = load_comparison(source)
     elif all(isinstance(s, str | Path) for s in source):
