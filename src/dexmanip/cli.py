@@ -617,7 +617,7 @@ def view(
 
 
 #: Most grid points a plot may evaluate unless --max-grid-points raises it.
-MAX_GRID_POINTS = 4_000_000
+MAX_GRID_POINTS = 2_000_000  # 1.6M points: 0.2 GB; 3.8M points took 3.8 GB in matplotlib
 
 
 @cli.command()
