@@ -563,7 +563,7 @@ def reproduce(output: str | None, fmt: str, force: bool) -> None:
 @click.option(
     "--scale",
     "fraction",
-    type=float,
+    type=click.FloatRange(min=0.01, max=100.0),
     default=1.5,
     show_default=True,
     help="Display scale: each ellipsoid's longest finite semi-axis is drawn this many object sizes.",

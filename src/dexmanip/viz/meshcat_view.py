@@ -1297,8 +1297,10 @@ def build_scene(
         A visual mesh (or COLLADA texture) outside the allowed folders, unless ``trust_model``.
     """
     items = _as_list(results)
-    if not (np.isfinite(fraction) and fraction > 0):
-        raise ConfigurationError(f"ellipsoid display fraction must be > 0, got {fraction}")
+    if not (np.isfinite(fraction) and 0 < fraction <= 100):
+        raise ConfigurationError(
+            f"the display scale (--scale, the ellipsoids' size in object sizes) must be in (0, 100], got {fraction}"
+        )
     if camera not in CAMERA_PRESETS:
         raise ConfigurationError(f"unknown camera preset {camera!r}; choose one of {', '.join(CAMERA_PRESETS)}")
     with random_ids():
