@@ -23,10 +23,10 @@ A set's fields replace the base's (``contacts``, ``joints``, ``ik_start``, ``obj
 belong to their contacts: a set that gives ``contacts`` without ``joints`` drops the base's ``joints`` and
 solves IK, starting from its own ``ik_start``, else the base's ``ik_start``, else the base's joints.
 
-The structure of the comparison file itself (unknown keys, wrong types) raises
-:class:`~dexmanip.errors.GraspSpecError` naming the file, the field and what was expected. A set that
-cannot be read or built becomes a :class:`~dexmanip.studies.compare.SetFailure` (an ``invalid`` row):
-it never aborts the others.
+The structure of the comparison file itself (unknown keys, wrong types, a set ``file`` that does not exist:
+a typo in the comparison file) raises :class:`~dexmanip.errors.GraspSpecError` naming the file, the field
+and what was expected. A set file that exists but cannot be read or built becomes a
+:class:`~dexmanip.studies.compare.SetFailure` (an ``invalid`` row): it never aborts the others.
 """
 
 from __future__ import annotations
