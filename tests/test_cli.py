@@ -567,3 +567,26 @@ def test_compare_of_several_files_keeps_an_unreadable_one_as_a_row(runner, tmp_p
     res = runner.invoke(cli, ["compare", str(S1_FILE), str(tmp_path / "missing.yaml")])
     assert res.exit_code == 0, res.output
     assert "invalid" in res.output and "missing.yaml" in res.output and "paper_s1" in res.output
+
+
+@pytest.mark.parametrize("command", ["compare", "sweep", "optimize"])
+@pytest.mark.parametrize("direction", [["nan", "0", "1"], ["0", "0", "0"], ["inf", "0", "0"]])
+def test_a_bad_task_direction_on_the_command_line_names_the_flag(runner, tmp_path, monkeypatch, command, direction):
+    monkeypatch.chdir(Path(__file__).resolve().parent.parent)
+    files = {
+        "compare": "models/comparisons/paper_s1_vs_s2.yaml",
+        "sweep": "models/sweeps/paper_s1_contacts.yaml",
+        "optimize": "models/optimizations/three_finger_push_x.yaml",
+    }
+    extra = [] if command == "compare" else ["-o", str(tmp_path / "out")]
+    res = runner.invoke(cli, [command, files[command], "--task-direction", *direction, *extra])
+    assert res.exit_code == 2 and "Invalid value for '--task-direction'" in res.output
+    assert "expected 3 finite numbers, not all zero" in res.output and not (tmp_path / "out").exists()
+
+
+def test_a_budget_exceeded_by_a_flag_names_the_flag(runner, tmp_path, monkeypatch):
+    monkeypatch.chdir(Path(__file__).resolve().parent.parent)
+    res = runner.invoke(
+        cli, ["optimize", "models/optimizations/three_finger_push_x.yaml", "--starts", "1000", "-o", str(tmp_path)]
+    )
+    assert res.exit_code == 2 and "--starts 1000 (given on the command line) exceeds the budget of 64" in res.output

@@ -112,6 +112,18 @@ def _opt_package_dir(f: F) -> F:
     )(f)
 
 
+def _finite_directions(ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+    """``--task-direction X Y Z``: finite numbers, not all zero (each one, when repeated)."""
+    import math
+
+    for d in [] if value is None else [value] if not value or not isinstance(value[0], tuple) else value:
+        if d and (not all(math.isfinite(x) for x in d) or not any(d)):
+            raise click.BadParameter(
+                f"{' '.join(f'{x:g}' for x in d)}: expected 3 finite numbers, not all zero (world frame)"
+            )
+    return value
+
+
 def _opt_task_direction(multiple: bool = False) -> Callable[[F], F]:
     def deco(f: F) -> F:
         return click.option(
@@ -121,6 +133,7 @@ def _opt_task_direction(multiple: bool = False) -> Callable[[F], F]:
             type=float,
             multiple=multiple,
             default=None,
+            callback=_finite_directions,
             metavar="X Y Z",
             help="Task direction p in the world frame (normalised; not zero)"
             + ("; repeat it for a path of directions (score: the smallest M over them)." if multiple else "."),

@@ -208,7 +208,9 @@ def load_optimization(
         ("ik_restarts", spec.ik_restarts, max_ik_restarts, "--max-ik-restarts"),
     ):
         if value > budget:
-            raise GraspSpecError(label, fld, f"{value} exceeds the budget of {budget}; raise {flag}")
+            given_here = isinstance(data, dict) and fld in overrides and overrides[fld] is not None
+            where = f"--{fld.replace('_', '-')} {value} (given on the command line)" if given_here else f"{value}"
+            raise GraspSpecError(label, fld, f"{where} exceeds the budget of {budget}; raise {flag}")
     raw = spec.task_direction if spec.task_direction is not None else spec.task_directions
     field = "task_direction" if spec.task_direction is not None else "task_directions"
     try:
