@@ -142,3 +142,12 @@ def test_api_misuse_is_a_dexmanip_error_naming_it(call, words):
     """A NaN tolerance made every collision pass (S2 came out ok); the others were raw TypeErrors."""
     with pytest.raises(dm.ConfigurationError, match=re.escape(words)):
         call()
+
+
+def test_sweep_refuses_an_unknown_table_format_and_negative_workers(tmp_path):
+    path = small_sweep(tmp_path)
+    with pytest.raises(dm.ConfigurationError, match="table_format must be 'parquet' or 'csv', got 'xlsx'"):
+        dm.sweep(path, out_dir=tmp_path / "o", table_format="xlsx")  # it wrote Parquet
+    with pytest.raises(dm.ConfigurationError, match="workers must be an integer >= 0"):
+        dm.sweep(path, workers=-1)
+    assert not (tmp_path / "o").exists()

@@ -590,3 +590,9 @@ def test_a_budget_exceeded_by_a_flag_names_the_flag(runner, tmp_path, monkeypatc
         cli, ["optimize", "models/optimizations/three_finger_push_x.yaml", "--starts", "1000", "-o", str(tmp_path)]
     )
     assert res.exit_code == 2 and "--starts 1000 (given on the command line) exceeds the budget of 64" in res.output
+
+
+def test_view_output_must_be_html(runner, tmp_path):
+    res = runner.invoke(cli, ["view", str(S1_FILE), "-o", str(tmp_path / "x.png")])
+    assert res.exit_code == 2 and "the view is one standalone HTML file; name it .html" in res.output
+    assert not (tmp_path / "x.png").exists()

@@ -225,7 +225,7 @@ def test_bad_input_is_a_user_error(s1, tmp_path):
         viz.export_html([], tmp_path / "x.html")
     with pytest.raises(dexmanip.ConfigurationError, match="GraspAnalysis"):
         viz.export_html(["paper_s1"], tmp_path / "x.html")  # type: ignore[list-item]
-    with pytest.raises(dexmanip.ConfigurationError, match="fraction"):
+    with pytest.raises(dexmanip.ConfigurationError, match=r"display scale \(--scale"):
         viz.export_html(s1, tmp_path / "x.html", fraction=0.0)
     with pytest.raises(dexmanip.OutputError, match=r"cannot write .*x\.html: the folder .*missing does not exist"):
         viz.export_html(s1, tmp_path / "missing" / "x.html")

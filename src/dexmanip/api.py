@@ -62,8 +62,6 @@ def compare(
     ComparisonResult
         One row per set, ranked by M(p_task) when there is a task direction; ``render(fmt)`` prints it.
     """
-    from .errors import ConfigurationError
-
     if penetration_tolerance is not None and not (
         isinstance(penetration_tolerance, int | float) and 0.0 <= float(penetration_tolerance) < float("inf")
     ):
@@ -139,6 +137,10 @@ def sweep(
     SweepResult
         Status and metrics of every candidate, ranked.
     """
+    if table_format not in ("parquet", "csv"):
+        raise ConfigurationError(f"table_format must be 'parquet' or 'csv', got {table_format!r}")
+    if workers is not None and (not isinstance(workers, int) or workers < 0):
+        raise ConfigurationError(f"workers must be an integer >= 0 (0: in this process), got {workers!r}")
     on_dask = scheduler is not None or (workers is not None and workers > 0)
     load: dict[str, Any] = {}
     if isinstance(source, SweepProblem):

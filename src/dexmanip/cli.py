@@ -604,6 +604,10 @@ def view(
     from .viz import export_html, show
 
     results = [_load_analysis(path, model, coupling, package_dirs) for path in grasp_files]
+    if html_out is not None and Path(html_out).suffix.lower() not in (".html", ".htm"):
+        from .errors import ConfigurationError
+
+        raise ConfigurationError(f"-o {html_out}: the view is one standalone HTML file; name it .html")
     if html_out is not None:
         info = export_html(
             results, _output_path(html_out), fraction=fraction, inputs=_inputs(*grasp_files), force=force, camera=camera

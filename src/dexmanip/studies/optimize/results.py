@@ -324,7 +324,8 @@ class OptimizationResult:
                 if self.base_report is None or not self.base_report.violations(p.constraints)
                 else (" (the base violates: " + "; ".join(self.base_report.violations(p.constraints)) + ")")
             )
-            lines.append(f"base grasp: {self.base_value:.4e} {units}; improvement {times}x the base{base_ok}")
+            gain = "no ratio (both are 0)" if self.base_value == 0 and self.value == 0 else f"{times}x the base"
+            lines.append(f"base grasp: {self.base_value:.4e} {units}; improvement {gain}{base_ok}")
         r = self.report
         ff = "n/a" if r.finger_finger_distance is None else f"{r.finger_finger_distance * 1e3:.3f} mm"
         lines.append(
