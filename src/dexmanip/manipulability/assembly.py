@@ -459,7 +459,7 @@ class Assembly:
     twist_cost: np.ndarray | None = None
     twist_batched: np.ndarray | None = None
     twist_constraints: Callable[[int], tuple[Any, ...]] | None = field(default=None, repr=False)
-    singular_values: dict[Metric, np.ndarray] = field(default_factory=dict, repr=False)
+    singular_values: np.ndarray | None = field(default=None, repr=False)
 
     def conditioning(self, metric: Metric) -> np.ndarray:
         """s_min / s_max of the metric's constraint Jacobian A at every posture (N,), NaN where unknown.
@@ -467,13 +467,9 @@ class Assembly:
         s_min is A's smallest singular value above the rank tolerance (``RANK_RTOL`` s_max): A has full rank
         in that count, yet M along some directions is (s_max / s_min)^2 times M along others.
         """
-        s = self.singular_values.get(metric)
-        if s is None:  # no batched SVD (more constraint rows than joints)
-            n = len(next(iter(self.metrics.values())))
-            return np.full(n, np.nan)
-        smax = s[:, 0]
-        smin = np.where(s > RANK_RTOL * smax[:, None], s, np.inf).min(axis=1)
-        return np.divide(smin, smax, out=np.full_like(smax, np.nan), where=smax > 0)
+        if self.singular_values is None:  # no batched SVD (more constraint rows than joints)
+            return np.full(len(self.metrics[metric]), np.nan)
+        return _kept_ratio(self.singular_values[list(self.metrics).index(metric)])
 
     def near_singular(self, i: int, rtol: float = NEAR_SINGULAR_RTOL) -> dict[Metric, float]:
         """The metrics whose constraint Jacobian is nearly singular at posture i: s_min / s_max below ``rtol``.
@@ -482,15 +478,10 @@ class Assembly:
         is (s_max / s_min)^2 times M along another, which describes the singular posture, not a grasp one can
         use. See :meth:`conditioning`.
         """
-        out = {}
-        for metric, s in self.singular_values.items():
-            si = s[i]
-            smax = float(si[0])
-            if smax > 0.0:
-                ratio = float(si[si > RANK_RTOL * smax][-1]) / smax  # singular values are in descending order
-                if ratio < rtol:
-                    out[metric] = ratio
-        return out
+        if self.singular_values is None:
+            return {}
+        ratios = _kept_ratio(self.singular_values[:, i])  # every metric at once
+        return {m: float(r) for m, r in zip(self.metrics, ratios, strict=True) if r < rtol}  # NaN: A = 0
 
     def __getitem__(self, metric: Metric | str) -> MetricBatch:
         return self.metrics[Metric.parse(metric, "metric")]  # type: ignore[index]
@@ -565,15 +556,13 @@ def assemble(
         S = _stacked_identity(J.shape[1])
         Q, fast, svd = _constraint_cost_svd(A, S)
         parts = []
-        singular_values = {}
         for j, m in enumerate(wanted):
             sl = slice(j * N, (j + 1) * N)
             part = None if svd is None else (svd[0][sl], svd[1][sl])
             parts.append((m, Q[sl], fast[sl], _row_getter(A[sl], S, part)))
-            if svd is not None:
-                singular_values[m] = svd[1][sl]
         batches = _finish_together(parts, model, coupling)
-        return Assembly(model=model, coupling=None, metrics=batches, singular_values=singular_values)
+        sv = None if svd is None else svd[1].reshape(len(wanted), N, -1)  # each metric's own A
+        return Assembly(model=model, coupling=None, metrics=batches, singular_values=sv)
     A, S = metric_constraints(Metric.VELOCITY, model, J, r, nrm)
     Q, fast, svd = _constraint_cost_svd(A, S)
     rows = _row_getter(A, S, svd)
@@ -585,8 +574,19 @@ def assemble(
         twist_cost=Q,
         twist_batched=fast,
         twist_constraints=rows,
-        singular_values={} if svd is None else dict.fromkeys(wanted, svd[1]),  # one A (the twist's) for all
+        # one A (the twist's) for every metric
+        singular_values=None if svd is None else np.broadcast_to(svd[1], (len(out), *svd[1].shape)),
     )
+
+
+def _kept_ratio(s: np.ndarray) -> np.ndarray:
+    """s_min / s_max over the last axis of singular values (descending order); NaN where s_max = 0.
+
+    s_min is the smallest singular value above ``RANK_RTOL`` s_max (the ones the rank counts).
+    """
+    smax = s[..., 0]
+    smin = np.where(s > RANK_RTOL * smax[..., None], s, np.inf).min(axis=-1)
+    return np.divide(smin, smax, out=np.full_like(smax, np.nan), where=smax > 0)
 
 
 __all__ = [
