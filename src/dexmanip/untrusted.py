@@ -79,10 +79,11 @@ _READ_LOG: contextvars.ContextVar[list[str] | None] = contextvars.ContextVar("de
 
 @contextlib.contextmanager
 def recording_reads() -> Iterator[list[str]]:
-    """Record every file :func:`read_text` reads inside the block: resolved paths, once each, in order.
+    """Record the files read inside the block: resolved paths, once each, in order.
 
-    A command's outputs must never go over one of its inputs; every grasp, comparison, sweep and model file
-    (a built-in hand's too) is read here, so the list is what the command read, whichever way it got there.
+    A command's outputs must never go over one of its inputs. Every grasp, comparison, sweep and model file
+    (a built-in hand's too) goes through :func:`read_text`, which records it; files other libraries open
+    themselves are added with :func:`note_reads` where they are known (xacro includes, URDF and MJCF meshes).
     """
     log: list[str] = []
     outer = _READ_LOG.get()

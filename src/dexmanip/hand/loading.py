@@ -140,9 +140,8 @@ def load_hand(
             locked_joints=dict(locks),
             root=root,
         )
+        note_reads(_mesh_paths(hand))  # the meshes Pinocchio read (MuJoCo's: mjcf.py notes them)
     hand.origin = origin
-    files.extend(p for p in _mesh_paths(hand) if p not in files)  # URDF meshes Pinocchio read (MJCF: mjcf.py)
-    note_reads(files)
     if cache:
         if len(_CACHE) >= _CACHE_SIZE:
             _CACHE.pop(next(iter(_CACHE)))
