@@ -197,22 +197,12 @@ def _load_analysis(
     return analyze(grasp, coupling=coupling)
 
 
-#: Largest coupling violation [rad] accepted from joint values typed on the command line (6 digits or so);
-#: the values are then projected onto the couplings.
-TYPED_COUPLING_TOLERANCE = 1e-6
-
-
 def _posture_with_joints(hand: Hand, q: np.ndarray, joint_values: Sequence[str]) -> np.ndarray:
-    """The posture q with the ``--joints NAME=V[,V...]`` values put in, within the limits and the couplings.
+    """The posture q with the ``--joints NAME=V[,V...]`` values put in.
 
-    A finger name takes its joints in chain order, a joint name one value. On a coupled hand the values given
-    are held and the other joints take the coupled posture nearest the named one
-    (:meth:`~dexmanip.hand.couplings.CouplingMap.hold`); values that break a coupling between themselves by
-    more than ``TYPED_COUPLING_TOLERANCE`` are an error.
+    Parsed here (a finger name takes its joints in chain order, a joint name one value), placed by
+    :func:`dexmanip.placement.posture_with_joints`.
     """
-    from .errors import ConfigurationError
-    from .grasp import check_couplings
-
     given: dict[str, list[float] | float] = {}
     fingers = {f.name: f for f in hand.fingers}
     for pair in joint_values:
@@ -237,26 +227,9 @@ def _posture_with_joints(hand: Hand, q: np.ndarray, joint_values: Sequence[str])
                 param_hint="--joints",
             )
         given[key] = vals if key in fingers else vals[0]
-    what = "the joints given by --joints " + " ".join(joint_values)
-    q = hand.q_from_fingers(given, q0=q)
-    if hand.is_coupled and hand.coupling_map.is_vector_space:
-        # the values given stay; the other joints take the coupled posture nearest the named one (a follower
-        # given moves its leader, a leader its followers); values that break a coupling between themselves
-        # are an error
-        held = [i for key in given for i in (fingers[key].idx_q if key in fingers else [hand.joint_q_index(key)])]
-        try:
-            q = hand.coupling_map.hold(q, held, tol=TYPED_COUPLING_TOLERANCE)
-        except ConfigurationError as exc:
-            names = [c.follower for c in hand.coupling_map.couplings] + [n for n, _ in hand.coupling_map.locks]
-            raise ConfigurationError(
-                f"{what} {exc} (coupled or locked joints: {', '.join(names[:8])}); give values that satisfy them"
-            ) from None
-    try:
-        hand.check_q(q, enforce_limits=True)
-    except ConfigurationError as exc:
-        raise ConfigurationError(f"{what}: {exc}") from None
-    check_couplings(hand, q, what=what)
-    return q
+    from .placement import posture_with_joints
+
+    return posture_with_joints(hand, q, given, what="the joints given by --joints " + " ".join(joint_values))
 
 
 # ---------------------------------------------------------------------- commands

@@ -27,14 +27,14 @@ is placed with :func:`~dexmanip.grasp.place`. So the object is where the coupled
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from .contacts import Contact
 from .errors import ConfigurationError
-from .grasp import Grasp, PlacedGrasp, contact_offset, place
+from .grasp import Grasp, PlacedGrasp, check_couplings, contact_offset, place
 from .hand import Finger, Hand
 from .ik import solve_position_ik
 from .objects import GraspedObject
@@ -270,6 +270,44 @@ def _pads(hand: Hand, fingers: Sequence[Finger], q: np.ndarray) -> np.ndarray:
             for f in fingers
         ]
     )
+
+
+#: Largest coupling violation [rad] accepted between joint values given together (typed to 6 digits or so).
+JOINT_VALUE_TOLERANCE = 1e-6
+
+
+def posture_with_joints(
+    hand: Hand, q: np.ndarray, joints: Mapping[str, Sequence[float] | float], *, what: str = "the joints given"
+) -> np.ndarray:
+    """The posture q [rad] with the given joints put in (by finger: a list; by joint name: a number).
+
+    On a coupled hand the values given are held and the other joints take the coupled posture nearest q
+    (:meth:`~dexmanip.hand.couplings.CouplingMap.hold`: a follower given moves its leader, a leader its
+    followers). The result is within the joint limits and holds the couplings.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming ``what``: values that break a coupling between themselves by more than
+        ``JOINT_VALUE_TOLERANCE``, or a joint outside its limits.
+    """
+    q = hand.q_from_fingers(joints, q0=q)
+    if hand.is_coupled and hand.coupling_map.is_vector_space:
+        fingers = {f.name: f for f in hand.fingers}
+        held = [i for key in joints for i in (fingers[key].idx_q if key in fingers else [hand.joint_q_index(key)])]
+        try:
+            q = hand.coupling_map.hold(q, held, tol=JOINT_VALUE_TOLERANCE)
+        except ConfigurationError as exc:
+            names = [c.follower for c in hand.coupling_map.couplings] + [n for n, _ in hand.coupling_map.locks]
+            raise ConfigurationError(
+                f"{what} {exc} (coupled or locked joints: {', '.join(names[:8])}); give values that satisfy them"
+            ) from None
+    try:
+        hand.check_q(q, enforce_limits=True)
+    except ConfigurationError as exc:
+        raise ConfigurationError(f"{what}: {exc}") from None
+    check_couplings(hand, q, what=what)
+    return q
 
 
 def named_posture(hand: Hand, posture: str, keyframes: str | None = None) -> np.ndarray:
