@@ -316,6 +316,7 @@ def test_a_collision_the_status_names_is_not_noted_again():
     assert str(row.status) == "colliding" and row.warnings
     text = result.render("table")
     notes = [line for line in text.splitlines() if line.startswith("[")]
-    for w in row.warnings:
-        if w in row.reason:
-            assert sum(w in n for n in notes) == 1  # only inside the reason's note
+    named = [w for w in row.warnings if w in row.reason]
+    assert len(named) == 3  # S2's three links inside the ball
+    for w in named:
+        assert sum(w in n for n in notes) == 1  # only inside the reason's note
