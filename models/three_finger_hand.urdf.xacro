@@ -24,8 +24,8 @@
     fN_link1: the post, a cylinder of radius link_radius = 2.5 mm from the base to joint 2;
     fN_link2, fN_link3: a cylinder of radius link_radius along x from the joint (Pinocchio names it
     fN_linkK_0), and the joint, a ball of radius joint_collision_radius = 3.4 mm at the joint's origin
-    (fN_linkK_1); fN_link3's cylinder stops pad_length = 4 mm (at most l3 / 2) short of the tip, where
-    fN_tip: the pad (fN_tip_0), a ball of radius pad_radius = 2.5 mm whose surface passes through the tip.
+    (fN_linkK_1); fN_link3's cylinder stops pad_length = 4 mm (at most l3 / 2) short of the tip;
+    fN_tip: no collision geometry: the fingertip is the paper's point.
   The hand is tight at the palm: the finger bases sit rho = 4.0192 mm from the palm centre, so the posts
   and the joint-2 origins of neighbouring fingers are 2 rho sin60 = 6.96 mm apart (centre to centre).
   The visuals' joint cylinders (radius 3.5 mm, 7 mm along the joint axis) would make the joint-2
@@ -34,14 +34,12 @@
   balls, and every collision radius near the palm stays below 6.96 / 2 = 3.48 mm: at S1 neighbouring
   joint-2 balls are 2 rho sin60 - 2 (3.4 mm) = 0.16 mm apart, and S1 is collision free (shared
   paper-notes, "The built-in hand is tight at the palm").
-  The fingertip is the paper's point contact at fN_tip. The pad ball's centre is pad_radius behind the
-  tip along the finger's outward direction at the straight posture, u = (l2 + l3, 0, l1) / |.| in the tip
-  frame, so the tip is the ball's point farthest along u: the pad that dexmanip.hand.pads.find_pad takes
-  from this geometry is the tip itself, and the MJCF copy and a copy of this file loaded by path (not
-  marked as point tips) keep their contacts at fN_tip. A solid fingertip through the tip dips into the
-  object unless its normal there is the object's; the pad is the part of a finger that a collision
-  check excuses at a contact. Link 3's cylinder stops 4 mm short of the tip so that at S1, where link 3
-  meets the sphere 30 deg off its tangent plane, it stays 0.39 mm clear of the sphere.
+  The fingertip is the paper's point contact at fN_tip, and it has no collision geometry: a hand whose
+  other links collide but whose tip link has no shape touches with that point (dexmanip.hand.model.Hand.
+  touch_shape), loaded by name, from a copy of this file or from the MJCF copy. Nothing is excused in a
+  collision check: a solid ball at the tip would dip into the object wherever its normal is not the
+  object's. Link 3's cylinder stops 4 mm short of the tip so that at S1, where link 3 meets the sphere
+  30 deg off its tangent plane, it stays 0.39 mm clear of the sphere.
 -->
 <robot name="three_finger_hand" xmlns:xacro="http://www.ros.org/wiki/xacro">
   <xacro:arg name="l1" default="0.020"/>
@@ -73,10 +71,7 @@
   <xacro:property name="joint_radius" value="0.0035"/>
   <!-- collision geometry (see the header): radii below 3.48 mm near the palm, so that S1 is collision free -->
   <xacro:property name="joint_collision_radius" value="0.0034"/>
-  <xacro:property name="pad_radius" value="0.0025"/>
   <xacro:property name="pad_length" value="0.004"/>
-  <!-- the finger's outward direction u at the straight posture, in the tip frame: (l2 + l3, 0, l1) / |.| -->
-  <xacro:property name="outward_norm" value="${sqrt((l2 + l3)**2 + l1**2)}"/>
 
   <material name="palm_grey"><color rgba="0.55 0.57 0.60 1"/></material>
   <material name="link_blue"><color rgba="0.20 0.40 0.80 1"/></material>
@@ -201,11 +196,6 @@
         <geometry><sphere radius="0.003"/></geometry>
         <material name="tip_orange"/>
       </visual>
-      <!-- the pad: its point farthest along u = (l2 + l3, 0, l1) / |.| is the tip (see the header) -->
-      <collision>
-        <origin xyz="${-pad_radius*(l2 + l3)/outward_norm} 0 ${-pad_radius*l1/outward_norm}" rpy="0 0 0"/>
-        <geometry><sphere radius="${pad_radius}"/></geometry>
-      </collision>
       <inertial>
         <mass value="0.001"/>
         <inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/>

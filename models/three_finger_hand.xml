@@ -16,9 +16,8 @@
   elements, with the names Pinocchio gives those (<link>_<k>): palm_0 and fN_base_0 (the discs),
   fN_link1_0 (the post), fN_link2_0 and fN_link3_0 (cylinders of radius 2.5 mm along the link; link 3's
   stops 4 mm short of the tip), fN_link2_1 and fN_link3_1 (the joints, balls of radius 3.4 mm: below half
-  the 6.96 mm between neighbouring posts, so that S1 is collision free), fN_tip_0 (the pad, a ball of
-  radius 2.5 mm centred 2.5 mm behind the tip along u = (l2 + l3, 0, l1) / |.|, so that the tip is its
-  point farthest along u and dexmanip's pad for this file is the tip itself; see the xacro's header).
+  the 6.96 mm between neighbouring posts, so that S1 is collision free); fN_tip has no collision geom:
+  the fingertip is the paper's point (see the xacro's header).
   The other geoms are visuals (contype = conaffinity = 0), as before; no body, joint or inertia changed.
 -->
 <mujoco model="three_finger_hand">
@@ -58,7 +57,6 @@
               <body name="f1_tip" pos="0.020 0 0">
                 <inertial pos="0 0 0" mass="0.001" diaginertia="1e-9 1e-9 1e-9"/>
                 <geom type="sphere" size="0.003" rgba="0.95 0.55 0.10 1"/>
-                <geom name="f1_tip_0" class="collision" type="sphere" size="0.0025" pos="-0.002321191727213148 0 -0.0009284766908852592"/>
               </body>
             </body>
           </body>
@@ -88,7 +86,6 @@
               <body name="f2_tip" pos="0.020 0 0">
                 <inertial pos="0 0 0" mass="0.001" diaginertia="1e-9 1e-9 1e-9"/>
                 <geom type="sphere" size="0.003" rgba="0.95 0.55 0.10 1"/>
-                <geom name="f2_tip_0" class="collision" type="sphere" size="0.0025" pos="-0.002321191727213148 0 -0.0009284766908852592"/>
               </body>
             </body>
           </body>
@@ -118,7 +115,6 @@
               <body name="f3_tip" pos="0.020 0 0">
                 <inertial pos="0 0 0" mass="0.001" diaginertia="1e-9 1e-9 1e-9"/>
                 <geom type="sphere" size="0.003" rgba="0.95 0.55 0.10 1"/>
-                <geom name="f3_tip_0" class="collision" type="sphere" size="0.0025" pos="-0.002321191727213148 0 -0.0009284766908852592"/>
               </body>
             </body>
           </body>

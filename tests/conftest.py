@@ -174,12 +174,10 @@ def segment_depths(hand: dexmanip.Hand, q: np.ndarray, centre: np.ndarray, radiu
 
 # ---------------------------------------------------------------------- collision geometry in closed form
 # The built-in hand's collision shapes (models/three_finger_hand.urdf.xacro, header): each link a solid cylinder of
-# LINK_RADIUS on its centre line (link 3's stops PAD_LENGTH short of the tip), a ball of JOINT_BALL at joints 2
-# and 3, and the pad: a ball of PAD_RADIUS whose centre is PAD_RADIUS behind the tip along
-# u = (l2 + l3, 0, l1) / |.| (tip frame), so that its surface passes through the tip.
+# LINK_RADIUS on its centre line (link 3's stops PAD_LENGTH short of the tip) and a ball of JOINT_BALL at joints 2
+# and 3; the tip is the paper's point (no shape).
 LINK_RADIUS = 0.0025
 JOINT_BALL = 0.0034
-PAD_RADIUS = 0.0025
 PAD_LENGTH = 0.004
 
 
@@ -234,15 +232,13 @@ def three_finger_shapes(hand: dexmanip.Hand, q: np.ndarray, fingers=("f1", "f2",
     for f in fingers:
         j1, j2, j3 = (data.oMi[model.getJointId(f"{f}_joint{k}")].translation for k in (1, 2, 3))
         tip = data.oMf[model.getFrameId(f"{f}_tip")]
-        l1, l2, l3 = np.linalg.norm(j2 - j1), np.linalg.norm(j3 - j2), np.linalg.norm(tip.translation - j3)
-        u = tip.rotation @ np.array([l2 + l3, 0.0, l1]) / np.hypot(l2 + l3, l1)
+        l3 = np.linalg.norm(tip.translation - j3)
         shaft_end = j3 + (l3 - min(PAD_LENGTH, l3 / 2)) * (tip.translation - j3) / l3
         out[f"{f}_link1_0"] = ("cylinder", j1, j2, LINK_RADIUS)
         out[f"{f}_link2_0"] = ("cylinder", j2, j3, LINK_RADIUS)
         out[f"{f}_link2_1"] = ("ball", j2, JOINT_BALL)
         out[f"{f}_link3_0"] = ("cylinder", j3, shaft_end, LINK_RADIUS)
         out[f"{f}_link3_1"] = ("ball", j3, JOINT_BALL)
-        out[f"{f}_tip_0"] = ("ball", tip.translation - PAD_RADIUS * u, PAD_RADIUS)
     return out
 
 

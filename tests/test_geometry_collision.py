@@ -29,7 +29,6 @@ from conftest import (
     LINK_RADIUS,
     MODELS,
     PAD_LENGTH,
-    PAD_RADIUS,
     R_OBJECT,
     S1_FILE,
     S1_JOINTS,
@@ -50,7 +49,6 @@ import dexmanip
 from dexmanip.collision import finger_clearances
 from dexmanip.errors import ConfigurationError, FingerNotFound
 from dexmanip.geometry_collision import (
-    GEOMETRY_TOLERANCE,
     GJK_TOLERANCE,
     CollisionChecker,
     checker_for,
@@ -58,7 +56,6 @@ from dexmanip.geometry_collision import (
     finger_membership,
 )
 from dexmanip.hand import Hand
-from dexmanip.hand.pads import pad_point
 from dexmanip.objects import GraspedObject
 
 XML = MODELS / "three_finger_hand.xml"
@@ -154,8 +151,8 @@ def test_capsules_of_two_fingers_are_the_segment_distance_apart(rng):
     assert signs == {True, False}
 
 
-def test_pad_is_the_contact_links_geometry_at_the_contact_point():
-    """A ball at finger a's tip (on the capsule's link) is the pad when the contact point is on it."""
+def test_no_geometry_is_excused_a_tip_ball_through_the_contact_is_measured():
+    """A ball at finger a's tip is measured like any other shape: it touches, then it sinks in, by its true depth."""
     ball_r = 0.003
 
     def tip_ball(model):
@@ -169,20 +166,14 @@ def test_pad_is_the_contact_links_geometry_at_the_contact_point():
 
     hand = toy_hand([tip_ball])
     conf = hand.configuration(np.zeros(2))
-    obj = GraspedObject.sphere(0.01, [0.04 + 0.01, 0.0, 0.0])  # touches the ball's far point
-    contact = np.array([0.04, 0.0, 0.0])
-    report = collision_report(conf, obj, contact_links=["a_tip"], contact_points_world=[contact])
-    assert report.excused == ("a_ball",)
-    names = [d.a for d in report.finger_object]
-    assert "a_ball" not in names and "a_capsule" in names  # the rest of the contact's link is checked
-    # the same contact point 0.1 mm off the ball: a pad with the default 0.2 mm tolerance, not with 0.05 mm
-    off = contact + np.array([1e-4, 0.0, 0.0])
-    assert collision_report(conf, obj, contact_links=["a_tip"], contact_points_world=[off]).excused == ("a_ball",)
-    tight = collision_report(conf, obj, contact_links=["a_tip"], contact_points_world=[off], pad_tolerance=5e-5)
-    assert tight.excused == ()
-    # without contacts nothing is excused and the ball is measured: it touches the object
-    free = collision_report(conf, obj)
-    assert by_name(free)[("a_ball", "object")] == pytest.approx(0.0, abs=1e-15)
+    centre = np.array([0.04 - ball_r, 0.0, 0.0])
+    for gap in (0.0, -0.0084, 0.002):  # touching, 8.4 mm inside (the shipped Allegro grasp's index tip), apart
+        obj = GraspedObject.sphere(0.01, centre + np.array([ball_r + 0.01 + gap, 0.0, 0.0]))
+        report = collision_report(conf, obj)
+        assert by_name(report)[("a_ball", "object")] == pytest.approx(gap, abs=1e-12)
+        assert report.penetrates() == (gap < -2e-4)
+        if gap < 0:
+            assert report.deepest().a == "a_ball" and report.depth == pytest.approx(-gap, abs=1e-12)
 
 
 def test_a_triangle_mesh_collides_as_its_convex_hull():
@@ -218,7 +209,7 @@ def test_builtin_collision_geometry_follows_the_visuals_and_leaves_the_model_alo
     hand = dexmanip.load_hand("three_finger")
     gm = hand.collision_model
     shapes = {g.name: g.geometry for g in gm.geometryObjects}
-    assert len(shapes) == 1 + 3 * 7
+    assert len(shapes) == 1 + 3 * 6
     for f in ("f1", "f2", "f3"):
         assert shapes[f"{f}_link1_0"].radius == LINK_RADIUS and 2 * shapes[f"{f}_link1_0"].halfLength == L1
         assert shapes[f"{f}_link2_0"].radius == LINK_RADIUS and 2 * shapes[f"{f}_link2_0"].halfLength == L2
@@ -226,9 +217,7 @@ def test_builtin_collision_geometry_follows_the_visuals_and_leaves_the_model_alo
         assert shaft.radius == LINK_RADIUS and 2 * shaft.halfLength == pytest.approx(L3 - PAD_LENGTH, abs=1e-15)
         for k in (2, 3):
             assert isinstance(shapes[f"{f}_link{k}_1"], coal.Sphere) and shapes[f"{f}_link{k}_1"].radius == JOINT_BALL
-        assert isinstance(shapes[f"{f}_tip_0"], coal.Sphere) and shapes[f"{f}_tip_0"].radius == PAD_RADIUS
-        # the pad that pads.py takes from this geometry is the tip itself (for copies not marked point tips)
-        np.testing.assert_allclose(pad_point(hand.model, gm, f"{f}_tip"), np.zeros(3), atol=1e-15)
+        assert f"{f}_tip_0" not in shapes  # the tip is the paper's point: no shape of its own
     # every collision radius near the palm is below half the distance between neighbouring posts
     assert JOINT_BALL < BASE_RADIUS * math.sin(math.pi / 3)
     # the kinematic model is the one built without any <collision> element
@@ -276,9 +265,9 @@ def test_finger_membership_palm_and_wrist_belong_to_no_finger(tmp_path):
     # pair (closed forms), to GJK's tolerance for two cylinders (coal warm-starts GJK from the checker's previous
     # call, so the last digits depend on what the cached checker measured before)
     q = wrist.q_from_fingers({f"{f}_joint{k + 1}": v for f, js in S1_JOINTS.items() for k, v in enumerate(js)})
-    a = collision_report(wrist.configuration(q), s1_sphere(), contact_links=tips(wrist))
+    a = collision_report(wrist.configuration(q), s1_sphere())
     _, conf = s1_hand_and_conf()
-    b = collision_report(conf, s1_sphere(), contact_links=tips(conf.hand))
+    b = collision_report(conf, s1_sphere())
     assert by_name(a).keys() == by_name(b).keys()
     shapes = {g.name: g.geometry for g in wrist.collision_model.geometryObjects}
     n_gjk = 0
@@ -298,8 +287,11 @@ def test_the_closed_forms_of_conftest_measure_what_coal_does(rng):
         q = np.clip(conf0.q + rng.normal(0.0, 0.4, conf0.q.shape), hand.lower_limits, hand.upper_limits)
         shapes = three_finger_shapes(hand, q)
         report = CollisionChecker(hand, obj).report(hand.configuration(q))
-        assert {d.a for d in report.finger_object} == set(shapes)
+        palm = {"palm_0", "f1_base_0", "f2_base_0", "f3_base_0"}  # geometry of no finger, measured too
+        assert {d.a for d in report.finger_object} == set(shapes) | palm
         for d in report.finger_object:
+            if d.a in palm:
+                continue
             expected = sphere_shape_distance(shapes[d.a], obj.position, R_OBJECT)
             assert d.distance == pytest.approx(expected, abs=2 * GJK_TOLERANCE), d.a
             n_inside += d.distance < 0
@@ -342,11 +334,8 @@ def test_a_deep_overlap_of_two_cylinders_has_a_finite_depth():
 def test_s1_has_no_penetration_and_no_finger_overlap():
     placed = dexmanip.load_grasp(S1_FILE).place()
     conf, obj = placed.configuration, placed.obj
-    links = [c.link for c in placed.contacts]
-    report = collision_report(
-        conf, obj, contact_links=links, contact_points_world=[s.p_world for s in placed.contact_states]
-    )
-    assert report.method == "geometry" and report.excused == ("f1_tip_0", "f2_tip_0", "f3_tip_0")
+    report = collision_report(conf, obj)
+    assert report.method == "geometry"
     assert not report.penetrates(0.0) and not report.overlaps(0.0) and not report.collides()
     data, model = fk(conf.hand.model, conf.q), conf.hand.model
     centre = obj.position
@@ -362,21 +351,12 @@ def test_s1_has_no_penetration_and_no_finger_overlap():
     assert worst.distance == pytest.approx(2 * BASE_RADIUS * math.sin(math.pi / 3) - 2 * JOINT_BALL, abs=1e-15)
     assert worst.distance == pytest.approx(1.6152e-4, abs=1e-8)
     assert report.describe()[0] == "finger 'f1': link f1_link3 is 0.387 mm from the object (geometry f1_link3_0)"
-    # without the contacts the pads are measured: a ball through the tip dips into the sphere
-    free = collision_report(conf, obj)
-    for finger in ("f1", "f2", "f3"):
-        tip = data.oMf[model.getFrameId(f"{finger}_tip")]
-        u = tip.rotation @ np.array([L2 + L3, 0.0, L1]) / math.hypot(L2 + L3, L1)
-        expected = np.linalg.norm(tip.translation - PAD_RADIUS * u - centre) - PAD_RADIUS - R_OBJECT
-        assert by_name(free)[(f"{finger}_tip_0", "object")] == pytest.approx(expected, abs=1e-12)
-        assert expected < -4e-4
-    assert free.penetrates()
 
 
 def test_s2_link3_enters_the_sphere_by_its_centre_line_depth_plus_its_radius():
     placed = dexmanip.load_grasp(S2_FILE).place()
     conf, obj = placed.configuration, placed.obj
-    report = collision_report(conf, obj, contact_links=[c.link for c in placed.contacts])
+    report = collision_report(conf, obj)
     centre_line = segment_depths(conf.hand, conf.q, obj.position, R_OBJECT)  # closed form, > 0 inside
     assert centre_line == pytest.approx(5.34e-4, abs=1e-6)
     data, model = fk(conf.hand.model, conf.q), conf.hand.model
@@ -408,7 +388,7 @@ def test_alternative_bases_drive_link3_into_the_sphere():
     obj = s1_sphere()
     for f in hand.fingers:
         assert obj.signed_distance(conf.position(f.tip_frame)) == pytest.approx(0.0, abs=1e-15)
-    report = collision_report(conf, obj, contact_links=tips(hand))
+    report = collision_report(conf, obj)
     data, model = fk(hand.model, conf.q), hand.model
     for finger in ("f1", "f2", "f3"):
         # joint 3 and the tip are both on the sphere: link 3 is a chord, deepest at its middle
@@ -463,18 +443,17 @@ def test_two_fingers_crossing_under_the_ball_overlap():
 def test_closest_only_reports_answer_like_full_ones():
     placed = [dexmanip.load_grasp(f).place() for f in (S1_FILE, S2_FILE)]
     for p in placed:
-        links = [c.link for c in p.contacts]
-        full = collision_report(p.configuration, p.obj, contact_links=links)
-        fast = collision_report(p.configuration, p.obj, contact_links=links, closest_only=True)
-        assert len(fast.finger_object) == 3 and len(fast.finger_finger) == 3
+        full = collision_report(p.configuration, p.obj)
+        fast = collision_report(p.configuration, p.obj, closest_only=True)
+        assert len(fast.finger_object) == 4 and len(fast.finger_finger) == 3  # three fingers and the palm
         assert fast.describe() == full.describe()
         assert fast.min_finger_object() == full.min_finger_object()
         assert fast.min_finger_finger() == full.min_finger_finger()
-        assert fast.penetrates() == full.penetrates() and fast.excused == full.excused
+        assert fast.penetrates() == full.penetrates()
     # a subset of fingers: only theirs
     p = placed[1]
     sub = collision_report(p.configuration, p.obj, fingers=["f2"], closest_only=True)
-    assert [d.finger_a for d in sub.finger_object] == ["f2"] and sub.finger_finger == ()
+    assert sorted(map(str, (d.finger_a for d in sub.finger_object))) == ["None", "f2"] and sub.finger_finger == ()
 
 
 # ---------------------------------------------------------------------- objects, the MJCF copy, other hands
@@ -500,20 +479,21 @@ def test_mjcf_copy_gives_the_same_distances(rng):
     assert sorted(g.name for g in mjcf_hand.collision_model.geometryObjects) == sorted(
         g.name for g in xacro_hand.collision_model.geometryObjects
     )
-    for f in mjcf_hand.fingers:  # its pads, taken from this geometry, are the tips
-        assert f.pad_source == "geometry" and np.linalg.norm(f.pad_point) < 1e-15
+    for f in mjcf_hand.fingers:  # not marked point tips: the tip touches with link 3, the link it is fixed to
+        assert [p.name for p in mjcf_hand.touch_shape(f.tip_frame).pieces] == [f"{f.name}_link3_0", f"{f.name}_link3_1"]
+        assert xacro_hand.touch_shape(f.tip_frame) is None  # the built-in hand keeps the paper's point tips
     postures = [xacro_hand.q_from_fingers(S1_JOINTS), dexmanip.load_grasp(S2_FILE).place().q]
     postures += [rng.uniform(xacro_hand.lower_limits, xacro_hand.upper_limits) for _ in range(10)]
     obj = s1_sphere()
     n_overlapping = 0
     for q in postures:
-        a = collision_report(xacro_hand.configuration(q), obj, contact_links=tips(xacro_hand))
-        b = collision_report(mjcf_hand.configuration(q), obj, contact_links=tips(mjcf_hand))
-        da, db = by_name(a), by_name(b)
-        assert da.keys() == db.keys() and len(da) == 15 + 108
+        a = collision_report(xacro_hand.configuration(q), obj)
+        b = collision_report(mjcf_hand.configuration(q), obj)
+        da = {frozenset(k): v for k, v in by_name(a).items()}
+        db = {frozenset(k): v for k, v in by_name(b).items()}
+        assert da.keys() == db.keys() and len(da) == 19 + 75  # every shape against the object, 5 x 5 per finger pair
         for k, v in da.items():
             assert db[k] == pytest.approx(v, abs=1e-9), k
-        assert a.excused == b.excused
         n_overlapping += a.collides()
     assert n_overlapping >= 3  # random postures do collide
 
@@ -543,10 +523,6 @@ def test_menagerie_allegro_loads_with_geometry_and_a_sane_report():
     assert d[("ff_tip_geom1", "object")] == pytest.approx(0.012, abs=1e-12)
     assert all(np.isfinite(list(d.values())))
     assert not report.collides() and report.min_finger_finger().distance > 0.01  # spread fingers at neutral
-    # a contact at the index pad excuses its tip capsule only; the distal box of the same link stays checked
-    pad = collision_report(conf, obj, contact_links=["ff_tip"])
-    assert pad.excused == ("ff_tip_geom1",)
-    assert ("ff_distal_geom1", "object") in by_name(pad)
 
 
 def test_without_collision_geometry_the_centre_lines_are_reported():
@@ -561,15 +537,15 @@ def test_without_collision_geometry_the_centre_lines_are_reported():
     )
     placed = dexmanip.load_grasp(S2_FILE).place()
     conf = hand.configuration(placed.q)
-    report = collision_report(conf, placed.obj, contact_links=tips(hand))
+    report = collision_report(conf, placed.obj)
     assert report.method == "centre lines" and "no collision geometry" in report.note
-    assert report.finger_finger == () and report.excused == ()
+    assert report.finger_finger == ()
     expected = finger_clearances(conf, placed.obj)
     assert [d.distance for d in report.finger_object] == [c.clearance for c in expected]
     assert report.finger_object[0].a == "f1_joint3 -> f1_tip"
     assert report.depth == pytest.approx(5.34e-4, abs=1e-6)
     assert report.penetrates()  # deeper than the centre-line tolerance, 0.2 mm
-    assert report.tolerance == 2e-4 and GEOMETRY_TOLERANCE < report.tolerance
+    assert report.tolerance == 2e-4
     assert report.describe()[0] == "finger 'f1': f1_joint3 -> f1_tip is 0.534 mm inside the object (link centre line)"
     for d in report.finger_object:  # the object's points are on its surface
         assert placed.obj.signed_distance(d.p_world_b) == pytest.approx(0.0, abs=1e-15)
@@ -581,14 +557,11 @@ def test_checkers_are_cached_and_inputs_checked():
     checker = checker_for(hand, obj)
     assert checker_for(hand, GraspedObject.sphere(R_OBJECT, [0.0, 0.0, H_CENTRE])) is checker
     assert checker_for(hand, GraspedObject.sphere(R_OBJECT, [0.0, 0.0, H_CENTRE + 1e-3])) is not checker
-    model = checker._gm
     collision_report(conf, obj)
-    assert checker_for(hand, obj)._gm is model  # built once
+    assert checker_for(hand, obj) is checker  # built once
     other = dexmanip.load_hand(str(XML))
     with pytest.raises(ConfigurationError, match="configuration is of hand"):
         checker.report(other.configuration(other.neutral()))
-    with pytest.raises(ConfigurationError, match=r"shape \(2, 3\)"):
-        checker.report(conf, contact_links=["f1_tip", "f2_tip"], contact_points_world=[[0.0, 0.0, 0.0]])
     with pytest.raises(FingerNotFound, match="f4"):
         checker.report(conf, fingers=["f4"])
-    assert "18 finger geometry objects, 108 finger-finger pairs" in repr(checker)
+    assert "19 geometry objects, 75 finger-finger pairs" in repr(checker)

@@ -386,7 +386,8 @@ def place(
     command += f" --fingers {fingers}" if fingers else ""
     header = (
         f"Placed by `{command} --object {shape}`: the {shape} fitted through\n"
-        f"the pads of {', '.join(c.name for c in result.grasp.contacts)}; joints by IK from that posture.\n"
+        f"the fingertips of {', '.join(c.name for c in result.grasp.contacts)}, each tip's shape tangent to it; "
+        "joints by IK from that posture.\n"
         f"Fit residual {result.fit_residual * 1e3:.3f} mm before IK; "
         f"largest joint change {result.joint_change:.4f} rad."
     )

@@ -14,24 +14,18 @@ Signed distance d: the length of the shortest segment between the two shapes whe
 them). ``p_world_a`` and ``p_world_b`` are the points of the two shapes that realise it, in the world frame.
 Coal measures sphere-sphere, sphere-capsule, sphere-box and sphere-cylinder pairs in closed form; the
 others go through GJK/EPA, run to a tolerance of :data:`GJK_TOLERANCE`.
-Triangle meshes (``BVHModel``) are replaced by their convex hull, as MuJoCo collides them, so that an
-overlap has a depth.
+Meshes. An MJCF mesh collides as its convex hull (qhull, through coal's ``buildConvexHull``), as MuJoCo
+collides it. A URDF mesh that is convex does too; a non-convex URDF mesh is measured against the object
+triangle by triangle (coal's mesh-shape distance: exact, negative where a triangle enters the solid
+object), and as its hull against other fingers (conservative). The raw vertex set is never taken for a hull:
+coal's support search on it walks the triangulation and stops at local maxima of a non-convex mesh.
 
-Finger membership. A geometry object belongs to the finger whose *own* joints move it: walk up the
-kinematic tree from the object's parent joint to the first joint that exactly one finger lists in its
-``Finger.joint_names``; that finger owns the object. A joint shared by several fingers (a wrist) is no
-finger's own, so the palm and what a wrist alone moves belong to no finger and are not checked; neither is
-the geometry of fingers the hand does not name.
-
-The touching pad. At a contact the finger touches the object by definition, and a solid fingertip through
-the contact point dips into the object unless its surface normal there is the object's (the paper's
-fingertips are points). So, for each contact (its link frame and its point in the world), the geometry
-objects rigidly attached to that link (the same parent joint as the contact's frame) whose signed
-distance to the contact point is at most ``pad_tolerance`` are the *pad*: they are left out of the
-finger-object distances (``CollisionReport.excused`` names them). The rest of the contact's link is
-checked like any other link: a link that enters the object away from the contact is reported. This is
-why the built-in hand's link 3 collides as a cylinder that stops 4 mm short of the tip plus a pad ball at
-the tip (``models/three_finger_hand.urdf.xacro``). Pads still count in finger-finger distances.
+No geometry is excused. Every collision geometry of the hand is measured with its true signed distance to
+the object, the touching links included: at a contact placed by :mod:`dexmanip.ik` the touching shape is
+tangent to the object (distance 0 within the IK tolerance), and a fingertip that sinks into the object is
+reported like any other link. Geometry of no finger (the palm, what only a wrist moves) is measured
+against the object too (``finger_a`` None, "hand" in messages); it is not measured against the fingers,
+which it touches by construction at the finger bases.
 
 Without collision geometry (``Hand.collision_model`` is None, or holds no geometry on any finger) the
 report falls back to the centre-line check, :func:`dexmanip.collision.finger_clearances`, mapped into the
@@ -47,8 +41,9 @@ from __future__ import annotations
 
 import functools
 import itertools
+import threading
 from collections import OrderedDict
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,26 +52,19 @@ import numpy as np
 import pinocchio as pin
 
 from .collision import PENETRATION_TOLERANCE, finger_clearances
-from .errors import ConfigurationError, FingerNotFound, check_finite
+from .errors import ConfigurationError, FingerNotFound
 from .hand import Hand
 from .hand.configuration import Configuration
 from .objects import GraspedObject
 
-#: Default penetration tolerance of a geometry report [m]: shapes overlapping deeper than this collide.
-GEOMETRY_TOLERANCE = 1e-5
-#: Default pad tolerance [m]: geometry of a contact's link within this signed distance of the contact
-#: point is the touching pad, left out of the finger-object distances.
-PAD_TOLERANCE = 2e-4
+#: Name of the object in the report's pairs.
+OBJECT = "object"
 #: Tolerance of coal's GJK and EPA iterations (pairs without a closed form: cylinders, boxes, hulls).
 GJK_TOLERANCE = 1e-9
 #: EPA's tolerance [m] for penetration depths (see :func:`_tighten`).
 EPA_TOLERANCE = 1e-7
-#: Name of the object in the report's pairs.
-OBJECT = "object"
-#: Most checkers :func:`collision_report` keeps (each holds its hand and object).
+#: Most checkers :func:`checker_for` keeps (each holds its hand and object).
 CACHE_SIZE = 8
-#: Most contact points (per link, rounded to 1 nm) a checker remembers the pads of.
-_PAD_CACHE_SIZE = 4096
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,7 +103,7 @@ class PairDistance:
         """Penetration depth [m]: max(0, -distance)."""
         return max(0.0, -self.distance)
 
-    def penetrates(self, tolerance: float = GEOMETRY_TOLERANCE) -> bool:
+    def penetrates(self, tolerance: float = PENETRATION_TOLERANCE) -> bool:
         """True when the shapes overlap by more than ``tolerance`` [m]."""
         return self.distance < -tolerance
 
@@ -125,9 +113,10 @@ class PairDistance:
         if self.b == OBJECT:
             what = f"link {self.link_a}" if self.link_a else self.a
             detail = f"geometry {self.a}" if self.link_a else "link centre line"
+            who = "hand" if self.finger_a is None else f"finger {self.finger_a!r}"
             if self.distance < 0:
-                return f"finger {self.finger_a!r}: {what} is {mm:.3f} mm inside the object ({detail})"
-            return f"finger {self.finger_a!r}: {what} is {mm:.3f} mm from the object ({detail})"
+                return f"{who}: {what} is {mm:.3f} mm inside the object ({detail})"
+            return f"{who}: {what} is {mm:.3f} mm from the object ({detail})"
         pair = f"fingers {self.finger_a!r} and {self.finger_b!r}: links {self.link_a} and {self.link_b}"
         detail = f"geometry {self.a} and {self.b}"
         if self.distance < 0:
@@ -142,11 +131,9 @@ class CollisionReport:
     Attributes
     ----------
     finger_object
-        Every finger geometry object against the object (pads excused), in geometry order.
+        Every geometry object of the hand (fingers and palm) against the object, in geometry order.
     finger_finger
         Every pair of geometry objects of different fingers, in geometry order.
-    excused
-        Names of the geometry objects left out of ``finger_object`` as touching pads.
     tolerance
         Penetration tolerance [m] used by the checks below when they are given none.
     method
@@ -157,10 +144,13 @@ class CollisionReport:
 
     finger_object: tuple[PairDistance, ...]
     finger_finger: tuple[PairDistance, ...]
-    excused: tuple[str, ...] = ()
-    tolerance: float = GEOMETRY_TOLERANCE
+    tolerance: float = PENETRATION_TOLERANCE
     method: str = "geometry"
     note: str = ""
+
+    def deepest(self) -> PairDistance | None:
+        """The geometry of the hand that is deepest in the object or another finger (None: nothing checked)."""
+        return min((*self.finger_object, *self.finger_finger), key=lambda d: d.distance, default=None)
 
     def min_finger_object(self) -> PairDistance | None:
         """The finger-object pair of smallest signed distance (None when no finger was checked)."""
@@ -172,11 +162,16 @@ class CollisionReport:
 
     def closest_per_finger(self) -> tuple[PairDistance, ...]:
         """For each finger, its finger-object pair of smallest signed distance, in first-seen finger order."""
+        return tuple(d for d in self.closest_per_part() if d.finger_a is not None)
+
+    def closest_per_part(self) -> tuple[PairDistance, ...]:
+        """:meth:`closest_per_finger`, then the closest pair of the geometry of no finger (palm), if any."""
         best: dict[str | None, PairDistance] = {}
         for d in self.finger_object:
             if d.finger_a not in best or d.distance < best[d.finger_a].distance:
                 best[d.finger_a] = d
-        return tuple(best.values())
+        palm = best.pop(None, None)
+        return (*best.values(), *(() if palm is None else (palm,)))
 
     def closest_per_finger_pair(self) -> tuple[PairDistance, ...]:
         """For each pair of fingers, its pair of shapes of smallest signed distance, in first-seen order."""
@@ -222,15 +217,13 @@ class CollisionReport:
         return self.penetrates(tolerance) or self.overlaps(tolerance)
 
     def describe(self) -> list[str]:
-        """Lines for a person: each finger's closest shape to the object, each finger pair's closest shapes.
+        """Lines for a person: each finger's (then the palm's) closest shape to the object, each finger pair's.
 
         E.g. ``finger 'f1': link f1_link3 is 3.034 mm inside the object (geometry f1_link3_0)``, then the
-        excused pads and the note, when there are any.
+        note, when there is one.
         """
-        lines = [d.describe() for d in self.closest_per_finger()]
+        lines = [d.describe() for d in self.closest_per_part()]
         lines += [d.describe() for d in self.closest_per_finger_pair()]
-        if self.excused:
-            lines.append(f"touching pads not checked against the object: {', '.join(self.excused)}")
         if self.note:
             lines.append(self.note)
         return lines
@@ -246,79 +239,84 @@ class CollisionChecker:
         The hand; its ``collision_model`` is copied (never modified).
     obj
         The object, at its pose (world frame).
-    pad_tolerance
-        Signed distance [m] to a contact point under which geometry of the contact's link is its pad.
 
     Attributes
     ----------
-    hand, obj, pad_tolerance
+    hand, obj
         As given.
     uses_geometry
         False when the hand has no collision geometry on any finger: reports use the centre lines.
     geometry_fingers
         Finger of each geometry object of the hand's collision model (None: palm, wrist, unnamed finger).
+
+    A checker holds scratch data behind a lock: threads may share one, one report at a time.
     """
 
-    def __init__(self, hand: Hand, obj: GraspedObject, *, pad_tolerance: float = PAD_TOLERANCE) -> None:
+    def __init__(self, hand: Hand, obj: GraspedObject) -> None:
         self.hand = hand
         self.obj = obj
-        self.pad_tolerance = float(check_finite("pad tolerance", pad_tolerance))
         source = hand.collision_model
         self.geometry_fingers: tuple[str | None, ...] = () if source is None else finger_membership(hand, source)
         self.uses_geometry = any(f is not None for f in self.geometry_fingers)
+        self._lock = threading.Lock()
         if not self.uses_geometry:
             return
         assert source is not None
         model = hand.model
+        hull_only = str(hand.source).lower().endswith((".xml", ".mjcf"))  # MuJoCo collides meshes as hulls
         gm = pin.GeometryModel()
         self._names: list[str] = []
-        self._fingers: list[str] = []
+        self._fingers: list[str | None] = []
         self._links: list[str] = []
-        self._joints: list[int] = []
+        ids: list[tuple[int, int]] = []  # (against the object, against other fingers) geometry index
+        self._triangles: dict[int, tuple[int, coal.BVHModelBase]] = {}  # shape -> (geometry index, triangles)
         for g, finger in zip(source.geometryObjects, self.geometry_fingers, strict=True):
-            if finger is None:
-                continue
             frame = int(g.parentFrame)
             link = str(model.frames[frame].name) if 0 <= frame < model.nframes else str(model.names[g.parentJoint])
-            gm.addGeometryObject(
-                pin.GeometryObject(str(g.name), int(g.parentJoint), frame, pin.SE3(g.placement), _solid(g.geometry))
-            )
+            solid, triangles = _shapes(g.geometry, hull_only)
+            joint, placement = int(g.parentJoint), pin.SE3(g.placement)
+            placed = [
+                int(gm.addGeometryObject(pin.GeometryObject(name, joint, frame, placement, shape)))
+                for name, shape in ((str(g.name), solid), (f"{g.name}#triangles", triangles))
+                if shape is not None
+            ]
+            ids.append((placed[-1], placed[0]))
+            if triangles is not None and obj.shape == "sphere":
+                self._triangles[len(self._names)] = (placed[-1], triangles)
             self._names.append(str(g.name))
             self._fingers.append(finger)
             self._links.append(link)
-            self._joints.append(int(g.parentJoint))
-        n = len(self._names)
         self._object = gm.addGeometryObject(
             pin.GeometryObject(OBJECT, 0, 0, pin.SE3(obj.rotation, obj.position), object_shape(obj))
         )
-        for i in range(n):
-            gm.addCollisionPair(pin.CollisionPair(i, self._object))
-        self._object_pair = list(range(n))  # pair index of geometry i against the object
+        self._object_pair: list[int] = []  # pair index of shape i against the object
+        for k_obj, _ in ids:
+            self._object_pair.append(len(gm.collisionPairs))
+            gm.addCollisionPair(pin.CollisionPair(k_obj, self._object))
         self._finger_pairs: list[tuple[int, int, int]] = []  # (pair index, i, j), i < j, different fingers
-        for i, j in itertools.combinations(range(n), 2):
-            if self._fingers[i] != self._fingers[j]:
+        for i, j in itertools.combinations(range(len(ids)), 2):
+            fi, fj = self._fingers[i], self._fingers[j]
+            if fi is not None and fj is not None and fi != fj:
                 self._finger_pairs.append((len(gm.collisionPairs), i, j))
-                gm.addCollisionPair(pin.CollisionPair(i, j))
+                gm.addCollisionPair(pin.CollisionPair(ids[i][1], ids[j][1]))
+        self._pair_shapes = {k: i for i, k in enumerate(self._object_pair)}
         self._gm = gm
         self._gdata = self._geometry_data(range(len(gm.collisionPairs)))
         self._results = self._gdata.distanceResults  # a live view of the data's results
         self._data = model.createData()
-        self._point = coal.Sphere(0.0)
-        self._point_request = _tighten(coal.DistanceRequest())
-        self._pad_cache: dict[tuple[int, ...], tuple[int, ...]] = {}
 
     @functools.cached_property
     def _groups(self) -> dict[tuple[str, ...], tuple[pin.GeometryData, list[int]]]:
-        """One geometry data per group of pairs (a finger against the object, two fingers), only its pairs active.
+        """One geometry data per group of pairs (a finger or the palm against the object, two fingers).
 
-        ``pin.computeDistances`` then returns the group's closest pair (``closest_only`` reports). Built on
-        the first such report: a full report never needs them.
+        Only the group's pairs are active, so ``pin.computeDistances`` returns the group's closest pair
+        (``closest_only`` reports). Built on the first such report: a full report never needs them.
         """
         members: dict[tuple[str, ...], list[int]] = {}
         for i, finger in enumerate(self._fingers):
-            members.setdefault((finger,), []).append(self._object_pair[i])
+            members.setdefault(("" if finger is None else finger,), []).append(self._object_pair[i])
         for k, i, j in self._finger_pairs:
-            members.setdefault(tuple(sorted((self._fingers[i], self._fingers[j]))), []).append(k)
+            members.setdefault(tuple(sorted((str(self._fingers[i]), str(self._fingers[j])))), []).append(k)
         return {key: (self._geometry_data(ks), ks) for key, ks in members.items()}
 
     def _geometry_data(self, active: Iterable[int]) -> pin.GeometryData:
@@ -335,65 +333,55 @@ class CollisionChecker:
         if not self.uses_geometry:
             return f"CollisionChecker({self.hand.source!r}, {self.obj.shape}, centre lines: no finger geometry)"
         return (
-            f"CollisionChecker({self.hand.source!r}, {self.obj.shape}, {len(self._names)} finger geometry objects, "
+            f"CollisionChecker({self.hand.source!r}, {self.obj.shape}, {len(self._names)} geometry objects, "
             f"{len(self._finger_pairs)} finger-finger pairs)"
         )
 
     @property
     def geometry_names(self) -> tuple[str, ...]:
-        """Names of the finger geometry objects checked, in order."""
+        """Names of the geometry objects checked against the object, in order."""
         return tuple(self._names) if self.uses_geometry else ()
 
     def report(
         self,
         conf: Configuration,
         *,
-        contact_links: Sequence[str] = (),
-        contact_points_world: Sequence[Sequence[float]] | np.ndarray = (),
         fingers: Iterable[str] | None = None,
         finger_pairs: Iterable[tuple[str, str]] | None = None,
         tolerance: float | None = None,
         closest_only: bool = False,
     ) -> CollisionReport:
-        """Signed distances at ``conf``: each finger's geometry to the object (pads excused), and between fingers.
+        """Signed distances at ``conf``: every geometry of the hand to the object, and between fingers.
 
         Parameters
         ----------
         conf
             Kinematics of this checker's hand at the posture.
-        contact_links
-            The frame (link) of each contact: geometry of that link within ``pad_tolerance`` of the
-            contact point is its pad and is not checked against the object.
-        contact_points_world
-            Each contact's point, world frame [m], shape (k, 3). Empty: each link's touching point (the
-            finger's ``pad_point`` for a tip frame, else the frame's origin) at ``conf``.
         fingers
-            Fingers whose geometry is checked against the object (default: all). Also the default set of
-            fingers for ``finger_pairs``.
+            Fingers whose geometry is checked against the object (default: all); the palm's geometry is
+            always checked. Also the default set of fingers for ``finger_pairs``.
         finger_pairs
             Pairs of fingers whose geometry is checked against each other (default: every pair among
             ``fingers``); ``()`` checks none.
         tolerance
-            Penetration tolerance [m] stored in the report (default: :data:`GEOMETRY_TOLERANCE`, or
-            :data:`dexmanip.collision.PENETRATION_TOLERANCE` for the centre-line fallback).
+            Penetration tolerance [m] stored in the report (default:
+            :data:`dexmanip.collision.PENETRATION_TOLERANCE`, 0.2 mm).
         closest_only
-            Keep only each finger's closest pair to the object and each finger pair's closest pair (what
-            a status needs; every check of the report answers the same). Coal then runs once per group
-            of pairs in C++ and the report is built from a handful of pairs: the fast path for sweeps.
+            Keep only each finger's (and the palm's) closest pair to the object and each finger pair's
+            closest pair (what a status needs; every check of the report answers the same). Coal then runs
+            once per group of pairs in C++: the fast path for sweeps.
 
         Raises
         ------
         ConfigurationError
-            ``conf`` of another hand, or contact links and points of different counts.
-        FingerNotFound, FrameNotFound
-            An unknown finger or contact frame.
+            ``conf`` of another hand.
+        FingerNotFound
+            An unknown finger.
         """
         if conf.hand is not self.hand:
             raise ConfigurationError(
                 f"the configuration is of hand {conf.hand.source!r}, this checker of {self.hand.source!r}"
             )
-        links = list(contact_links)
-        points = _contact_points(conf, links, contact_points_world)
         names = [f.name for f in self.hand.fingers]
         wanted = set(names) if fingers is None else set(fingers)
         for f in wanted:
@@ -409,54 +397,64 @@ class CollisionChecker:
                         raise FingerNotFound(f, names)
                 if a != b:
                     pairs.add(frozenset((a, b)))
+        tol = PENETRATION_TOLERANCE if tolerance is None else float(tolerance)
         if not self.uses_geometry:
-            return self._centre_lines(conf, wanted, tolerance)
-        model = self.hand.model
-        pin.forwardKinematics(model, self._data, conf.q)
-        pin.updateGeometryPlacements(model, self._data, self._gm, self._gdata)
-        excused = self._pads(links, points)
-        excused_pairs = {self._object_pair[i] for i in excused}
-        finger_object: list[PairDistance] = []
-        finger_finger: list[PairDistance] = []
-        if closest_only:
-            for key, (gdata, ks) in self._groups.items():
-                if (len(key) == 1 and key[0] not in wanted) or (len(key) == 2 and frozenset(key) not in pairs):
-                    continue
-                off = [k for k in ks if k in excused_pairs]
-                for k in off:
-                    gdata.deactivateCollisionPair(k)
-                pin.updateGeometryPlacements(model, self._data, self._gm, gdata)
-                best = int(pin.computeDistances(self._gm, gdata))
-                for k in off:
-                    gdata.activateCollisionPair(k)
-                if best < len(self._gm.collisionPairs):
-                    pair = self._gm.collisionPairs[best]
-                    j = None if pair.second == self._object else int(pair.second)
-                    (finger_object if j is None else finger_finger).append(
-                        self._pair(gdata.distanceResults[best], int(pair.first), j)
-                    )
-        else:
-            pin.computeDistances(self._gm, self._gdata)
-            results = self._results
-            for i, finger in enumerate(self._fingers):
-                if finger in wanted and i not in excused:
-                    finger_object.append(self._pair(results[self._object_pair[i]], i, None))
-            for k, i, j in self._finger_pairs:
-                if frozenset((self._fingers[i], self._fingers[j])) in pairs:
-                    finger_finger.append(self._pair(results[k], i, j))
-        return CollisionReport(
-            finger_object=tuple(finger_object),
-            finger_finger=tuple(finger_finger),
-            excused=tuple(self._names[i] for i in sorted(excused)),
-            tolerance=GEOMETRY_TOLERANCE if tolerance is None else float(tolerance),
-        )
+            return self._centre_lines(conf, wanted, tol)
+        wanted_groups = wanted | {""}
+        with self._lock:
+            model = self.hand.model
+            pin.forwardKinematics(model, self._data, conf.q)
+            finger_object: list[PairDistance] = []
+            finger_finger: list[PairDistance] = []
+            if closest_only:
+                for key, (gdata, _) in self._groups.items():
+                    if (len(key) == 1 and key[0] not in wanted_groups) or (
+                        len(key) == 2 and frozenset(key) not in pairs
+                    ):
+                        continue
+                    pin.updateGeometryPlacements(model, self._data, self._gm, gdata)
+                    best = int(pin.computeDistances(self._gm, gdata))
+                    if best < len(self._gm.collisionPairs):
+                        self._collect(best, gdata, finger_object, finger_finger)
+            else:
+                pin.updateGeometryPlacements(model, self._data, self._gm, self._gdata)
+                pin.computeDistances(self._gm, self._gdata)
+                for i, finger in enumerate(self._fingers):
+                    if finger is None or finger in wanted:
+                        finger_object.append(self._pair(self._results[self._object_pair[i]], i, None, self._gdata))
+                for k, i, j in self._finger_pairs:
+                    if frozenset((self._fingers[i], self._fingers[j])) in pairs:
+                        finger_finger.append(self._pair(self._results[k], i, j))
+        return CollisionReport(finger_object=tuple(finger_object), finger_finger=tuple(finger_finger), tolerance=tol)
 
     # ------------------------------------------------------------------ helpers
-    def _pair(self, res: Any, i: int, j: int | None) -> PairDistance:
+    def _collect(
+        self, k: int, gdata: pin.GeometryData, finger_object: list[PairDistance], finger_finger: list[PairDistance]
+    ) -> None:
+        """Append collision pair ``k``'s distance result (in ``gdata``) to the list of its kind."""
+        res = gdata.distanceResults[k]
+        i = self._pair_shapes.get(k)
+        if i is not None:
+            finger_object.append(self._pair(res, i, None, gdata))
+            return
+        _, a, b = next(t for t in self._finger_pairs if t[0] == k)
+        finger_finger.append(self._pair(res, a, b))
+
+    def _pair(self, res: Any, i: int, j: int | None, gdata: pin.GeometryData | None = None) -> PairDistance:
+        distance = float(res.min_distance)
+        if j is None and i in self._triangles and distance < 0 and gdata is not None:
+            # triangles into a ball: the depth is R minus the ball centre's distance to the triangles (coal's
+            # per-triangle depth is the shortest way out for one flat triangle, less than that)
+            k, triangles = self._triangles[i]
+            point = coal.DistanceResult()
+            coal.distance(
+                triangles, gdata.oMg[k], coal.Sphere(0.0), gdata.oMg[self._object], coal.DistanceRequest(), point
+            )
+            distance = min(distance, float(point.min_distance) - float(self.obj.radius))
         return PairDistance(
             a=self._names[i],
             b=OBJECT if j is None else self._names[j],
-            distance=float(res.min_distance),
+            distance=distance,
             p_world_a=np.array(res.getNearestPoint1(), dtype=float),
             p_world_b=np.array(res.getNearestPoint2(), dtype=float),
             finger_a=self._fingers[i],
@@ -465,38 +463,7 @@ class CollisionChecker:
             link_b=OBJECT if j is None else self._links[j],
         )
 
-    def _pads(self, links: list[str], points: np.ndarray) -> set[int]:
-        """Indices of the geometry objects of each contact's link within ``pad_tolerance`` of its point.
-
-        The test is made in the link's joint frame, where the geometry does not move, and remembered for
-        the point rounded to 1 nm: a sweep's contacts sit at the same point of their link every time.
-        """
-        excused: set[int] = set()
-        model = self.hand.model
-        for link, p in zip(links, points, strict=True):
-            joint = int(model.frames[self.hand.frame_id(link)].parentJoint)
-            p_joint = np.asarray(self._data.oMi[joint].actInv(np.asarray(p, dtype=float)))
-            key = (joint, *np.round(p_joint * 1e9).astype(np.int64).tolist())
-            pads = self._pad_cache.get(key)
-            if pads is None:
-                at = pin.SE3(np.eye(3), p_joint)
-                found = []
-                for i, j in enumerate(self._joints):
-                    if j != joint:
-                        continue
-                    g = self._gm.geometryObjects[i]
-                    res = coal.DistanceResult()
-                    coal.distance(self._point, at, g.geometry, g.placement, self._point_request, res)
-                    if res.min_distance <= self.pad_tolerance:
-                        found.append(i)
-                pads = tuple(found)
-                if len(self._pad_cache) >= _PAD_CACHE_SIZE:
-                    self._pad_cache.clear()
-                self._pad_cache[key] = pads
-            excused.update(pads)
-        return excused
-
-    def _centre_lines(self, conf: Configuration, wanted: set[str], tolerance: float | None) -> CollisionReport:
+    def _centre_lines(self, conf: Configuration, wanted: set[str], tolerance: float) -> CollisionReport:
         """The centre-line check of :mod:`dexmanip.collision` in the report's type (no finger-finger)."""
         out = []
         for c in finger_clearances(conf, self.obj, fingers=sorted(wanted)):
@@ -518,64 +485,74 @@ class CollisionChecker:
         return CollisionReport(
             finger_object=tuple(out),
             finger_finger=(),
-            tolerance=PENETRATION_TOLERANCE if tolerance is None else float(tolerance),
+            tolerance=tolerance,
             method="centre lines",
             note=(
                 f"hand {self.hand.source!r} has no collision geometry on its fingers: link centre lines "
-                "checked against the object (thickness ignored, no pad excused), fingers not checked "
-                "against each other"
+                "checked against the object (thickness ignored), fingers not checked against each other"
             ),
         )
 
 
-# ---------------------------------------------------------------------- the one-call API
-_CHECKERS: OrderedDict[tuple[Any, ...], CollisionChecker] = OrderedDict()
+# ---------------------------------------------------------------------- the checker cache
+class CheckerCache:
+    """The last few :class:`CollisionChecker` built, by hand identity and object; thread-safe.
 
-
-def checker_for(hand: Hand, obj: GraspedObject, *, pad_tolerance: float = PAD_TOLERANCE) -> CollisionChecker:
-    """A :class:`CollisionChecker` of ``hand`` and ``obj``, from a small cache (the last few built).
-
-    The key is the hand's identity and the object's shape, dimensions and pose, so a sweep that asks
-    for the same hand and object thousands of times builds its coal objects once.
+    Its lifetime is the object's (the module keeps one, :data:`CHECKERS`, for the process); a sweep that
+    asks for the same hand and object thousands of times builds its coal objects once.
     """
-    key = (id(hand), _object_key(obj), float(pad_tolerance))
-    checker = _CHECKERS.get(key)
-    if checker is not None and checker.hand is hand:
-        _CHECKERS.move_to_end(key)
+
+    def __init__(self, size: int = CACHE_SIZE) -> None:
+        self.size = int(size)
+        self._items: OrderedDict[tuple[Any, ...], CollisionChecker] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, hand: Hand, obj: GraspedObject) -> CollisionChecker:
+        """The checker of ``hand`` and ``obj`` (built on a miss)."""
+        key = (id(hand), _object_key(obj))
+        with self._lock:
+            checker = self._items.get(key)
+            if checker is not None and checker.hand is hand:
+                self._items.move_to_end(key)
+                return checker
+        checker = CollisionChecker(hand, obj)
+        with self._lock:
+            self._items[key] = checker
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
         return checker
-    checker = CollisionChecker(hand, obj, pad_tolerance=pad_tolerance)
-    _CHECKERS[key] = checker
-    while len(_CHECKERS) > CACHE_SIZE:
-        _CHECKERS.popitem(last=False)
-    return checker
+
+    def clear(self) -> None:
+        """Forget every checker."""
+        with self._lock:
+            self._items.clear()
+
+
+#: The process's checker cache (:func:`checker_for`).
+CHECKERS = CheckerCache()
+
+
+def checker_for(hand: Hand, obj: GraspedObject) -> CollisionChecker:
+    """A :class:`CollisionChecker` of ``hand`` and ``obj`` from :data:`CHECKERS`."""
+    return CHECKERS.get(hand, obj)
 
 
 def collision_report(
     conf: Configuration,
     obj: GraspedObject,
     *,
-    contact_links: Sequence[str] = (),
-    contact_points_world: Sequence[Sequence[float]] | np.ndarray = (),
     tolerance: float | None = None,
-    pad_tolerance: float = PAD_TOLERANCE,
     fingers: Iterable[str] | None = None,
     finger_pairs: Iterable[tuple[str, str]] | None = None,
     closest_only: bool = False,
 ) -> CollisionReport:
-    """Signed distances of the hand's fingers to ``obj`` and to each other at ``conf`` (pads excused).
+    """Signed distances of every geometry of the hand to ``obj`` and between fingers at ``conf``.
 
-    ``checker_for(conf.hand, obj, pad_tolerance=...).report(conf, ...)``: see
-    :meth:`CollisionChecker.report` for the parameters and the module docstring for the rules.
+    ``checker_for(conf.hand, obj).report(conf, ...)``: see :meth:`CollisionChecker.report` for the
+    parameters and the module docstring for the rules.
     """
-    checker = checker_for(conf.hand, obj, pad_tolerance=pad_tolerance)
-    return checker.report(
-        conf,
-        contact_links=contact_links,
-        contact_points_world=contact_points_world,
-        fingers=fingers,
-        finger_pairs=finger_pairs,
-        tolerance=tolerance,
-        closest_only=closest_only,
+    return checker_for(conf.hand, obj).report(
+        conf, fingers=fingers, finger_pairs=finger_pairs, tolerance=tolerance, closest_only=closest_only
     )
 
 
@@ -587,11 +564,7 @@ def finger_membership(hand: Hand, geometry_model: pin.GeometryModel) -> tuple[st
     finger lists in its ``joint_names``; that finger owns the object.
     """
     model = hand.model
-    owners: dict[int, list[str]] = {}
-    for f in hand.fingers:
-        for name in f.joint_names:
-            owners.setdefault(int(model.getJointId(name)), []).append(f.name)
-    own = {j: names[0] for j, names in owners.items() if len(names) == 1}
+    own = _own_joints(hand)
     out: list[str | None] = []
     for g in geometry_model.geometryObjects:
         j = int(g.parentJoint)
@@ -599,6 +572,15 @@ def finger_membership(hand: Hand, geometry_model: pin.GeometryModel) -> tuple[st
             j = int(model.parents[j])
         out.append(own.get(j))
     return tuple(out)
+
+
+def _own_joints(hand: Hand) -> dict[int, str]:
+    """Joint id -> the finger that alone lists it."""
+    owners: dict[int, list[str]] = {}
+    for f in hand.fingers:
+        for name in f.joint_names:
+            owners.setdefault(int(hand.model.getJointId(name)), []).append(f.name)
+    return {j: names[0] for j, names in owners.items() if len(names) == 1}
 
 
 def object_shape(obj: GraspedObject) -> coal.ShapeBase:
@@ -611,14 +593,32 @@ def object_shape(obj: GraspedObject) -> coal.ShapeBase:
     return coal.Cylinder(float(obj.radius), float(obj.length))
 
 
-def _solid(geometry: coal.CollisionGeometry) -> coal.CollisionGeometry:
-    """The shape coal measures: a triangle mesh's convex hull (an overlap then has a depth), else the shape."""
-    if isinstance(geometry, coal.BVHModelBase):
-        hull = geometry.clone()
-        hull.buildConvexRepresentation(False)
-        if hull.convex is not None:
-            return hull.convex
-    return geometry
+def _shapes(
+    geometry: coal.CollisionGeometry, hull_only: bool
+) -> tuple[coal.CollisionGeometry, coal.CollisionGeometry | None]:
+    """(the shape measured against other fingers, the triangles measured against the object or None).
+
+    A mesh becomes its convex hull (qhull); a non-convex mesh of a URDF keeps its triangles for the object
+    (module docstring). Other shapes are returned as they are.
+    """
+    if not isinstance(geometry, coal.BVHModelBase):
+        return geometry, None
+    hull = geometry.clone()
+    hull.buildConvexHull(True, "Qt")
+    if hull.convex is None:  # degenerate (flat) mesh: no hull volume; its triangles serve for both
+        return geometry, None
+    if hull_only or mesh_is_convex(geometry):
+        return hull.convex, None
+    return hull.convex, geometry
+
+
+def mesh_is_convex(mesh: coal.BVHModelBase) -> bool:
+    """True when the triangle mesh bounds a convex solid (trimesh's test of every edge's dihedral angle)."""
+    import trimesh  # only for URDF meshes: kept off the import path of the others
+
+    faces = np.array([[t[0], t[1], t[2]] for t in map(mesh.tri_indices, range(mesh.num_tris))], dtype=np.int64)
+    vertices = np.asarray(mesh.vertices(), dtype=float)
+    return bool(trimesh.Trimesh(vertices, faces, process=True).is_convex)
 
 
 def _tighten(request: coal.DistanceRequest) -> coal.DistanceRequest:
@@ -643,25 +643,3 @@ def _object_key(obj: GraspedObject) -> tuple[Any, ...]:
         size,
         float(obj.length),
     )
-
-
-def _contact_points(
-    conf: Configuration, links: list[str], points: Sequence[Sequence[float]] | np.ndarray
-) -> np.ndarray:
-    """Contact points, world frame [m], (k, 3): as given, or each link's touching point at ``conf``."""
-    hand = conf.hand
-    for link in links:
-        hand.frame_id(link)  # FrameNotFound names the valid frames
-    if len(points) == 0:
-        out = []
-        for link in links:
-            finger = hand.finger_of_frame(link)
-            pad = None if finger is None else finger.pad_point
-            out.append(conf.position(link) if pad is None else conf.point_position(link, pad))
-        return np.array(out, dtype=float).reshape(len(links), 3)
-    arr = check_finite("contact points", points)  # type: ignore[arg-type]
-    if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] != len(links):
-        raise ConfigurationError(
-            f"contact points must have shape ({len(links)}, 3), one per contact link; got {arr.shape}"
-        )
-    return arr

@@ -55,8 +55,9 @@ class ContactState:
     surface_distance
         Signed distance of the contact point to the object's surface [m] (> 0 outside).
     link_offset
-        Distance [m] between the contact point and the link's touching point (its ``offset``, else the
-        finger's pad, else the link frame's origin).
+        Distance [m] between the contact point and the link's touching point: the point of the link's
+        touching shape farthest towards the object (0 when the shape is tangent to the object there), else
+        its ``offset``, the finger's pad, or the link frame's origin.
     ik_residual
         Distance [m] left by inverse kinematics, or None when the joints were given.
     jacobian
@@ -183,7 +184,7 @@ class PlacedGrasp:
     contact_states
         Each contact at the posture (points, normals, Jacobians).
     collisions
-        Signed distances [m] of every finger's collision geometry to the object (the touching pads excused)
+        Signed distances [m] of every collision geometry of the hand to the object (none excused)
         and between fingers (:mod:`dexmanip.geometry_collision`; link centre lines for a hand without
         collision geometry).
     warnings
@@ -300,6 +301,7 @@ def place(grasp: Grasp) -> PlacedGrasp:
     if grasp.q is None:
         targets: dict[str, np.ndarray] = {}
         points: dict[str, np.ndarray] = {}
+        normals = contact_normals(grasp.contacts, p_world, obj)
         for c, p, off in zip(grasp.contacts, p_world, offsets, strict=True):
             if off is not None:
                 points[c.link] = off
@@ -312,7 +314,13 @@ def place(grasp: Grasp) -> PlacedGrasp:
         start = hand.neutral() if grasp.ik_start is None else grasp.ik_start
         try:
             ik = solve_position_ik(
-                hand, targets, start, points=points, tolerance=grasp.ik_tolerance, restarts=grasp.ik_restarts
+                hand,
+                targets,
+                start,
+                points=points,
+                normals=normals,
+                tolerance=grasp.ik_tolerance,
+                restarts=grasp.ik_restarts,
             )
         except UnreachableContact as exc:
             who = next(c.name for c in grasp.contacts if c.link == exc.contact)
@@ -327,7 +335,11 @@ def place(grasp: Grasp) -> PlacedGrasp:
     states = []
     for c, p, res, off in zip(grasp.contacts, p_world, residuals, offsets, strict=True):
         p_link = conf.point_in_frame(c.link, p)
-        touching = conf.position(c.link) if off is None else conf.point_position(c.link, off)
+        shape = hand.touch_shape(c.link) if c.offset is None else None
+        if shape is not None:  # the shape's point towards the object: on the contact when it is tangent there
+            touching = shape.support_world(conf.placement(c.link), obj.normal(p))
+        else:
+            touching = conf.position(c.link) if off is None else conf.point_position(c.link, off)
         offset = float(np.linalg.norm(touching - p))
         dist = float(obj.signed_distance(p))
         if abs(dist) > grasp.surface_tolerance:
@@ -337,7 +349,13 @@ def place(grasp: Grasp) -> PlacedGrasp:
                 f"(tolerance {grasp.surface_tolerance * 1e3:.3f} mm)"
             )
         if res is None and offset > grasp.surface_tolerance:
-            where = "the origin of link frame" if off is None else "the touching point (pad) of link"
+            where = (
+                "the origin of link frame"
+                if off is None and shape is None
+                else "the point nearest the object of the shape of link"
+                if shape is not None
+                else "the touching point (pad) of link"
+            )
             warnings.append(
                 f"contact {c.name!r} is {offset * 1e3:.3f} mm from {where} {c.link!r} "
                 "at the given joints; it is attached rigidly to that link at the contact point"
@@ -354,10 +372,8 @@ def place(grasp: Grasp) -> PlacedGrasp:
                 jacobian=conf.point_jacobian(c.link, p_link),
             )
         )
-    collisions = collision_report(
-        conf, obj, contact_links=[c.link for c in grasp.contacts], contact_points_world=np.stack(p_world)
-    )
-    for d in (*collisions.closest_per_finger(), *collisions.closest_per_finger_pair()):
+    collisions = collision_report(conf, obj)
+    for d in (*collisions.closest_per_part(), *collisions.closest_per_finger_pair()):
         if d.depth > PENETRATION_WARNING:
             warnings.append(d.describe())
     return PlacedGrasp(
@@ -397,3 +413,19 @@ def contact_offset(hand: Hand, contact: Contact) -> np.ndarray | None:
         return np.asarray(contact.offset, dtype=float)
     finger = hand.finger_of_frame(contact.link)
     return None if finger is None or finger.pad_point is None else np.array(finger.pad_point)
+
+
+def contact_normals(
+    contacts: Sequence[Contact], p_world: Sequence[np.ndarray] | np.ndarray, obj: GraspedObject
+) -> dict[str, np.ndarray]:
+    """Link -> the object's outward normal at the contact, for the contacts IK brings tangent to the object.
+
+    A contact without an explicit ``offset`` touches with its link's solid shape (its pad is only where
+    IK starts): :func:`dexmanip.ik.solve_position_ik` puts that shape tangent to the object at the
+    contact point. A contact with an ``offset`` is that point of the link, as given.
+    """
+    return {
+        c.link: np.asarray(obj.normal(p), dtype=float)
+        for c, p in zip(contacts, p_world, strict=True)
+        if c.offset is None
+    }

@@ -25,6 +25,7 @@ import pinocchio as pin
 
 from .errors import ConfigurationError, UnreachableContact, check_finite
 from .hand import LOCAL_WORLD_ALIGNED, Hand
+from .hand.tips import TouchShape
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,7 @@ def solve_position_ik(
     q0: Sequence[float] | np.ndarray | None = None,
     *,
     points: Mapping[str, Sequence[float] | np.ndarray] | None = None,
+    normals: Mapping[str, Sequence[float] | np.ndarray] | None = None,
     tolerance: float = 1e-6,
     restarts: int = 8,
     seed: int = 0,
@@ -107,6 +109,12 @@ def solve_position_ik(
     points
         Frame name -> the point of that frame [m, frame coordinates] to bring to the target (default: the
         frame's origin).
+    normals
+        Frame name -> the object's outward unit normal n at the target, world axes. A frame with a normal
+        and a touching shape (:meth:`~dexmanip.hand.model.Hand.touch_shape`) is brought *tangent* to the
+        object at its target: its point is the shape's support point s_G(-R^T n) at every iterate, so that
+        the shape's farthest point towards the object lies on the target (its ``points`` entry is ignored).
+        A frame without a touching shape keeps its fixed point.
     tolerance
         Largest accepted frame-to-target distance [m].
     restarts
@@ -140,6 +148,12 @@ def solve_position_ik(
             if pt.shape != (3,):
                 raise ConfigurationError(f"IK point of {n!r} must have 3 entries [m]")
             local[i] = pt
+    tangent: list[tuple[int, TouchShape, np.ndarray]] = []  # (row, shape, n_world)
+    for i, n in enumerate(names):
+        if normals is not None and n in normals:
+            shape = hand.touch_shape(n)
+            if shape is not None:
+                tangent.append((i, shape, check_finite(f"IK normal of {n!r}", normals[n]).reshape(3)))
     cmap = hand.coupling_map
     coupled = hand.is_coupled
     lo_b, hi_b = z_bounds(hand)
@@ -157,6 +171,8 @@ def solve_position_ik(
             pin.computeJointJacobians(model, data, q)
             pin.updateFramePlacements(model, data)
             state["q"] = q.copy()
+            for i, shape, n_world in tangent:  # the touching shape's point towards the object, link frame
+                local[i] = shape.support(-(np.asarray(data.oMf[fids[i]].rotation).T @ n_world))
 
     def residual(x: np.ndarray) -> np.ndarray:
         kinematics(x)

@@ -14,9 +14,12 @@ world frame [m]) are known. :func:`fit_object` fits a sphere, box or cylinder th
   little spread (coplanar or nearly coplanar points: half an edge under a quarter of the smaller other) the
   box is a slab a quarter of its smaller other edge thick (at least 1 mm), the points inside its thickness.
 
-:func:`place_object` then puts each contact at the surface point nearest its pad, lets inverse kinematics
-(starting from q) move the pads onto those points, and returns the grasp with its explicit joints: a grasp
-file of it reads back with ``dexmanip analyze``. A hand with coupled fingers (mimic joints, tendons) may not
+:func:`place_object` fits the object through the pads first, then (``TOUCH_REFITS`` times) through each
+fingertip's point nearest the fitted object (:func:`_touching_points`: the point of the tip's touching shape,
+:meth:`~dexmanip.hand.model.Hand.touch_shape`, farthest towards the object), puts each contact at the
+surface point nearest that point, and lets inverse kinematics (starting from q) bring each tip's shape
+tangent to the object there (:mod:`dexmanip.ik`, ``normals``): no fingertip sinks into the object. It returns
+the grasp with its explicit joints: a grasp file of it reads back with ``dexmanip analyze``. A hand with coupled fingers (mimic joints, tendons) may not
 put every pad on the first fit: the pads then move as close as they get, the object is fitted again through
 them, and so on, until IK reaches every contact. The rounds run IK from the last posture without restarts,
 at most ``FIT_ROUNDS`` of them; after ``FIT_PATIENCE`` rounds in a row that bring the worst pad less than 5 %
@@ -34,7 +37,7 @@ import numpy as np
 
 from .contacts import Contact
 from .errors import ConfigurationError
-from .grasp import Grasp, PlacedGrasp, check_couplings, contact_offset, place
+from .grasp import Grasp, PlacedGrasp, check_couplings, contact_normals, contact_offset, place
 from .hand import Finger, Hand
 from .ik import solve_position_ik
 from .objects import GraspedObject
@@ -195,6 +198,10 @@ FIT_ROUNDS = 100
 FIT_PROGRESS = 0.95
 #: ... and this many such rounds in a row end the rounds.
 FIT_PATIENCE = 3
+#: Refits of the object through the touching shapes' points nearest it, per round.
+TOUCH_REFITS = 3
+#: Iterations of a touching shape's nearest point to the object (:func:`_touching_points`).
+TOUCH_ITERATIONS = 4
 
 
 def place_object(
@@ -228,21 +235,32 @@ def place_object(
     for _ in range(FIT_ROUNDS):  # fit, IK as close as it gets (no restarts), refit through where the pads went
         pads = _pads(hand, chosen, q_k)
         obj = fit_object(pads, shape)
+        for _ in range(TOUCH_REFITS):  # fit through the touching shapes' points nearest the object instead
+            pads = _touching_points(hand, chosen, q_k, obj, pads)
+            obj = fit_object(pads, shape)
         on_surface = nearest_surface_point(obj, pads)
         if math.isnan(fit_residual):
             fit_residual = float(np.max(np.linalg.norm(obj.to_world(on_surface) - pads, axis=1)))
         contacts = [Contact(name=f.name, link=f.tip_frame, p_object=p) for f, p in zip(chosen, on_surface, strict=True)]
         points = {c.link: off for c in contacts if (off := contact_offset(hand, c)) is not None}
         targets = {c.link: obj.to_world(c.p_object) for c in contacts}
+        normals = contact_normals(contacts, list(targets.values()), obj)
         ik = solve_position_ik(
-            hand, targets, q_k, points=points, tolerance=Grasp.ik_tolerance, restarts=0, raise_on_failure=False
+            hand,
+            targets,
+            q_k,
+            points=points,
+            normals=normals,
+            tolerance=Grasp.ik_tolerance,
+            restarts=0,
+            raise_on_failure=False,
         )
         if ik.is_feasible():
             break  # every pad reaches the fitted surface
         stalled = stalled + 1 if ik.max_residual > FIT_PROGRESS * closest else 0
         if stalled == FIT_PATIENCE:  # the rounds stall: try IK's seeded restarts on this fit once
             ik = solve_position_ik(
-                hand, targets, q_k, points=points, tolerance=Grasp.ik_tolerance, raise_on_failure=False
+                hand, targets, q_k, points=points, normals=normals, tolerance=Grasp.ik_tolerance, raise_on_failure=False
             )
             if ik.is_feasible() or ik.max_residual > FIT_PROGRESS * closest:
                 break  # reached, or the pads cannot reach a common surface from here
@@ -270,6 +288,28 @@ def _pads(hand: Hand, fingers: Sequence[Finger], q: np.ndarray) -> np.ndarray:
             for f in fingers
         ]
     )
+
+
+def _touching_points(
+    hand: Hand, fingers: Sequence[Finger], q: np.ndarray, obj: GraspedObject, guess: np.ndarray
+) -> np.ndarray:
+    """Each finger's point nearest ``obj`` at q, world frame [m], (k, 3): its touching shape's, else ``guess``.
+
+    For a finger whose tip has a touching shape G (:meth:`~dexmanip.hand.model.Hand.touch_shape`), the
+    iteration p <- s_G(-n(p)), n(p) the object's outward normal at the surface point nearest p, from the
+    pad: its fixed point is G's point nearest the (convex) object. Point tips keep ``guess``.
+    """
+    conf = hand.configuration(q)
+    out = np.array(guess, dtype=float)
+    for i, f in enumerate(fingers):
+        shape = hand.touch_shape(f.tip_frame)
+        if shape is None:
+            continue
+        oMtip = conf.placement(f.tip_frame)
+        for _ in range(TOUCH_ITERATIONS):
+            n = obj.normal(obj.to_world(nearest_surface_point(obj, out[i : i + 1])[0]))
+            out[i] = shape.support_world(oMtip, n)
+    return out
 
 
 #: Largest coupling violation [rad] accepted between joint values given together (typed to 6 digits or so).

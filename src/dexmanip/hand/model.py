@@ -9,6 +9,7 @@ of the frame's origin [m/s per rad/s], w the angular velocity [rad/s per rad/s],
 from __future__ import annotations
 
 import re
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -27,7 +28,8 @@ from ..formatting import resolved_path, shown_path
 from ..resources import BUILTIN_HANDS
 from .configuration import Configuration
 from .couplings import CouplingMap, JointCoupling
-from .pads import find_pad
+from .pads import find_pad, tip_geometry_ids
+from .tips import TouchShape, touch_shape
 
 
 @dataclass(frozen=True)
@@ -136,6 +138,8 @@ class Hand:
             raise ModelLoadError(f"{source}: {exc}") from None
         self.coupling_map: CouplingMap = cmap
         self.point_tips = point_tips
+        self._touch: dict[str, TouchShape | None] = {}
+        self._touch_lock = threading.Lock()
         self.fingers: tuple[Finger, ...] = self._make_fingers(fingers, point_tips)
         if not self.fingers:
             raise ModelLoadError(f"{source}: no finger found (no leaf frame moved by a joint); name them with fingers=")
@@ -192,6 +196,41 @@ class Hand:
             if f.type == pin.FrameType.BODY:
                 return str(f.name)
         return "universe"
+
+    def touch_shape(self, link: str) -> TouchShape | None:
+        """The solid part of ``link`` that touches an object (:mod:`dexmanip.hand.tips`), or None.
+
+        The link's own collision geometry (the objects attached to the link's frame or to links fixed below
+        it; without any, those of the links it is fixed to, as for pads: :mod:`dexmanip.hand.pads`);
+        its visual geometry only on a hand without collision geometry on any link. None for a point-tip
+        hand (the built-in one), a link of the palm, or a link without such geometry (a hand that collides
+        elsewhere but gives the tip no shape touches with a point: its contact is a point fixed in the
+        link, as the built-in hand's copies). Computed once per link.
+        """
+        with self._touch_lock:
+            if link not in self._touch:
+                self._touch[link] = self._find_touch_shape(link)
+            return self._touch[link]
+
+    def _find_touch_shape(self, link: str) -> TouchShape | None:
+        fid = self.frame_id(link)
+        if self.point_tips or self.model.frames[fid].parentJoint == 0:
+            return None
+        collides = self.collision_model is not None and any(
+            g.parentJoint > 0 for g in self.collision_model.geometryObjects
+        )
+        geometry, source = (
+            (self.collision_model, "collision geometry") if collides else (self.visual_model, "visual geometry")
+        )
+        if geometry is None:
+            return None
+        # the geometry on the link itself (or links fixed below it), else on the links it is fixed to
+        branch = tip_geometry_ids(self.model, geometry, link)
+        own = tuple(
+            i for i in branch if geometry.geometryObjects[i].parentFrame in _frames_at_or_below(self.model, fid)
+        )
+        ids = own or branch
+        return touch_shape(self.model, geometry, link, ids, source) if ids else None
 
     def finger(self, name: str) -> Finger:
         """The finger called ``name``; raises :class:`FingerNotFound` listing the valid names."""
@@ -501,6 +540,19 @@ _NOT_A_FINGER = re.compile(
     r"|ankle|sole|toe|torso|pelvis)($|_|\d)",
     re.IGNORECASE,
 )
+
+
+def _frames_at_or_below(model: pin.Model, fid: int) -> set[int]:
+    """Frame ``fid`` and the frames below it in the frame tree on the same joint (links fixed to it)."""
+    joint = model.frames[fid].parentJoint
+    out = {fid}
+    for i in range(len(model.frames)):
+        k = i
+        while model.frames[k].parentJoint == joint and k not in out and model.frames[k].parentFrame != k:
+            k = int(model.frames[k].parentFrame)
+        if k in out:
+            out.add(i)
+    return {i for i in out if model.frames[i].parentJoint == joint}
 
 
 def _finger_name_from_tip(tip: str) -> str:

@@ -436,7 +436,7 @@ def row_from_analysis(
     deepest = max(report.depth, report.overlap)
     colliding = [
         d
-        for d in (*report.closest_per_finger(), *report.closest_per_finger_pair())
+        for d in (*report.closest_per_part(), *report.closest_per_finger_pair())
         if d.penetrates(penetration_tolerance)
     ]
     status, reason = Status.OK, ""

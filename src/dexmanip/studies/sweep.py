@@ -400,12 +400,10 @@ def solve_group_rows(
             normals[t, i] = obj.normal(pw)
         report = checker.report(
             conf,
-            contact_links=[c.link for c in contacts],
-            contact_points_world=np.stack(p_world),
             fingers=table.fingers,
             closest_only=True,
         )
-        bad = [d for d in (*report.closest_per_finger(), *report.closest_per_finger_pair()) if d.penetrates(tol)]
+        bad = [d for d in (*report.closest_per_part(), *report.closest_per_finger_pair()) if d.penetrates(tol)]
         depth[t] = max(report.depth, report.overlap)
         if bad:
             code[t] = 2
@@ -677,7 +675,7 @@ def plan_groups(p: SweepProblem) -> tuple[list[_GroupTable], str]:
     static_reason = ""
     if static:
         report0 = checker_for(hand, p.obj).report(hand.configuration(p.q_start), fingers=static, closest_only=True)
-        pen = [d for d in report0.closest_per_finger() if d.penetrates(p.penetration_tolerance)]
+        pen = [d for d in report0.closest_per_part() if d.penetrates(p.penetration_tolerance)]
         static_reason = "; ".join(d.describe() for d in pen)
     return tables, static_reason
 

@@ -530,9 +530,7 @@ class _Evaluator:
             return np.zeros(0), np.zeros((0, self.n))
         c = self.problem.constraints
         conf = self.hand.configuration(kin.q)
-        rep = self.checker.report(
-            conf, contact_links=self.links, contact_points_world=kin.p, finger_pairs=None if c.finger_collisions else ()
-        )
+        rep = self.checker.report(conf, finger_pairs=None if c.finger_collisions else ())
         pairs = list(rep.finger_object) + list(rep.finger_finger)
         n_obj = len(rep.finger_object)
         dist = np.array([d.distance for d in pairs])

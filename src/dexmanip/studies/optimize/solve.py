@@ -94,7 +94,7 @@ def _report(problem: OptimizationProblem, ev: _Evaluator, placed: PlacedGrasp, i
         e0, e1 = reg.elevation_deg
         region = max(region, e0 - el, el - e1)
     # the collision report place() makes (compare's check), from this run's own checker
-    geo = ev.checker.report(placed.configuration, contact_links=ev.links, contact_points_world=P)
+    geo = ev.checker.report(placed.configuration)
     g_fo, g_ff = geo.min_finger_object(), geo.min_finger_finger()
     return ConstraintReport(
         geometry_method=str(geo.method),

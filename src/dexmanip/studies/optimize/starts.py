@@ -309,8 +309,6 @@ def _manifold_entries(
             if ev.geometry:
                 rep = ev.checker.report(
                     conf,
-                    contact_links=[p.contacts[c].link for c in members],
-                    contact_points_world=obj.to_world(surf),
                     fingers=fingers,
                     finger_pairs=(),
                     closest_only=True,
