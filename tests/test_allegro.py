@@ -107,8 +107,20 @@ def test_the_distal_box_of_the_index_enters_the_ball(grasp):
     assert grasp.warnings == (
         f"finger 'index': link link_3.0 is {depth[deepest] * 1e3:.3f} mm inside the object (geometry link_3.0_0)",
     )
-    # the fingertip spheres touch the ball at the contacts (previous test): they are the pads, not checked
-    assert grasp.collisions.excused == ("link_3.0_tip_0", "link_15.0_tip_0", "link_7.0_tip_0", "link_11.0_tip_0")
+    # the fingertip spheres are measured too (nothing is excused): each touches the ball, its centre
+    # r_tip + R from the ball's centre (closed form), and the report's signed distance says the same
+    hand = grasp.hand
+    gdata = pin.GeometryData(hand.collision_model)
+    pin.updateGeometryPlacements(hand.model, pin.Data(hand.model), hand.collision_model, gdata, grasp.q)
+    tips = {}
+    for i, o in enumerate(hand.collision_model.geometryObjects):
+        if o.name.endswith("_tip_0"):
+            centre = gdata.oMg[i].translation
+            tips[o.name] = np.linalg.norm(centre - grasp.obj.position) - o.geometry.radius - grasp.obj.radius
+    assert sorted(tips) == ["link_11.0_tip_0", "link_15.0_tip_0", "link_3.0_tip_0", "link_7.0_tip_0"]
+    measured = {d.a: d.distance for d in grasp.collisions.finger_object if d.a in tips}
+    assert measured == {k: pytest.approx(v, abs=1e-9) for k, v in tips.items()}
+    assert max(abs(v) for v in tips.values()) < 1e-9
 
 
 def test_no_finger_link_enters_the_sphere(grasp):

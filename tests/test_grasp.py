@@ -107,12 +107,20 @@ def test_place_s1_contact_states_against_their_definitions():
     np.testing.assert_array_equal(J[2], placed.contact_states[2].jacobian)
     assert placed.joints_by_finger() == {k: pytest.approx(v, abs=0) for k, v in S1_JOINTS.items()}
     assert placed.warnings == ()
-    # collisions: every finger shape against the sphere and the other fingers, the pads at the contacts excused
+    # collisions: every finger shape against the sphere and the other fingers, nothing excused
     report = placed.collisions
-    assert report.method == "geometry" and report.excused == ("f1_tip_0", "f2_tip_0", "f3_tip_0")
+    assert report.method == "geometry"
     shapes = three_finger_shapes(placed.hand, S1_Q)
-    assert sorted(d.a for d in report.finger_object) == sorted(n for n in shapes if not n.endswith("_tip_0"))
-    for d in report.finger_object:
+    fingers = [d for d in report.finger_object if d.finger_a is not None]
+    assert sorted(d.a for d in fingers) == sorted(shapes)
+    # the palm (top face at z = 0) and the finger bases (cylinders 2 mm high, radius 4 mm, centred rho from
+    # the palm's centre) are measured as the hand's: the base's nearest rim point is rho - 4 mm off the axis
+    palm = {d.a: d.distance for d in report.finger_object if d.finger_a is None}
+    base = np.hypot(centre[2] - 0.002, BASE_RADIUS - 0.004) - R_OBJECT
+    assert palm == {"palm_0": pytest.approx(centre[2] - R_OBJECT, abs=1e-12)} | {
+        f"{f}_base_0": pytest.approx(base, abs=1e-12) for f in ("f1", "f2", "f3")
+    }
+    for d in fingers:
         assert d.distance == pytest.approx(sphere_shape_distance(shapes[d.a], centre, R_OBJECT), abs=2e-9)
     for d in report.finger_finger:
         lower, upper = shape_shape_bounds(shapes[d.a], shapes[d.b])

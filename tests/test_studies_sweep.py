@@ -23,7 +23,6 @@ from conftest import (
 import dexmanip
 from dexmanip import analyze, load_grasp
 from dexmanip.contacts import Contact
-from dexmanip.geometry_collision import PAD_TOLERANCE
 from dexmanip.io.sweeps import load_sweep
 from dexmanip.objects import GraspedObject
 from dexmanip.studies.sweep import (
@@ -47,21 +46,18 @@ def solve(path, **overrides):
 def closed_form_collisions(result, i: int):
     """Candidate i of a sweep of the built-in hand, by closed forms (conftest.three_finger_shapes), no dexmanip code.
 
-    Returns each finger's closest shape to the object, (signed distance [m], shape name), its touching pad left out,
-    and for each pair of fingers the (lower, upper) bounds of the signed distance of their closest shapes, with
+    Returns each finger's closest shape to the object, (signed distance [m], shape name) (the tips are points on
+    the object: no shape of theirs), and for each pair of fingers the (lower, upper) bounds of the signed distance of their closest shapes, with
     the pair of shapes of the smallest upper bound (the closest pair when the bounds meet).
     """
     p = result.problem
     shapes = three_finger_shapes(p.hand, result.q(i))
-    # the pad of each contact: the tip's ball passes through the contact point; the rest of link 3 does not
+    # the tip of each contact is on the object; link 3's shapes end short of it
     for c, pw in zip(p.contacts, p.obj.to_world(result.points_object(i)), strict=True):
         finger = c.link.removesuffix("_tip")
-        assert shape_sdf(shapes[f"{finger}_tip_0"], pw) == pytest.approx(0.0, abs=1e-6)
-        assert min(shape_sdf(shapes[f"{finger}_link3_{k}"], pw) for k in (0, 1)) > PAD_TOLERANCE
+        assert min(shape_sdf(shapes[f"{finger}_link3_{k}"], pw) for k in (0, 1)) > 1e-3
     closest: dict[str, tuple[float, str]] = {}
     for name, shape in shapes.items():
-        if name.endswith("_tip_0"):
-            continue
         d = sphere_shape_distance(shape, p.obj.position, p.obj.radius)
         closest[name[:2]] = min(closest.get(name[:2], (np.inf, "")), (d, name))
     pairs: dict[tuple[str, str], tuple[float, float, tuple[str, str]]] = {}
@@ -313,7 +309,7 @@ def test_unreachable_and_colliding_statuses(tmp_path):
             assert result.ik_residual[i] > p.base.ik_tolerance
             assert "unreachable" in result.reason(i)
             continue
-        # the collision geometry against the sphere, pads excused, by closed forms
+        # the collision geometry against the sphere, by closed forms
         closest, pairs = closed_form_collisions(result, i)
         depth = max(0.0, *(-d for d, _ in closest.values()))
         if abs(depth - tol) < 1e-8:

@@ -267,6 +267,7 @@ class GraspAnalysis:
             "force": self.force.to_dict(),
             "twist_reachable_dim": None if self.twist is None else self.twist.reachable_dim,
             "quality": self.quality.to_dict(),
+            "collision": self.grasp.collisions.to_dict(),
             "warnings": list(self.warnings),
         }
         if self.G is not None and self.J is not None and self.Q is not None:

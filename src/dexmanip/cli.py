@@ -400,6 +400,7 @@ def place(
     )
     click.echo(f"{result.grasp.obj.describe()}")
     click.echo(f"grasp written to {output} ({len(result.grasp.contacts)} contacts, explicit joints)")
+    click.echo(f"collision check: {result.placed.collisions.summary()}")
     for w in result.warnings:
         click.echo(f"  warning: {w}")
 

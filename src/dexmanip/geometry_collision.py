@@ -216,6 +216,34 @@ class CollisionReport:
         """True when a finger enters the object or another finger deeper than ``tolerance`` [m]."""
         return self.penetrates(tolerance) or self.overlaps(tolerance)
 
+    def summary(self) -> str:
+        """One line: clean or colliding at the report's tolerance, and the deepest geometry with its distance."""
+        worst = self.deepest()
+        tol = f"tolerance {self.tolerance * 1e3:.3f} mm"
+        if worst is None:
+            return f"nothing measured ({self.method})"
+        verdict = "colliding" if self.collides() else "clean"
+        return f"{verdict} ({tol}, {self.method}); deepest: {worst.describe()}"
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-able: method, tolerance [m], clean, and the deepest pair (geometry, link, finger, distance [m])."""
+        worst = self.deepest()
+        deepest = None
+        if worst is not None:
+            deepest = {
+                "geometry": worst.a,
+                "link": worst.link_a,
+                "finger": worst.finger_a,
+                "against": worst.b,
+                "distance_m": worst.distance,
+            }
+        return {
+            "method": self.method,
+            "tolerance_m": self.tolerance,
+            "clean": not self.collides(),
+            "deepest": deepest,
+        }
+
     def describe(self) -> list[str]:
         """Lines for a person: each finger's (then the palm's) closest shape to the object, each finger pair's.
 

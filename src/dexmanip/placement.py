@@ -19,7 +19,8 @@ fingertip's point nearest the fitted object (:func:`_touching_points`: the point
 :meth:`~dexmanip.hand.model.Hand.touch_shape`, farthest towards the object), puts each contact at the
 surface point nearest that point, and lets inverse kinematics (starting from q) bring each tip's shape
 tangent to the object there (:mod:`dexmanip.ik`, ``normals``): no fingertip sinks into the object. It returns
-the grasp with its explicit joints: a grasp file of it reads back with ``dexmanip analyze``. A hand with coupled fingers (mimic joints, tendons) may not
+the grasp with its explicit joints: a grasp file of it reads back with ``dexmanip analyze``. A hand with
+coupled fingers (mimic joints, tendons) may not
 put every pad on the first fit: the pads then move as close as they get, the object is fitted again through
 them, and so on, until IK reaches every contact. The rounds run IK from the last posture without restarts,
 at most ``FIT_ROUNDS`` of them; after ``FIT_PATIENCE`` rounds in a row that bring the worst pad less than 5 %

@@ -102,6 +102,8 @@ def analysis_report(result: GraspAnalysis) -> str:
         f"  force closure: {'yes' if qual.force_closure else 'no'}; epsilon (Ferrari-Canny) = {qual.epsilon:.4g}; "
         f"sigma_min(G) = {qual.sigma_min_G:.4g}",
     ]
+    lines += ["", "Collision check (every geometry of the hand, signed distances):"]
+    lines += [f"  {result.grasp.collisions.summary()}"]
     lines += ["", "Warnings:" if result.warnings else "Warnings: none"]
     lines += [f"  - {w}" for w in result.warnings]
     return "\n".join(lines)

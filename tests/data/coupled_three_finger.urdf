@@ -35,8 +35,8 @@
     fN_link1: the post, a cylinder of radius link_radius = 2.5 mm from the base to joint 2;
     fN_link2, fN_link3: a cylinder of radius link_radius along x from the joint (Pinocchio names it
     fN_linkK_0), and the joint, a ball of radius joint_collision_radius = 3.4 mm at the joint's origin
-    (fN_linkK_1); fN_link3's cylinder stops pad_length = 4 mm (at most l3 / 2) short of the tip, where
-    fN_tip: the pad (fN_tip_0), a ball of radius pad_radius = 2.5 mm whose surface passes through the tip.
+    (fN_linkK_1); fN_link3's cylinder stops pad_length = 4 mm (at most l3 / 2) short of the tip;
+    fN_tip: no collision geometry: the fingertip is the paper's point.
   The hand is tight at the palm: the finger bases sit rho = 4.0192 mm from the palm centre, so the posts
   and the joint-2 origins of neighbouring fingers are 2 rho sin60 = 6.96 mm apart (centre to centre).
   The visuals' joint cylinders (radius 3.5 mm, 7 mm along the joint axis) would make the joint-2
@@ -45,14 +45,12 @@
   balls, and every collision radius near the palm stays below 6.96 / 2 = 3.48 mm: at S1 neighbouring
   joint-2 balls are 2 rho sin60 - 2 (3.4 mm) = 0.16 mm apart, and S1 is collision free (shared
   paper-notes, "The built-in hand is tight at the palm").
-  The fingertip is the paper's point contact at fN_tip. The pad ball's centre is pad_radius behind the
-  tip along the finger's outward direction at the straight posture, u = (l2 + l3, 0, l1) / |.| in the tip
-  frame, so the tip is the ball's point farthest along u: the pad that dexmanip.hand.pads.find_pad takes
-  from this geometry is the tip itself, and the MJCF copy and a copy of this file loaded by path (not
-  marked as point tips) keep their contacts at fN_tip. A solid fingertip through the tip dips into the
-  object unless its normal there is the object's; the pad is the part of a finger that a collision
-  check excuses at a contact. Link 3's cylinder stops 4 mm short of the tip so that at S1, where link 3
-  meets the sphere 30 deg off its tangent plane, it stays 0.39 mm clear of the sphere.
+  The fingertip is the paper's point contact at fN_tip, and it has no collision geometry: a hand whose
+  other links collide but whose tip link has no shape touches with that point (dexmanip.hand.model.Hand.
+  touch_shape), loaded by name, from a copy of this file or from the MJCF copy. Nothing is excused in a
+  collision check: a solid ball at the tip would dip into the object wherever its normal is not the
+  object's. Link 3's cylinder stops 4 mm short of the tip so that at S1, where link 3 meets the sphere
+  30 deg off its tangent plane, it stays 0.39 mm clear of the sphere.
 -->
 <robot name="three_finger_hand">
   <material name="palm_grey">
@@ -212,12 +210,12 @@
     </inertial>
   </link>
   <joint name="f1_joint3" type="revolute">
+    <mimic joint="f1_joint2" multiplier="1.0" offset="1.0471975511965976"/>
     <parent link="f1_link2"/>
     <child link="f1_link3"/>
     <origin rpy="0 0 0" xyz="0.03 0 0"/>
     <axis xyz="0 -1 0"/>
     <limit effort="1.0" lower="-2.356194490192345" upper="2.356194490192345" velocity="5.0"/>
-    <mimic joint="f1_joint2" multiplier="1.0" offset="1.0471975511965976"/>
   </joint>
   <link name="f1_tip">
     <visual>
@@ -227,13 +225,6 @@
       </geometry>
       <material name="tip_orange"/>
     </visual>
-    <!-- the pad: its point farthest along u = (l2 + l3, 0, l1) / |.| is the tip (see the header) -->
-    <collision>
-      <origin rpy="0 0 0" xyz="-0.002321191727213148 0 -0.0009284766908852592"/>
-      <geometry>
-        <sphere radius="0.0025"/>
-      </geometry>
-    </collision>
     <inertial>
       <mass value="0.001"/>
       <inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/>
@@ -370,12 +361,12 @@
     </inertial>
   </link>
   <joint name="f2_joint3" type="revolute">
+    <mimic joint="f2_joint2" multiplier="1.0" offset="1.0471975511965976"/>
     <parent link="f2_link2"/>
     <child link="f2_link3"/>
     <origin rpy="0 0 0" xyz="0.03 0 0"/>
     <axis xyz="0 -1 0"/>
     <limit effort="1.0" lower="-2.356194490192345" upper="2.356194490192345" velocity="5.0"/>
-    <mimic joint="f2_joint2" multiplier="1.0" offset="1.0471975511965976"/>
   </joint>
   <link name="f2_tip">
     <visual>
@@ -385,13 +376,6 @@
       </geometry>
       <material name="tip_orange"/>
     </visual>
-    <!-- the pad: its point farthest along u = (l2 + l3, 0, l1) / |.| is the tip (see the header) -->
-    <collision>
-      <origin rpy="0 0 0" xyz="-0.002321191727213148 0 -0.0009284766908852592"/>
-      <geometry>
-        <sphere radius="0.0025"/>
-      </geometry>
-    </collision>
     <inertial>
       <mass value="0.001"/>
       <inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/>
@@ -528,12 +512,12 @@
     </inertial>
   </link>
   <joint name="f3_joint3" type="revolute">
+    <mimic joint="f3_joint2" multiplier="1.0" offset="1.0471975511965976"/>
     <parent link="f3_link2"/>
     <child link="f3_link3"/>
     <origin rpy="0 0 0" xyz="0.03 0 0"/>
     <axis xyz="0 -1 0"/>
     <limit effort="1.0" lower="-2.356194490192345" upper="2.356194490192345" velocity="5.0"/>
-    <mimic joint="f3_joint2" multiplier="1.0" offset="1.0471975511965976"/>
   </joint>
   <link name="f3_tip">
     <visual>
@@ -543,13 +527,6 @@
       </geometry>
       <material name="tip_orange"/>
     </visual>
-    <!-- the pad: its point farthest along u = (l2 + l3, 0, l1) / |.| is the tip (see the header) -->
-    <collision>
-      <origin rpy="0 0 0" xyz="-0.002321191727213148 0 -0.0009284766908852592"/>
-      <geometry>
-        <sphere radius="0.0025"/>
-      </geometry>
-    </collision>
     <inertial>
       <mass value="0.001"/>
       <inertia ixx="1e-9" ixy="0" ixz="0" iyy="1e-9" iyz="0" izz="1e-9"/>

@@ -29,7 +29,7 @@ from ..resources import BUILTIN_HANDS
 from .configuration import Configuration
 from .couplings import CouplingMap, JointCoupling
 from .pads import find_pad, tip_geometry_ids
-from .tips import TouchShape, touch_shape
+from .tips import ON_SHAPE_RELATIVE, TouchShape, origin_distance, touch_shape
 
 
 @dataclass(frozen=True)
@@ -203,9 +203,11 @@ class Hand:
         The link's own collision geometry (the objects attached to the link's frame or to links fixed below
         it; without any, those of the links it is fixed to, as for pads: :mod:`dexmanip.hand.pads`);
         its visual geometry only on a hand without collision geometry on any link. None for a point-tip
-        hand (the built-in one), a link of the palm, or a link without such geometry (a hand that collides
-        elsewhere but gives the tip no shape touches with a point: its contact is a point fixed in the
-        link, as the built-in hand's copies). Computed once per link.
+        hand (the built-in one), a link of the palm, or a link without such geometry: a hand that collides
+        elsewhere but gives the tip no shape, or puts a bare tip frame in free space beyond the shape of
+        the links it is fixed to (farther than :data:`~dexmanip.hand.tips.ON_SHAPE_RELATIVE` of its size,
+        as the built-in hand's copies do: the tip 4 mm beyond link 3), touches with a point fixed in the
+        link. Computed once per link.
         """
         with self._touch_lock:
             if link not in self._touch:
@@ -224,13 +226,26 @@ class Hand:
         )
         if geometry is None:
             return None
-        # the geometry on the link itself (or links fixed below it), else on the links it is fixed to
-        branch = tip_geometry_ids(self.model, geometry, link)
-        own = tuple(
-            i for i in branch if geometry.geometryObjects[i].parentFrame in _frames_at_or_below(self.model, fid)
-        )
-        ids = own or branch
+        ids = self._touch_ids(geometry, link)
         return touch_shape(self.model, geometry, link, ids, source) if ids else None
+
+    def _touch_ids(self, geometry: pin.GeometryModel | None, link: str) -> tuple[int, ...]:
+        """The objects of ``geometry`` that ``link`` touches with (the rule of :meth:`touch_shape`); () for none.
+
+        The geometry on the link itself (or links fixed below it), else on the links it is fixed to, but
+        only when the link's origin lies on that shape: a bare frame in free space is a point.
+        """
+        if geometry is None:
+            return ()
+        fid = self.frame_id(link)
+        branch = tip_geometry_ids(self.model, geometry, link)
+        below = _frames_at_or_below(self.model, fid)
+        own = tuple(i for i in branch if geometry.geometryObjects[i].parentFrame in below)
+        if not own and branch:
+            distance, size = origin_distance(self.model, geometry, link, branch)
+            if distance > ON_SHAPE_RELATIVE * size:
+                return ()
+        return own or branch
 
     def finger(self, name: str) -> Finger:
         """The finger called ``name``; raises :class:`FingerNotFound` listing the valid names."""
@@ -395,6 +410,9 @@ class Hand:
             pad, source = None, "tip frame origin"
             if not point_tips:  # the collision geometry's pad; the visual geometry's where the tip has none
                 for geometry, kind in ((self.collision_model, ""), (self.visual_model, "visual ")):
+                    if geometry is not None and tip_geometry_ids(self.model, geometry, tip):
+                        if not self._touch_ids(geometry, tip):  # a bare tip frame in free space: a point
+                            break
                     pad = find_pad(self.model, geometry, tip)
                     if pad is not None:
                         source = pad.source if pad.source != "geometry" else f"{kind}geometry"

@@ -37,6 +37,11 @@ from ..errors import ModelLoadError
 #: Direction components at or below this (of a unit vector) count as zero in a support point.
 TIE_RELATIVE = 1e-9
 
+#: A tip frame with no geometry of its own touches with the geometry of the links it is fixed to only
+#: when its origin lies within this fraction of that geometry's size of it (inside, or on its surface up
+#: to rounding); farther out, the frame marks a point contact in free space (:func:`origin_distance`).
+ON_SHAPE_RELATIVE = 0.02
+
 
 @dataclass(frozen=True, eq=False)
 class TouchPiece:
@@ -145,7 +150,7 @@ def touch_piece(name: str, geometry: coal.CollisionGeometry, linkMg: pin.SE3) ->
         without vertices.
     """
     R, t = np.array(linkMg.rotation, dtype=float), np.array(linkMg.translation, dtype=float)
-    swept = float(geometry.getSweptSphereRadius())
+    swept = float(geometry.getSweptSphereRadius()) if isinstance(geometry, coal.ShapeBase) else 0.0  # BVH: none
     if isinstance(geometry, (coal.BVHModelBase, coal.ConvexBase)):
         pts = np.asarray(geometry.vertices() if isinstance(geometry, coal.BVHModelBase) else geometry.points())
         if pts.size == 0:
@@ -186,3 +191,33 @@ def touch_shape(
         g = geometry_model.geometryObjects[i]
         pieces.append(touch_piece(str(g.name), g.geometry, jMlink.actInv(g.placement)))
     return TouchShape(link, tuple(pieces), source)
+
+
+def origin_distance(
+    model: pin.Model, geometry_model: pin.GeometryModel, link: str, ids: tuple[int, ...]
+) -> tuple[float, float]:
+    """Signed distance [m] from the origin of frame ``link`` to the union of objects ``ids``, and their size [m].
+
+    The distance is coal's signed distance between each object (a mesh by its convex hull) and a point
+    at the frame's origin, the smallest over the objects (<= 0 inside); the size is the largest edge of
+    the objects' local bounding boxes. Both are fixed in the parent joint's frame (the objects and the
+    frame move together), so no configuration is needed.
+    """
+    jMlink = model.frames[model.getFrameId(link)].placement
+    point, at = coal.Sphere(1e-12), coal.Transform3s(np.eye(3), np.array(jMlink.translation, dtype=float))
+    request = coal.DistanceRequest()
+    request.enable_signed_distance = True
+    best, size = np.inf, 0.0
+    for i in ids:
+        g = geometry_model.geometryObjects[i]
+        geometry = g.geometry
+        if isinstance(geometry, coal.BVHModelBase):
+            geometry.buildConvexHull(True, "Qt")
+            geometry = geometry.convex
+        geometry.computeLocalAABB()
+        box = geometry.aabb_local
+        size = max(size, float(np.max(np.asarray(box.max_) - np.asarray(box.min_))))
+        place = coal.Transform3s(np.array(g.placement.rotation), np.array(g.placement.translation))
+        d = coal.distance(geometry, place, point, at, request, coal.DistanceResult())
+        best = min(best, float(d))
+    return best, size

@@ -54,7 +54,7 @@ import numpy as np
 from ..collision import PENETRATION_TOLERANCE
 from ..errors import ConfigurationError
 from ..geometry_collision import checker_for
-from ..grasp import Grasp, contact_offset
+from ..grasp import Grasp, contact_normals, contact_offset
 from ..hand import Hand
 from ..ik import solve_position_ik
 from ..manipulability.assembly import constraint_cost, finish, metric_constraints
@@ -373,6 +373,7 @@ def solve_group_rows(
             targets,
             p.q_start,
             points=points,
+            normals=contact_normals(contacts, p_world, obj),
             tolerance=base.ik_tolerance,
             restarts=p.ik_restarts,
             seed=p.seed,
