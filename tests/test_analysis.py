@@ -414,3 +414,20 @@ def test_contact_kinematics_many_on_a_coupled_hand_with_a_shared_wrist(rng):
         for c, s in enumerate(placed.contact_states):
             J_frame = pin.getFrameJacobian(model, data, hand.frame_id(s.contact.link), pin.LOCAL_WORLD_ALIGNED)
             np.testing.assert_allclose(J[i, c, 3:], J_frame[3:] @ B, atol=1e-14)
+
+
+def test_two_hard_finger_contacts_report_the_free_spin_as_unbounded():
+    """S1 with contacts c1 and c2 only: the object may spin about the line c1-c2 with no joint motion."""
+    c1, c2 = [-0.020, 0.0, 0.0], [0.010, -0.017320508075688773, 0.0]
+    contacts = [{"name": "c1", "link": "f1_tip", "point": c1}, {"name": "c2", "link": "f2_tip", "point": c2}]
+    res = analyze(s1_grasp(model="hard_finger", contacts=contacts), coupling="free")
+    line = np.subtract(c2, c1) / np.linalg.norm(np.subtract(c2, c1))  # object frame = world axes here
+    assert res.metric("angular", line) == np.inf
+    assert res.to_dict()["angular"]["max"] == "inf"
+    assert abs(float(res.angular.extrema.max_axis @ line)) == pytest.approx(1.0, abs=1e-9)
+    assert np.isfinite(res.metric("angular", [0.0, 0.0, 1.0]))
+    axis = "[-0.8660, 0.5000, 0.0000]"  # the line's axis, canonical sign
+    assert any(
+        w.startswith(f"angular metric: unbounded along {axis} (the contacts do not constrain") for w in res.warnings
+    )
+    assert res.twist.free_dim == 1

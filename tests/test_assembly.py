@@ -144,6 +144,19 @@ def test_metric_constraints_are_the_documented_rows(three_finger, rng):
 
 
 # ---------------------------------------------------------------------- batched == exact
+def conditioning_rtol(metric: Metric, model: ContactModel, J, r, normals) -> float:
+    """How far two backward-stable computations of Q = S^T (A A^T)^{-1} S may differ, relative to |Q|.
+
+    Forming (A A^T)^{-1} has relative condition number cond(A)^2; each path's backward error is a few
+    max(m, n) eps. The batched path (one SVD, a closed-form Schur complement) and the exact one (its own SVD,
+    explicit subspaces, dual of a slice of a dual) may thus differ by about max(m, n) eps cond(A)^2 (seen: up
+    to 13 times that on these postures): 10 times that bound, never below 1e-12.
+    """
+    A, _ = metric_constraints(metric if model is ContactModel.PAPER else Metric.VELOCITY, model, J, r, normals)
+    s = np.linalg.svd(A, compute_uv=False)
+    return max(10 * max(A.shape) * np.finfo(float).eps * (s[0] / s[-1]) ** 2, 1e-12)
+
+
 def hand_for(model: ContactModel | str) -> dexmanip.Hand:
     """Soft-finger rows (4 per contact) outnumber the built-in hand's 9 joints: the Allegro hand (16) takes them."""
     return dexmanip.load_hand("allegro_right" if model == "soft_finger" else "three_finger")
@@ -170,7 +183,8 @@ def test_batched_path_equals_the_exact_form_on_well_conditioned_postures(model, 
             continue
         assert batch.batched.sum() >= 30, f"{metric}: only {batch.batched.sum()} postures batched"
         for i in np.flatnonzero(batch.batched):
-            assert_batch_matches_form(batch, int(i), exact_form(metric, model, coupling, J[i], r[i], normals[i]))
+            ref = exact_form(metric, model, coupling, J[i], r[i], normals[i])
+            assert_batch_matches_form(batch, int(i), ref, rtol=conditioning_rtol(metric, model, J[i], r[i], normals[i]))
             checked += 1
         # the batch's own exact-path forms are the definition's too
         for i, form in batch.exact_forms.items():
@@ -354,3 +368,65 @@ def test_free_coupling_under_the_paper_model_is_an_error():
     with pytest.raises(dexmanip.ConfigurationError, match="coupling 'free' is for the standard contact models"):
         assemble(J, r, s1.normals_world, model="paper", coupling="free")
     assemble(J, r, s1.normals_world, model="paper", coupling="pure")  # the default is fine
+
+
+# ---------------------------------------------------------------------- unconstrained directions: M = inf
+def contacts_at_tips(hand: dexmanip.Hand, tips: tuple[str, ...], n: int, scale: float):
+    """n seeded postures (the same joint angles at every scale), contacts at ``tips``, a centre near them."""
+    rng = np.random.default_rng(7)
+    Q = rng.uniform(hand.lower_limits, hand.upper_limits, (n, hand.nq))
+    offsets = rng.normal(0.0, 0.005 * scale, (n, 3))
+    J = np.zeros((n, len(tips), 6, hand.nv))
+    r = np.zeros((n, len(tips), 3))
+    for i in range(n):
+        conf = hand.configuration(Q[i])
+        p = np.stack([conf.position(t) for t in tips])
+        J[i] = np.stack([conf.jacobian(t) for t in tips])
+        r[i] = p - (p.mean(axis=0) + offsets[i])
+    return J, r, r / np.linalg.norm(r, axis=-1, keepdims=True)
+
+
+def selection_null_space(model: ContactModel, r, normals) -> np.ndarray:
+    """Twists [v; w] at the centre that move no constrained component of any contact: the SVD's null space of S."""
+    blocks = []
+    for ri, ni in zip(r, normals, strict=True):
+        G = np.block([[np.eye(3), skew(ri).T], [np.zeros((3, 3)), np.eye(3)]])  # twist at the centre -> at C_i
+        blocks.append(G[:3] if model is ContactModel.HARD_FINGER else np.vstack([G[:3], ni @ G[3:]]))
+    S = np.vstack(blocks)
+    _, s, vt = np.linalg.svd(S)
+    rank = int(np.sum(s > 1e-6 * s[0]))  # the genuine singular values here are far above 1e-6 of the largest
+    return vt[rank:].T
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e3])
+@pytest.mark.parametrize("model", [ContactModel.HARD_FINGER, ContactModel.SOFT_FINGER])
+def test_directions_the_contacts_leave_free_are_unbounded_at_every_scale(model, scale):
+    """Two hard-finger contacts leave the spin about the line through them free; one soft finger, the rotations
+    about the axes through it normal to n. M_w along them is inf, batched or not, whatever the hand's size
+    (rounding used to leave M_w = 1e15 to 1e19 on about half of the postures)."""
+    n = 12
+    if model is ContactModel.HARD_FINGER:  # the built-in hand with every length times ``scale``
+        lengths = {"l1": 0.020, "l2": 0.030, "l3": 0.020, "r_object": 0.020}
+        hand = dexmanip.load_hand("three_finger", **{k: v * scale for k, v in lengths.items()})
+        J, r, normals = contacts_at_tips(hand, ("f1_tip", "f2_tip"), n, scale)
+    else:  # one Allegro fingertip (4 joints: full row rank); lengths scaled in the Jacobians and the arms
+        J, r, normals = contacts_at_tips(dexmanip.load_hand("allegro_right"), ("link_3.0_tip",), n, 1.0)
+        J[..., :3, :] *= scale
+        r = r * scale
+    batched = assemble(J, r, normals, model=model, coupling="free")["angular"]
+    for i in range(n):
+        null = selection_null_space(model, r[i], normals[i])
+        assert null.shape[1] == (1 if model is ContactModel.HARD_FINGER else 2)
+        spins = null[3:].T / np.linalg.norm(null[3:].T, axis=1, keepdims=True)  # their rotation axes
+        if model is ContactModel.HARD_FINGER:  # the null twist is the spin about the line through the contacts
+            line = (r[i, 1] - r[i, 0]) / np.linalg.norm(r[i, 1] - r[i, 0])
+            assert abs(spins[0] @ line) == pytest.approx(1.0, abs=1e-9)
+        alone = assemble(J[i], r[i], normals[i], model=model, coupling="free")
+        for batch, j in ((batched, i), (alone["angular"], 0)):
+            M = batch.values(spins)[j]
+            assert np.all(np.isinf(M)), (i, M)
+            assert batch.maximum[j] == np.inf
+            assert batch.form(j).free_dim == null.shape[1]
+        assert alone.twist_form(0).free_dim == null.shape[1]
+        if model is ContactModel.HARD_FINGER:  # an axis across the line is constrained: finite
+            assert np.isfinite(batched.values(normals[i, 0])[i])

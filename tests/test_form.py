@@ -119,3 +119,33 @@ def test_ties_are_relative_to_the_optimum_itself():
     np.testing.assert_allclose(np.abs(ex.max_axis), [1, 0, 0])
     ex = extrema(Form.from_matrix(np.diag([2.0, 2.0 * (1 + 1e-12), 5.0])))
     assert ex.max_multiplicity == 2
+
+
+@pytest.mark.parametrize("unit", [1e-4, 1.0, 1e4])
+def test_a_selection_null_space_is_free_whatever_the_units(rng, unit):
+    """S u0 = 0: u0 needs no joint motion (cost exactly 0, M = inf). The verdict holds with the last three object
+    coordinates in units 1e-4 or 1e4 times larger (their columns of S and the rows of A scaled), while a genuine
+    singular value of S at 1e-6 of the largest keeps a finite M."""
+    A = rng.normal(size=(9, 12))
+    u0 = rng.normal(size=6)
+    u0 /= np.linalg.norm(u0)
+    S = rng.normal(size=(9, 6))
+    S -= np.outer(S @ u0, u0)  # exactly rank 5 up to rounding: S u0 = 0
+    D = np.diag([1.0, 1.0, 1.0, unit, unit, unit])  # u' = D^-1 u in the new units: S' = S D
+    rows = np.diag(rng.uniform(0.5, 2.0, 9) * unit)  # row units scaled too (the same constraint)
+    form = Form.from_constraints(rows @ A, rows @ S @ D)
+    free = np.linalg.solve(D, u0)
+    free /= np.linalg.norm(free)
+    assert form.free_dim == 1
+    assert abs(float(form.free[:, 0] @ free)) == pytest.approx(1.0, abs=1e-9)
+    assert form.metric(free) == np.inf and extrema(form).max == np.inf
+    w = np.linalg.eigvalsh(form.cost_matrix)
+    assert w[0] == pytest.approx(0.0, abs=1e-14 * w[-1])  # exactly no cost along u0 (rounding removed)
+    # the same S with its null direction put back at 1e-6 of the largest singular value: finite, exact
+    U, s, Vt = np.linalg.svd(S)
+    S_near = S + 1e-6 * s[0] * np.outer(U[:, 5], Vt[5])
+    near = Form.from_constraints(A, S_near)
+    assert near.free_dim == 0
+    x = S_near @ Vt[5]  # formed first: (S_near^T ...) would cancel 12 digits
+    # p^T C p is 1e-12 of |C| there: the cost matrix's own rounding (eps |C|) is ~1e-4 of it
+    assert float(near.metric(Vt[5])) == pytest.approx(1.0 / float(x @ np.linalg.solve(A @ A.T, x)), rel=1e-3)

@@ -31,7 +31,7 @@ from .directions import DirectionGrid, axis_angles, direction_grid
 from .errors import ConfigurationError
 from .formatting import json_matrix, json_number, json_vector, resolved_path
 from .grasp import ContactState, Grasp, PlacedGrasp, place
-from .manipulability import Ellipsoid, Extrema, Form, extrema
+from .manipulability import Ellipsoid, Extrema, Form, canonical_signs, extrema
 from .manipulability.assembly import Assembly, assemble, constraint_rows, grasp_matrix, shift_jacobian
 from .vocabulary import ContactModel, Coupling, Metric
 
@@ -332,10 +332,16 @@ def analyze(
                 f"{kind.value} metric: only a {form.reachable_dim}-D subspace of directions is reachable; "
                 "every other direction has M = 0"
             )
+        why = (
+            "the hand resists {} with no torque"
+            if kind is Metric.FORCE
+            else "the contacts do not constrain the object along {}: M = inf, it moves with no joint motion"
+        )
         if form.free_dim >= 3:  # every direction produced at no cost
-            warnings.append(f"{kind.value} metric: unbounded in every direction (the hand resists any with no torque)")
+            warnings.append(f"{kind.value} metric: unbounded in every direction ({why.format('any')})")
         elif form.free_dim > 0:  # directions produced at no cost: max M = inf
-            warnings.append(f"{kind.value} metric: unbounded along some direction (the hand resists it with no torque)")
+            axes = " and ".join("[" + ", ".join(f"{x:.4f}" for x in v) + "]" for v in canonical_signs(form.free.T))
+            warnings.append(f"{kind.value} metric: unbounded along {axes} ({why.format('it')})")
     near = asm.near_singular(0)
     if near:
         worst = min(near.values())
@@ -349,6 +355,11 @@ def analyze(
     if twist is not None and twist.reachable_dim < 6:
         warnings.append(
             f"the object's 6-D twist is reachable only in a {twist.reachable_dim}-D subspace under the {model} model"
+        )
+    if twist is not None and twist.free_dim:
+        warnings.append(
+            f"the contacts leave a {twist.free_dim}-D subspace of the object's twist unconstrained under the {model} "
+            "model (e.g. the spin about the line through two hard-finger contacts): those motions need no joint motion"
         )
     return GraspAnalysis(
         grasp=grasp,

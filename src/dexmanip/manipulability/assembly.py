@@ -487,11 +487,13 @@ class Assembly:
         return self.metrics[Metric.parse(metric, "metric")]  # type: ignore[index]
 
     def twist_form(self, i: int) -> Form | None:
-        """The exact 6-D twist form of posture i (standard models; None under the paper model)."""
+        """The exact 6-D twist form of posture i (standard models; None under the paper model).
+
+        Always through :meth:`Form.from_constraints` (from the stored SVD: cheap), so that twists the contacts
+        leave unconstrained (``free``, M = inf) are found even where the posture was batched.
+        """
         if self.twist_cost is None or self.twist_batched is None or self.twist_constraints is None:
             return None
-        if self.twist_batched[i]:
-            return Form(basis=np.eye(6), cost_reduced=self.twist_cost[i])
         return Form.from_constraints(*self.twist_constraints(i))
 
 

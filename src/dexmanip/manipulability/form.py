@@ -19,6 +19,12 @@ range(A). Those u form the *reachable subspace* R; on R the minimum-norm joint m
 u^T S^T (A A^T)^+ S u (the pseudo-inverse restricted to range(A)), and a direction outside R gets M = 0.
 This is never a silent pseudo-inverse over the whole space: :class:`Form` keeps R explicitly.
 
+Unconstrained directions: a u with S u = 0 is produced with q_dot = 0 (two hard-finger contacts leave the
+spin about the line through them free), so its cost is exactly 0 and M = inf. :meth:`Form.from_constraints`
+finds them as the null space of S by a rank test that does not depend on units or on the hand's size
+(``NULL_RTOL``, see :func:`unconstrained_directions`), never from a small computed eigenvalue of Q (rounding
+leaves one of about 1e-16 of the largest, which read as M = 1e16).
+
 The force metric is the dual: the least torque norm that produces a resultant f is f^T Q^{-1} f, so
 M_f(p) = 1 / (p^T Q^{-1} p); directions the form cannot move in are resisted with no torque (M_f = inf).
 """
@@ -39,6 +45,11 @@ RANK_RTOL = 1e-10
 SUBSPACE_TOL = 1e-9
 #: Relative difference below which two eigenvalues count as equal (an optimum shared by a plane).
 TIE_RTOL = 1e-8
+#: Relative singular value of the unit-free selection (see :func:`unconstrained_directions`) at or below which
+#: a direction counts as unconstrained (M = inf). Rounding of contact points and normals leaves about
+#: max(m, d) eps ~ 1e-14 there; a genuine direction at 1e-9 would have M 1e18 times that of the others, a value
+#: no contact placement (IK and surface tolerances of 1e-9 m and more on grasps of a few mm and more) resolves.
+NULL_RTOL = 1e-9
 
 
 def _orth_complement(B: np.ndarray, d: int) -> np.ndarray:
@@ -49,14 +60,49 @@ def _orth_complement(B: np.ndarray, d: int) -> np.ndarray:
     return u[:, B.shape[1] :]
 
 
-def _null_space(M: np.ndarray, scale: float) -> np.ndarray:
-    """Orthonormal basis of the null space of M (rows x d), singular values below RANK_RTOL * scale."""
+def _null_space(M: np.ndarray, scale: float, rtol: float = RANK_RTOL) -> np.ndarray:
+    """Orthonormal basis of the null space of M (rows x d), singular values at or below rtol * scale."""
     d = M.shape[1]
     if M.shape[0] == 0:
         return np.eye(d)
     _, s, vt = np.linalg.svd(M, full_matrices=M.shape[0] < d)  # vt is (d, d) either way
-    rank = int(np.count_nonzero(s > RANK_RTOL * max(scale, 1e-300)))
+    rank = int(np.count_nonzero(s > rtol * max(scale, 1e-300)))
     return vt[rank:].T.copy()
+
+
+def unconstrained_directions(A: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """Orthonormal basis (d, z) of null(S): the object quantities u that ``A q_dot = S u`` allows with q_dot = 0.
+
+    The rank test is made on a unit-free copy of S, so its verdict does not change with the units or the
+    size of the hand: each row of [A | S] is divided by the norm of its A part (every row then reads in
+    joint speed; the row's S norm where A's row is 0), then each column of S by its norm (every object
+    coordinate in its own unit: v [m/s] and w [rad/s] of a twist alike). Scaling a hand's lengths by any
+    factor scales the linear rows of A and the moment-arm entries of S together and leaves this copy
+    unchanged. Its singular values at or below ``NULL_RTOL`` times the largest count as zero.
+
+    Parameters
+    ----------
+    A
+        Constraint Jacobian, shape (m, n_v).
+    S
+        Selection, shape (m, d).
+    """
+    A = np.asarray(A, dtype=float)
+    S = np.asarray(S, dtype=float)
+    d = S.shape[1]
+    if S.shape[0] == 0:
+        return np.eye(d)
+    a_rows = np.sqrt(np.sum(A * A, axis=1))
+    s_rows = np.sqrt(np.sum(S * S, axis=1))
+    rows = np.where(a_rows > 0, a_rows, np.where(s_rows > 0, s_rows, 1.0))
+    Sr = S / rows[:, None]
+    cols = np.sqrt(np.sum(Sr * Sr, axis=0))
+    cols = np.where(cols > 0, cols, 1.0)
+    Sh = Sr / cols
+    Y = _null_space(Sh, float(np.linalg.norm(Sh, 2)), NULL_RTOL)  # null(Sh) in y = diag(cols) u
+    if Y.shape[1] == 0:
+        return Y
+    return np.linalg.qr(Y / cols[:, None])[0]  # back to u, orthonormal
 
 
 @dataclass(frozen=True)
@@ -94,7 +140,9 @@ class Form:
     def from_constraints(cls, A: np.ndarray, S: np.ndarray, svd: tuple[np.ndarray, np.ndarray] | None = None) -> Form:
         """The form Q = S^T (A A^T)^{-1} S of ``A q_dot = S u`` (see the module docstring).
 
-        The only rank decision is on the singular values of A (relative tolerance ``RANK_RTOL``).
+        Two rank decisions: on the singular values of A (relative tolerance ``RANK_RTOL``) for the reachable
+        subspace R, and on a unit-free copy of S (:func:`unconstrained_directions`) for the directions of R
+        produced with no joint motion (``free``: cost exactly 0, M = inf).
 
         Parameters
         ----------
@@ -117,6 +165,12 @@ class Form:
         B = _null_space(off_range, float(np.sqrt(np.sum(S * S))))  # Frobenius norm: the scale of S
         W = (Ur.T @ S @ B) / s[:r, None]
         cost = W.T @ W
+        F = unconstrained_directions(A, S)  # S F = 0: inside R (0 is in range(A))
+        if F.shape[1] and B.shape[1]:
+            Fc = np.linalg.qr(B.T @ F)[0]  # their coordinates in the basis of R
+            P = np.eye(B.shape[1]) - Fc @ Fc.T
+            cost = P @ cost @ P  # exactly no cost along them (rounding left ~1e-16 of the largest)
+            return cls(basis=B, cost_reduced=0.5 * (cost + cost.T), free=B @ Fc)
         return cls(basis=B, cost_reduced=0.5 * (cost + cost.T))
 
     @classmethod
