@@ -596,3 +596,19 @@ def test_view_output_must_be_html(runner, tmp_path):
     res = runner.invoke(cli, ["view", str(S1_FILE), "-o", str(tmp_path / "x.png")])
     assert res.exit_code == 2 and "the view is one standalone HTML file; name it .html" in res.output
     assert not (tmp_path / "x.png").exists()
+
+
+def test_compare_honours_the_files_coupling_and_the_flag_overrides_it(runner, tmp_path):
+    """A comparison file saying ``coupling: free`` gets free-coupling numbers (the CLI passed its default, pure)."""
+    file = tmp_path / "free.yaml"
+    sets = [{"name": "s1_hard", "file": str(S1_FILE), "model": "hard_finger"}]
+    file.write_text(
+        yaml.safe_dump({"metric": "velocity", "task_direction": [1.0, 0.0, 0.0], "coupling": "free", "sets": sets})
+    )
+    grasp = load_grasp(S1_FILE, model="hard_finger")
+    want = {c: float(analyze(grasp, coupling=c).metric("velocity", [1.0, 0.0, 0.0])) for c in ("pure", "free")}
+    assert want["free"] > 1.03 * want["pure"]  # the couplings differ here (1.430e-4 and 1.360e-4 m^2)
+    for flag, coupling in (([], "free"), (["--coupling", "pure"], "pure"), (["--coupling", "free"], "free")):
+        res = runner.invoke(cli, ["compare", str(file), "--format", "json", *flag])
+        assert res.exit_code == 0, res.output
+        assert json.loads(res.output)["rows"][0]["task_value"] == pytest.approx(want[coupling], rel=1e-12), flag

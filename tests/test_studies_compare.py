@@ -320,3 +320,18 @@ def test_a_collision_the_status_names_is_not_noted_again():
     assert len(named) == 3  # S2's three links inside the ball
     for w in named:
         assert sum(w in n for n in notes) == 1  # only inside the reason's note
+
+
+def test_a_comparison_files_coupling_is_used_unless_overridden(tmp_path):
+    import yaml
+
+    file = tmp_path / "free.yaml"
+    sets = [{"name": "s1_hard", "file": str(S1_FILE), "model": "hard_finger"}]
+    file.write_text(yaml.safe_dump({"task_direction": [1.0, 0.0, 0.0], "coupling": "free", "sets": sets}))
+    grasp = load_grasp(S1_FILE, model="hard_finger")
+    want = {c: float(analyze(grasp, coupling=c).metric("velocity", [1.0, 0.0, 0.0])) for c in ("pure", "free")}
+    assert want["free"] > 1.03 * want["pure"]
+    for override, coupling in ((None, "free"), ("pure", "pure")):
+        result = dexmanip.compare(str(file), coupling=override)
+        assert str(result.coupling) == coupling and result.to_dict()["coupling"] == coupling
+        assert result.rows[0].task_value == pytest.approx(want[coupling], rel=1e-12)

@@ -65,13 +65,22 @@ def _opt_model(f: F) -> F:
     )(f)
 
 
+_COUPLING_HELP = "Standard models: pure translation/rotation (slice), or the other half of the twist free (Schur)."
+
+
 def _opt_coupling(f: F) -> F:
+    return click.option(
+        "--coupling", type=click.Choice(COUPLINGS), default="pure", show_default=True, help=_COUPLING_HELP
+    )(f)
+
+
+def _opt_coupling_over_file(f: F) -> F:
+    """``--coupling`` of a command whose file has a ``coupling:``: None unless given (then it overrides the file's)."""
     return click.option(
         "--coupling",
         type=click.Choice(COUPLINGS),
-        default="pure",
-        show_default=True,
-        help="Standard models: pure translation/rotation (slice), or the other half of the twist free (Schur).",
+        default=None,
+        help=f"{_COUPLING_HELP} [default: the file's, else pure]",
     )(f)
 
 
@@ -669,7 +678,7 @@ def plot(
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @_opt_task_direction()
 @_opt_metric
-@_opt_coupling
+@_opt_coupling_over_file
 @_opt_format
 @_opt_output
 @_opt_force
@@ -679,7 +688,7 @@ def compare(
     files: tuple[str, ...],
     task_direction: tuple[float, float, float] | None,
     metric_kind: str | None,
-    coupling: str,
+    coupling: str | None,
     fmt: str,
     output: str | None,
     force: bool,

@@ -187,6 +187,7 @@ class ComparisonResult:
     task_direction: np.ndarray | None
     rows: tuple[ComparisonRow, ...]
     penetration_tolerance: float = PENETRATION_TOLERANCE
+    coupling: Coupling = Coupling.PURE
 
     @property
     def best(self) -> ComparisonRow | None:
@@ -208,6 +209,7 @@ class ComparisonResult:
             "units": self.metric.units,
             "task_direction": json_vector(self.task_direction),
             "penetration_tolerance_m": self.penetration_tolerance,
+            "coupling": str(self.coupling),
             "frame": "world = hand palm frame",
             "rows": [r.to_dict() for r in self.rows],
         }
@@ -413,6 +415,7 @@ def compare(
         task_direction=p_task,
         rows=tuple(rank_rows(rows, p_task is not None)),
         penetration_tolerance=penetration_tolerance,
+        coupling=coupling,
     )
 
 
