@@ -612,3 +612,62 @@ def test_compare_honours_the_files_coupling_and_the_flag_overrides_it(runner, tm
         res = runner.invoke(cli, ["compare", str(file), "--format", "json", *flag])
         assert res.exit_code == 0, res.output
         assert json.loads(res.output)["rows"][0]["task_value"] == pytest.approx(want[coupling], rel=1e-12), flag
+
+
+def _sensor_tipped_urdf() -> str:
+    """Two 2-joint fingers facing each other whose tips are named like sensors (f1_sensor_pad, f2_sensor_pad)."""
+    ball = '<collision><geometry><sphere radius="0.005"/></geometry></collision>'
+    links, joints = ['<link name="palm"/>'], []
+    for i, (x, axis) in enumerate(((-0.03, "0 1 0"), (0.03, "0 -1 0")), start=1):
+        links += [f'<link name="f{i}_a"/>', f'<link name="f{i}_b"/>', f'<link name="f{i}_sensor_pad">{ball}</link>']
+        for name, parent, child, xyz in (
+            (f"f{i}_j1", "palm", f"f{i}_a", f"{x} 0 0"),
+            (f"f{i}_j2", f"f{i}_a", f"f{i}_b", "0 0 0.04"),
+        ):
+            joints.append(
+                f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+                f'<origin xyz="{xyz}"/><axis xyz="{axis}"/><limit lower="-1.5" upper="1.5" effort="1" velocity="1"/>'
+                "</joint>"
+            )
+        joints.append(
+            f'<joint name="f{i}_pad" type="fixed"><parent link="f{i}_b"/><child link="f{i}_sensor_pad"/>'
+            '<origin xyz="0 0 0.04"/></joint>'
+        )
+    return f'<robot name="sensor_tips">{"".join(links + joints)}</robot>'
+
+
+def test_info_and_place_take_the_tip_frames_when_none_is_found(runner, tmp_path):
+    urdf = tmp_path / "gripper.urdf"
+    urdf.write_text(_sensor_tipped_urdf())
+    res = runner.invoke(cli, ["info", str(urdf)])
+    assert res.exit_code == 2
+    assert len(res.output.strip().splitlines()) == 1
+    assert (
+        "no finger found" in res.output and "f1_sensor_pad, f2_sensor_pad" in res.output and "--fingers" in res.output
+    )
+    tips = "f1_sensor_pad,f2_sensor_pad"
+    res = runner.invoke(cli, ["info", str(urdf), "--fingers", tips, "--json"])
+    assert res.exit_code == 0, res.output
+    fingers = json.loads(res.output)["fingers"]
+    assert [(f["tip_link"], f["joints"]) for f in fingers] == [
+        ("f1_sensor_pad", ["f1_j1", "f1_j2"]),
+        ("f2_sensor_pad", ["f2_j1", "f2_j2"]),
+    ]
+    out = tmp_path / "grasp.yaml"
+    res = runner.invoke(cli, ["place", str(urdf), "--fingers", tips, "--posture", "neutral", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    data = yaml.safe_load(out.read_text())
+    assert data["fingers"] == {"f1_sensor_pad": "f1_sensor_pad", "f2_sensor_pad": "f2_sensor_pad"}
+    assert [c["link"] for c in data["contacts"]] == ["f1_sensor_pad", "f2_sensor_pad"]
+    res = runner.invoke(cli, ["analyze", str(out), "--format", "json"])  # the file names its fingers: it reads back
+    assert res.exit_code == 0, res.output
+    assert len(json.loads(res.output)["contacts"]) == 2
+
+
+def test_place_fingers_by_name_still_choose_which_touch(runner, tmp_path):
+    out = tmp_path / "pinch.yaml"
+    res = runner.invoke(cli, ["place", "allegro_right", "--fingers", "index,link_15.0_tip", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    data = yaml.safe_load(out.read_text())
+    assert [c["link"] for c in data["contacts"]] == ["link_3.0_tip", "link_15.0_tip"]
+    assert "fingers" not in data  # the hand's own four fingers; two of them touch

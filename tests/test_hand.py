@@ -25,6 +25,7 @@ from conftest import (
 )
 
 import dexmanip
+import dexmanip.errors
 from dexmanip.resources import builtin_path
 
 
@@ -203,3 +204,90 @@ def test_neutral_within_limits(name):
 def test_a_source_that_is_no_path_is_one_clear_error(source):
     with pytest.raises(dexmanip.ModelLoadError, match="hand source must be a model file path or a built-in hand"):
         dexmanip.load_hand(source)
+
+
+# ---------------------------------------------------------------------- automatic finger discovery
+def _link(name: str, box: bool = True) -> str:
+    geometry = '<collision><geometry><box size="0.01 0.01 0.01"/></geometry></collision>' if box else ""
+    inertial = (
+        '<inertial><mass value="0.01"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial>'
+    )
+    return f'<link name="{name}">{inertial if box else ""}{geometry}</link>'
+
+
+def _joint(name: str, parent: str, child: str, xyz: str, kind: str = "revolute", axis: str = "0 1 0") -> str:
+    limit = '<limit lower="-1" upper="1" effort="1" velocity="1"/>' if kind == "revolute" else ""
+    return (
+        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="{xyz}"/><axis xyz="{axis}"/>{limit}</joint>'
+    )
+
+
+def dclaw_like_urdf(palm: str = "base_link", extra: str = "") -> str:
+    """Three 3-joint fingers on ``palm``, their tips named like D'Claw's: link_f1_head, link_f2_head, ..."""
+    parts = []
+    for i in (1, 2, 3):
+        chain = [f"link_f{i}_0", f"link_f{i}_1", f"link_f{i}_2", f"link_f{i}_head"]
+        parts += [_link(c) for c in chain]
+        x = 0.03 * (i - 2)
+        parts.append(_joint(f"joint_f{i}_0", palm, chain[0], f"{x} 0 0.01", axis="0 0 1"))
+        parts.append(_joint(f"joint_f{i}_1", chain[0], chain[1], "0 0 0.02"))
+        parts.append(_joint(f"joint_f{i}_2", chain[1], chain[2], "0 0 0.05"))
+        parts.append(_joint(f"joint_f{i}_head", chain[2], chain[3], "0 0 0.05", kind="fixed"))
+    return f'<robot name="claw">{_link(palm)}{"".join(parts)}{extra}</robot>'
+
+
+def test_dclaw_like_tips_named_head_are_fingers(tmp_path):
+    path = tmp_path / "claw.urdf"
+    path.write_text(dclaw_like_urdf())
+    hand = dexmanip.load_hand(path)
+    assert [f.tip_frame for f in hand.fingers] == ["link_f1_head", "link_f2_head", "link_f3_head"]
+    for i, f in enumerate(hand.fingers, start=1):
+        assert f.joint_names == (f"joint_f{i}_0", f"joint_f{i}_1", f"joint_f{i}_2")
+    assert hand.nv == 9
+
+
+def test_sensor_dummy_and_side_branch_leaves_are_no_fingers(tmp_path):
+    """On a wrist: a palm camera and IMU (sensor names), a bare marker frame on the palm and one on a middle
+    link (side branches), a bare frame beside finger 2's tip link and a 'dummy' link: none is a finger."""
+    extra = "".join(
+        [
+            _link("world"),
+            _link("palm"),
+            _joint("wrist", "world", "palm", "0 0 0.1", axis="1 0 0"),
+            _link("palm_camera"),
+            _joint("palm_camera_mount", "palm", "palm_camera", "0 0.02 0", kind="fixed"),
+            _link("imu_link"),
+            _joint("imu_mount", "palm", "imu_link", "0 -0.02 0", kind="fixed"),
+            _link("palm_marker", box=False),
+            _joint("palm_marker_mount", "palm", "palm_marker", "0.05 0 0", kind="fixed"),
+            _link("f1_middle_marker", box=False),
+            _joint("f1_middle_marker_mount", "link_f1_1", "f1_middle_marker", "0.01 0 0", kind="fixed"),
+            _link("link_f2_frame", box=False),
+            _joint("link_f2_frame_mount", "link_f2_2", "link_f2_frame", "0.01 0 0.02", kind="fixed"),
+            _link("dummy_link"),
+            _joint("dummy_joint", "link_f3_0", "dummy_link", "0 0 0.01", axis="1 0 0"),
+        ]
+    )
+    xml = dclaw_like_urdf(palm="palm", extra=extra).replace(_link("palm"), "", 1)  # palm declared once
+    path = tmp_path / "wrist.urdf"
+    path.write_text(xml)
+    hand = dexmanip.load_hand(path)
+    assert [f.tip_frame for f in hand.fingers] == ["link_f1_head", "link_f2_head", "link_f3_head"]
+    assert hand.finger("link_f2_head").joint_names == ("wrist", "joint_f2_0", "joint_f2_1", "joint_f2_2")
+    # the user can still name any of them
+    named = dexmanip.load_hand(path, fingers=["palm_camera", "link_f2_frame"])
+    assert [f.tip_frame for f in named.fingers] == ["palm_camera", "link_f2_frame"]
+
+
+def test_no_finger_found_lists_the_candidate_leaves(tmp_path):
+    links = _link("base") + _link("arm") + _link("cam_left")
+    joints = _joint("pan", "base", "arm", "0 0 0.1") + _joint("mount", "arm", "cam_left", "0 0 0.05", kind="fixed")
+    xml = f'<robot name="cams">{links}{joints}</robot>'
+    path = tmp_path / "cams.urdf"
+    path.write_text(xml)
+    with pytest.raises(dexmanip.errors.NoFingerFound) as info:
+        dexmanip.load_hand(path)
+    assert info.value.candidates == ["cam_left"]
+    assert "cam_left" in str(info.value) and "--fingers" in str(info.value)
+    assert [f.tip_frame for f in dexmanip.load_hand(path, fingers=["cam_left"]).fingers] == ["cam_left"]

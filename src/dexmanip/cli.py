@@ -84,6 +84,15 @@ def _opt_coupling_over_file(f: F) -> F:
     )(f)
 
 
+def _opt_fingers(help_text: str) -> Callable[[F], F]:
+    return click.option("--fingers", default=None, metavar="NAME[,NAME...]", help=help_text)
+
+
+def _names(text: str | None) -> list[str] | None:
+    """A comma-separated list (``--fingers``), None when not given."""
+    return None if text is None else [n.strip() for n in text.split(",") if n.strip()]
+
+
 def _opt_format(f: F) -> F:
     return click.option(
         "--format",
@@ -293,16 +302,21 @@ def _inputs(*given: str | Path) -> list[str]:
 @click.argument("source")
 @click.option("--arg", "xacro_args", multiple=True, metavar="NAME=VALUE", help="xacro argument (repeatable).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON (n_q, n_v, fingers, joints, frames).")
+@_opt_fingers("The hand's fingers, by their tip frames [default: the leaves of the kinematic tree moved by a joint].")
 @_opt_package_dir
 @_user_errors
-def info(source: str, xacro_args: tuple[str, ...], as_json: bool, package_dirs: tuple[str, ...]) -> None:
+def info(
+    source: str, xacro_args: tuple[str, ...], as_json: bool, fingers: str | None, package_dirs: tuple[str, ...]
+) -> None:
     """Print a hand's joints (with limits), fingers with their tip frames, and frames.
 
     SOURCE is a built-in name (three_finger, allegro_right, allegro_left) or a .urdf/.xacro/.xml path.
     """
     from .hand import load_hand
 
-    hand = load_hand(source, xacro_args=_parse_xacro_args(xacro_args), package_dirs=package_dirs)
+    hand = load_hand(
+        source, fingers=_names(fingers), xacro_args=_parse_xacro_args(xacro_args), package_dirs=package_dirs
+    )
     if as_json:
         import json
 
@@ -327,7 +341,10 @@ def info(source: str, xacro_args: tuple[str, ...], as_json: bool, package_dirs: 
     metavar="NAME=V[,V...]",
     help="Joint angles [rad] by finger (comma-separated, chain order) or by joint name, over the posture.",
 )
-@click.option("--fingers", default=None, help="Comma-separated fingers whose pads touch the object [default: all].")
+@_opt_fingers(
+    "Fingers whose pads touch the object, by name or tip frame [default: all]; tip frames that are no finger of "
+    "the hand are its fingers (a model whose tips are not found)."
+)
 @click.option(
     "--object",
     "shape",
@@ -362,12 +379,12 @@ def place(
     SOURCE is a built-in hand or a .urdf/.xacro/.xml path. The contacts are the pads' nearest points on the
     fitted object; IK moves the pads onto them; the file has explicit joints, so `dexmanip analyze` reads it.
     """
-    from .hand import load_hand
     from .io.files import dump_grasp_text
     from .io.outputs import atomic_write
-    from .placement import named_posture, place_object
+    from .placement import hand_with_fingers, named_posture, place_object
 
-    hand = load_hand(source, xacro_args=_parse_xacro_args(xacro_args), package_dirs=package_dirs)
+    args = {"xacro_args": _parse_xacro_args(xacro_args), "package_dirs": package_dirs}
+    hand, touching = hand_with_fingers(source, _names(fingers), **args)
     q = named_posture(hand, posture, keyframes)
     if joint_values:
         q = _posture_with_joints(hand, q, joint_values)
@@ -378,7 +395,7 @@ def place(
         result = place_object(
             hand,
             q,
-            fingers=None if fingers is None else [f.strip() for f in fingers.split(",") if f.strip()],
+            fingers=touching if fingers is None or touching else [],  # [] says "no finger chosen"
             shape=shape,
             name=name or out.stem,
             model=model or "paper",

@@ -38,6 +38,25 @@ class FingerNotFound(FrameNotFound):
         super().__init__(name, available, kind="finger")
 
 
+class NoFingerFound(ModelLoadError):
+    """No leaf of the kinematic tree qualifies as a fingertip: the caller must name the tip frames."""
+
+    def __init__(self, source: str, candidates: Iterable[str]) -> None:
+        self.source = source
+        self.candidates = list(candidates)
+        if self.candidates:
+            shown = ", ".join(self.candidates[:40])
+            more = f" ... ({len(self.candidates)} in all)" if len(self.candidates) > 40 else ""
+            found = (
+                f"the leaves moved by a joint are {shown}{more} (none taken: sensor or dummy names, or side branches)"
+            )
+        else:
+            found = "no leaf frame of the kinematic tree is moved by a joint"
+        super().__init__(
+            f"{source}: no finger found: {found}; pass the tip frames with --fingers TIP[,TIP...] (fingers= in the API)"
+        )
+
+
 class ConfigurationError(DexmanipError):
     """A joint configuration (or other numeric input) of the wrong shape, non-finite, or out of limits."""
 

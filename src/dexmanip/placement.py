@@ -29,6 +29,8 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -195,6 +197,34 @@ FIT_ROUNDS = 100
 FIT_PROGRESS = 0.95
 #: ... and this many such rounds in a row end the rounds.
 FIT_PATIENCE = 3
+
+
+def hand_with_fingers(
+    source: str | Path, names: Sequence[str] | None = None, **load_args: Any
+) -> tuple[Hand, list[str] | None]:
+    """The hand of ``source`` and which of its fingers touch, from names that are fingers or tip frames.
+
+    With no ``names``: the hand with its automatic fingers (:func:`~dexmanip.hand.load_hand`), all touching
+    (None). When every name is a finger of that hand, by finger name or by tip frame: that hand, and those
+    fingers touch. Otherwise (a name that is no finger of it, or a model in which no finger is found) the
+    hand's fingers are exactly ``names`` taken as tip frames (a finger name standing for its tip frame), and
+    all of them touch. ``load_args`` go to :func:`~dexmanip.hand.load_hand`.
+    """
+    from .errors import NoFingerFound
+    from .hand import load_hand
+
+    if not names:
+        return load_hand(source, **load_args), None
+    try:
+        hand: Hand | None = load_hand(source, **load_args)
+    except NoFingerFound:
+        hand = None
+    tips = {} if hand is None else {f.name: f.tip_frame for f in hand.fingers}
+    by_tip = {tip: name for name, tip in tips.items()}
+    if hand is not None and all(n in tips or n in by_tip for n in names):
+        return hand, [by_tip.get(n, n) for n in names]
+    tipped = load_hand(source, fingers=[tips.get(n, n) for n in names], **load_args)
+    return tipped, [f.name for f in tipped.fingers]
 
 
 def place_object(

@@ -33,7 +33,7 @@ from ..errors import (
 from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
 from ..untrusted import note_reads, parse_xml, read_text, recording_reads
 from .couplings import urdf_couplings
-from .model import Hand, HandOrigin
+from .model import Hand, HandOrigin, _finger_name_from_tip
 from .policy import allowed_roots, check_confined, model_policy
 
 _CACHE: dict[tuple[Any, ...], tuple[Hand, tuple[str, ...]]] = {}  # the hand and the files it was built from
@@ -62,7 +62,9 @@ def load_hand(
         passed as its args) or an MJCF ``.xml``.
     fingers
         Finger names mapped to their tip frames, or a list of tip frames. Default: one finger per leaf
-        body frame of the kinematic tree (the built-in hands name theirs).
+        body frame of the kinematic tree moved by a joint, except sensors, dummies and side branches (the
+        rule: ``Hand._automatic_tips``; the built-in hands name theirs). None found: :class:`NoFingerFound`,
+        listing the leaves.
     package_dirs
         Extra folders to resolve ``package://`` mesh URIs against. The model file's own folder, its
         ancestors and example-robot-data's share folder are always searched.
@@ -102,7 +104,12 @@ def load_hand(
     origin = HandOrigin(
         source=name,
         xacro_args=tuple(sorted((str(k), str(v)) for k, v in args.items())),
-        fingers=None if fingers is None or not isinstance(fingers, Mapping) else finger_key,  # type: ignore[arg-type]
+        # a list of tip frames is kept as the finger table it makes, so that a grasp file records it
+        fingers=None
+        if finger_key is None
+        else finger_key
+        if isinstance(fingers, Mapping)
+        else tuple((_finger_name_from_tip(t), t) for t in finger_key),
         package_dirs=tuple(str(d) for d in package_dirs),
         locked_joints=tuple(sorted((str(k), float(v)) for k, v in (locked_joints or {}).items())),
         root=root,

@@ -21,6 +21,7 @@ from ..errors import (
     FingerNotFound,
     FrameNotFound,
     ModelLoadError,
+    NoFingerFound,
     check_finite,
 )
 from ..formatting import resolved_path, shown_path
@@ -138,7 +139,7 @@ class Hand:
         self.point_tips = point_tips
         self.fingers: tuple[Finger, ...] = self._make_fingers(fingers, point_tips)
         if not self.fingers:
-            raise ModelLoadError(f"{source}: no finger found (no leaf frame moved by a joint); name them with fingers=")
+            raise NoFingerFound(source, [t for t in self._leaf_body_frames() if self._under_root(t)])
 
     # ------------------------------------------------------------------ structure
     @property
@@ -333,8 +334,7 @@ class Hand:
     # ------------------------------------------------------------------ fingers
     def _make_fingers(self, fingers: Mapping[str, str] | Sequence[str] | None, point_tips: bool) -> tuple[Finger, ...]:
         if fingers is None:
-            tips = [t for t in self._leaf_body_frames() if not _NOT_A_FINGER.search(t) and self._under_root(t)]
-            named = {_finger_name_from_tip(t): t for t in tips}
+            named = {_finger_name_from_tip(t): t for t in self._automatic_tips()}
         elif isinstance(fingers, Mapping):
             named = dict(fingers)
         else:
@@ -389,6 +389,39 @@ class Hand:
         while k > 0 and k != root_id:  # same joint: follow the frame tree up to the root frame
             k = self.model.frames[k].parentFrame
         return k == root_id
+
+    def _automatic_tips(self) -> list[str]:
+        """The fingertips found without a finger table: leaves of the kinematic tree moved by a joint.
+
+        A leaf body frame below the root and moved by a joint is a fingertip, except (each rule conservative,
+        so that a real fingertip is never dropped for its name alone):
+
+        - a sensor or dummy by its name: a name part ``imu``, ``sensor``, ``camera``, ``cam``, ``lidar``,
+          ``depth`` or ``dummy`` (``palm_imu``, ``ff_camera_link``, ``dummy2``; not ``link_f1_head``);
+        - a side branch: a leaf whose moving joint also moves another leaf's joint (a frame on the palm of a
+          hand on a wrist, a marker on a middle phalanx), since a fingertip ends its chain;
+        - of several leaves on the same moving body, those without collision or visual geometry when one
+          has some (a bare frame beside the tip link). Pinocchio merges fixed links into their body, so
+          masses cannot tell a bare frame; geometry can.
+        """
+        leaves = [t for t in self._leaf_body_frames() if self._under_root(t) and not _NOT_A_FINGER.search(t)]
+        frames, parents = self.model.frames, self.model.parents
+        joint_of = {t: int(frames[self.model.getFrameId(t)].parentJoint) for t in leaves}
+        above: set[int] = set()  # every joint strictly above some leaf's joint
+        for j in joint_of.values():
+            k = int(parents[j])
+            while k > 0:
+                above.add(k)
+                k = int(parents[k])
+        ends = [t for t in leaves if joint_of[t] not in above]
+        dressed = {
+            str(frames[o.parentFrame].name)
+            for geometry in (self.collision_model, self.visual_model)
+            if geometry is not None
+            for o in geometry.geometryObjects
+        }
+        dressed_joints = {joint_of[t] for t in ends if t in dressed}
+        return [t for t in ends if t in dressed or joint_of[t] not in dressed_joints]
 
     def _leaf_body_frames(self) -> list[str]:
         frames = self.model.frames
@@ -496,11 +529,8 @@ class Hand:
 
 
 #: Leaf frames that are not fingers: sensors, cameras, end-effector and dummy links, a humanoid's head and feet.
-_NOT_A_FINGER = re.compile(
-    r"(^|_)(imu|sensor|camera|cam|lidar|ee|ee_link|end_effector|tool0|flange|dummy|base|world|head|foot|feet"
-    r"|ankle|sole|toe|torso|pelvis)($|_|\d)",
-    re.IGNORECASE,
-)
+#: A name part that says a leaf is a sensor or a dummy frame, not a fingertip (see ``Hand._automatic_tips``).
+_NOT_A_FINGER = re.compile(r"(^|[_\-.])(imu|sensor|camera|cam|lidar|depth|dummy)($|[_\-.]|\d)", re.IGNORECASE)
 
 
 def _finger_name_from_tip(tip: str) -> str:
