@@ -450,7 +450,8 @@ def test_property_primitive_pad_is_at_least_as_far_out_as_any_surface_point(kind
     pad = pad_point(FINGER, with_shape(FINGER, make_shape(kind, p), tipMg), "distal", q)
     u = outward_direction(FINGER, "distal", q)
     pts = surface_points(kind, p, np.random.default_rng(seed)) @ tipMg.rotation.T + tipMg.translation
-    assert float(u @ pad) >= float(np.max(pts @ u)) - 1e-12
+    tie = 1e-6 * max(float(np.linalg.norm(D_TIP)), float(np.max(p)))  # a face nearly square to u: its centre
+    assert float(u @ pad) >= float(np.max(pts @ u)) - tie - 1e-12
 
 
 @settings(max_examples=100, deadline=None)
@@ -472,8 +473,11 @@ def test_property_mesh_pad_is_at_least_as_far_out_as_every_vertex(seed, xyz, qua
     pad = pad_point(FINGER, with_shape(FINGER, mesh, tipMg), "distal", q)
     u = outward_direction(FINGER, "distal", q)
     pts = np.asarray(hull.vertices) @ tipMg.rotation.T + tipMg.translation
-    assert float(u @ pad) >= float(np.max(pts @ u)) - 1e-15
-    assert np.min(np.linalg.norm(pts - pad, axis=1)) <= 1e-15  # the pad is one of the vertices
+    tie = 1e-6 * max(float(np.linalg.norm(D_TIP)), float(np.abs(hull.vertices).max()))
+    heights = pts @ u
+    assert float(u @ pad) >= float(np.max(heights)) - tie - 1e-15
+    # the farthest vertex, or the mean of the vertices within the tie length of it
+    np.testing.assert_allclose(pad, pts[heights >= heights.max() - tie].mean(axis=0), rtol=0, atol=1e-15)
 
 
 def test_a_tip_link_with_only_visual_geometry_gets_its_pad_from_it(tmp_path):
@@ -492,3 +496,45 @@ def test_a_tip_link_with_only_visual_geometry_gets_its_pad_from_it(tmp_path):
         assert finger.pad_source == "visual geometry"
         np.testing.assert_allclose(finger.pad_point, expected, rtol=0, atol=1e-12)
         assert hand.collision_model is not None and hand.collision_model.ngeoms == 1  # the proximal box
+
+
+# ---------------------------------------------------------------------- ties relative to the finger's size
+def two_identical_fingers_urdf(geometry: str, rpy_a: str, rpy_b: str) -> str:
+    """Fingers a and b, the same but for how the distal joint's 90 deg pitch is written (rpy_a, rpy_b)."""
+    parts = ['<link name="palm"/>']
+    for name, x, rpy_ in (("a", -0.03, rpy_a), ("b", 0.03, rpy_b)):
+        parts += [
+            f'<link name="f{name}_proximal"/>',
+            f'<link name="f{name}_distal"><collision><origin xyz="-0.01 0 0"/><geometry>{geometry}</geometry>'
+            "</collision></link>",
+            f'<joint name="f{name}_j1" type="revolute"><parent link="palm"/><child link="f{name}_proximal"/>'
+            f'<origin xyz="{x} 0 0"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>',
+            f'<joint name="f{name}_j2" type="revolute"><parent link="f{name}_proximal"/><child link="f{name}_distal"/>'
+            f'<origin xyz="0 0 0.05" rpy="{rpy_}"/><axis xyz="0 0 1"/>'
+            '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>',
+        ]
+    return f'<robot name="twins">{"".join(parts)}</robot>'
+
+
+@pytest.mark.parametrize(
+    ("geometry", "face_centre"),
+    [
+        ('<box size="0.01 0.01 0.01"/>', [-0.015, 0.0, 0.0]),  # the face x = -5 mm of a box 10 mm out
+        ('<cylinder radius="0.005" length="0.02"/>', [-0.015, 0.0, 0.0]),  # the side line's middle (axis z)
+    ],
+    ids=["box", "cylinder"],
+)
+def test_a_rounded_urdf_angle_gives_identical_fingers_identical_pads(tmp_path, geometry, face_centre):
+    """pi/2 written 1.5708 (3.7e-6 rad off) tilts finger a's tip face by 3.7e-6 rad against its outward
+    direction, -x of the tip frame (the base joint is 50 mm straight below the distal frame, pitched by 90
+    deg): with a tie of 1e-12 its pad jumped 5 mm to the face's edge, finger b's stayed at the centre."""
+    import dexmanip
+
+    path = tmp_path / "twins.urdf"
+    path.write_text(two_identical_fingers_urdf(geometry, "0 1.5708 0", f"0 {np.pi / 2!r} 0"))
+    hand = dexmanip.load_hand(path)
+    a, b = hand.finger("fa_distal"), hand.finger("fb_distal")
+    assert a.pad_source == b.pad_source == "geometry"
+    np.testing.assert_allclose(a.pad_point, b.pad_point, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(b.pad_point, face_centre, rtol=0, atol=1e-12)  # exact angle: the face's centre
+    np.testing.assert_allclose(a.pad_point, face_centre, rtol=0, atol=1e-6)

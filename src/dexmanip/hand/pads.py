@@ -27,6 +27,12 @@ Pinocchio's reduced ``GeometryObject`` constructor leaves it) counts as part of 
 
 *Pad*: the support point s = argmax_{x in G} u . x of the union G of the tip link geometry: the point of
 the geometry's surface farthest out along u. It lies on the surface; it is not moved back into the body.
+Where several points are within a *tie length* t of the farthest (a face, an edge or a cap that u meets
+nearly square), the centre of that set is the pad, so that it does not jump with rounding: t =
+``PAD_TIE_RTOL`` (1e-6) times the larger of the finger's length (base joint to tip frame) and the
+geometry's size. A face of half-width h counts as square to u when it is tilted by less than t / h: for a
+100 mm finger and a 10 mm half-face 1e-5 rad, which covers a URDF's pi/2 written 1.5708 (3.7e-6 rad off) and
+pi written 3.1416 (7.3e-6), so identical fingers get identical pads.
 """
 
 from __future__ import annotations
@@ -40,9 +46,9 @@ import pinocchio as pin
 
 from ..errors import ConfigurationError, FrameNotFound, InvalidDirection, ModelLoadError, check_finite
 
-#: Direction components (of a unit vector, in a primitive's own frame) at or below this count as zero,
-#: so that a direction along a face normal or an axis picks the centre of the face, edge or cap.
-_TIE_TOL = 1e-12
+#: Tie length of a pad, relative to the larger of the finger's length and the geometry's size (see the module
+#: docstring): support points within it of the farthest count as equally far, and their centre is taken.
+PAD_TIE_RTOL = 1e-6
 #: Least distance [m] beyond the tip frame's origin, along the outward direction, of a declared pad frame.
 DECLARED_PAD_MIN_OFFSET = 1e-6
 #: Least distance [m] between the finger base joint and the tip frame for an outward direction to exist.
@@ -119,6 +125,11 @@ def outward_direction(model: pin.Model, tip_frame: str, q: np.ndarray | None = N
     ConfigurationError
         A q of the wrong shape or non-finite, or one that puts the tip on the base joint's origin.
     """
+    return _outward(model, tip_frame, q)[0]
+
+
+def _outward(model: pin.Model, tip_frame: str, q: np.ndarray | None) -> tuple[np.ndarray, float]:
+    """:func:`outward_direction` and the finger's length [m] (finger base joint's origin to tip frame) at q."""
     fid = _frame_id(model, tip_frame)
     base = finger_base_joint(model, tip_frame)
     qq = _configuration(model, q)
@@ -134,22 +145,47 @@ def outward_direction(model: pin.Model, tip_frame: str, q: np.ndarray | None = N
             "the outward direction is undefined"
         )
         raise (ConfigurationError if q is not None else ModelLoadError)(msg)
-    return np.asarray(oMf.rotation).T @ (d_world / length)
+    return np.asarray(oMf.rotation).T @ (d_world / length), length
 
 
 # ---------------------------------------------------------------------- support points
-def _sgn(x: float) -> float:
-    return 0.0 if abs(x) <= _TIE_TOL else float(np.sign(x))
+def _sgn(x: float, half: float, tie: float) -> float:
+    """Sign of a direction component x across a face of half-width ``half`` [m]; 0 (the centre) when half |x| <= tie."""
+    return 0.0 if half * abs(x) <= tie else float(np.sign(x))
 
 
-def support_point(geometry: coal.CollisionGeometry, direction: np.ndarray) -> np.ndarray:
+def geometry_size(geometry: coal.CollisionGeometry) -> float:
+    """The geometry's size [m]: its largest half-extent, plus the swept-sphere radius.
+
+    A box's largest half side, the larger of a radius and a half length, an ellipsoid's largest radius, a
+    mesh's largest vertex coordinate in its own frame.
+    """
+    if isinstance(geometry, (coal.BVHModelBase, coal.ConvexBase)):
+        pts = np.asarray(geometry.vertices() if isinstance(geometry, coal.BVHModelBase) else geometry.points())
+        half = float(np.abs(pts).max()) if pts.size else 0.0
+    elif isinstance(geometry, coal.Box):
+        half = float(np.max(geometry.halfSide))
+    elif isinstance(geometry, (coal.Capsule, coal.Cylinder, coal.Cone)):
+        half = max(float(geometry.radius), float(geometry.halfLength))
+    elif isinstance(geometry, coal.Sphere):
+        half = float(geometry.radius)
+    elif isinstance(geometry, coal.Ellipsoid):
+        half = float(np.max(geometry.radii))
+    else:
+        half = 0.0
+    swept = geometry.getSweptSphereRadius() if hasattr(geometry, "getSweptSphereRadius") else 0.0  # not on a BVH
+    return half + float(swept)
+
+
+def support_point(geometry: coal.CollisionGeometry, direction: np.ndarray, tie: float | None = None) -> np.ndarray:
     """Support point s = argmax_{x in G} d . x of a coal geometry G, in G's own frame [m], shape (3,).
 
     Exact for the primitives (coal's conventions: capsule, cylinder and cone along z, a cone's apex at
     z = +halfLength), plus the swept-sphere radius r_s of a shape (s + r_s d). A mesh (``BVHModel``) or
-    convex (``Convex``) takes the vertex of largest projection (the first of equal ones). Where the support
-    set is a face, an edge or a cap (a direction component |d_i| <= 1e-12), the centre of that set is
-    returned, so the result does not jump with rounding.
+    convex (``Convex``) takes the vertex of largest projection. Where the support set is a face, an edge
+    or a cap (points within ``tie`` [m] of the largest d . x: for a primitive, half-width h and direction
+    component d_i with h |d_i| <= tie; for a mesh, its vertices that close), the centre of that set (a mesh:
+    the mean of those vertices) is returned, so the result does not jump with rounding.
 
     Parameters
     ----------
@@ -158,6 +194,9 @@ def support_point(geometry: coal.CollisionGeometry, direction: np.ndarray) -> np
         ``BVHModel`` (meshes as Pinocchio loads them: ``meshScale`` already applied to the vertices).
     direction
         Direction d in G's frame, shape (3,); normalised here.
+    tie
+        Tie length [m]; default ``PAD_TIE_RTOL`` times :func:`geometry_size` (a pad passes one relative to
+        the finger's length too, see the module docstring).
 
     Raises
     ------
@@ -172,26 +211,30 @@ def support_point(geometry: coal.CollisionGeometry, direction: np.ndarray) -> np
     if norm == 0.0:
         raise InvalidDirection(f"support direction must be a finite non-zero 3-vector, got {direction!r}")
     u = d / norm
+    tie = PAD_TIE_RTOL * geometry_size(geometry) if tie is None else float(tie)
     if isinstance(geometry, (coal.BVHModelBase, coal.ConvexBase)):
         pts = np.asarray(geometry.vertices() if isinstance(geometry, coal.BVHModelBase) else geometry.points())
         if pts.size == 0:
             raise ModelLoadError(f"mesh geometry ({type(geometry).__name__}) has no vertices")
-        s = np.array(pts[int(np.argmax(pts @ u))], dtype=float)
+        heights = pts @ u
+        s = np.array(pts[heights >= heights.max() - tie].mean(axis=0), dtype=float)
         if isinstance(geometry, coal.ConvexBase):
             s = s + geometry.getSweptSphereRadius() * u
         return s
     if isinstance(geometry, coal.Sphere):
         s = geometry.radius * u
     elif isinstance(geometry, coal.Box):
-        s = np.asarray(geometry.halfSide, dtype=float) * np.array([_sgn(c) for c in u])
+        half = np.asarray(geometry.halfSide, dtype=float)
+        s = half * np.array([_sgn(c, h, tie) for c, h in zip(u, half, strict=True)])
     elif isinstance(geometry, coal.Capsule):
-        s = np.array([0.0, 0.0, _sgn(u[2]) * geometry.halfLength]) + geometry.radius * u
+        s = np.array([0.0, 0.0, _sgn(u[2], geometry.halfLength, tie) * geometry.halfLength]) + geometry.radius * u
     elif isinstance(geometry, coal.Cylinder):
-        s = np.array([0.0, 0.0, _sgn(u[2]) * geometry.halfLength]) + geometry.radius * _radial(u)
+        z = _sgn(u[2], geometry.halfLength, tie) * geometry.halfLength
+        s = np.array([0.0, 0.0, z]) + geometry.radius * _radial(u, geometry.radius, tie)
     elif isinstance(geometry, coal.Cone):
         apex = np.array([0.0, 0.0, geometry.halfLength])
-        rim = np.array([0.0, 0.0, -geometry.halfLength]) + geometry.radius * _radial(u)
-        s = apex if u @ apex >= u @ rim - _TIE_TOL * max(geometry.radius, geometry.halfLength) else rim
+        rim = np.array([0.0, 0.0, -geometry.halfLength]) + geometry.radius * _radial(u, geometry.radius, tie)
+        s = apex if u @ apex >= u @ rim - tie else rim
     elif isinstance(geometry, coal.Ellipsoid):
         a2 = np.asarray(geometry.radii, dtype=float) ** 2
         s = a2 * u / np.sqrt(float(a2 @ (u * u)))
@@ -203,10 +246,10 @@ def support_point(geometry: coal.CollisionGeometry, direction: np.ndarray) -> np
     return s + geometry.getSweptSphereRadius() * u
 
 
-def _radial(u: np.ndarray) -> np.ndarray:
-    """Unit vector of u's component in the xy plane (0 if that component is below the tie tolerance)."""
+def _radial(u: np.ndarray, radius: float, tie: float) -> np.ndarray:
+    """Unit vector of u's xy component; 0 (the cap's centre) when radius |u_xy| <= tie."""
     r = float(np.hypot(u[0], u[1]))
-    return np.zeros(3) if r <= _TIE_TOL else np.array([u[0] / r, u[1] / r, 0.0])
+    return np.zeros(3) if radius * r <= tie else np.array([u[0] / r, u[1] / r, 0.0])
 
 
 # ---------------------------------------------------------------------- the tip link and its pad
@@ -259,7 +302,8 @@ def pad_point(
     direction (:func:`outward_direction`), both in the tip frame. Each geometry object's support point is
     found in its own frame (:func:`support_point`) and mapped through ``tipMg = (jMtip)^-1 jMg`` (the
     frame's and the object's placements in the parent joint frame); the object with the largest u . x
-    wins (the first of equal ones).
+    wins (the first of those within the tie length of it). Ties (see the module docstring) are decided with
+    the tie length ``PAD_TIE_RTOL`` max(finger length, geometry size).
 
     Parameters
     ----------
@@ -287,11 +331,13 @@ def pad_point(
         An unknown tip frame, an invalid q.
     """
     _frame_id(model, tip_frame)
-    return _pad_point(model, geometry_model, tip_frame, outward_direction(model, tip_frame, q))
+    return _pad_point(model, geometry_model, tip_frame, *_outward(model, tip_frame, q))
 
 
-def _pad_point(model: pin.Model, geometry_model: pin.GeometryModel, tip_frame: str, u: np.ndarray) -> np.ndarray:
-    """:func:`pad_point` along the outward direction ``u`` (tip frame), already computed."""
+def _pad_point(
+    model: pin.Model, geometry_model: pin.GeometryModel, tip_frame: str, u: np.ndarray, length: float
+) -> np.ndarray:
+    """:func:`pad_point` along the outward direction ``u`` (tip frame) of a finger ``length`` [m] long."""
     fid = _frame_id(model, tip_frame)
     ids = tip_geometry_ids(model, geometry_model, tip_frame)
     if not ids:
@@ -299,16 +345,19 @@ def _pad_point(model: pin.Model, geometry_model: pin.GeometryModel, tip_frame: s
             f"tip frame {tip_frame!r}: its link carries no geometry in this geometry model; no pad point"
         )
     jMtip = model.frames[fid].placement
-    supports = []
+    supports, ties = [], []
     for i in ids:
         g = geometry_model.geometryObjects[i]
         tipMg = jMtip.actInv(g.placement)
+        tie = PAD_TIE_RTOL * max(length, geometry_size(g.geometry))
         try:
-            s_geom = support_point(g.geometry, np.asarray(tipMg.rotation).T @ u)
+            s_geom = support_point(g.geometry, np.asarray(tipMg.rotation).T @ u, tie)
         except ModelLoadError as exc:
             raise ModelLoadError(f"tip frame {tip_frame!r}, geometry {g.name!r}: {exc}") from exc
         supports.append(np.asarray(tipMg.act(s_geom), dtype=float))
-    return supports[int(np.argmax([float(u @ s) for s in supports]))]
+        ties.append(tie)
+    heights = np.array([float(u @ s) for s in supports])
+    return supports[int(np.flatnonzero(heights >= heights.max() - min(ties))[0])]
 
 
 # ---------------------------------------------------------------------- declared pad frames
@@ -378,7 +427,7 @@ def find_pad(
     direction for the geometric pad, as in :func:`pad_point`.
     """
     fid = _frame_id(model, tip_frame)
-    u_neutral = outward_direction(model, tip_frame)
+    u_neutral, length = _outward(model, tip_frame, None)
     declared = _declared_pad_frame(model, tip_frame, u_neutral)
     if declared is not None:
         jMtip = model.frames[fid].placement
@@ -386,5 +435,5 @@ def find_pad(
         return Pad(tip_frame, np.asarray(jMtip.actInv(jMf).translation), f"frame {declared!r}")
     if geometry_model is None or not tip_geometry_ids(model, geometry_model, tip_frame):
         return None
-    u = u_neutral if q is None else outward_direction(model, tip_frame, q)
-    return Pad(tip_frame, _pad_point(model, geometry_model, tip_frame, u), "geometry")
+    u, length = (u_neutral, length) if q is None else _outward(model, tip_frame, q)
+    return Pad(tip_frame, _pad_point(model, geometry_model, tip_frame, u, length), "geometry")
