@@ -387,7 +387,11 @@ def contacts_at_tips(hand: dexmanip.Hand, tips: tuple[str, ...], n: int, scale: 
 
 
 def selection_null_space(model: ContactModel, r, normals) -> np.ndarray:
-    """Twists [v; w] at the centre that move no constrained component of any contact: the SVD's null space of S."""
+    """Twists [v; w] at the centre that move no constrained component of any contact: the SVD's null space of S.
+
+    Give r in units of the grasp's size (r / scale): the SVD's rank test is not unit-free (a v column is 1, a
+    w column |r|), while null(S) only scales its v part with the unit (v = -w x r).
+    """
     blocks = []
     for ri, ni in zip(r, normals, strict=True):
         G = np.block([[np.eye(3), skew(ri).T], [np.zeros((3, 3)), np.eye(3)]])  # twist at the centre -> at C_i
@@ -415,7 +419,7 @@ def test_directions_the_contacts_leave_free_are_unbounded_at_every_scale(model, 
         r = r * scale
     batched = assemble(J, r, normals, model=model, coupling="free")["angular"]
     for i in range(n):
-        null = selection_null_space(model, r[i], normals[i])
+        null = selection_null_space(model, r[i] / scale, normals[i])
         assert null.shape[1] == (1 if model is ContactModel.HARD_FINGER else 2)
         spins = null[3:].T / np.linalg.norm(null[3:].T, axis=1, keepdims=True)  # their rotation axes
         if model is ContactModel.HARD_FINGER:  # the null twist is the spin about the line through the contacts
@@ -430,3 +434,25 @@ def test_directions_the_contacts_leave_free_are_unbounded_at_every_scale(model, 
         assert alone.twist_form(0).free_dim == null.shape[1]
         if model is ContactModel.HARD_FINGER:  # an axis across the line is constrained: finite
             assert np.isfinite(batched.values(normals[i, 0])[i])
+
+
+@pytest.mark.parametrize(("model", "coupling"), [("paper", "pure"), ("hard_finger", "free"), ("soft_finger", "pure")])
+def test_rank_verdicts_do_not_depend_on_the_hands_size(model, coupling):
+    """Reachable and unconstrained dimensions of every metric, with 1, 2 and 3 contacts on the built-in hand
+    scaled by 1e-3, 1 and 1e3: the same at every scale; the twist's unconstrained dimension is that of the
+    null space of S (SVD here)."""
+    verdicts = []
+    for scale in (1e-3, 1.0, 1e3):
+        lengths = {"l1": 0.020, "l2": 0.030, "l3": 0.020, "r_object": 0.020}
+        hand = dexmanip.load_hand("three_finger", **{k: v * scale for k, v in lengths.items()})
+        verdict = []
+        for tips in (("f1_tip",), ("f1_tip", "f2_tip"), ("f1_tip", "f2_tip", "f3_tip")):
+            J, r, normals = contacts_at_tips(hand, tips, 6, scale)
+            asm = assemble(J, r, normals, model=model, coupling=coupling)
+            for i in range(6):
+                verdict.append(tuple((int(asm[m].reachable_dim[i]), asm[m].form(i).free_dim) for m in Metric))
+                if model != "paper":
+                    null = selection_null_space(ContactModel(model), r[i] / scale, normals[i])
+                    assert asm.twist_form(i).free_dim == null.shape[1], (scale, tips, i)
+        verdicts.append(verdict)
+    assert verdicts[0] == verdicts[1] == verdicts[2]
