@@ -418,6 +418,8 @@ def test_contact_kinematics_many_on_a_coupled_hand_with_a_shared_wrist(rng):
 
 def test_two_hard_finger_contacts_report_the_free_spin_as_unbounded():
     """S1 with contacts c1 and c2 only: the object may spin about the line c1-c2 with no joint motion."""
+    from dexmanip.report import analysis_report
+
     c1, c2 = [-0.020, 0.0, 0.0], [0.010, -0.017320508075688773, 0.0]
     contacts = [{"name": "c1", "link": "f1_tip", "point": c1}, {"name": "c2", "link": "f2_tip", "point": c2}]
     res = analyze(s1_grasp(model="hard_finger", contacts=contacts), coupling="free")
@@ -430,4 +432,5 @@ def test_two_hard_finger_contacts_report_the_free_spin_as_unbounded():
     assert any(
         w.startswith(f"angular metric: unbounded along {axis} (the contacts do not constrain") for w in res.warnings
     )
-    assert res.twist.free_dim == 1
+    assert res.twist.free_dim == 1 and res.to_dict()["twist_unconstrained_dim"] == 1
+    assert "6-D twist form: reachable subspace 6-D, unconstrained by the contacts 1-D (M = inf)" in analysis_report(res)

@@ -266,6 +266,7 @@ class GraspAnalysis:
             "angular": self.angular.to_dict(),
             "force": self.force.to_dict(),
             "twist_reachable_dim": None if self.twist is None else self.twist.reachable_dim,
+            "twist_unconstrained_dim": None if self.twist is None else self.twist.free_dim,
             "quality": self.quality.to_dict(),
             "warnings": list(self.warnings),
         }

@@ -93,7 +93,9 @@ def analysis_report(result: GraspAnalysis) -> str:
             f"isotropy {el.isotropy:.4f}, min semi-axis {fmt_value(el.min_semi_axis)}"
         )
     if result.twist is not None:
-        lines.append(f"  6-D twist form: reachable subspace {result.twist.reachable_dim}-D")
+        free = result.twist.free_dim
+        unconstrained = f", unconstrained by the contacts {free}-D (M = inf)" if free else ""
+        lines.append(f"  6-D twist form: reachable subspace {result.twist.reachable_dim}-D{unconstrained}")
     qual = result.quality
     lines += [
         "",
