@@ -94,22 +94,17 @@ def load_hand(
         )
     args = {**(xacro_args or {}), **more_xacro_args}
     name = str(source)
-    finger_key: tuple[Any, ...] | None
-    if fingers is None:
-        finger_key = None
-    elif isinstance(fingers, Mapping):
-        finger_key = tuple(sorted((str(k), str(v)) for k, v in fingers.items()))
-    else:
+    finger_key: tuple[Any, ...] | None = None
+    table: tuple[tuple[str, str], ...] | None = None  # a list of tip frames: the table it makes (grasp files say it)
+    if isinstance(fingers, Mapping):
+        finger_key = table = tuple(sorted((str(k), str(v)) for k, v in fingers.items()))
+    elif fingers is not None:
         finger_key = tuple(str(f) for f in fingers)
+        table = tuple((_finger_name_from_tip(t), t) for t in finger_key)
     origin = HandOrigin(
         source=name,
         xacro_args=tuple(sorted((str(k), str(v)) for k, v in args.items())),
-        # a list of tip frames is kept as the finger table it makes, so that a grasp file records it
-        fingers=None
-        if finger_key is None
-        else finger_key
-        if isinstance(fingers, Mapping)
-        else tuple((_finger_name_from_tip(t), t) for t in finger_key),
+        fingers=table,
         package_dirs=tuple(str(d) for d in package_dirs),
         locked_joints=tuple(sorted((str(k), float(v)) for k, v in (locked_joints or {}).items())),
         root=root,
