@@ -433,4 +433,9 @@ def test_two_hard_finger_contacts_report_the_free_spin_as_unbounded():
         w.startswith(f"angular metric: unbounded along {axis} (the contacts do not constrain") for w in res.warnings
     )
     assert res.twist.free_dim == 1 and res.to_dict()["twist_unconstrained_dim"] == 1
+    # pure rotation (the reference point held still) is free only about a line through the reference point
+    grasp = s1_grasp(model="hard_finger", contacts=contacts)
+    assert np.isfinite(analyze(grasp, coupling="pure").metric("angular", line))
+    mid = list(np.add(c1, c2) / 2)  # object frame
+    assert analyze(grasp, coupling="pure", reference_point=mid).metric("angular", line) == np.inf
     assert "6-D twist form: reachable subspace 6-D, unconstrained by the contacts 1-D (M = inf)" in analysis_report(res)
