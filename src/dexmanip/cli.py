@@ -65,14 +65,32 @@ def _opt_model(f: F) -> F:
     )(f)
 
 
+_COUPLING_HELP = "Standard models: pure translation/rotation (slice), or the other half of the twist free (Schur)."
+
+
 def _opt_coupling(f: F) -> F:
+    return click.option(
+        "--coupling", type=click.Choice(COUPLINGS), default="pure", show_default=True, help=_COUPLING_HELP
+    )(f)
+
+
+def _opt_coupling_over_file(f: F) -> F:
+    """``--coupling`` of a command whose file has a ``coupling:``: None unless given (then it overrides the file's)."""
     return click.option(
         "--coupling",
         type=click.Choice(COUPLINGS),
-        default="pure",
-        show_default=True,
-        help="Standard models: pure translation/rotation (slice), or the other half of the twist free (Schur).",
+        default=None,
+        help=f"{_COUPLING_HELP} [default: the file's, else pure]",
     )(f)
+
+
+def _opt_fingers(help_text: str) -> Callable[[F], F]:
+    return click.option("--fingers", default=None, metavar="NAME[,NAME...]", help=help_text)
+
+
+def _names(text: str | None) -> list[str] | None:
+    """A comma-separated list (``--fingers``), None when not given."""
+    return None if text is None else [n.strip() for n in text.split(",") if n.strip()]
 
 
 def _opt_format(f: F) -> F:
@@ -284,16 +302,21 @@ def _inputs(*given: str | Path) -> list[str]:
 @click.argument("source")
 @click.option("--arg", "xacro_args", multiple=True, metavar="NAME=VALUE", help="xacro argument (repeatable).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON (n_q, n_v, fingers, joints, frames).")
+@_opt_fingers("The hand's fingers, by their tip frames [default: the leaves of the kinematic tree moved by a joint].")
 @_opt_package_dir
 @_user_errors
-def info(source: str, xacro_args: tuple[str, ...], as_json: bool, package_dirs: tuple[str, ...]) -> None:
+def info(
+    source: str, xacro_args: tuple[str, ...], as_json: bool, fingers: str | None, package_dirs: tuple[str, ...]
+) -> None:
     """Print a hand's joints (with limits), fingers with their tip frames, and frames.
 
     SOURCE is a built-in name (three_finger, allegro_right, allegro_left) or a .urdf/.xacro/.xml path.
     """
     from .hand import load_hand
 
-    hand = load_hand(source, xacro_args=_parse_xacro_args(xacro_args), package_dirs=package_dirs)
+    hand = load_hand(
+        source, fingers=_names(fingers), xacro_args=_parse_xacro_args(xacro_args), package_dirs=package_dirs
+    )
     if as_json:
         import json
 
@@ -318,7 +341,10 @@ def info(source: str, xacro_args: tuple[str, ...], as_json: bool, package_dirs: 
     metavar="NAME=V[,V...]",
     help="Joint angles [rad] by finger (comma-separated, chain order) or by joint name, over the posture.",
 )
-@click.option("--fingers", default=None, help="Comma-separated fingers whose pads touch the object [default: all].")
+@_opt_fingers(
+    "Fingers whose pads touch the object, by name or tip frame [default: all]; tip frames that are no finger of "
+    "the hand are its fingers (a model whose tips are not found)."
+)
 @click.option(
     "--object",
     "shape",
@@ -353,12 +379,12 @@ def place(
     SOURCE is a built-in hand or a .urdf/.xacro/.xml path. The contacts are the pads' nearest points on the
     fitted object; IK moves the pads onto them; the file has explicit joints, so `dexmanip analyze` reads it.
     """
-    from .hand import load_hand
     from .io.files import dump_grasp_text
     from .io.outputs import atomic_write
-    from .placement import named_posture, place_object
+    from .placement import hand_with_fingers, named_posture, place_object
 
-    hand = load_hand(source, xacro_args=_parse_xacro_args(xacro_args), package_dirs=package_dirs)
+    args = {"xacro_args": _parse_xacro_args(xacro_args), "package_dirs": package_dirs}
+    hand, touching = hand_with_fingers(source, _names(fingers), **args)
     q = named_posture(hand, posture, keyframes)
     if joint_values:
         q = _posture_with_joints(hand, q, joint_values)
@@ -369,7 +395,7 @@ def place(
         result = place_object(
             hand,
             q,
-            fingers=None if fingers is None else [f.strip() for f in fingers.split(",") if f.strip()],
+            fingers=touching if fingers is None or touching else [],  # [] says "no finger chosen"
             shape=shape,
             name=name or out.stem,
             model=model or "paper",
@@ -671,7 +697,7 @@ def plot(
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @_opt_task_direction()
 @_opt_metric
-@_opt_coupling
+@_opt_coupling_over_file
 @_opt_format
 @_opt_output
 @_opt_force
@@ -681,7 +707,7 @@ def compare(
     files: tuple[str, ...],
     task_direction: tuple[float, float, float] | None,
     metric_kind: str | None,
-    coupling: str,
+    coupling: str | None,
     fmt: str,
     output: str | None,
     force: bool,

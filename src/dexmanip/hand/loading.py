@@ -33,7 +33,7 @@ from ..errors import (
 from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
 from ..untrusted import note_reads, parse_xml, read_text, recording_reads
 from .couplings import urdf_couplings
-from .model import Hand, HandOrigin
+from .model import Hand, HandOrigin, _finger_name_from_tip
 from .policy import allowed_roots, check_confined, model_policy
 
 _CACHE: dict[tuple[Any, ...], tuple[Hand, tuple[str, ...]]] = {}  # the hand and the files it was built from
@@ -62,7 +62,9 @@ def load_hand(
         passed as its args) or an MJCF ``.xml``.
     fingers
         Finger names mapped to their tip frames, or a list of tip frames. Default: one finger per leaf
-        body frame of the kinematic tree (the built-in hands name theirs).
+        body frame of the kinematic tree moved by a joint, except sensors, dummies and side branches (the
+        rule: ``Hand._automatic_tips``; the built-in hands name theirs). None found: :class:`NoFingerFound`,
+        listing the leaves.
     package_dirs
         Extra folders to resolve ``package://`` mesh URIs against. The model file's own folder, its
         ancestors and example-robot-data's share folder are always searched.
@@ -92,17 +94,17 @@ def load_hand(
         )
     args = {**(xacro_args or {}), **more_xacro_args}
     name = str(source)
-    finger_key: tuple[Any, ...] | None
-    if fingers is None:
-        finger_key = None
-    elif isinstance(fingers, Mapping):
-        finger_key = tuple(sorted((str(k), str(v)) for k, v in fingers.items()))
-    else:
+    finger_key: tuple[Any, ...] | None = None
+    table: tuple[tuple[str, str], ...] | None = None  # a list of tip frames: the table it makes (grasp files say it)
+    if isinstance(fingers, Mapping):
+        finger_key = table = tuple(sorted((str(k), str(v)) for k, v in fingers.items()))
+    elif fingers is not None:
         finger_key = tuple(str(f) for f in fingers)
+        table = tuple((_finger_name_from_tip(t), t) for t in finger_key)
     origin = HandOrigin(
         source=name,
         xacro_args=tuple(sorted((str(k), str(v)) for k, v in args.items())),
-        fingers=None if fingers is None or not isinstance(fingers, Mapping) else finger_key,  # type: ignore[arg-type]
+        fingers=table,
         package_dirs=tuple(str(d) for d in package_dirs),
         locked_joints=tuple(sorted((str(k), float(v)) for k, v in (locked_joints or {}).items())),
         root=root,
