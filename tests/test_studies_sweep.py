@@ -46,9 +46,10 @@ def solve(path, **overrides):
 def closed_form_collisions(result, i: int):
     """Candidate i of a sweep of the built-in hand, by closed forms (conftest.three_finger_shapes), no dexmanip code.
 
-    Returns each finger's closest shape to the object, (signed distance [m], shape name) (the tips are points on
-    the object: no shape of theirs), and for each pair of fingers the (lower, upper) bounds of the signed distance of their closest shapes, with
-    the pair of shapes of the smallest upper bound (the closest pair when the bounds meet).
+    Returns each finger's closest shape to the object, (signed distance [m], shape name) (the tips are points
+    on the object: no shape of theirs), and for each pair of fingers the (lower, upper) bounds of the signed
+    distance of their closest shapes, with the pair of shapes of the smallest upper bound (the closest pair
+    when the bounds meet).
     """
     p = result.problem
     shapes = three_finger_shapes(p.hand, result.q(i))
