@@ -12,7 +12,8 @@ import pytest
 from conftest import S1_JOINTS
 
 from dexmanip.errors import ConfigurationError, FrameNotFound, ModelLoadError
-from dexmanip.hand.couplings import CouplingMap, JointCoupling, urdf_couplings
+from dexmanip.hand.couplings import CouplingMap, JointCoupling
+from dexmanip.hand.mimic import urdf_couplings
 
 ROOT = Path(__file__).resolve().parent.parent
 COUPLED = ROOT / "tests" / "data" / "coupled_three_finger.urdf"

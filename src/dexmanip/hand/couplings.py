@@ -19,14 +19,13 @@ values are in [rad] (revolute) or [m] (prismatic).
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ConfigurationError, DexmanipError, FrameNotFound, ModelLoadError, check_finite
+from ..errors import ConfigurationError, DexmanipError, FrameNotFound, check_finite
 
 
 @dataclass(frozen=True)
@@ -51,86 +50,6 @@ class JointCoupling:
     multiplier: float
     offset: float = 0.0
     source: str = ""
-
-
-# ---------------------------------------------------------------------- reading couplings
-_URDF_1DOF_TYPES = ("revolute", "continuous", "prismatic")
-
-
-def urdf_couplings(root: ET.Element, label: str) -> tuple[JointCoupling, ...]:
-    """The ``<mimic>`` couplings of a parsed URDF ``<robot>``, chains resolved to independent leaders.
-
-    A URDF joint F with ``<mimic joint="L" multiplier="m" offset="o"/>`` follows L:
-    q_F = o + m q_L [rad, or m for prismatic joints]; ``multiplier`` defaults to 1 and ``offset`` to 0
-    (the URDF specification). A chain F -> L -> K (L itself mimics K: q_L = o' + m' q_K) is resolved into
-    one coupling of F on K with the composed values
-
-        q_F = (o + m o') + (m m') q_K,
-
-    so every returned leader is an independent joint. Couplings come in document order of the followers.
-
-    Parameters
-    ----------
-    root
-        The parsed ``<robot>`` element.
-    label
-        What the model is called in messages (its file name, say).
-
-    Returns
-    -------
-    tuple of JointCoupling
-        One per mimic joint, ``source`` ``"URDF mimic"`` (``"URDF mimic, via L"`` for a resolved chain).
-
-    Raises
-    ------
-    ModelLoadError
-        Naming the joint: a mimic without ``joint=``, of a joint the URDF does not define, of itself, of or
-        on a joint that is not revolute, continuous or prismatic, a non-numeric or non-finite multiplier or
-        offset, two ``<mimic>`` tags in one joint, or a cycle of mimics (A -> B -> A).
-    """
-    joints = {}
-    for el in root.findall("joint"):
-        name = el.attrib.get("name")
-        if name:
-            joints[name] = el
-    raw: list[JointCoupling] = []
-    for name, el in joints.items():
-        mimics = el.findall("mimic")
-        if not mimics:
-            continue
-        if len(mimics) > 1:
-            raise ModelLoadError(f"{label}: joint {name!r} has {len(mimics)} <mimic> tags; a joint follows at most one")
-        mimic = mimics[0]
-        leader = mimic.attrib.get("joint")
-        if not leader:
-            raise ModelLoadError(
-                f"{label}: joint {name!r}: <mimic> has no joint= attribute naming the joint it follows"
-            )
-        if leader == name:
-            raise ModelLoadError(f"{label}: joint {name!r} mimics itself")
-        if leader not in joints:
-            raise ModelLoadError(
-                f"{label}: joint {name!r} mimics {leader!r}, which the URDF does not define "
-                f"(joints: {', '.join(joints)})"
-            )
-        for who, subject in ((name, f"mimic joint {name!r}"), (leader, f"joint {leader!r}, mimicked by {name!r},")):
-            jtype = joints[who].attrib.get("type")
-            if jtype not in _URDF_1DOF_TYPES:
-                raise ModelLoadError(
-                    f"{label}: {subject} has type {jtype!r}; mimic couples {', '.join(_URDF_1DOF_TYPES)} joints"
-                )
-        values = []
-        for attr, default in (("multiplier", 1.0), ("offset", 0.0)):
-            text = mimic.attrib.get(attr)
-            try:
-                value = default if text is None else float(text)
-            except ValueError:
-                raise ModelLoadError(f"{label}: joint {name!r}: mimic {attr}={text!r} is not a number") from None
-            if not math.isfinite(value):
-                raise ModelLoadError(f"{label}: joint {name!r}: mimic {attr}={text!r} is not finite")
-            values.append(value)
-        raw.append(JointCoupling(name, leader, values[0], values[1], source="URDF mimic"))
-    return _resolve_chains(raw, ModelLoadError, f"{label}: ")
 
 
 def _resolve_chains(
@@ -203,6 +122,25 @@ def _one_dof(model: pin.Model, j: int, role: str, verb: str) -> None:
     )
 
 
+#: Largest |multiplier * leader value| and |offset| of a coupling [rad or m]: beyond it B^T B overflows.
+MAX_COUPLING = 1e150
+
+
+def _check_scale(model: pin.Model, c: JointCoupling, jl: int) -> None:
+    """Raise ConfigurationError naming ``c`` when its numbers overflow q = q0 + B z (see MAX_COUPLING)."""
+    iq = int(model.idx_qs[jl])
+    lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
+    reach = abs(c.multiplier) * max([1.0, *(abs(x) for x in (lo, hi) if math.isfinite(x))])
+    if math.isfinite(reach) and reach <= MAX_COUPLING and abs(c.offset) <= MAX_COUPLING:
+        return
+    shown = f"[{lo:g}, {hi:g}]"
+    raise ConfigurationError(
+        f"coupling {c.follower} = {c.offset:g} + {c.multiplier:g} * {c.leader} ({c.source or 'coupling'}): "
+        f"multiplier times the leader's limits {shown} or the offset exceeds {MAX_COUPLING:g}, which overflows "
+        "q = q0 + B z; check the multiplier's units"
+    )
+
+
 def _joint_columns(model: pin.Model) -> list[tuple[int, str]]:
     """(joint id, name) of each velocity coordinate in model order; ``"name:k"`` for a multi-DoF joint."""
     out: list[tuple[int, str]] = []
@@ -238,6 +176,9 @@ class CouplingMap:
         multi-DoF joint such as a free flyer), or synergy names.
     couplings
         The couplings the map applies (chains resolved: every leader is independent or locked).
+    constraints
+        Where the map's other linear constraints come from (loop closures linearised at a posture, see
+        :func:`dexmanip.hand.closures.constrained_map`), e.g. ``"MJCF equality 'name' (connect)"``.
     locks
         ``(joint name, value [rad or m])`` of every locked joint, in locking order.
     synergies
@@ -259,6 +200,7 @@ class CouplingMap:
     B: np.ndarray
     independent: tuple[str, ...]
     couplings: tuple[JointCoupling, ...] = ()
+    constraints: tuple[str, ...] = ()
     locks: tuple[tuple[str, float], ...] = ()
     synergies: np.ndarray | None = None
 
@@ -304,7 +246,9 @@ class CouplingMap:
             A follower or leader that is not a joint of the model.
         ConfigurationError
             A joint coupled to itself, following two joints, a cycle, a non-finite multiplier or offset,
-            or a coupled joint without n_q = n_v = 1 (continuous joint, Pinocchio mimic joint).
+            a coupled joint without n_q = n_v = 1 (continuous joint, Pinocchio mimic joint), or a coupling
+            whose |multiplier| * max(1, |leader limit|) or offset exceeds ``MAX_COUPLING`` (1e150; the
+            products B^T B of least squares would overflow), naming the coupling.
         """
         resolved = _resolve_chains(list(couplings), ConfigurationError, "")
         base = cls.identity(model)
@@ -313,6 +257,7 @@ class CouplingMap:
             jf, jl = _joint_id(model, c.follower), _joint_id(model, c.leader)
             _one_dof(model, jf, "coupled joint", "coupled")
             _one_dof(model, jl, "coupled joint", "coupled")
+            _check_scale(model, c, jl)
             followers[jf] = c
         if not followers:
             return base
@@ -400,6 +345,7 @@ class CouplingMap:
             B=B,
             independent=tuple(names),
             couplings=self.couplings,
+            constraints=self.constraints,
             locks=tuple(locks),
             synergies=self.synergies,
         )
@@ -446,6 +392,7 @@ class CouplingMap:
             B=self.B @ S,
             independent=names,
             couplings=self.couplings,
+            constraints=self.constraints,
             locks=self.locks,
             synergies=total,
         )
@@ -590,6 +537,8 @@ class CouplingMap:
                 + ", ".join(f"{c.follower} = {c.offset:.6g} + {c.multiplier:.6g} {c.leader}" for c in self.couplings)
                 + "]"
             )
+        if self.constraints:
+            parts.append(f"constraints=[{', '.join(self.constraints)}]")
         if self.locks:
             parts.append("locked=[" + ", ".join(f"{n} = {v:.6g}" for n, v in self.locks) + "]")
         if self.synergies is not None:

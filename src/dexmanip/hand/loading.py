@@ -32,7 +32,7 @@ from ..errors import (
 )
 from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
 from ..untrusted import note_reads, parse_xml, read_text, recording_reads
-from .couplings import urdf_couplings
+from .mimic import urdf_couplings
 from .model import Hand, HandOrigin
 from .policy import allowed_roots, check_confined, model_policy
 
@@ -579,6 +579,9 @@ def _hand_from_mjcf(
         fingers=fingers,
         collision_model=built.collision_model,
         couplings=built.couplings,
+        closures=built.closures,
+        reference_q=built.reference_q,
+        prefer_independent=built.actuated,
         **opts,
     )
 

@@ -54,20 +54,10 @@ Geometry
     that reaches Pinocchio depends on them (their body declares its inertia, see :func:`_compile`): MuJoCo
     then compiles a small stand-in mesh in their place, which saves reading and hulling megabytes of
     visual meshes (Menagerie's Shadow hand).
-Couplings
-    ``<equality><joint joint1 joint2 polycoef="c0 c1 0 0 0">``: MuJoCo's constraint is
-    y - y0 = c0 + c1 (x - x0), y = qpos[joint1], x = qpos[joint2], y0 and x0 their ``ref``; in q = qpos this
-    is ``JointCoupling(follower=joint1, leader=joint2, multiplier=c1, offset=y0 + c0 - c1 x0)``. A nonzero
-    quadratic or higher coefficient is a :class:`ModelLoadError` (no linearisation), as is a joint
-    equality without ``joint2`` (a locked joint). Inactive equalities and the other equality types
-    (connect, weld, tendon, flex) are ignored.
-    A fixed tendon L = sum_j c_j q_j [rad or m] driven by an actuator, none of whose joints has an actuator
-    of its own, leaves the split of L among its joints to the contact forces. This reader linearises it
-    as the minimum-norm split, q = c L / |c|^2, i.e. every q_j proportional to c_j: with the leader l the
-    first joint of nonzero coefficient, each other joint f follows q_f = (c_f / c_l) q_l, offset 0
-    (Menagerie's Shadow hand: tendon ``rh_FFJ0`` = ``rh_FFJ2`` + ``rh_FFJ1`` gives
-    q[rh_FFJ1] = q[rh_FFJ2]). Tendons that are not fixed, not actuated, or have an actuated joint are
-    ignored. A joint that would follow two couplings is a :class:`ModelLoadError`.
+Couplings and closures
+    Joint equalities and actuated fixed tendons become joint couplings, ``connect`` and ``weld``
+    equalities (loop closures) and tendon equalities become linear constraint rows, each as
+    :mod:`dexmanip.hand.mjcf_equalities` describes; every other active equality is refused naming it.
 Hostile input
     Before MuJoCo sees the file, the numeric attributes (``pos``, ``quat``, ``euler``, ``axis``, ``range``,
     ``size``, ...) of the main file and of every file it includes must be lists of plain decimal numbers:
@@ -93,7 +83,9 @@ import pinocchio as pin
 
 from ..errors import ModelLoadError
 from ..untrusted import note_reads, parse_xml_file
+from .closures import LinearConstraint
 from .couplings import JointCoupling
+from .mjcf_equalities import MjcfEqualities
 from .policy import allowed_roots, check_confined
 
 __all__ = ["MjcfHand", "build_from_mjcf"]
@@ -104,11 +96,6 @@ _FREE, _BALL, _SLIDE, _HINGE = (int(getattr(mujoco.mjtJoint, f"mjJNT_{k}")) for 
 _SPHERE, _CAPSULE, _CYLINDER, _BOX, _ELLIPSOID, _MESH = (
     int(getattr(mujoco.mjtGeom, f"mjGEOM_{k}")) for k in ("SPHERE", "CAPSULE", "CYLINDER", "BOX", "ELLIPSOID", "MESH")
 )
-_EQ_JOINT = int(mujoco.mjtEq.mjEQ_JOINT)
-_TRN_JOINT, _TRN_JOINTINPARENT, _TRN_TENDON = (
-    int(getattr(mujoco.mjtTrn, f"mjTRN_{k}")) for k in ("JOINT", "JOINTINPARENT", "TENDON")
-)
-_WRAP_JOINT = int(mujoco.mjtWrap.mjWRAP_JOINT)
 
 #: MJCF attributes whose values are numbers that can reach the Pinocchio model.
 _NUMERIC_ATTRS = frozenset(
@@ -156,6 +143,15 @@ class MjcfHand:
         Joint couplings from ``<equality><joint>`` and from actuated fixed tendons.
     site_frames
         Names of the ``OP_FRAME`` frames that came from MJCF sites, in MuJoCo's site order.
+    closures
+        Loop closures (``connect``, ``weld``) and tendon equalities as rows C q = d, linearised at
+        ``reference_q``.
+    reference_q
+        The posture the closures are linearised at, shape (n_q,) [rad or m]: MuJoCo's ``qpos0`` moved onto
+        the joint couplings (zeros when there is no closure).
+    actuated
+        Joints driven by an actuator (directly or through a fixed tendon), in MuJoCo's order: the
+        preferred independent coordinates of a closed chain.
     """
 
     model: pin.Model
@@ -163,6 +159,9 @@ class MjcfHand:
     visual_model: pin.GeometryModel | None
     couplings: tuple[JointCoupling, ...]
     site_frames: tuple[str, ...]
+    closures: tuple[LinearConstraint, ...] = ()
+    reference_q: np.ndarray | None = None
+    actuated: tuple[str, ...] = ()
 
     def __repr__(self) -> str:
         joints = [str(self.model.names[j]) for j in range(1, self.model.njoints)]
@@ -602,12 +601,18 @@ class _Builder:
             sites.append(self.site_names[s])
         collision = self._geometry(collide=True)
         visual = self._geometry(collide=False) if load_visuals else None
+        equalities = MjcfEqualities(mj, self.label, self.joint_names, self.body_names, self.skipped)
+        couplings = equalities.couplings()
+        closures, q_ref = equalities.closures(model, couplings)
         return MjcfHand(
             model=model,
             collision_model=collision,
             visual_model=visual,
-            couplings=self._couplings(),
+            couplings=couplings,
             site_frames=tuple(sites),
+            closures=closures,
+            reference_q=q_ref,
+            actuated=equalities.actuated_joints(),
         )
 
     def _joint(self, j: int) -> tuple[pin.SE3, pin.JointModel, pin.SE3, list[float], list[float]]:
@@ -733,85 +738,3 @@ class _Builder:
             )
             geometry.addGeometryObject(obj)
         return geometry
-
-    # ------------------------------------------------------------ couplings
-    def _couplings(self) -> tuple[JointCoupling, ...]:
-        mj = self.mj
-        out: list[JointCoupling] = []
-        for e in range(mj.neq):
-            if int(mj.eq_type[e]) != _EQ_JOINT or not mj.eq_active0[e]:
-                continue
-            name = self._name(_OBJ.mjOBJ_EQUALITY, e) or f"equality{e}"
-            j1, j2 = int(mj.eq_obj1id[e]), int(mj.eq_obj2id[e])
-            coef = np.array(mj.eq_data[e, :5], dtype=float)
-            self._finite(f"equality {name!r} polycoef", coef)
-            if j2 < 0:
-                raise ModelLoadError(
-                    f"{self.label}: equality {name!r} locks joint {self.joint_names[j1]!r} (no joint2); "
-                    "a locked joint is not a coupling: remove the joint or give joint2"
-                )
-            if np.any(coef[2:] != 0.0):
-                raise ModelLoadError(
-                    f"{self.label}: equality {name!r} couples {self.joint_names[j1]!r} to {self.joint_names[j2]!r} "
-                    f"with polycoef {' '.join(f'{c:g}' for c in coef)}: "
-                    "only linear couplings (c0 c1 0 0 0) are supported"
-                )
-            y0 = float(mj.qpos0[mj.jnt_qposadr[j1]])
-            x0 = float(mj.qpos0[mj.jnt_qposadr[j2]])
-            out.append(
-                JointCoupling(
-                    follower=self.joint_names[j1],
-                    leader=self.joint_names[j2],
-                    multiplier=float(coef[1]),
-                    offset=y0 + float(coef[0]) - float(coef[1]) * x0,
-                    source=f"MJCF equality '{name}'",
-                )
-            )
-        out.extend(self._tendon_couplings())
-        followed: dict[str, str] = {}
-        for c in out:
-            if c.follower in followed:
-                raise ModelLoadError(
-                    f"{self.label}: joint {c.follower!r} follows both {followed[c.follower]} and {c.source}; "
-                    "a joint can follow one coupling only"
-                )
-            followed[c.follower] = c.source
-        return tuple(out)
-
-    def _tendon_couplings(self) -> list[JointCoupling]:
-        mj = self.mj
-        own = {
-            int(mj.actuator_trnid[a, 0])
-            for a in range(mj.nu)
-            if int(mj.actuator_trntype[a]) in (_TRN_JOINT, _TRN_JOINTINPARENT)
-        }
-        driven = {int(mj.actuator_trnid[a, 0]) for a in range(mj.nu) if int(mj.actuator_trntype[a]) == _TRN_TENDON}
-        out: list[JointCoupling] = []
-        for t in range(mj.ntendon):
-            adr, num = int(mj.tendon_adr[t]), int(mj.tendon_num[t])
-            wraps = range(adr, adr + num)
-            if num < 2 or t not in driven or any(int(mj.wrap_type[w]) != _WRAP_JOINT for w in wraps):
-                continue
-            joints = [int(mj.wrap_objid[w]) for w in wraps]
-            if any(j in own for j in joints):
-                continue
-            name = self._name(_OBJ.mjOBJ_TENDON, t) or f"tendon{t}"
-            coef = np.array([mj.wrap_prm[w] for w in wraps], dtype=float)
-            self._finite(f"fixed tendon {name!r} coefficients", coef)
-            nonzero = np.flatnonzero(coef != 0.0)
-            if nonzero.size == 0:
-                raise ModelLoadError(f"{self.label}: fixed tendon {name!r} has only zero coefficients")
-            lead = int(nonzero[0])
-            for k, j in enumerate(joints):
-                if k == lead:
-                    continue
-                out.append(
-                    JointCoupling(
-                        follower=self.joint_names[j],
-                        leader=self.joint_names[joints[lead]],
-                        multiplier=float(coef[k] / coef[lead]),
-                        offset=0.0,
-                        source=f"MJCF fixed tendon '{name}'",
-                    )
-                )
-        return out

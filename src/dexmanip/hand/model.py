@@ -25,6 +25,7 @@ from ..errors import (
 )
 from ..formatting import resolved_path, shown_path
 from ..resources import BUILTIN_HANDS
+from .closures import LinearConstraint, constrained_map
 from .configuration import Configuration
 from .couplings import CouplingMap, JointCoupling
 from .pads import find_pad
@@ -110,6 +111,9 @@ class Hand:
         locked_joints: Mapping[str, float] | None = None,
         point_tips: bool = False,
         root: str | None = None,
+        closures: Sequence[LinearConstraint] = (),
+        reference_q: np.ndarray | None = None,
+        prefer_independent: Sequence[str] = (),
     ) -> None:
         self.model = model
         self.visual_model = visual_model
@@ -129,7 +133,13 @@ class Hand:
                 if jid > 0 and model.nvs[jid] == 1 and model.nqs[jid] == 1:
                     locks.setdefault(model.names[jid], float(q_neutral[model.idx_qs[jid]]))
         try:
-            cmap = CouplingMap.from_couplings(model, couplings) if couplings else CouplingMap.identity(model)
+            if closures:  # loop closures: B spans the null space of couplings and closures together
+                q_ref = pin.neutral(model) if reference_q is None else reference_q
+                cmap = constrained_map(model, couplings, closures, q_ref, prefer_independent)
+            elif couplings:
+                cmap = CouplingMap.from_couplings(model, couplings)
+            else:
+                cmap = CouplingMap.identity(model)
             if locks:
                 cmap = cmap.locked(locks)
         except (ConfigurationError, ModelLoadError) as exc:
@@ -158,8 +168,9 @@ class Hand:
 
     @property
     def is_coupled(self) -> bool:
-        """True when some joints follow others or are locked (B is not the identity)."""
-        return bool(self.coupling_map.couplings or self.coupling_map.locks)
+        """True when some joints follow others, close a loop or are locked (B is not the identity)."""
+        cmap = self.coupling_map
+        return bool(cmap.couplings or cmap.constraints or cmap.locks)
 
     def finger_of_frame(self, frame: str) -> Finger | None:
         """The finger whose tip frame is ``frame`` (None for any other frame)."""
