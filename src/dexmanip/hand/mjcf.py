@@ -604,6 +604,7 @@ class _Builder:
         equalities = MjcfEqualities(mj, self.label, self.joint_names, self.body_names, self.skipped)
         couplings = equalities.couplings()
         closures, q_ref = equalities.closures(model, couplings)
+        closures += equalities.spring_stops(model, couplings, closures, q_ref)
         return MjcfHand(
             model=model,
             collision_model=collision,

@@ -27,6 +27,17 @@ Loop closures (``connect``, ``weld``)
     unless its ``torquescale`` is 0). :func:`dexmanip.hand.closures.constrained_map` makes B the null space.
     A closure that does not hold at q_ref (anchors more than ``CLOSURE_TOLERANCE`` apart), or that
     involves a free body, is refused naming the equality.
+Springs on stops
+    A closed chain can leave passive degrees of freedom: motions that move no actuated joint (the
+    Robotiq 2F-85's adaptive fingertips: each side's 5-bar loop has 2 DoF, one driven). Where the model's
+    own joint springs (``stiffness``, ``springref``) push such a motion into joint stops at q_ref, the
+    mechanism rests on them until a contact force exceeds the spring's preload (the 2F-85 keeps its pads
+    parallel in free motion), and dexmanip holds those joints at their limits: with B the closure map and
+    P a basis of the passive z motions (B_a P = 0 for the actuated rows a), the spring force
+    tau = -k (q_ref - q_spring) [N m] pushes along f = P^T B^T tau; the linear program max f . w subject to
+    each stop (B_i P w <= 0 at an upper limit, >= 0 at a lower one) and |w|_inf <= 1 finds the stops that
+    bind (a nonzero multiplier), and each becomes a constraint q_i = limit, named "spring stop". Passive
+    motions with no spring stay independent coordinates.
 Tendon equalities
     Between fixed tendons with a linear polycoef (c0 c1 0 0 0): L1 - L1_0 = c0 + c1 (L2 - L2_0) with L_0
     MuJoCo's ``tendon_length0``; exact linear rows (sum_j c_j e_j of tendon 1) - c1 (... of tendon 2).
@@ -40,9 +51,10 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 import pinocchio as pin
+from scipy.optimize import linprog
 
 from ..errors import ConfigurationError, ModelLoadError
-from .closures import LinearConstraint
+from .closures import LinearConstraint, constrained_map
 from .couplings import CouplingMap, JointCoupling
 
 __all__ = ["CLOSURE_TOLERANCE", "MjcfEqualities"]
@@ -375,3 +387,67 @@ class MjcfEqualities:
                 C[v] += scale * c
             d += scale * float(mj.tendon_length0[t])
         return LinearConstraint(f"MJCF equality '{self._eq_name(e)}' (tendon)", C[None, :], np.array([d]))
+
+    # ------------------------------------------------------------ passive motions resting on stops
+    def spring_stops(
+        self,
+        model: pin.Model,
+        couplings: Sequence[JointCoupling],
+        closures: Sequence[LinearConstraint],
+        q_ref: np.ndarray,
+    ) -> tuple[LinearConstraint, ...]:
+        """The joint stops the model's springs hold passive closure motions against (module docstring)."""
+        mj = self.mj
+        if not closures or mj.nu == 0:
+            return ()
+        prefer = self.actuated_joints()
+        try:
+            cmap = constrained_map(model, couplings, closures, q_ref, prefer)
+        except ConfigurationError as exc:
+            raise ModelLoadError(f"{self.label}: {exc}") from None
+        B = cmap.B
+        actuated = [int(model.idx_vs[model.getJointId(n)]) for n in prefer if model.existJointName(n)]
+        if actuated:
+            _, sv, vt = np.linalg.svd(B[actuated], full_matrices=True)
+            P = vt[int(np.sum(sv > 1e-9 * sv[0])) :].T
+        else:
+            P = np.eye(B.shape[1])
+        tau, springs = np.zeros(model.nv), []
+        lo, hi = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+        stops: list[tuple[np.ndarray, int, str, float]] = []  # (row g: g w <= 0, joint id, end, limit)
+        for j in range(mj.njnt):
+            name = self.joint_names[j]
+            if self.skipped[mj.jnt_bodyid[j]] or not model.existJointName(name):
+                continue
+            jid = model.getJointId(name)
+            if int(model.nvs[jid]) != 1:
+                continue
+            iq, iv = int(model.idx_qs[jid]), int(model.idx_vs[jid])
+            k, q = float(mj.jnt_stiffness[j]), float(q_ref[iq])
+            if k > 0.0 and q != float(mj.qpos_spring[mj.jnt_qposadr[j]]):
+                tau[iv] = -k * (q - float(mj.qpos_spring[mj.jnt_qposadr[j]]))
+                springs.append(name)
+            g = B[iv] @ P
+            if np.linalg.norm(g) <= 1e-9 * max(1.0, float(np.abs(B[iv]).max())):
+                continue
+            for end, limit, sign in (("upper", hi[iq], 1.0), ("lower", lo[iq], -1.0)):
+                if np.isfinite(limit) and abs(q - limit) <= 1e-9 * (1.0 + abs(limit)):
+                    stops.append((sign * g, jid, end, float(limit)))
+        f = P.T @ (B.T @ tau)
+        if not stops or P.shape[1] == 0 or np.linalg.norm(f) == 0.0:
+            return ()
+        res = linprog(-f, A_ub=np.array([g for g, *_ in stops]), b_ub=np.zeros(len(stops)), bounds=(-1.0, 1.0))
+        if res.status != 0:
+            return ()
+        marginals = np.asarray(res.ineqlin.marginals)
+        held = []
+        for (_, jid, end, limit), m in zip(stops, marginals, strict=True):
+            if m < -1e-9 * np.linalg.norm(f):
+                row = np.zeros((1, model.nv))
+                row[0, int(model.idx_vs[jid])] = 1.0
+                source = (
+                    f"spring stop: {model.names[jid]} held at its {end} limit {limit:g} by the spring of "
+                    f"{', '.join(springs)}"
+                )
+                held.append(LinearConstraint(source, row, np.array([limit])))
+        return tuple(held)

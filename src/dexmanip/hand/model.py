@@ -8,6 +8,7 @@ of the frame's origin [m/s per rad/s], w the angular velocity [rad/s per rad/s],
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ from .closures import LinearConstraint, constrained_map
 from .configuration import Configuration
 from .couplings import CouplingMap, JointCoupling
 from .pads import find_pad
+from .ranges import effective_ranges
 
 
 @dataclass(frozen=True)
@@ -453,6 +455,17 @@ class Hand:
             "joints": joints,
             "n_independent": self.n_independent,
             "independent": list(self.coupling_map.independent),
+            "independent_ranges": [
+                {
+                    "name": r.name,
+                    "lower": r.lower if math.isfinite(r.lower) else None,
+                    "upper": r.upper if math.isfinite(r.upper) else None,
+                    "lower_from": r.lower_from or None,
+                    "upper_from": r.upper_from or None,
+                }
+                for r in effective_ranges(self.coupling_map)
+            ],
+            "constraints": list(self.coupling_map.constraints),
             "couplings": [
                 {
                     "follower": c.follower,
@@ -486,8 +499,23 @@ class Hand:
         ]
         for c in self.coupling_map.couplings:
             lines.append(f"  coupling: {c.follower} = {c.offset:+.6g} + {c.multiplier:.6g} * {c.leader}  ({c.source})")
+        for source in self.coupling_map.constraints:
+            lines.append(f"  constraint: {source}")
         for name, value in self.coupling_map.locks:
             lines.append(f"  locked: {name} = {value:.6g}")
+        lines.append(
+            "independent coordinates (effective range in rad, or m: every joint's limits through q = q0 + B z):"
+        )
+        for r in effective_ranges(self.coupling_map):
+            ends = (
+                "empty: no value keeps every joint within its limits"
+                if r.is_empty
+                else f"[{r.lower: .4f}, {r.upper: .4f}]"
+            )
+            by = ", ".join(
+                f"{end} from {joint}" for end, joint in (("lower", r.lower_from), ("upper", r.upper_from)) if joint
+            )
+            lines.append(f"  {r.name:<24} {ends}" + (f"  ({by})" if by else ""))
         lines.append("joints (limits in rad, or m for prismatic):")
         lo, hi = self.lower_limits, self.upper_limits
         for name in self.joint_names:
