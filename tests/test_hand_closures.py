@@ -353,3 +353,22 @@ def test_effective_range_through_a_closure_is_the_linear_programs_answer():
     for z in np.linspace(r["lower"], r["upper"], 41):
         q = hand.coupling_map.q([z])
         assert np.all(q >= lo - 1e-12) and np.all(q <= hi + 1e-12)
+
+
+def test_locking_a_joint_of_a_closed_chain_keeps_the_closure(tmp_path):
+    text = GRIPPER.read_text().replace(' stiffness="0.05"', "")  # no springs: 3 coordinates
+    path = variant(tmp_path, "unsprung.xml", text=text)
+    free = load_hand(path, cache=False)
+    assert free.coupling_map.independent == ("right_driver_joint", "right_coupler_joint", "left_coupler_joint")
+    # right_spring_link_joint moves with the driver and the coupler; locking it removes one coordinate
+    hand = load_hand(path, cache=False, locked_joints={"right_spring_link_joint": 0.02})
+    cmap = hand.coupling_map
+    assert cmap.n_independent == 2
+    mj = mujoco.MjModel.from_xml_path(str(path))
+    eq_rows, _, _ = mujoco_equality_rows(mj, mj.qpos0)
+    np.testing.assert_allclose(eq_rows @ cmap.B, 0.0, atol=1e-12)
+    rng = np.random.default_rng(7)
+    for z in rng.uniform(-0.1, 0.1, (4, 2)):
+        assert cmap.q(z)[2] == pytest.approx(0.02, abs=1e-15)
+    # on the same chain unlocked, the locked posture is one of its configurations (zero residual)
+    np.testing.assert_allclose(free.coupling_map.residual(cmap.q([0.03, -0.01])), 0.0, atol=1e-14)

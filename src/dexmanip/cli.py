@@ -287,7 +287,9 @@ def _inputs(*given: str | Path) -> list[str]:
 @_opt_package_dir
 @_user_errors
 def info(source: str, xacro_args: tuple[str, ...], as_json: bool, package_dirs: tuple[str, ...]) -> None:
-    """Print a hand's joints (with limits), fingers with their tip frames, and frames.
+    """Print a hand's joints, couplings, closures, coordinate ranges, fingers with their tip frames, frames.
+
+    Each independent coordinate's effective range is its own limits narrowed by every joint it moves.
 
     SOURCE is a built-in name (three_finger, allegro_right, allegro_left) or a .urdf/.xacro/.xml path.
     """

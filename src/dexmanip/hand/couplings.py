@@ -287,10 +287,11 @@ class CouplingMap:
     def locked(self, values: Mapping[str, float]) -> CouplingMap:
         """A new map with model joints held at fixed values: their z coordinates removed, q0 updated.
 
-        Locking joint j at c solves row j of q = q0 + B z for the one coordinate z_k it depends on,
-        z_k = (c - q0_j) / B[j, k], moves q0 to q0 + B[:, k] z_k (a locked leader takes its followers
-        along; a locked follower fixes its leader) and deletes column k. Lock before adding synergies: a
-        joint moved by several coordinates (a synergy) cannot be locked by deleting one.
+        Locking joint j at c solves row j of q = q0 + B z for one coordinate z_k it depends on (the one of
+        largest |B[j, k]|), z_k = (c - q0_j - sum_{i != k} B[j, i] z_i) / B[j, k], moves q0 to
+        q0 + B[:, k] (c - q0_j) / B[j, k] (a locked leader takes its followers along; a locked follower
+        fixes its leader), replaces B by B - B[:, k] B[j, :] / B[j, k] (a joint of a closed chain) and deletes
+        column k. Lock before adding synergies: a joint moved by several synergies cannot be locked.
 
         Parameters
         ----------
@@ -318,7 +319,7 @@ class CouplingMap:
             c = float(value[0])
             iq, iv = int(model.idx_qs[j]), int(model.idx_vs[j])
             cols = np.flatnonzero(B[iv] != 0.0)
-            if cols.size > 1:
+            if cols.size > 1 and self.synergies is not None:
                 moved_by = ", ".join(names[k] for k in cols)
                 raise ConfigurationError(
                     f"cannot lock joint {name!r}: it moves with several coordinates ({moved_by}); "
@@ -329,12 +330,15 @@ class CouplingMap:
                     raise ConfigurationError(
                         f"cannot lock joint {name!r} at {c:.6g}: the map already fixes it at {q0[iq]:.6g}"
                     )
-            else:
-                k = int(cols[0])
+            else:  # eliminate z_k = (c - q0_j - sum_{i != k} B[j, i] z_i) / B[j, k], largest |B[j, k]|
+                k = int(cols[np.argmax(np.abs(B[iv, cols]))])
+                col, row_j = B[:, k].copy(), B[iv] / B[iv, k]
                 zk = (c - q0[iq]) / B[iv, k]
-                for row in np.flatnonzero(B[:, k] != 0.0):
-                    q0[self._q_index_of_v(int(row))] += B[row, k] * zk
+                for row in np.flatnonzero(col != 0.0):
+                    q0[self._q_index_of_v(int(row))] += col[row] * zk
                 q0[iq] = c  # exact, whatever the rounding of the division
+                B = B - np.outer(col, row_j)  # only column k changes when j moves with z_k alone
+                B[iv] = 0.0
                 B = np.delete(B, k, axis=1)
                 del names[k]
             locks.append((name, c))

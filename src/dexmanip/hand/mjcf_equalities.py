@@ -243,7 +243,8 @@ class MjcfEqualities:
         for t in driven:
             fixed = self._fixed_tendon(t) if 0 <= t < self.mj.ntendon else None
             own |= set(fixed[0]) if fixed else set()
-        return tuple(self.joint_names[j] for j in sorted(own) if 0 <= j < self.mj.njnt)
+        kept = [j for j in sorted(own) if 0 <= j < self.mj.njnt and not self.skipped[self.mj.jnt_bodyid[j]]]
+        return tuple(self.joint_names[j] for j in kept)
 
     # ------------------------------------------------------------ closures
     def refuse_unsupported(self) -> None:

@@ -510,7 +510,7 @@ class Hand:
             ends = (
                 "empty: no value keeps every joint within its limits"
                 if r.is_empty
-                else f"[{r.lower: .4f}, {r.upper: .4f}]"
+                else f"[{round(r.lower, 9) + 0.0: .4f}, {round(r.upper, 9) + 0.0: .4f}]"  # no -0.0000 of a LP
             )
             by = ", ".join(
                 f"{end} from {joint}" for end, joint in (("lower", r.lower_from), ("upper", r.upper_from)) if joint
