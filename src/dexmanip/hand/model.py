@@ -512,8 +512,10 @@ class Hand:
                 if r.is_empty
                 else f"[{round(r.lower, 9) + 0.0: .4f}, {round(r.upper, 9) + 0.0: .4f}]"  # no -0.0000 of a LP
             )
-            by = ", ".join(
-                f"{end} from {joint}" for end, joint in (("lower", r.lower_from), ("upper", r.upper_from)) if joint
+            by = ", ".join(  # the joints, other than the coordinate's own, that narrow its range
+                f"{end} from {joint}"
+                for end, joint in (("lower", r.lower_from), ("upper", r.upper_from))
+                if joint and joint != r.name
             )
             lines.append(f"  {r.name:<24} {ends}" + (f"  ({by})" if by else ""))
         lines.append("joints (limits in rad, or m for prismatic):")
