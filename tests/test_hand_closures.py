@@ -281,6 +281,15 @@ def test_unrepresentable_equalities_are_one_line_naming_them(tmp_path):
     free = free.replace('<weld name="meet" body1="a3" body2="b4"/>', '<weld name="grab" body1="a3" body2="ball"/>')
     line = info_error(variant(tmp_path, "free.xml", text=free))
     assert "equality 'grab' ties the hand to a body with a free joint" in line
+    # a flex equality (a deformable cord between two fingers): no joint-space form
+    flex = WELD.replace(
+        "  <tendon>",
+        '  <deformable><flex name="cord" dim="1" body="a3 c_tip" vertex="0 0 0 0 0 0" '
+        'element="0 1"/></deformable>\n  <tendon>',
+    )
+    flex = flex.replace('<weld name="meet" body1="a3" body2="b4"/>', '<flex name="keep" flex="cord"/>')
+    line = info_error(variant(tmp_path, "flex.xml", text=flex))
+    assert "equality 'keep' is a flex equality, which dexmanip cannot represent" in line
     # a nonlinear tendon equality
     curved = WELD.replace('polycoef="0.01 -0.5 0 0 0"', 'polycoef="0.01 -0.5 0.3 0 0"')
     line = info_error(variant(tmp_path, "curved.xml", text=curved))
