@@ -8,6 +8,7 @@ of the frame's origin [m/s per rad/s], w the angular velocity [rad/s per rad/s],
 
 from __future__ import annotations
 
+import math
 import re
 import threading
 from collections.abc import Mapping, Sequence
@@ -27,9 +28,11 @@ from ..errors import (
 )
 from ..formatting import resolved_path, shown_path
 from ..resources import BUILTIN_HANDS
+from .closures import LinearConstraint, constrained_map
 from .configuration import Configuration
 from .couplings import CouplingMap, JointCoupling
 from .pads import find_pad, tip_geometry_ids
+from .ranges import effective_ranges
 from .tips import ON_SHAPE_RELATIVE, TouchShape, origin_distance, touch_shape
 
 
@@ -113,6 +116,9 @@ class Hand:
         locked_joints: Mapping[str, float] | None = None,
         point_tips: bool = False,
         root: str | None = None,
+        closures: Sequence[LinearConstraint] = (),
+        reference_q: np.ndarray | None = None,
+        prefer_independent: Sequence[str] = (),
     ) -> None:
         self.model = model
         self.visual_model = visual_model
@@ -132,7 +138,13 @@ class Hand:
                 if jid > 0 and model.nvs[jid] == 1 and model.nqs[jid] == 1:
                     locks.setdefault(model.names[jid], float(q_neutral[model.idx_qs[jid]]))
         try:
-            cmap = CouplingMap.from_couplings(model, couplings) if couplings else CouplingMap.identity(model)
+            if closures:  # loop closures: B spans the null space of couplings and closures together
+                q_ref = pin.neutral(model) if reference_q is None else reference_q
+                cmap = constrained_map(model, couplings, closures, q_ref, prefer_independent)
+            elif couplings:
+                cmap = CouplingMap.from_couplings(model, couplings)
+            else:
+                cmap = CouplingMap.identity(model)
             if locks:
                 cmap = cmap.locked(locks)
         except (ConfigurationError, ModelLoadError) as exc:
@@ -163,8 +175,9 @@ class Hand:
 
     @property
     def is_coupled(self) -> bool:
-        """True when some joints follow others or are locked (B is not the identity)."""
-        return bool(self.coupling_map.couplings or self.coupling_map.locks)
+        """True when some joints follow others, close a loop or are locked (B is not the identity)."""
+        cmap = self.coupling_map
+        return bool(cmap.couplings or cmap.constraints or cmap.locks)
 
     def finger_of_frame(self, frame: str) -> Finger | None:
         """The finger whose tip frame is ``frame`` (None for any other frame)."""
@@ -532,6 +545,17 @@ class Hand:
             "joints": joints,
             "n_independent": self.n_independent,
             "independent": list(self.coupling_map.independent),
+            "independent_ranges": [
+                {
+                    "name": r.name,
+                    "lower": r.lower if math.isfinite(r.lower) else None,
+                    "upper": r.upper if math.isfinite(r.upper) else None,
+                    "lower_from": r.lower_from or None,
+                    "upper_from": r.upper_from or None,
+                }
+                for r in effective_ranges(self.coupling_map)
+            ],
+            "constraints": list(self.coupling_map.constraints),
             "couplings": [
                 {
                     "follower": c.follower,
@@ -565,8 +589,25 @@ class Hand:
         ]
         for c in self.coupling_map.couplings:
             lines.append(f"  coupling: {c.follower} = {c.offset:+.6g} + {c.multiplier:.6g} * {c.leader}  ({c.source})")
+        for source in self.coupling_map.constraints:
+            lines.append(f"  constraint: {source}")
         for name, value in self.coupling_map.locks:
             lines.append(f"  locked: {name} = {value:.6g}")
+        lines.append(
+            "independent coordinates (effective range in rad, or m: every joint's limits through q = q0 + B z):"
+        )
+        for r in effective_ranges(self.coupling_map):
+            ends = (
+                "empty: no value keeps every joint within its limits"
+                if r.is_empty
+                else f"[{round(r.lower, 9) + 0.0: .4f}, {round(r.upper, 9) + 0.0: .4f}]"  # no -0.0000 of a LP
+            )
+            by = ", ".join(  # the joints, other than the coordinate's own, that narrow its range
+                f"{end} from {joint}"
+                for end, joint in (("lower", r.lower_from), ("upper", r.upper_from))
+                if joint and joint != r.name
+            )
+            lines.append(f"  {r.name:<24} {ends}" + (f"  ({by})" if by else ""))
         lines.append("joints (limits in rad, or m for prismatic):")
         lo, hi = self.lower_limits, self.upper_limits
         for name in self.joint_names:
