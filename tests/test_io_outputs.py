@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import errno
+import hashlib
 import json
 import os
 import subprocess
@@ -352,22 +354,30 @@ def test_concurrent_run_in_another_process_is_refused(tmp_path):
     assert not (folder / "theirs.csv").exists()  # the other run's file was stale for this one
 
 
-def test_a_killed_run_still_owns_what_it_was_writing(tmp_path):
+def test_a_killed_run_records_only_what_it_finished_writing(tmp_path):
+    # a record is the digest of a written file, entered after the file: a run killed mid-write leaves no
+    # placeholder (an earlier version wrote "half.csv": null, which later made any file of that name "ours")
     folder = tmp_path / "out"
+    with OutputDir(folder) as out:
+        out.write("done.csv", "0")
     script = textwrap.dedent(
         f"""
         import os, sys
         sys.path.insert(0, {SRC!r})
         from dexmanip.io.outputs import OutputDir
         out = OutputDir({str(folder)!r}).__enter__()
-        out.write("done.csv", "1")
-        with out.writer("half.csv") as f:
+        with out.writer("done.csv") as f:  # rewriting its own file
             f.write(b"half")
             os._exit(9)  # killed mid-write: no cleanup at all
         """
     )
     assert subprocess.run([sys.executable, "-c", script], check=False).returncode == 9
-    assert manifest(folder)["files"] == {"done.csv": manifest(folder)["files"]["done.csv"], "half.csv": None}
+    assert (folder / "done.csv").read_text() == "0"
+    assert manifest(folder)["files"] == {} and list(manifest(folder)["stale"]) == ["done.csv"]
+    script = script.replace('with out.writer("done.csv")', 'out.write("done.csv", "1")\nwith out.writer("half.csv")')
+    assert subprocess.run([sys.executable, "-c", script], check=False).returncode == 9
+    assert list(manifest(folder)["files"]) == ["done.csv"]
+    assert manifest(folder)["files"]["done.csv"]["sha256"] == hashlib.sha256(b"1").hexdigest()
     assert len(list(folder.glob(".*.dexmanip-tmp"))) == 1
     assert not is_complete(folder)
     with OutputDir(folder) as out:  # no force: both names are dexmanip's
@@ -480,9 +490,6 @@ def test_lock_file_records_the_holder(tmp_path):
 
 
 def test_failures_while_committing_keep_the_previous_file(tmp_path, monkeypatch):
-    import errno
-
-    import dexmanip.io.outputs as outputs
 
     target = tmp_path / "table.csv"
     target.write_text("previous")
@@ -490,7 +497,7 @@ def test_failures_while_committing_keep_the_previous_file(tmp_path, monkeypatch)
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(outputs.os, "replace", full)
+    monkeypatch.setattr(os, "replace", full)
     with pytest.raises(OutputError, match=r"table\.csv: no space left on the device") as info:
         atomic_write(target, "new", force=True)
     one_line(info.value)
@@ -498,14 +505,13 @@ def test_failures_while_committing_keep_the_previous_file(tmp_path, monkeypatch)
 
 
 def test_permission_denied_is_one_line(tmp_path, monkeypatch):
-    import errno
 
-    import dexmanip.io.outputs as outputs
+    import tempfile
 
     def denied(*args, **kwargs):
         raise PermissionError(errno.EACCES, "Permission denied")
 
-    monkeypatch.setattr(outputs.tempfile, "mkstemp", denied)  # what a read-only folder does (root is never denied)
+    monkeypatch.setattr(tempfile, "mkstemp", denied)  # what a read-only folder does (root is never denied)
     with pytest.raises(OutputError, match=r"out\.csv: permission denied$"):
         atomic_write(tmp_path / "out.csv", "x")
 
@@ -519,3 +525,211 @@ def test_a_symlinked_lock_file_is_not_followed(tmp_path):
     with pytest.raises(OutputError, match=r"\.dexmanip\.lock: it is a symlink; remove it"):
         OutputDir(folder).__enter__()
     assert precious.read_text() == "do not truncate"
+
+
+# ---------------------------------------------------------------------- hostile manifests and special files
+def planted_manifest(folder, files, stale=None) -> None:
+    """A manifest as a killed or tampered run leaves it (``files`` maps names to records or ``None``)."""
+    folder.mkdir(exist_ok=True)
+    body = {"format": "dexmanip-output-manifest", "version": 1, "complete": False, "files": files}
+    (folder / MANIFEST_NAME).write_text(json.dumps({**body, "stale": stale or {}}))
+
+
+def record_of(data: bytes) -> dict:
+    return {"size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+
+
+@pytest.mark.parametrize("record", [None, {"size": 4}, {"size": 4, "sha256": "not-a-digest"}, "x"])
+def test_a_null_or_unknown_record_never_makes_a_file_ours(tmp_path, record):
+    folder = tmp_path / "out"
+    planted_manifest(folder, {"mine.csv": record, "kept.csv": record})
+    (folder / "mine.csv").write_bytes(b"user data\n")
+    (folder / "kept.csv").write_bytes(b"more user data\n")
+    with pytest.raises(OutputError, match=r"mine\.csv: it exists and was not written by dexmanip") as info:
+        with OutputDir(folder) as out:
+            out.write("mine.csv", "overwritten")
+    one_line(info.value)
+    with OutputDir(folder) as out:  # a clean run that writes neither: the previous run's "files" are not removed
+        out.write("other.csv", "x")
+    assert (folder / "mine.csv").read_bytes() == b"user data\n"
+    assert (folder / "kept.csv").read_bytes() == b"more user data\n"
+    assert list(manifest(folder)["files"]) == ["other.csv"] and manifest(folder)["stale"] == {}
+
+
+@pytest.mark.parametrize("record", ["matching", None])
+def test_nothing_is_removed_or_written_through_a_symlinked_subfolder(tmp_path, record):
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    (outside / "file.csv").write_bytes(b"precious")
+    folder = tmp_path / "out"
+    rec = record_of(b"precious") if record == "matching" else None
+    planted_manifest(folder, {"sub/file.csv": rec}, stale={"sub/other.csv": rec})
+    (folder / "sub").symlink_to(outside, target_is_directory=True)
+    with OutputDir(folder) as out:
+        with pytest.raises(OutputError, match=r"sub/file\.csv: the path leads out of the output folder") as info:
+            out.write("sub/file.csv", "x")
+        one_line(info.value)
+        out.write("new.csv", "x")
+    assert (outside / "file.csv").read_bytes() == b"precious" and sorted(os.listdir(outside)) == ["file.csv"]
+    assert not is_complete(folder) or list(manifest(folder)["files"]) == ["new.csv"]
+
+
+def special_files(tmp_path) -> list[tuple[str, object]]:
+    """(kind, path) of a FIFO, a symlink to a regular file, and (as root) a character device like /dev/null."""
+    made = []
+    os.mkfifo(tmp_path / "fifo")
+    made.append(("FIFO", tmp_path / "fifo"))
+    (tmp_path / "target.txt").write_text("pointed to")
+    (tmp_path / "link").symlink_to(tmp_path / "target.txt")
+    made.append(("symlink", tmp_path / "link"))
+    if IS_ROOT:
+        import stat
+
+        os.mknod(tmp_path / "null", stat.S_IFCHR | 0o666, os.makedev(1, 3))
+        made.append(("device", tmp_path / "null"))
+    return made
+
+
+def test_only_regular_files_are_replaced_even_with_force(tmp_path):
+    for kind, path in special_files(tmp_path):
+        before = os.lstat(path)
+        for force in (False, True):
+            with pytest.raises(OutputError, match=rf"it is a {kind}.*replaces only regular files") as info:
+                atomic_write(path, "data", force=force)
+            one_line(info.value)
+        after = os.lstat(path)
+        assert (after.st_mode, after.st_ino, after.st_rdev) == (before.st_mode, before.st_ino, before.st_rdev)
+    assert (tmp_path / "target.txt").read_text() == "pointed to" and leftovers(tmp_path) == []
+
+
+def test_output_dir_with_force_replaces_no_special_file(tmp_path):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    os.mkfifo(folder / "table.csv")
+    planted_manifest(folder, {"table.csv": None})
+    with OutputDir(folder, force=True) as out:
+        with pytest.raises(OutputError, match=r"table\.csv: it is a FIFO"):
+            out.write("table.csv", "x")
+    assert os.path.exists(folder / "table.csv") and not os.path.isfile(folder / "table.csv")
+
+
+def test_cli_output_force_does_not_replace_a_special_file(tmp_path):
+    from click.testing import CliRunner
+    from conftest import S1_FILE
+
+    from dexmanip.cli import cli
+
+    for kind, path in special_files(tmp_path):
+        before = os.lstat(path)
+        res = CliRunner().invoke(cli, ["analyze", str(S1_FILE), "--format", "json", "-o", str(path), "--force"])
+        assert res.exit_code == 2, res.output
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and str(path) in lines[0] and kind in lines[0], res.stderr
+        assert os.lstat(path).st_ino == before.st_ino
+    assert (tmp_path / "target.txt").read_text() == "pointed to"
+
+
+# ---------------------------------------------------------------------- a full disk, a file-size limit
+class FullDisk:
+    """A file object that takes ``room`` bytes, then fails as a full disk does (``OSError(ENOSPC)``)."""
+
+    def __init__(self, file, room: int) -> None:
+        self._file, self._room = file, room
+
+    def write(self, data) -> int:
+        if len(data) > self._room:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        self._room -= len(data)
+        return self._file.write(data)
+
+    def __getattr__(self, name):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._file, name)
+
+
+def snapshot(folder) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file() and p.name != LOCK_NAME}
+
+
+@pytest.mark.parametrize("table", ["parquet", "csv"])
+def test_a_full_disk_during_a_sweep_table_is_one_line_and_keeps_the_old_outputs(tmp_path, monkeypatch, table):
+    from conftest import small_sweep
+
+    import dexmanip
+
+    sweep_file = small_sweep(tmp_path)
+    folder = tmp_path / "out"
+    dexmanip.sweep(sweep_file, out_dir=folder, table_format=table)
+    before = snapshot(folder)
+    real_fdopen = os.fdopen
+
+    def fdopen(fd, *args, **kwargs):
+        file = real_fdopen(fd, *args, **kwargs)
+        return FullDisk(file, 1000) if "candidates" in os.readlink(f"/proc/self/fd/{fd}") else file
+
+    monkeypatch.setattr(os, "fdopen", fdopen)
+    with pytest.raises(OutputError, match=rf"out/candidates\.{table}: no space left on the device") as info:
+        dexmanip.sweep(sweep_file, out_dir=folder, table_format=table)
+    one_line(info.value)
+    monkeypatch.undo()
+    after = snapshot(folder)
+    assert {k: v for k, v in after.items() if k != MANIFEST_NAME} == {
+        k: v for k, v in before.items() if k != MANIFEST_NAME
+    }
+    assert leftovers(folder) == [] and not is_complete(folder)
+    dexmanip.sweep(sweep_file, out_dir=folder, table_format=table)  # the next run owns the old files still
+    assert is_complete(folder)
+
+
+def run_limited(args: list[str], limit: int, cwd) -> subprocess.CompletedProcess:
+    """The CLI in a child process whose files may not grow past ``limit`` bytes (``EFBIG``, not SIGXFSZ)."""
+    import resource
+    import signal
+
+    def limit_file_size() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    env = {**os.environ, "PYTHONPATH": SRC}
+    code = "import sys; from dexmanip.cli import main; sys.argv[0] = 'dexmanip'; main()"
+    return subprocess.run(
+        [sys.executable, "-c", code, *args],
+        cwd=cwd,
+        env=env,
+        preexec_fn=limit_file_size,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs RLIMIT_FSIZE in a child process")
+def test_a_file_size_limit_is_one_line_naming_the_file_for_tables_and_grasp_files(tmp_path):
+    from conftest import S1_FILE, small_sweep
+
+    import dexmanip
+
+    sweep_file = small_sweep(tmp_path)
+    dexmanip.sweep(sweep_file, out_dir=tmp_path / "out")
+    before = snapshot(tmp_path / "out")
+    assert len(before["candidates.parquet"]) > 3000
+    for table in ("parquet", "csv"):
+        res = run_limited(
+            ["sweep", str(sweep_file), "--out-dir", "out", "--table", table, "--no-progress"], 3000, tmp_path
+        )
+        assert res.returncode == 2, res.stderr
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and f"out/candidates.{table}: the file is too large" in lines[0], res.stderr
+        after = snapshot(tmp_path / "out")
+        assert {k: v for k, v in after.items() if k != MANIFEST_NAME} == {
+            k: v for k, v in before.items() if k != MANIFEST_NAME
+        }
+        assert leftovers(tmp_path / "out") == []
+    grasp = tmp_path / "grasp.json"
+    grasp.write_text("the user's previous output\n")
+    res = run_limited(["analyze", str(S1_FILE), "--format", "json", "-o", str(grasp), "--force"], 100, tmp_path)
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert "grasp.json: the file is too large" in res.stderr
+    assert grasp.read_text() == "the user's previous output\n" and leftovers(tmp_path) == []

@@ -1,15 +1,13 @@
 """Writing outputs: atomically, never over an input, never over a user's file, one run per folder.
 
-- :func:`atomic_write` and :func:`atomic_writer` write into a temporary file in the target's folder, ``fsync``
-  it and rename it over the target only when everything was written: an interrupted write (an exception,
-  Ctrl-C) leaves the previous file as it was and no partial file. They refuse a target that is the same file
-  as one of the run's inputs (also through a symlink, a hard link or another spelling of the path), and an
-  existing file unless the caller passes ``force`` (the user said so) or ``owned`` (the caller knows the file
-  is its own output, as :class:`OutputDir` does).
+- :func:`atomic_write` and :func:`atomic_writer` (from :mod:`dexmanip.io.atomic`) write one file through a
+  temporary file renamed over the target when complete, and replace only a regular file.
 - :func:`safe_name` turns user data (a grasp or sweep name) into one file-name component.
 - :class:`OutputDir` claims a folder for one run: an exclusive lock, a manifest of the files the run wrote
-  (``.dexmanip-manifest.json``, with ``complete: true`` only after a clean finish), protection of files it did
-  not write, and removal of the previous run's files that this run did not write again.
+  (``.dexmanip-manifest.json``, see :mod:`dexmanip.io.manifest`: the digest of each file, recorded after it is
+  written, with ``complete: true`` only after a clean finish), protection of files it did not write, and
+  removal of the previous run's files that this run did not write again. Nothing is written or removed
+  through a symlink that leads out of the folder.
 
 Every refusal or failure is one :class:`~dexmanip.errors.OutputError` line naming the path and the reason.
 The lock uses ``fcntl.flock`` (POSIX); where ``fcntl`` is missing the folder is not locked.
@@ -20,20 +18,27 @@ from __future__ import annotations
 import contextlib
 import errno
 import hashlib
-import json
 import os
 import re
-import tempfile
 import unicodedata
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Literal
 
-from ..errors import InputFileError, OutputError
-from ..untrusted import read_text
+from ..errors import OutputError
+from .atomic import TMP_SUFFIX, atomic_write, atomic_writer, check_target, os_reason, same_file
+from .manifest import (
+    MANIFEST_NAME,
+    Manifest,
+    Record,
+    check_relative,
+    contained,
+    file_record,
+    is_complete,
+    manifest_text,
+    read_manifest,
+)
 
 try:
     import fcntl
@@ -57,209 +62,8 @@ StrPath = str | os.PathLike[str]
 
 LOCK_NAME = ".dexmanip.lock"
 """Lock file of a claimed output folder (it stays; the lock is the ``flock`` on it, released on exit)."""
-MANIFEST_NAME = ".dexmanip-manifest.json"
-"""Manifest of a claimed output folder: the files the last run wrote and whether it finished."""
 SAFE_NAME_MAX_BYTES = 96
 """Longest :func:`safe_name` result, in UTF-8 bytes (room for suffixes within the usual 255-byte limit)."""
-
-_TMP_SUFFIX = ".dexmanip-tmp"
-_MANIFEST_FORMAT = "dexmanip-output-manifest"
-_MANIFEST_MAX_BYTES = 8 * 1024 * 1024
-
-
-def _read_umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _read_umask()  # once, at import: os.umask can only be read by setting it
-
-
-# ---------------------------------------------------------------------- single files
-def _os_reason(exc: OSError) -> str:
-    if exc.errno == errno.ENOENT:
-        return "the folder does not exist"
-    if exc.errno in (errno.EACCES, errno.EPERM):
-        return "permission denied"
-    if exc.errno == errno.EROFS:
-        return "the file system is read-only"
-    if exc.errno == errno.ENOSPC:
-        return "no space left on the device"
-    return exc.strerror or type(exc).__name__
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    try:
-        return os.path.samefile(a, b)
-    except (OSError, ValueError):  # one of them is missing: compare where they would be
-        return os.path.normcase(os.path.realpath(a)) == os.path.normcase(os.path.realpath(b))
-
-
-def _check_target(
-    path: StrPath, inputs: Iterable[StrPath], force: bool, owned: bool, *, need_folder: bool = True
-) -> Path:
-    """Raise :class:`OutputError` unless ``path`` may be written (see :func:`atomic_write`)."""
-    target = Path(path)
-    for inp in inputs:
-        if _same_file(target, Path(inp)):
-            raise OutputError(target, f"it is an input of this run ({os.fspath(inp)}); choose another output")
-    if target.is_dir():
-        raise OutputError(target, "it is a folder; give a file name")
-    if os.path.lexists(target) and not (force or owned):
-        raise OutputError(target, "the file exists; pass --force (force=True) to overwrite it, or choose another name")
-    if need_folder and not target.parent.is_dir():
-        raise OutputError(target, f"the folder {os.fspath(target.parent)} does not exist")
-    return target
-
-
-def _final_mode(target: Path) -> int:
-    try:
-        return target.stat().st_mode & 0o777  # a replaced file keeps its permissions (not setuid/setgid)
-    except OSError:
-        return 0o666 & ~_UMASK
-
-
-def _fsync_dir(folder: Path) -> None:
-    with contextlib.suppress(OSError):  # not every file system can sync a folder; the data is synced already
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-@contextlib.contextmanager
-def atomic_writer(
-    path: StrPath,
-    *,
-    inputs: Iterable[StrPath] = (),
-    force: bool = False,
-    owned: bool = False,
-    mode: Literal["wb", "w"] = "wb",
-) -> Iterator[IO[Any]]:
-    """Stream into ``path`` atomically: a temporary file in the same folder, renamed over ``path`` on success.
-
-    Parameters
-    ----------
-    path
-        The file to write. A symlink at ``path`` is replaced by the new file (the file it pointed to is left
-        alone).
-    inputs
-        Files this run reads; writing over any of them is refused, even with ``force``.
-    force
-        Overwrite an existing file (the user asked for it).
-    owned
-        Overwrite an existing file because it is the caller's own earlier output (:class:`OutputDir` decides
-        this from its manifest).
-    mode
-        ``"wb"`` (bytes) or ``"w"`` (UTF-8 text, no newline translation, as :mod:`csv` wants).
-
-    Yields
-    ------
-    IO
-        The open temporary file. It may be closed in the block, or handed to a writer that leaves it open
-        (``pyarrow.parquet.ParquetWriter(f, schema)``); close such a writer inside the block, best as a nested
-        ``with``, so that an exception does not leave it to close later into a file that is gone.
-
-    Raises
-    ------
-    OutputError
-        Before anything is written, if ``path`` is an input, a folder, an existing file without ``force`` or
-        ``owned``, or in a missing folder; and if the temporary file cannot be created, synced or renamed (no
-        permission, read-only or full file system). An exception raised inside the block (including
-        ``KeyboardInterrupt``) removes the temporary file, leaves ``path`` untouched, and propagates as it is.
-
-    Examples
-    --------
-    >>> import pyarrow as pa, pyarrow.parquet as pq                      # doctest: +SKIP
-    >>> with atomic_writer("out/table.parquet") as f, pq.ParquetWriter(f, schema) as writer:  # doctest: +SKIP
-    ...     for batch in batches:
-    ...         writer.write_batch(batch)
-    """
-    if mode not in ("wb", "w"):
-        raise ValueError(f"mode must be 'wb' or 'w', got {mode!r}")
-    target = _check_target(path, inputs, force, owned)
-    try:
-        fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:60]}.", suffix=_TMP_SUFFIX)
-    except OSError as exc:
-        raise OutputError(target, _os_reason(exc)) from None
-    tmp = Path(tmp_name)
-    committed = False
-    try:
-        file: IO[Any] = os.fdopen(fd, "wb") if mode == "wb" else os.fdopen(fd, "w", encoding="utf-8", newline="")
-    except BaseException:
-        os.close(fd)
-        tmp.unlink(missing_ok=True)
-        raise
-    try:
-        yield file
-        try:
-            if file.closed:  # closed in the block: reopen to sync what it wrote
-                sync_fd = os.open(tmp, os.O_RDONLY)
-                try:
-                    os.fsync(sync_fd)
-                finally:
-                    os.close(sync_fd)
-            else:
-                file.flush()
-                os.fsync(file.fileno())
-                file.close()
-            os.chmod(tmp, _final_mode(target))
-            os.replace(tmp, target)
-        except OSError as exc:
-            raise OutputError(target, _os_reason(exc)) from None
-        committed = True
-        _fsync_dir(target.parent)
-    finally:
-        if not committed:
-            with contextlib.suppress(OSError):
-                file.close()
-            with contextlib.suppress(OSError):
-                tmp.unlink(missing_ok=True)
-
-
-def atomic_write(
-    path: StrPath,
-    data: bytes | str,
-    *,
-    inputs: Iterable[StrPath] = (),
-    force: bool = False,
-    owned: bool = False,
-) -> Path:
-    """Write ``data`` (bytes, or str as UTF-8) to ``path`` atomically; see :func:`atomic_writer`.
-
-    Parameters
-    ----------
-    path
-        The file to write.
-    data
-        The whole content.
-    inputs
-        Files this run reads; writing over any of them is refused, even with ``force``.
-    force
-        Overwrite an existing file (the user asked for it).
-    owned
-        Overwrite an existing file that is the caller's own earlier output.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-
-    Raises
-    ------
-    OutputError
-        As :func:`atomic_writer`, and if writing fails (e.g. the disk is full); the previous file is intact.
-    """
-    payload = data.encode("utf-8") if isinstance(data, str) else bytes(data)
-    target = Path(path)
-    with atomic_writer(target, inputs=inputs, force=force, owned=owned, mode="wb") as file:
-        try:
-            file.write(payload)
-        except OSError as exc:
-            raise OutputError(target, _os_reason(exc)) from None
-    return target
 
 
 # ---------------------------------------------------------------------- names
@@ -318,152 +122,6 @@ def safe_name(text: str, *, fallback: str = "unnamed", max_bytes: int = SAFE_NAM
     return name
 
 
-def _check_relative(name: str | os.PathLike[str], folder: Path) -> str:
-    """``name`` as a relative POSIX path inside ``folder``, or :class:`OutputError` saying why not."""
-    text = os.fspath(name)
-    where = folder / text if text else folder
-
-    def refuse(why: str) -> OutputError:
-        return OutputError(
-            where, f"the output name {text!r} {why}; make names from user data with dexmanip.io.outputs.safe_name"
-        )
-
-    if not text:
-        raise refuse("is empty")
-    if any(not c.isprintable() for c in text) or "\\" in text:
-        raise refuse("has control characters or a backslash")
-    if text.startswith("/") or os.path.isabs(text):
-        raise refuse("is an absolute path, not a name inside the folder")
-    parts = text.split("/")
-    for part in parts:
-        if part in ("", ".", ".."):
-            raise refuse("leaves the output folder or has an empty part")
-        if part.startswith("."):
-            raise refuse("starts with a dot (reserved for dexmanip's own files)")
-        if len(part.encode("utf-8")) > 255:
-            raise refuse("has a part longer than 255 bytes")
-    return "/".join(parts)
-
-
-# ---------------------------------------------------------------------- the manifest
-@dataclass(frozen=True)
-class _Record:
-    size: int
-    sha256: str
-
-
-def _record(path: Path) -> _Record:
-    digest = hashlib.sha256()
-    size = 0
-    with path.open("rb") as f:
-        while chunk := f.read(1 << 20):
-            digest.update(chunk)
-            size += len(chunk)
-    return _Record(size, digest.hexdigest())
-
-
-def _parse_records(raw: object, folder: Path) -> dict[str, _Record | None]:
-    out: dict[str, _Record | None] = {}
-    if not isinstance(raw, dict):
-        return out
-    for name, rec in raw.items():
-        try:
-            rel = _check_relative(name, folder) if isinstance(name, str) else None
-        except OutputError:
-            rel = None  # a manifest entry that would leave the folder is never trusted
-        if rel is None:
-            continue
-        if rec is None:
-            out[rel] = None
-        elif (
-            isinstance(rec, dict)
-            and isinstance(rec.get("size"), int)
-            and isinstance(rec.get("sha256"), str)
-            and not isinstance(rec.get("size"), bool)
-        ):
-            out[rel] = _Record(rec["size"], rec["sha256"])
-    return out
-
-
-@dataclass(frozen=True)
-class Manifest:
-    """What a run recorded about an output folder (``.dexmanip-manifest.json``).
-
-    Attributes
-    ----------
-    complete
-        ``True`` only if the run finished without an error.
-    files
-        The files the run wrote (relative POSIX paths), in the order written; while a run is going or after it
-        failed, also a file it was about to write.
-    stale
-        Files of earlier runs still in the folder that the run had not yet replaced or removed (empty when
-        ``complete``).
-    pid
-        Process id of the run.
-    updated
-        When the manifest was written (UTC, ISO 8601).
-    run
-        What wrote the folder (``"sweep paper_s1_contacts"``), or ``""`` when the manifest does not say.
-    """
-
-    complete: bool
-    files: tuple[str, ...]
-    stale: tuple[str, ...]
-    pid: int | None
-    updated: str
-    run: str = ""
-    _records: dict[str, _Record | None] = field(default_factory=dict, repr=False, compare=False)
-
-
-def read_manifest(folder: StrPath) -> Manifest | None:
-    """The manifest of an output folder, or ``None`` if there is none or it cannot be read as one.
-
-    Entries naming a path outside the folder are dropped.
-    """
-    root = Path(folder)
-    try:
-        text = read_text(root / MANIFEST_NAME, what="output manifest", kind="data", max_bytes=_MANIFEST_MAX_BYTES)
-        data = json.loads(text)
-    except (InputFileError, ValueError, RecursionError):
-        return None
-    if not isinstance(data, dict) or data.get("format") != _MANIFEST_FORMAT:
-        return None
-    files = _parse_records(data.get("files"), root)
-    stale = _parse_records(data.get("stale"), root)
-    pid = data.get("pid")
-    return Manifest(
-        complete=data.get("complete") is True,
-        files=tuple(files),
-        stale=tuple(stale),
-        pid=pid if isinstance(pid, int) and not isinstance(pid, bool) else None,
-        updated=str(data.get("updated", "")),
-        run=str(data.get("run", "")),
-        _records={**stale, **files},
-    )
-
-
-def is_complete(folder: StrPath) -> bool:
-    """Whether the last run into ``folder`` finished cleanly and its files are there with the sizes it wrote.
-
-    ``False`` for a folder without a (readable) manifest, a run that failed or is still going, or a listed
-    file that is missing or has another size. Contents are not hashed.
-    """
-    manifest = read_manifest(folder)
-    if manifest is None or not manifest.complete:
-        return False
-    root = Path(folder)
-    for name in manifest.files:
-        rec = manifest._records.get(name)
-        try:
-            size = (root / name).stat().st_size
-        except OSError:
-            return False
-        if rec is None or rec.size != size:
-            return False
-    return True
-
-
 # ---------------------------------------------------------------------- one run's folder
 class OutputDir:
     """An output folder claimed by one run: locked, its files recorded, other files protected.
@@ -479,14 +137,17 @@ class OutputDir:
     On entry the folder is created (with parents) if needed, locked (a second run gets an
     :class:`~dexmanip.errors.OutputError`), the previous run's manifest is read, leftover temporary files of
     an interrupted write are removed, and a new manifest with ``complete: false`` is written. Every file is
-    written atomically and recorded in the manifest *before* it is written, so that even a killed run leaves a
-    manifest that owns its files.
+    written atomically and recorded in the manifest (its size and SHA-256) *after* it is written, so that a
+    record always describes what dexmanip wrote.
 
-    A file that already exists may be overwritten only if this run wrote it, or the previous run's manifest
-    lists it and it is unchanged since (same size and SHA-256), or ``force`` is true; any other file is the
-    user's. On a clean exit the previous run's files that this run did not write again are removed (unless
-    they were changed since, or are inputs of this run: those are kept and left out of the manifest, i.e.
-    become the user's), and the manifest says ``complete: true``. If the block raises, the manifest says
+    A file that already exists may be overwritten only if it is a regular file and this run wrote it, or the
+    previous run's manifest records it and its content is unchanged since (same size and SHA-256), or
+    ``force`` is true; any other file is the user's, and so is a name the manifest lists without a valid
+    record (``null``). A symlink, device, FIFO or folder is never replaced, even with ``force``, and nothing is
+    written or removed through a symlinked subfolder that leads out of the folder. On a clean exit the
+    previous run's files that this run did not write again are removed (unless they were changed since, are
+    inputs of this run or lie outside the folder: those are kept and left out of the manifest, i.e. become the
+    user's), and the manifest says ``complete: true``. If the block raises, the manifest says
     ``complete: false`` and lists what was written so far and the previous files still there.
 
     Parameters
@@ -496,8 +157,8 @@ class OutputDir:
     inputs
         Files this run reads; none of them is ever written over or removed.
     force
-        Overwrite files in the folder that dexmanip did not write (the user asked for it), and replace
-        another run's results.
+        Overwrite regular files in the folder that dexmanip did not write (the user asked for it), and
+        replace another run's results.
     run
         What this run is (``"sweep NAME"``, ``"study NAME"``): a folder holding the results of another
         run is refused without ``force`` (a rerun of the same replaces its own files).
@@ -510,9 +171,9 @@ class OutputDir:
         self.run = run
         self._lock_fd: int | None = None
         self._previous: Manifest | None = None
-        self._owned: dict[str, _Record | None] = {}
-        self._stale: dict[str, _Record | None] = {}
-        self._written: dict[str, _Record | None] = {}
+        self._owned: dict[str, Record | None] = {}
+        self._stale: dict[str, Record | None] = {}
+        self._written: dict[str, Record] = {}
 
     def __repr__(self) -> str:
         state = "claimed" if self._lock_fd is not None else "not claimed"
@@ -523,14 +184,14 @@ class OutputDir:
         if self._lock_fd is not None:
             raise OutputError(self.root, "this OutputDir is already open")
         for inp in self.inputs:
-            if _same_file(self.root, inp):
+            if same_file(self.root, inp):
                 raise OutputError(self.root, f"it is an input of this run ({os.fspath(inp)}); choose another folder")
         try:
             self.root.mkdir(parents=True, exist_ok=True)
         except FileExistsError:
             raise OutputError(self.root, "it exists and is not a folder; choose a folder for the outputs") from None
         except OSError as exc:
-            raise OutputError(self.root, _os_reason(exc)) from None
+            raise OutputError(self.root, os_reason(exc)) from None
         if not self.root.is_dir():
             raise OutputError(self.root, "it exists and is not a folder; choose a folder for the outputs")
         self._lock()
@@ -545,7 +206,7 @@ class OutputDir:
                         f"it holds the results of another run ({before.run}: {len(kept)} files); choose another "
                         "folder, or pass --force to replace them",
                     )
-            self._owned = dict(self._previous._records) if self._previous is not None else {}
+            self._owned = before.records if before is not None else {}
             self._stale = {name: rec for name, rec in self._owned.items() if os.path.lexists(self.root / name)}
             self._written = {}
             self._remove_temporaries()
@@ -574,7 +235,7 @@ class OutputDir:
         try:
             fd = os.open(self.root / LOCK_NAME, flags, 0o644)
         except OSError as exc:
-            reason = "it is a symlink; remove it" if exc.errno == errno.ELOOP else _os_reason(exc)
+            reason = "it is a symlink; remove it" if exc.errno == errno.ELOOP else os_reason(exc)
             raise OutputError(self.root / LOCK_NAME, reason) from None
         if fcntl is not None:
             try:
@@ -583,15 +244,19 @@ class OutputDir:
                 holder = os.read(fd, 32).decode("ascii", "replace").strip()
                 os.close(fd)
                 if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                    raise OutputError(self.root, f"the folder cannot be locked: {_os_reason(exc)}") from None
+                    raise OutputError(self.root, f"the folder cannot be locked: {os_reason(exc)}") from None
                 pid = holder if holder.isdigit() else "unknown"
                 raise OutputError(
                     self.root,
                     f"folder {os.fspath(self.root)} is in use by another dexmanip run (pid {pid}); "
                     "wait for it to finish or choose another folder",
                 ) from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+        try:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}\n".encode("ascii"))
+        except OSError as exc:
+            os.close(fd)
+            raise OutputError(self.root / LOCK_NAME, os_reason(exc)) from None
         self._lock_fd = fd
 
     def _unlock(self) -> None:
@@ -601,7 +266,7 @@ class OutputDir:
 
     def _remove_temporaries(self) -> None:
         """Remove temporary files that a killed write left at the top of the folder."""
-        for leftover in self.root.glob(f".*{_TMP_SUFFIX}"):
+        for leftover in self.root.glob(f".*{TMP_SUFFIX}"):
             with contextlib.suppress(OSError):
                 leftover.unlink()
 
@@ -613,7 +278,7 @@ class OutputDir:
 
     @property
     def written(self) -> tuple[str, ...]:
-        """Names this run has written (or is writing), in order."""
+        """Names this run has written, in order."""
         return tuple(self._written)
 
     def path(self, name: str | os.PathLike[str]) -> Path:
@@ -628,12 +293,10 @@ class OutputDir:
         OutputError
             For a name that is absolute, leaves the folder, or is not a plain name.
         """
-        rel = _check_relative(name, self.root)
-        target = self.root / rel
-        real_root = self.root.resolve()
-        real_parent = target.parent.resolve()
-        if real_parent != real_root and real_root not in real_parent.parents:
-            raise OutputError(target, "the path leads out of the output folder through a symlink")
+        rel = check_relative(name, self.root)
+        target = contained(self.root, rel)
+        if target is None:
+            raise OutputError(self.root / rel, "the path leads out of the output folder through a symlink")
         return target
 
     # ------------------------------------------------------------------ writing
@@ -648,35 +311,30 @@ class OutputDir:
         Raises
         ------
         OutputError
-            If the name leaves the folder, the file is an input, the file is the user's (without ``force``), or
-            the write fails (the previous file is then intact).
+            If the name leaves the folder, the file is an input, is not a regular file, is the user's (without
+            ``force``), or the write fails (the previous file is then intact).
         """
-        rel, target, before = self._claim(name)
-        try:
-            atomic_write(target, data, inputs=self.inputs, owned=True)
-        except BaseException:
-            self._revert(rel, before)
-            raise
-        self._written[rel] = _record(target)
-        self._save(complete=False)
+        payload = data.encode("utf-8") if isinstance(data, str) else bytes(data)
+        rel, target = self._prepare(name)
+        atomic_write(target, payload, inputs=self.inputs, owned=True)
+        self._record(rel, Record.of_bytes(payload))
         return target
 
     @contextlib.contextmanager
     def writer(self, name: str | os.PathLike[str], mode: Literal["wb", "w"] = "wb") -> Iterator[IO[Any]]:
         """Stream output ``name`` atomically (see :func:`atomic_writer`) and record it.
 
-        If the block raises (or is interrupted), the previous file of that name is intact and the exception
-        propagates.
+        If the block raises (or is interrupted, or the disk fills up), the previous file of that name is intact
+        and the exception propagates (a failed write as an :class:`~dexmanip.errors.OutputError` naming the
+        file).
         """
-        rel, target, before = self._claim(name)
-        try:
-            with atomic_writer(target, inputs=self.inputs, owned=True, mode=mode) as file:
-                yield file
-        except BaseException:
-            self._revert(rel, before)
-            raise
-        self._written[rel] = _record(target)
-        self._save(complete=False)
+        rel, target = self._prepare(name)
+        with atomic_writer(target, inputs=self.inputs, owned=True, mode=mode) as file:
+            yield file
+        rec = file_record(target)
+        if rec is None:  # replaced by something else in the instant since: not ours
+            raise OutputError(target, "it was replaced by another program while dexmanip wrote it")
+        self._record(rel, rec)
 
     def check_writable(self, names: Iterable[str | os.PathLike[str]]) -> None:
         """Refuse now, before anything is written, if any of ``names`` could not be written (see :meth:`write`).
@@ -691,84 +349,56 @@ class OutputDir:
             raise OutputError(self.root, "the OutputDir is not open; use it in a `with` block")
         target = self.path(name)
         rel = target.relative_to(self.root).as_posix()
-        _check_target(target, self.inputs, force=True, owned=True, need_folder=False)  # inputs, folders
+        check_target(target, self.inputs, force=True, owned=True, need_folder=False)  # inputs, special files
         if os.path.lexists(target) and not self.force and not self._is_ours(rel):
-            if rel in self._owned:
+            if self._owned.get(rel) is not None:
                 why = "it was changed since dexmanip wrote it"
             else:
                 why = "it exists and was not written by dexmanip into this folder"
             raise OutputError(target, f"{why}; pass --force (force=True) to overwrite it, or choose another folder")
         return rel, target
 
-    def _claim(self, name: str | os.PathLike[str]) -> tuple[str, Path, tuple[bool, bool, _Record | None]]:
+    def _prepare(self, name: str | os.PathLike[str]) -> tuple[str, Path]:
         rel, target = self._check(name)
-        before = (rel in self._written, rel in self._stale, self._written.get(rel, self._stale.get(rel)))
-        self._stale.pop(rel, None)
-        self._written[rel] = None  # recorded before it is written: a killed run still owns it
-        self._save(complete=False)
         try:
             target.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            self._revert(rel, before)
-            raise OutputError(target, _os_reason(exc)) from None
-        return rel, target, before
+            raise OutputError(target, os_reason(exc)) from None
+        return rel, self.path(rel)  # checked again once the subfolders exist
 
-    def _revert(self, rel: str, before: tuple[bool, bool, _Record | None]) -> None:
-        was_written, was_stale, rec = before
-        if was_written:
-            self._written[rel] = rec
-        else:
-            self._written.pop(rel, None)
-        if was_stale:
-            self._stale[rel] = rec
-        with contextlib.suppress(OutputError):
-            self._save(complete=False)
+    def _record(self, rel: str, rec: Record) -> None:
+        """Record ``rel`` as this run's, once it is written (its previous record, if stale, is replaced)."""
+        self._stale.pop(rel, None)
+        self._written[rel] = rec
+        self._save(complete=False)
 
     def _is_ours(self, rel: str) -> bool:
         if rel in self._written:
-            return True
-        if rel not in self._owned:
-            return False
-        return self._unchanged(rel, self._owned[rel])
+            return self._unchanged(rel, self._written[rel])
+        return self._unchanged(rel, self._owned.get(rel))
 
-    def _unchanged(self, rel: str, rec: _Record | None) -> bool:
-        path = self.root / rel
-        if path.is_symlink() or not path.is_file():
+    def _unchanged(self, rel: str, rec: Record | None) -> bool:
+        """Whether ``rel`` is a regular file inside the folder whose content is ``rec`` (never for ``None``)."""
+        if rec is None:
             return False
-        if rec is None:  # the previous run was killed while writing it: the file is the old one or its own
-            return True
-        try:
-            return path.stat().st_size == rec.size and _record(path) == rec
-        except OSError:
-            return False
+        path = contained(self.root, rel)
+        return path is not None and file_record(path) == rec
 
     def _finish(self) -> None:
         for rel, rec in list(self._stale.items()):
-            path = self.root / rel
-            if any(_same_file(path, inp) for inp in self.inputs):
-                continue  # an input of this run is never removed; it becomes the user's
+            path = contained(self.root, rel)
+            if path is None or any(same_file(path, inp) for inp in self.inputs):
+                continue  # outside the folder, or an input of this run: never removed; it becomes the user's
             if self._unchanged(rel, rec):
                 try:
                     path.unlink()
                 except FileNotFoundError:
                     pass
                 except OSError as exc:
-                    raise OutputError(path, f"the previous run's file cannot be removed: {_os_reason(exc)}") from None
+                    raise OutputError(path, f"the previous run's file cannot be removed: {os_reason(exc)}") from None
         self._stale.clear()
         self._save(complete=True)
 
     def _save(self, *, complete: bool) -> None:
-        def records(items: dict[str, _Record | None]) -> dict[str, dict[str, Any] | None]:
-            return {k: None if r is None else {"size": r.size, "sha256": r.sha256} for k, r in items.items()}
-
-        manifest = {
-            "format": _MANIFEST_FORMAT,
-            "version": 1,
-            "complete": complete,
-            "pid": os.getpid(),
-            "updated": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            "run": self.run,
-            "files": records(self._written),
-            "stale": records(self._stale),
-        }
-        atomic_write(self.root / MANIFEST_NAME, json.dumps(manifest, indent=1) + "\n", owned=True)
+        text = manifest_text(complete=complete, run=self.run, files=self._written, stale=self._stale)
+        atomic_write(self.root / MANIFEST_NAME, text, owned=True)
