@@ -55,6 +55,60 @@ def _user_errors(func: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
+class _OneLineUsageError(click.ClickException):
+    """A click usage error (bad option value, unknown option, missing argument) shown as one line, exit 2."""
+
+    exit_code = 2
+
+    def __init__(self, command_path: str, message: str) -> None:
+        super().__init__(" ".join(message.split()))
+        self.command_path = command_path
+
+    def show(self, file: Any = None) -> None:
+        """Print ``<command>: error: <message> (see '<command> --help')`` on stderr."""
+        hint = f"see '{self.command_path} --help'"
+        click.echo(f"{self.command_path}: error: {self.format_message()} ({hint})", err=True)
+
+
+def _one_line(exc: click.UsageError, command_path: str) -> click.ClickException:
+    """``exc`` as a :class:`_OneLineUsageError` naming the command (``dexmanip sweep``) it came from."""
+    if isinstance(exc, click.exceptions.NoArgsIsHelpError):  # `dexmanip` alone prints the help, as click does
+        return exc
+    path = exc.ctx.command_path if exc.ctx is not None else command_path
+    return _OneLineUsageError(path, exc.format_message())
+
+
+def _path_of(info_name: str | None, parent: click.Context | None) -> str:
+    name = info_name or "dexmanip"
+    return f"{parent.command_path} {name}" if parent is not None else name
+
+
+class _OneLineErrorsCommand(click.Command):
+    """A ``dexmanip`` command whose usage errors (bad option value, unknown option, ...) are one line."""
+
+    def make_context(
+        self, info_name: str | None, args: list[str], parent: click.Context | None = None, **extra: Any
+    ) -> click.Context:
+        """Parse the command's options and arguments; a usage error is one line naming the command."""
+        try:
+            return super().make_context(info_name, args, parent=parent, **extra)
+        except click.UsageError as exc:
+            raise _one_line(exc, _path_of(info_name, parent)) from None
+
+    def invoke(self, ctx: click.Context) -> Any:
+        """Run the command; a usage error it raises (``click.BadParameter`` of a flag it parses) is one line."""
+        try:
+            return super().invoke(ctx)
+        except click.UsageError as exc:
+            raise _one_line(exc, ctx.command_path) from None
+
+
+class _OneLineErrorsGroup(_OneLineErrorsCommand, click.Group):
+    """The ``dexmanip`` group: click's 3-line usage block for an option error becomes one line (exit 2)."""
+
+    command_class = _OneLineErrorsCommand
+
+
 # ---------------------------------------------------------------------- shared options
 def _opt_model(f: F) -> F:
     return click.option(
@@ -233,7 +287,7 @@ def _posture_with_joints(hand: Hand, q: np.ndarray, joint_values: Sequence[str])
 
 
 # ---------------------------------------------------------------------- commands
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=_OneLineErrorsGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="dexmanip")
 @click.option(
     "--trust-model",
