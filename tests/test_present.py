@@ -34,7 +34,7 @@ def test_markdown_table():
     lines = render_records(ROWS, "markdown").splitlines()
     assert lines[0] == "| metric | value | units | note |"
     assert lines[1] == "|---|---|---|---|"
-    assert lines[3] == "| force | 11205.127018922194 | m^-2 | a / b |"  # a pipe would split the cell
+    assert lines[3] == "| force | 11205.127018922194 | m^-2 | a \\| b |"  # escaped: a bare pipe would split the cell
     assert len(lines) == 4
 
 
@@ -57,3 +57,21 @@ def test_empty_and_bad_format():
     assert render_records([], "csv") == ""
     with pytest.raises(ConfigurationError, match="format 'yaml' unknown"):
         render_records(ROWS, "yaml")
+
+
+NAMED = [{"name": "a\nb|c", "value": 1.5}, {"name": "tab\there <b> \\ \x1b[31m\u2028", "value": 2.0}]
+
+
+def test_a_newline_or_a_pipe_in_a_name_breaks_no_row():
+    md = render_records(NAMED, "markdown").splitlines()
+    assert len(md) == 4
+    assert md[2] == "| a\\\\nb\\|c | 1.5 |"  # renders as a\nb|c in one cell
+    assert md[3] == "| tab\\\\there \\<b\\> \\\\ \\\\x1b[31m\\\\u2028 | 2.0 |"
+    assert all(line.count("|") - line.count("\\|") == 3 for line in md[2:])  # two cells, unescaped pipes
+    table = render_records(NAMED, "table").splitlines()
+    assert len(table) == 4 and table[2].split() == ["a\\nb|c", "1.5"]
+    assert table[3].startswith("tab\\there <b> \\ \\x1b[31m\\u2028 ")
+    assert all(line.isprintable() for line in table)
+    back = list(csv.DictReader(io.StringIO(render_records(NAMED, "csv"))))
+    assert [r["name"] for r in back] == [r["name"] for r in NAMED]  # quoted: the newline stays in its field
+    assert [r["name"] for r in json.loads(render_records(NAMED, "json"))] == [r["name"] for r in NAMED]

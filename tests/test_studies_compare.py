@@ -320,3 +320,32 @@ def test_a_collision_the_status_names_is_not_noted_again():
     assert len(named) == 3  # S2's three links inside the ball
     for w in named:
         assert sum(w in n for n in notes) == 1  # only inside the reason's note
+
+
+def test_a_name_with_a_newline_and_a_pipe_keeps_one_row_in_every_format(tmp_path):
+    import yaml
+    from click.testing import CliRunner
+
+    from dexmanip.cli import cli
+
+    data = yaml.safe_load(S1_FILE.read_text())
+    weird = tmp_path / "weird.yaml"
+    weird.write_text(yaml.safe_dump({**data, "name": "a\nb|c"}))
+    args = ["compare", str(weird), str(S2_FILE), "--task-direction", "0", "0", "1"]
+
+    def run(fmt: str) -> str:
+        res = CliRunner().invoke(cli, [*args, "--format", fmt])
+        assert res.exit_code == 0, res.output
+        return res.stdout
+
+    table = run("table").splitlines()
+    rule = next(i for i, line in enumerate(table) if line and set(line) == {"-", " "})
+    rows = table[rule + 1 : table.index("", rule)]
+    assert len(rows) == 2 and "a\\nb|c" in rows[0] and "paper_s2" in rows[1]
+    assert all(line.isprintable() for line in table)
+    md = [line for line in run("markdown").splitlines() if line.startswith("|")]
+    assert len(md) == 4  # header, rule, two sets
+    cells = [c.strip() for c in md[2 if "a\\\\nb" in md[2] else 3].replace("\\|", "\0").split("|")[1:-1]]
+    assert len(cells) == len(md[0].split("|")) - 2 and "a\\\\nb\0c" in cells
+    back = list(csv.DictReader(io.StringIO(run("csv"))))
+    assert sorted(r["name"] for r in back) == ["a\nb|c", "paper_s2"]

@@ -52,6 +52,7 @@ from ..directions import axis_angles, normalize_directions
 from ..errors import DexmanipError, UnreachableContact
 from ..formatting import csv_number, fmt_value, json_number, json_vector
 from ..grasp import Grasp, PlacedGrasp
+from ..present import markdown_table, text_cell, text_table
 from ..vocabulary import Coupling, Metric, OutputFormat, Status
 
 
@@ -281,17 +282,12 @@ class ComparisonResult:
             body.append(self._cells(r, ",".join(f"[{x}]" for x in refs)))
         cols = self._columns()
         if markdown:
-            lines = ["; ".join(head), "", "| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
-            lines += ["| " + " | ".join(c.replace("|", "/") for c in row) + " |" for row in body]
+            lines = ["; ".join(head), "", markdown_table(cols, body)]
         else:
-            widths = [max(len(c), *(len(row[i]) for row in body)) for i, c in enumerate(cols)]
-            lines = [*head, ""]
-            lines.append("  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True)).rstrip())
-            lines.append("  ".join("-" * w for w in widths))
-            lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in body]
+            lines = [*head, "", text_table(cols, body)]
         if notes:
             lines.append("")
-            lines += [f"[{i}] {m}" for i, m in enumerate(notes, 1)]
+            lines += [f"[{i}] {text_cell(m)}" for i, m in enumerate(notes, 1)]
         return "\n".join(lines)
 
     def _csv(self) -> str:
