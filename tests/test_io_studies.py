@@ -234,3 +234,22 @@ def test_a_study_larger_than_the_budget_is_refused_before_anything_runs(tmp_path
     with pytest.raises(GraspSpecError) as info:
         load_study(write_study(tmp_path, variables=variables), max_designs=10_000)
     assert info.value.field == "variables" and "1000000 designs exceed the budget of 10000" in info.value.reason
+
+
+@pytest.mark.parametrize(
+    ("spec", "field"),
+    [
+        ({"samples": 2, "range": [-1e308, 1e308]}, "variables.l2.range[0]"),  # was OverflowError (high - low)
+        ({"samples": 2, "range": [0.02, 1e308]}, "variables.l2.range[1]"),
+        ({"grid": {"start": -1e308, "stop": 1e308, "num": 3}}, "variables.l2.grid.start"),  # ran, blamed the base
+        ({"grid": {"start": 0.02, "stop": 5e3, "num": 2}}, "variables.l2.grid.stop"),
+        ({"values": [0.02, 1e300]}, "variables.l2.values[1]"),
+    ],
+)
+def test_design_values_beyond_what_a_grasp_file_accepts_name_the_study_field(tmp_path, spec, field):
+    path = write_study(tmp_path, variables={"l2": spec})
+    with pytest.raises(GraspSpecError) as info:
+        load_study(path)
+    assert info.value.field == field and str(path) in str(info.value), str(info.value)
+    assert "expected a finite number from -1000 to 1000" in info.value.reason
+    assert "\n" not in str(info.value)

@@ -349,3 +349,12 @@ def test_a_name_with_a_newline_and_a_pipe_keeps_one_row_in_every_format(tmp_path
     assert len(cells) == len(md[0].split("|")) - 2 and "a\\\\nb\0c" in cells
     back = list(csv.DictReader(io.StringIO(run("csv"))))
     assert sorted(r["name"] for r in back) == ["a\nb|c", "paper_s2"]
+
+
+@pytest.mark.parametrize("bad", [3.5, None, {"name": "x"}])
+def test_a_set_that_is_not_a_grasp_is_an_error_naming_it(bad):
+    with pytest.raises(dexmanip.ConfigurationError, match=r"contact set 2 is .* not a grasp") as info:
+        dexmanip.compare([S1_FILE, bad])
+    assert type(bad).__name__ in str(info.value) and "\n" not in str(info.value)
+    with pytest.raises(dexmanip.ConfigurationError, match=r"contact set 1 is .* not a grasp"):
+        compare([bad])

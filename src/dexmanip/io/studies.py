@@ -436,6 +436,8 @@ def _variable(
         grid: GridSpec = _validate(GridSpec, spec.grid, label, prefix=f"{where}.grid")
         if "direction" in kinds:
             raise GraspSpecError(label, f"{where}.grid", "task_direction takes values: [[x, y, z], ...] only")
+        _check_bound(grid.start, label, f"{where}.grid.start")
+        _check_bound(grid.stop, label, f"{where}.grid.stop")
         values: tuple[Any, ...] = tuple(float(x) for x in np.linspace(grid.start, grid.stop, grid.num))
         kind: Literal["values", "grid", "samples"] = "grid"
     elif spec.values is not None:
@@ -447,6 +449,8 @@ def _variable(
         kind, values = "samples", ()
     lows = [x for x in values if isinstance(x, float)]
     if spec.range is not None:
+        for k, end in enumerate(spec.range):
+            _check_bound(end, label, f"{where}.range[{k}]")
         lows.append(spec.range[0])
     if positive and lows and min(lows) <= 0:
         raise GraspSpecError(label, where, f"{targets[0]} must be positive [m], got {min(lows)}")
@@ -500,7 +504,27 @@ def _value(x: Any, i: int, kinds: set[str], label: str, where: str) -> Any:
         return x
     if not math.isfinite(x):
         raise GraspSpecError(label, f"{where}.values[{i}]", f"expected a finite number, got {x}")
+    _check_bound(x, label, f"{where}.values[{i}]")
     return float(x)
+
+
+#: Largest magnitude of a numeric design value: what a grasp file's lengths and ``hand_args`` accept (1000).
+VALUE_BOUND = 1e3
+
+
+def _check_bound(x: float, label: str, field: str) -> None:
+    """Refuse a design value that is not finite or beyond :data:`VALUE_BOUND`, naming the study's field.
+
+    Checked here, when the study is read: such a value would overflow a grid's spacing or a sampled range
+    (``high - low``), or fail every design against the base grasp file's bounds instead.
+    """
+    if not (math.isfinite(x) and abs(x) <= VALUE_BOUND):
+        raise GraspSpecError(
+            label,
+            field,
+            f"expected a finite number from {-VALUE_BOUND:g} to {VALUE_BOUND:g} (a length [m] or a "
+            f"xacro arg, as the base grasp file accepts), got {x:g}",
+        )
 
 
 def _hand_file(grasp_data: Mapping[str, Any], grasp_dir: Path) -> Path | None:

@@ -49,7 +49,7 @@ import numpy as np
 from ..analysis import GraspAnalysis, analyze
 from ..collision import PENETRATION_TOLERANCE
 from ..directions import axis_angles, normalize_directions
-from ..errors import DexmanipError, UnreachableContact
+from ..errors import ConfigurationError, DexmanipError, UnreachableContact
 from ..formatting import csv_number, fmt_value, json_number, json_vector
 from ..grasp import Grasp, PlacedGrasp
 from ..present import markdown_table, text_cell, text_table
@@ -384,6 +384,16 @@ def compare(
     kind = Metric.parse(metric, "metric")
     coupling = Coupling.parse(coupling, "coupling")
     p_task = None if task_direction is None else normalize_directions(task_direction)
+    grasps = list(grasps)
+    for i, g in enumerate(grasps, 1):
+        if not isinstance(g, Grasp | PlacedGrasp | GraspAnalysis | SetFailure):
+            shown = " ".join(repr(g).split())[:60]
+            raise ConfigurationError(
+                f"compare: contact set {i} is {shown} (a {type(g).__name__}), not a grasp; give grasp files, "
+                "Grasp, PlacedGrasp or GraspAnalysis objects"
+            )
+    if names is not None and len(names) != len(grasps):
+        raise ConfigurationError(f"compare: {len(names)} names for {len(grasps)} contact sets")
     rows = []
     for i, g in enumerate(grasps):
         row_name = names[i] if names is not None else g.name
