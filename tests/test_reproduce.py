@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from dexmanip.reproduce import ERRATA, reproduce_paper
@@ -64,3 +66,19 @@ def test_table_format_is_aligned_text_not_markdown(rep):
     rows = [line for line in text.splitlines() if line.startswith(("S1 ", "S2 "))]
     assert len(rows) == len(rep.rows)
     assert "13 of 15 rows differ from the paper; each names its erratum." in text
+
+
+def test_write_json_is_atomic_and_never_through_a_symlink(rep, tmp_path):
+    from dexmanip.errors import OutputError
+
+    out = tmp_path / "out" / "reproduction.json"
+    rep.write_json(out)
+    rep.write_json(out)  # its own earlier file is replaced
+    assert json.loads(out.read_text())["rows"]
+    mine = tmp_path / "mine.txt"
+    mine.write_text("the user's file")
+    link = tmp_path / "link.json"
+    link.symlink_to(mine)
+    with pytest.raises(OutputError, match=r"link\.json: it is a symlink") as info:
+        rep.write_json(link)
+    assert "\n" not in str(info.value) and mine.read_text() == "the user's file"

@@ -100,10 +100,23 @@ class Reproduction:
         }
 
     def write_json(self, path: str | Path) -> None:
-        """Write :meth:`to_dict` as JSON (creating the folder)."""
+        """Write :meth:`to_dict` as JSON (creating the folder), atomically, over an earlier regular file.
+
+        Raises
+        ------
+        OutputError
+            If ``path`` is not a regular file (a folder, a symlink, a device) or the write fails (a full disk):
+            one line naming it, the previous file intact.
+        """
+        from .errors import OutputError
+        from .io.outputs import atomic_write
+
         p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(self.to_dict(), indent=2))
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(p, f"cannot create its folder: {exc.strerror or exc}") from None
+        atomic_write(p, json.dumps(self.to_dict(), indent=2), force=True)
 
 
 def _axis_text(axis: np.ndarray, span: np.ndarray | None = None) -> str:
