@@ -733,3 +733,23 @@ def test_a_file_size_limit_is_one_line_naming_the_file_for_tables_and_grasp_file
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
     assert "grasp.json: the file is too large" in res.stderr
     assert grasp.read_text() == "the user's previous output\n" and leftovers(tmp_path) == []
+
+
+def test_owns_and_remove_follow_the_records(tmp_path):
+    folder = tmp_path / "out"
+    run_top_k(folder, 1)
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    (outside / "x.csv").write_text("theirs")
+    (folder / "sub").symlink_to(outside, target_is_directory=True)
+    (folder / "user.csv").write_text("the user's")
+    body = manifest(folder)
+    body["files"].update({"user.csv": None, "sub/x.csv": record_of(b"theirs")})
+    (folder / MANIFEST_NAME).write_text(json.dumps(body))
+    with OutputDir(folder) as out:
+        assert out.owns("sweep_top01.yaml") and not out.owns("user.csv") and not out.owns("sub/x.csv")
+        assert not out.remove("user.csv") and not out.remove("sub/x.csv")
+        assert out.remove("sweep_top01.yaml") and not (folder / "sweep_top01.yaml").exists()
+    with OutputDir(folder, force=True) as out:
+        assert not out.remove("sub/x.csv")  # force never reaches out of the folder
+    assert (folder / "user.csv").read_text() == "the user's" and (outside / "x.csv").read_text() == "theirs"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -228,3 +229,29 @@ def test_the_heat_map_marks_the_best_design(clean, tmp_path):
         plot_study(result.out_dir, tmp_path / "study.png")  # exists: needs force
     swapped = plot_study(result.out_dir, tmp_path / "swapped.png", x="l3", y="l2")
     assert swapped.best_xy == (d["l3"], d["l2"])
+
+
+@pytest.mark.parametrize("force", [False, True])
+def test_a_null_manifest_record_and_a_symlinked_designs_folder_delete_nothing(clean, tmp_path, force):
+    from dexmanip.io.outputs import MANIFEST_NAME
+
+    problem, _ = clean
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    (outside / "part-00000.parquet").write_bytes(b"the user's file, not a partition")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "designs").symlink_to(outside, target_is_directory=True)
+    manifest = {
+        "format": "dexmanip-output-manifest",
+        "version": 1,
+        "complete": False,
+        "run": f"study {problem.name}",
+        "files": {"designs/part-00000.parquet": None},  # what a run killed with SIGKILL left
+        "stale": {},
+    }
+    (out / MANIFEST_NAME).write_text(json.dumps(manifest))
+    with pytest.raises(OutputError, match=r"designs/part-00000\.parquet: the path leads out of the output folder"):
+        run_study(problem, out, workers=0, progress=False, force=force)
+    assert (outside / "part-00000.parquet").read_bytes() == b"the user's file, not a partition"
+    assert sorted(os.listdir(outside)) == ["part-00000.parquet"]

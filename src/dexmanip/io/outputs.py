@@ -336,6 +336,50 @@ class OutputDir:
             raise OutputError(target, "it was replaced by another program while dexmanip wrote it")
         self._record(rel, rec)
 
+    def owns(self, name: str | os.PathLike[str]) -> bool:
+        """Whether output ``name`` is dexmanip's: written by this run, or recorded by the previous run and unchanged.
+
+        Only a regular file inside the folder (after following symlinks) whose size and SHA-256 match its
+        record is owned; a name listed without a valid record (``null``) never is.
+
+        Raises
+        ------
+        OutputError
+            For a name that is absolute, leaves the folder, or is not a plain name (see :meth:`path`).
+        """
+        rel = check_relative(name, self.root)
+        return self._is_ours(rel)
+
+    def remove(self, name: str | os.PathLike[str]) -> bool:
+        """Remove output ``name`` if it is dexmanip's (:meth:`owns`), or, with ``force``, any regular file there.
+
+        Nothing is removed through a symlink that leads out of the folder, nor an input of this run, nor
+        anything but a regular file; the name leaves the manifest.
+
+        Returns
+        -------
+        bool
+            Whether a file was removed.
+        """
+        if self._lock_fd is None:
+            raise OutputError(self.root, "the OutputDir is not open; use it in a `with` block")
+        rel = check_relative(name, self.root)
+        path = contained(self.root, rel)
+        if path is None or any(same_file(path, inp) for inp in self.inputs):
+            return False
+        if not (self._is_ours(rel) or (self.force and file_record(path) is not None)):
+            return False
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            return False
+        except OSError as exc:
+            raise OutputError(path, f"it cannot be removed: {os_reason(exc)}") from None
+        self._stale.pop(rel, None)
+        self._written.pop(rel, None)
+        self._save(complete=False)
+        return True
+
     def check_writable(self, names: Iterable[str | os.PathLike[str]]) -> None:
         """Refuse now, before anything is written, if any of ``names`` could not be written (see :meth:`write`).
 

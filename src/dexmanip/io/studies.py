@@ -868,10 +868,11 @@ def study_info(problem: StudyProblem) -> dict[str, Any]:
 def previous_partitions(out: OutputDir, problem: StudyProblem, *, force: bool) -> tuple[pa.Table | None, int]:
     """The designs an earlier run into this claimed folder completed, adopted by this run.
 
-    Partitions the previous run's manifest lists (written or inherited by it: dexmanip's own, complete files)
-    are read and written again under the same names, so that this run owns them and they survive its clean
-    finish; an unreadable one is removed (its designs run again). With ``force`` they are all removed (the
-    study starts over). Returns the earlier rows (or None) and the next partition number.
+    Partitions the previous run's manifest lists (written or inherited by it) and that are still dexmanip's
+    (:meth:`~dexmanip.io.outputs.OutputDir.owns`: unchanged since written, inside the folder; never a name
+    listed without a digest) are read and written again under the same names, so that this run owns them and
+    they survive its clean finish; an unreadable one is removed (its designs run again). With ``force`` the
+    listed ones are all removed (the study starts over), never through a symlink out of the folder. Returns the earlier rows (or None) and the next partition number.
 
     Raises
     ------
@@ -885,13 +886,16 @@ def previous_partitions(out: OutputDir, problem: StudyProblem, *, force: bool) -
 
     prev = out.previous
     listed = () if prev is None else (*prev.files, *prev.stale)  # stale: an earlier run's, not yet adopted again
-    names = sorted({n for n in listed if _PART.match(n) and (out.root / n).is_file()})
+    names = sorted({n for n in listed if _PART.match(n)})
     if force:
         for n in names:
-            (out.root / n).unlink(missing_ok=True)
+            out.remove(n)  # a regular file inside the folder; never through a symlink out of it
         return None, 0
     tables, numbers = [], []
     for n in names:
+        if not out.owns(n):
+            continue  # changed since, listed without a digest, or outside the folder: the user's, never read
+
         try:
             table = read_partition(out.root / n, problem.fingerprint)
         except DataFileError as exc:
@@ -901,7 +905,7 @@ def previous_partitions(out: OutputDir, problem: StudyProblem, *, force: bool) -
                     f"it holds results of another study ({n}: {exc.reason}; the study file, its sweep, grasp or "
                     "hand changed); pass --force (force=True) to discard them, or choose another folder",
                 ) from None
-            (out.root / n).unlink(missing_ok=True)  # unreadable: ours (listed), never trusted
+            out.remove(n)  # unreadable though unchanged since written: its designs run again
             continue
         out.write(n, (out.root / n).read_bytes())
         tables.append(table)
