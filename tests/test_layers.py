@@ -20,11 +20,13 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("objects",),
     ("hand",),
     ("manipulability", "collision", "geometry_collision", "ik"),
-    ("grasp", "analysis", "quality", "placement", "report"),
+    ("grasp", "analysis", "quality", "placement", "report", "capacity.limits", "capacity.lp", "capacity.present"),
     ("studies",),
     ("io",),
     ("distributed", "api", "viz", "reproduce"),
-    ("cli", ""),  # "" is the package itself (its lazy public names reach the whole API)
+    # "" is the package itself (its lazy public names reach the whole API); "capacity" is the capacity
+    # package's __init__, a facade callable as dexmanip.api.capacity (its modules sit with grasp)
+    ("cli", "", "capacity"),
 )
 
 

@@ -42,8 +42,10 @@ _EXPORTS = {
     "ContactModel": "dexmanip.vocabulary",
     "Coupling": "dexmanip.vocabulary",
     "Status": "dexmanip.vocabulary",
+    "Capacity": "dexmanip.vocabulary",
     "Shape": "dexmanip.vocabulary",
     "load_grasp": "dexmanip.api",
+    "capacity": "dexmanip.capacity",
     "compare": "dexmanip.api",
     "sweep": "dexmanip.api",
     "optimize": "dexmanip.api",
@@ -63,6 +65,7 @@ _EXPORTS = {
 
 __all__ = [
     "LOCAL_WORLD_ALIGNED",
+    "Capacity",
     "Configuration",
     "ConfigurationError",
     "Contact",
@@ -91,6 +94,7 @@ __all__ = [
     "__version__",
     "analyze",
     "analyze_many",
+    "capacity",
     "compare",
     "load_grasp",
     "load_hand",
@@ -104,7 +108,9 @@ __all__ = [
 
 def __getattr__(name: str) -> Any:
     if name in _EXPORTS:
-        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        module = importlib.import_module(_EXPORTS[name])
+        # dexmanip.capacity is a package that can be called: dexmanip.capacity(grasp, direction)
+        value = module if name == "capacity" else getattr(module, name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'dexmanip' has no attribute {name!r}")
@@ -115,6 +121,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerly
+    from . import capacity
     from .analysis import GraspAnalysis, analyze, analyze_many
     from .api import compare, load_grasp, optimize, study, sweep
     from .contacts import Contact
@@ -136,4 +143,4 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from .hand.configuration import Configuration
     from .ik import IKResult, solve_position_ik
     from .objects import GraspedObject
-    from .vocabulary import ContactModel, Coupling, Metric, Shape, Status
+    from .vocabulary import Capacity, ContactModel, Coupling, Metric, Shape, Status

@@ -8,6 +8,7 @@ Each function takes objects or files and returns the result objects the command 
     result = dm.analyze(grasp)                               # IK if needed, then every metric
     ranking = dm.compare("models/comparisons/paper_s1_vs_s2.yaml", task_direction=[1, 0, 0])
     print(ranking.render("markdown"))
+    print(dm.capacity("models/grasps/paper_s1.yaml", [0, 0, 1]).force.value)   # [N], under the joint limits
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from .studies.study import StudyProblem, StudyResult
 from .studies.sweep import SweepProblem, SweepResult, solve_sweep
 from .vocabulary import Coupling, Metric
 
-__all__ = ["compare", "load_grasp", "optimize", "sweep"]
+__all__ = ["capacity", "compare", "load_grasp", "optimize", "sweep"]
 
 
 def compare(
@@ -263,3 +264,44 @@ def study(
             top_k=top_k,
         )
     return run_study(problem, out_dir, scheduler=scheduler, workers=workers, progress=progress, force=force)
+
+
+def capacity(
+    grasp: str | Path | Grasp | PlacedGrasp,
+    direction: Sequence[float] | np.ndarray,
+    *,
+    axis: Sequence[float] | np.ndarray | None = None,
+    model: str | None = None,
+    friction: float | None = None,
+    cone_edges: int | None = None,
+    torsional_friction: float | None = None,
+    package_dirs: tuple[str, ...] = (),
+) -> Any:
+    """The force [N], moment [N m], velocity [m/s] and angular velocity [rad/s] capacities along a direction.
+
+    Each is an exact LP under the hand's effort and velocity limits (the model's, or the grasp file's
+    ``limits``) and friction pyramids: see :mod:`dexmanip.capacity`. ``grasp`` is a grasp file or object;
+    ``direction`` d (world frame, normalised) is that of the force and the translation, ``axis`` k (default
+    d) that of the moment and the rotation. ``model`` defaults to the grasp's contact model, or
+    ``hard_finger`` when that is ``paper``; ``friction`` 0.5, ``cone_edges`` 8 and ``torsional_friction``
+    1 mm unless given.
+
+    Returns
+    -------
+    dexmanip.capacity.GraspCapacity
+        ``.force``, ``.torque``, ``.velocity``, ``.angular_velocity`` (value, limiting joints, the contact
+        forces or joint speeds that reach it); ``dexmanip.capacity.present.render_capacity`` prints it.
+    """
+    from .capacity.lp import DEFAULT_CONE_EDGES, DEFAULT_FRICTION, DEFAULT_TORSIONAL_FRICTION
+    from .capacity.lp import capacity as capacity_of_grasp
+
+    g = load_grasp(grasp, package_dirs=package_dirs) if isinstance(grasp, str | Path) else grasp
+    return capacity_of_grasp(
+        g,
+        direction,
+        axis=axis,
+        model=model,
+        friction=DEFAULT_FRICTION if friction is None else friction,
+        cone_edges=DEFAULT_CONE_EDGES if cone_edges is None else cone_edges,
+        torsional_friction=DEFAULT_TORSIONAL_FRICTION if torsional_friction is None else torsional_friction,
+    )

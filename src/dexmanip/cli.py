@@ -291,15 +291,17 @@ def info(source: str, xacro_args: tuple[str, ...], as_json: bool, package_dirs: 
 
     SOURCE is a built-in name (three_finger, allegro_right, allegro_left) or a .urdf/.xacro/.xml path.
     """
+    from .capacity.limits import joint_limits
     from .hand import load_hand
 
     hand = load_hand(source, xacro_args=_parse_xacro_args(xacro_args), package_dirs=package_dirs)
+    limits = joint_limits(hand)
     if as_json:
         import json
 
-        click.echo(json.dumps(hand.to_dict(), indent=2))
+        click.echo(json.dumps({**hand.to_dict(), "limits": limits.to_dict()}, indent=2))
     else:
-        click.echo(hand.describe())
+        click.echo(hand.describe() + "\n" + limits.describe())
 
 
 @cli.command()
@@ -487,6 +489,69 @@ def metric(
 
         text = render_records(metric_values(result, p), fmt)
     _emit(text, output, [grasp_file], force, "metrics")
+
+
+@cli.command()
+@click.argument("grasp_file", type=click.Path(dir_okay=False))
+@_opt_task_direction()
+@click.option(
+    "--axis",
+    nargs=3,
+    type=float,
+    default=None,
+    callback=_finite_directions,
+    metavar="X Y Z",
+    help="Axis k of the moment and rotation capacities [default: the task direction].",
+)
+@click.option("--friction", type=click.FloatRange(min=0), default=0.5, show_default=True, help="Coulomb mu.")
+@click.option("--cone-edges", type=click.IntRange(min=3), default=8, show_default=True, help="Pyramid edges.")
+@click.option(
+    "--torsional-friction",
+    type=click.FloatRange(min=0),
+    default=1e-3,
+    show_default=True,
+    help="Soft finger: torsion per newton of normal force [m].",
+)
+@_opt_model
+@_opt_format
+@_opt_output
+@_opt_force
+@_opt_package_dir
+@_user_errors
+def capacity(
+    grasp_file: str,
+    task_direction: tuple[float, ...] | None,
+    axis: tuple[float, ...] | None,
+    friction: float,
+    cone_edges: int,
+    torsional_friction: float,
+    model: str | None,
+    fmt: str,
+    output: str | None,
+    force: bool,
+    package_dirs: tuple[str, ...],
+) -> None:
+    """Force [N], moment [N m], speed [m/s] and angular speed [rad/s] the grasp can reach along a direction.
+
+    Exact LPs under the joints' effort and velocity limits (`dexmanip info` lists them; a grasp file's
+    `limits:` replaces them) and friction pyramids. Default contact model: the file's, hard_finger for paper.
+    """
+    from .api import capacity as capacity_of
+    from .capacity.present import render_capacity
+
+    if not task_direction:
+        raise click.UsageError("give --task-direction X Y Z (world frame)")
+    result = capacity_of(
+        grasp_file,
+        task_direction,
+        axis=axis or None,
+        model=model,
+        friction=friction,
+        cone_edges=cone_edges,
+        torsional_friction=torsional_friction,
+        package_dirs=package_dirs,
+    )
+    _emit(render_capacity(result, fmt), output, [grasp_file], force, "capacities")
 
 
 #: Where `dexmanip reproduce` writes its JSON unless -o says otherwise (its own file: rewritten freely).

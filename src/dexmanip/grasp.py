@@ -24,6 +24,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +37,9 @@ from .hand.configuration import Configuration
 from .ik import IKResult, solve_position_ik
 from .objects import GraspedObject
 from .vocabulary import ContactModel
+
+if TYPE_CHECKING:
+    from .capacity.limits import LimitOverrides
 
 
 @dataclass(frozen=True)
@@ -105,6 +109,9 @@ class Grasp:
         Largest accepted IK residual [m].
     ik_restarts
         Seeded random IK restarts after the first start fails.
+    limits
+        Effort and velocity limits replacing the model's for capacities (the grasp file's ``limits``;
+        :mod:`dexmanip.capacity.limits`), or None.
     """
 
     hand: Hand
@@ -118,6 +125,7 @@ class Grasp:
     surface_tolerance: float = 1e-4
     ik_tolerance: float = 1e-6
     ik_restarts: int = 8
+    limits: LimitOverrides | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "model", ContactModel.parse(self.model, "contact model"))
@@ -143,6 +151,8 @@ class Grasp:
             object.__setattr__(self, "q", self.hand.check_q(self.q, enforce_limits=True))
         if self.ik_start is not None:
             object.__setattr__(self, "ik_start", self.hand.check_q(self.ik_start))
+        if self.limits is not None:
+            self.limits.check(self.hand)
 
     def place(self) -> PlacedGrasp:
         """Solve the grasp's kinematics: see :func:`place`."""

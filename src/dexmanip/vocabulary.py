@@ -192,3 +192,55 @@ class OutputFormat(_Word):
     MARKDOWN = "markdown"
     CSV = "csv"
     JSON = "json"
+
+
+class Capacity(_Word):
+    """A directional capacity: what the hand's motors can do along a direction, under the model's limits.
+
+    ``FORCE``: the largest resultant force along d [N] (zero moment at the reference point);
+    ``TORQUE``: the largest moment about k [N m] (zero force); both under the effort limits and friction.
+    ``VELOCITY``: the largest speed of pure translation along d [m/s]; ``ANGULAR_VELOCITY``: the largest
+    angular speed of pure rotation about k [rad/s]; both under the velocity limits, the contacts held.
+    Each is an LP (:mod:`dexmanip.capacity`). The values are also the JSON keys.
+    """
+
+    FORCE = "force"
+    TORQUE = "torque"
+    VELOCITY = "velocity"
+    ANGULAR_VELOCITY = "angular_velocity"
+
+    @property
+    def units(self) -> str:
+        """Units of the capacity: N, N m, m/s or rad/s."""
+        return {"force": "N", "torque": "N m", "velocity": "m/s", "angular_velocity": "rad/s"}[self.value]
+
+    @property
+    def argument(self) -> str:
+        """The direction's letter: d for forces and translations, k for moments and rotations."""
+        return "k" if self in (Capacity.TORQUE, Capacity.ANGULAR_VELOCITY) else "d"
+
+    @property
+    def limit(self) -> str:
+        """Which joint limits bound it: ``effort`` (force, torque) or ``velocity``."""
+        return "effort" if self in (Capacity.FORCE, Capacity.TORQUE) else "velocity"
+
+    @property
+    def is_static(self) -> bool:
+        """True for the force and torque capacities (contact forces and joint torques), False for speeds."""
+        return self.limit == "effort"
+
+    @property
+    def description(self) -> str:
+        """One line, with units."""
+        return {
+            "force": "largest resultant force along d at the reference point, zero moment [N]",
+            "torque": "largest moment about k at the reference point, zero force [N m]",
+            "velocity": "largest object speed along d, pure translation, contacts held [m/s]",
+            "angular_velocity": "largest object angular speed about k, pure rotation, contacts held [rad/s]",
+        }[self.value]
+
+    @property
+    def label(self) -> str:
+        """Label for tables, e.g. ``force along d [N]``."""
+        along = "about" if self.argument == "k" else "along"
+        return f"{self.value} {along} {self.argument} [{self.units}]"

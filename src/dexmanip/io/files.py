@@ -201,6 +201,16 @@ def grasp_from_spec(
         else:
             ik_start = qq
     ref: str | np.ndarray = "com" if isinstance(spec.reference_point, str) else np.array(spec.reference_point)
+    limits = None
+    if spec.limits is not None:
+        from ..capacity.limits import LimitOverrides
+
+        try:
+            limits = LimitOverrides.from_data(spec.limits.model_dump())
+            if limits is not None:
+                limits.check(hand)
+        except ConfigurationError as exc:
+            raise GraspSpecError(path, "limits", str(exc)) from None
     name = spec.name or (Path(path).stem if path else "grasp")
     try:
         return Grasp(
@@ -214,6 +224,7 @@ def grasp_from_spec(
             ik_start=ik_start,
             surface_tolerance=spec.surface_tolerance,
             ik_tolerance=spec.ik_tolerance,
+            limits=limits,
         )
     except ConfigurationError as exc:
         raise GraspSpecError(
@@ -341,6 +352,8 @@ def grasp_to_data(grasp: Grasp | PlacedGrasp, *, out_dir: Path | None = None, na
     data["reference_point"] = "com" if isinstance(ref, str) else [float(x) for x in np.asarray(ref).reshape(3)]
     data["surface_tolerance"] = float(g.surface_tolerance)
     data["ik_tolerance"] = float(g.ik_tolerance)
+    if g.limits is not None:
+        data["limits"] = g.limits.to_data()
     return data
 
 

@@ -87,6 +87,9 @@ EXPECTED = {
     "seed": "an integer >= 0",
     "top_k": "an integer from 0 to 1000 (grasp files written)",
     "ik_restarts": "an integer >= 0 (at most the --max-ik-restarts budget)",
+    "limits": "a mapping {effort: {coordinate: N m or [lower, upper]}, velocity: {joint: rad/s}} (or one number each)",
+    "effort": "a limit > 0 [N m] or [lower, upper], or a mapping of independent coordinates to them",
+    "velocity": "a speed > 0 [rad/s], or a mapping of joint names to speeds",
 }
 
 
@@ -117,6 +120,23 @@ class ContactSpec(StrictModel):
     offset: Point3 | None = None
 
 
+#: An effort limit [N m]: a bound > 0 (symmetric) or [lower, upper].
+Effort = (
+    Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e9)]
+    | Annotated[
+        list[Annotated[float, BeforeValidator(_number), Field(ge=-1e9, le=1e9)]], Field(min_length=2, max_length=2)
+    ]
+)
+Speed = Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e9)]
+
+
+class LimitsSpec(StrictModel):
+    """The ``limits`` field: effort per independent coordinate, speed per joint (or one value for all)."""
+
+    effort: dict[str, Effort] | Effort | None = None
+    velocity: dict[str, Speed] | Speed | None = None
+
+
 class GraspSpec(StrictModel):
     """A whole grasp file."""
 
@@ -136,6 +156,7 @@ class GraspSpec(StrictModel):
     reference_point: Literal["com"] | Point3 = "com"
     surface_tolerance: Number = Field(default=1e-4, gt=0, le=1.0)
     ik_tolerance: Number = Field(default=1e-6, gt=0, le=1.0)
+    limits: LimitsSpec | None = None
 
     @field_validator("contacts")
     @classmethod
