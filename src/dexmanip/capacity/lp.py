@@ -179,7 +179,9 @@ class CapacityProblem:
     def _effort_rows(self) -> tuple[np.ndarray, np.ndarray, list[tuple[str, float]]]:
         """Rows (T on upper, -T on lower) <= b of the finite effort limits, and (name, sign) per row."""
         lim = self.limits
-        up, lo = np.flatnonzero(np.isfinite(lim.effort_upper)), np.flatnonzero(np.isfinite(lim.effort_lower))
+        moves = np.any(self.torques != 0.0, axis=1)  # a coordinate no contact force loads never limits
+        up = np.flatnonzero(np.isfinite(lim.effort_upper) & moves)
+        lo = np.flatnonzero(np.isfinite(lim.effort_lower) & moves)
         rows = np.vstack([self.torques[up], -self.torques[lo]])
         b = np.concatenate([lim.effort_upper[up], -lim.effort_lower[lo]])
         names = [(lim.coordinates[i], 1.0) for i in up] + [(lim.coordinates[i], -1.0) for i in lo]
@@ -188,7 +190,8 @@ class CapacityProblem:
     def _speed_rows(self) -> tuple[np.ndarray, np.ndarray, list[tuple[str, float]]]:
         """Rows +-B of the finite joint speed limits that move with z, and (joint, sign) per row."""
         lim = self.limits
-        rows_idx = np.flatnonzero(np.isfinite(lim.velocity) & np.any(lim.B != 0.0, axis=1))
+        moved = np.any(self.A != 0.0, axis=0)  # coordinates that move a contact; the others stay free
+        rows_idx = np.flatnonzero(np.isfinite(lim.velocity) & np.any(lim.B[:, moved] != 0.0, axis=1))
         Bk = lim.B[rows_idx]
         rows = np.vstack([Bk, -Bk])
         b = np.concatenate([lim.velocity[rows_idx], lim.velocity[rows_idx]])
