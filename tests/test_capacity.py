@@ -14,13 +14,15 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import S1_FILE, S2_FILE
+from conftest import S1_FILE, S2_FILE, small_sweep
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
 import dexmanip as dm
 from dexmanip.capacity import LimitOverrides, build_capacity, joint_limits
+from dexmanip.capacity.highs import solve_lp
 from dexmanip.capacity.present import render_capacity
+from dexmanip.capacity.ranking import rank_by_capacity
 from dexmanip.cli import cli
 from dexmanip.errors import ConfigurationError, GraspSpecError
 from dexmanip.vocabulary import Capacity
@@ -298,3 +300,52 @@ def test_command_prints_json_with_the_four_keys_and_refuses_bad_input():
     for bad in (["--task-direction", "0", "0", "0"], ["--task-direction", "1", "0", "0", "--model", "paper"], []):
         res = runner.invoke(cli, ["capacity", str(S1_FILE), *bad])
         assert res.exit_code == 2, (bad, res.output)
+
+
+def test_dual_values_of_the_limiting_joints_add_up_to_the_capacity(s1):
+    # strong duality: the LP's right-hand sides are 0 but for the limits (1 N m, 5 rad/s), so
+    # value = sum over the active limits of dual x limit
+    for d in random_units(np.random.default_rng(8), 5):
+        got = dm.capacity(s1, d)
+        assert sum(got.force.sensitivities) * EFFORT == pytest.approx(got.force.value, rel=1e-7)
+        assert sum(got.velocity.sensitivities) * SPEED == pytest.approx(got.velocity.value, rel=1e-7)
+        assert all(s >= -1e-12 for s in got.force.sensitivities)
+
+
+def test_the_bundled_highs_core_and_linprog_agree_on_random_lps():
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        n, m_eq, m_ub = 6, 2, 5
+        A_eq, A_ub = rng.normal(size=(m_eq, n)), rng.normal(size=(m_ub, n))
+        x0 = rng.uniform(0, 1, n)  # feasible point
+        b_eq, b_ub = A_eq @ x0, A_ub @ x0 + rng.uniform(0, 1, m_ub)
+        lower, upper = np.zeros(n), np.where(rng.uniform(size=n) < 0.5, 3.0, np.inf)
+        c = rng.normal(size=n)
+        core = solve_lp(c, A_eq, b_eq, A_ub, b_ub, lower, upper, core=True)
+        ref = solve_lp(c, A_eq, b_eq, A_ub, b_ub, lower, upper, core=False)
+        assert core.status == ref.status, trial
+        if ref.status == 0:
+            assert core.fun == pytest.approx(ref.fun, rel=1e-8, abs=1e-9)
+    # infeasible and unbounded: 0 <= x <= 1 with x = 2; min -x with x >= 0 only
+    one = np.ones((1, 1))
+    for core in (True, False):
+        bad = solve_lp(np.zeros(1), one, np.array([2.0]), np.zeros((0, 1)), np.zeros(0), [0.0], [1.0], core=core)
+        assert bad.status == 2
+        free = solve_lp(
+            -np.ones(1), np.zeros((0, 1)), np.zeros(0), np.zeros((0, 1)), np.zeros(0), [0.0], [np.inf], core=core
+        )
+        assert free.status == 3
+
+
+def test_a_sweep_ranked_by_force_capacity(tmp_path):
+    result = dm.sweep(small_sweep(tmp_path))
+    ranking = rank_by_capacity(result, [0, 0, 1])
+    ok = np.flatnonzero(result.status_code == 0)
+    assert len(ok) > 3 and np.all(np.isnan(ranking.values[result.status_code != 0]))
+    assert sorted(ranking.order.tolist()) == ok.tolist()
+    assert np.all(np.diff(ranking.values[ranking.order]) <= 0)
+    for i in [*ranking.top(2), ranking.order[-1]]:  # each value is that of the candidate's own grasp
+        own = dm.capacity(result.grasp(int(i)), [0, 0, 1], model="hard_finger")
+        assert ranking.values[i] == pytest.approx(own.force.value, rel=1e-7)
+    parallel = rank_by_capacity(result, [0, 0, 1], workers=2)
+    np.testing.assert_allclose(parallel.values, ranking.values, rtol=1e-9)

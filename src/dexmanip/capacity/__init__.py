@@ -2,9 +2,12 @@
 
 - :mod:`~dexmanip.capacity.limits`: effort and velocity limits (URDF, MJCF actuators, the grasp file),
   mapped to the hand's independent coordinates z (q = q0 + B z);
+- :mod:`~dexmanip.capacity.generators`: each contact's wrench generators (friction pyramids), joint torques
+  and velocity rows;
 - :mod:`~dexmanip.capacity.lp`: the force, moment, velocity and angular-velocity capacities along a unit
-  direction at the reference point, each a linear programme solved by HiGHS (``scipy.optimize.linprog``);
-- :mod:`~dexmanip.capacity.present`: tables and JSON.
+  direction at the reference point, each a linear programme; :mod:`~dexmanip.capacity.highs` solves it;
+- :mod:`~dexmanip.capacity.present`: tables and JSON; :mod:`~dexmanip.capacity.ranking`: a sweep's
+  candidates ranked by a capacity.
 
 The package itself can be called: ``dexmanip.capacity(grasp, direction, ...)`` is
 :func:`dexmanip.api.capacity` (a grasp file or object, the direction in the world frame)::
@@ -21,16 +24,19 @@ import sys
 import types
 from typing import Any
 
+from .generators import ContactBlocks, contact_blocks
 from .limits import JointLimits, LimitOverrides, joint_limits
 from .lp import CapacityProblem, CapacityValue, GraspCapacity, build_capacity
 
 __all__ = [
     "CapacityProblem",
     "CapacityValue",
+    "ContactBlocks",
     "GraspCapacity",
     "JointLimits",
     "LimitOverrides",
     "build_capacity",
+    "contact_blocks",
     "joint_limits",
 ]
 

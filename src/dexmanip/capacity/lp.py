@@ -6,19 +6,10 @@ normal at contact i, J_i the ``LOCAL_WORLD_ALIGNED`` Jacobian (6, n_z) of contac
 in the hand's independent coordinates z (J_z = J B, :meth:`~dexmanip.grasp.PlacedGrasp.contact_jacobians`).
 Joint limits are those of :mod:`dexmanip.capacity.limits`: lower <= tau_z <= upper, |B z_dot| <= v.
 
-**Contact wrenches as generators.** Each contact transmits a cone of wrenches spanned by generators
-g >= 0 (the force and couple the finger applies to the object):
-
-- ``hard_finger``: the friction pyramid of ``cone_edges`` m edges inscribed in the Coulomb cone,
-  f_ij = -n_i + mu (cos t_j e1_i + sin t_j e2_i), t_j = 2 pi j / m, of unit normal force, oriented as in
-  :func:`dexmanip.quality.primitive_wrenches` (``tangents_world`` turns it); mu = 0 gives the single -n_i;
-- ``soft_finger``: those edges plus the two torsion generators [-n_i; +-gamma n_i] (gamma =
-  ``torsional_friction`` [m]): the hull is inscribed in the elliptic limit surface
-  |f_t|^2 / mu^2 + m_n^2 / gamma^2 <= f_n^2;
-- ``complete``: the 12 generators +-e_1 .. +-e_6 of any wrench (a welded contact, no friction limit).
-
-Generator g of contact i adds the force f_g and the moment r_i x f_g + c_g (c_g its couple) at A, and needs
-the joint torques tau_z = J_iv^T f_g + J_iw^T c_g [N m per unit].
+**Contact wrenches as generators** g >= 0 (:mod:`dexmanip.capacity.generators`): the friction pyramid's
+edges (hard finger), plus two torsion generators (soft finger), or +-e_1 .. +-e_6 (complete). Generator g
+applies the force f_g, the moment r_g x f_g + c_g at A (c_g its couple) and needs the joint torques
+tau_g = J_iv^T f_g + J_iw^T c_g [N m per unit].
 
 **Force capacity** along a unit d [N] (internal forces free, zero moment at A)::
 
@@ -36,10 +27,11 @@ metric_constraints`: hard finger 3 rows per contact, soft finger 4, complete 6).
 capacity** about k [rad/s]: u = [0; b k], pure rotation about A.
 
 The four programmes are independent; they are solved as one block-diagonal LP (maximising the sum of the
-four values gives each its own maximum) with one HiGHS call, and again one by one only when one of them is
-unbounded. The limiting joints are the active limits (at their bound at the optimum), strongest first by
-their dual value d capacity / d limit (an LP with several optimal dual solutions shows one of them: a limit
-can be active with a zero dual value).
+four values gives each its own maximum) with one HiGHS call (:func:`~dexmanip.capacity.highs.solve_lp`),
+and again one by one only when one of them is unbounded. The limiting joints are the active limits (at
+their bound at the optimum) of the coordinates a contact loads, strongest first by their dual value
+d capacity / d limit (an LP with several optimal dual solutions shows one of them: a limit can be active
+with a zero dual value).
 """
 
 from __future__ import annotations
@@ -50,13 +42,19 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.optimize import OptimizeResult, linprog
+from scipy.optimize import OptimizeResult
 
 from ..directions import normalize_directions
 from ..errors import ConfigurationError
-from ..manipulability.assembly import metric_constraints
-from ..quality import primitive_wrenches
-from ..vocabulary import Capacity, ContactModel, Metric
+from ..vocabulary import Capacity, ContactModel
+from .generators import (
+    DEFAULT_CONE_EDGES,
+    DEFAULT_FRICTION,
+    DEFAULT_TORSIONAL_FRICTION,
+    ContactBlocks,
+    contact_blocks,
+)
+from .highs import solve_lp
 from .limits import JointLimits, joint_limits
 
 if TYPE_CHECKING:
@@ -73,13 +71,6 @@ __all__ = [
     "capacity",
 ]
 
-DEFAULT_FRICTION = 0.5
-"""Coulomb friction mu of the capacities unless told (the grasp-quality default)."""
-DEFAULT_CONE_EDGES = 8
-"""Edges of the friction pyramids unless told (the grasp-quality default)."""
-DEFAULT_TORSIONAL_FRICTION = 1e-3
-"""gamma [m] of the soft finger: the largest torsion per newton of normal force (about 2/3 mu a for a
-circular patch of radius a: 1 mm for mu = 0.5 and a = 3 mm)."""
 _ACTIVE_TOL = 1e-7  # a limit within this (relative) of its bound at the optimum is active
 
 
@@ -170,6 +161,38 @@ class CapacityProblem:
     A: np.ndarray = field(repr=False)
     S: np.ndarray = field(repr=False)
 
+    @classmethod
+    def from_blocks(
+        cls,
+        blocks: Sequence[ContactBlocks],
+        *,
+        name: str,
+        contact_names: Sequence[str],
+        p_world_reference: np.ndarray,
+        limits: JointLimits,
+    ) -> CapacityProblem:
+        """The problem of the contacts of ``blocks`` (one set of settings), in order; names one per contact."""
+        first = blocks[0]
+        forces = np.concatenate([b.forces for b in blocks])  # (k, g, 3)
+        k, g = forces.shape[:2]
+        return cls(
+            name=name,
+            model=first.model,
+            friction=first.friction,
+            cone_edges=first.cone_edges,
+            torsional_friction=first.torsional_friction,
+            contact_names=tuple(contact_names),
+            p_world_reference=np.asarray(p_world_reference, dtype=float),
+            limits=limits,
+            forces=forces.reshape(k * g, 3),
+            moments=np.concatenate([b.moments for b in blocks]).reshape(k * g, 3),
+            couples=np.concatenate([b.couples for b in blocks]).reshape(k * g, 3),
+            torques=np.concatenate([b.torques for b in blocks]).transpose(1, 0, 2).reshape(-1, k * g),
+            generator_contact=np.repeat(np.arange(k), g),
+            A=np.concatenate([b.A for b in blocks]).reshape(-1, first.A.shape[2]),
+            S=np.concatenate([b.S for b in blocks]).reshape(-1, 6),
+        )
+
     # ------------------------------------------------------------------ the blocks
     @property
     def n_z(self) -> int:
@@ -216,10 +239,14 @@ class CapacityProblem:
         ub[:, :n] = rows
         return eq, np.zeros(eq.shape[0]), ub, b_ub, names
 
-    def _bounds(self, kind: Capacity) -> list[tuple[float | None, float | None]]:
+    def _bounds(self, kind: Capacity) -> np.ndarray:
+        """(2, n) lower and upper bounds: lambda >= 0 (forces) or z_dot free (speeds), then the value >= 0."""
         n = self.forces.shape[0] if kind.is_static else self.n_z
-        own: tuple[float | None, float | None] = (0.0, None) if kind.is_static else (None, None)
-        return [own] * n + [(0.0, None)]
+        out = np.empty((2, n + 1))
+        out[0, :n] = 0.0 if kind.is_static else -np.inf
+        out[0, n] = 0.0
+        out[1] = np.inf
+        return out
 
     # ------------------------------------------------------------------ solving
     def solve(
@@ -278,7 +305,7 @@ class CapacityProblem:
         return CapacityValue(kind, u, value, status, limiting, sens, None, None, None, qd, x)
 
 
-def _solve_blocks(blocks: list, bounds: list[list]) -> OptimizeResult:
+def _solve_blocks(blocks: list, bounds: list[np.ndarray]) -> OptimizeResult:
     """One LP of independent blocks (block-diagonal rows), maximising the sum of their last variables."""
     widths = [b[0].shape[1] for b in blocks]
     n = sum(widths)
@@ -294,10 +321,8 @@ def _solve_blocks(blocks: list, bounds: list[list]) -> OptimizeResult:
         b_ub[r_ub : r_ub + ub.shape[0]] = bub
         c[col + w - 1] = -1.0
         col, r_eq, r_ub = col + w, r_eq + eq.shape[0], r_ub + ub.shape[0]
-    flat = [bd for bl in bounds for bd in bl]
-    return linprog(
-        c, A_ub=A_ub if n_ub else None, b_ub=b_ub if n_ub else None, A_eq=A_eq, b_eq=b_eq, bounds=flat, method="highs"
-    )
+    lower, upper = np.concatenate(bounds, axis=1)
+    return solve_lp(c, A_eq, b_eq, A_ub, b_ub, lower, upper)
 
 
 def _split(res: OptimizeResult, blocks: list) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -323,7 +348,7 @@ class GraspCapacity:
     values
         One :class:`CapacityValue` per capacity asked for.
     raw
-        The ``scipy.optimize.OptimizeResult`` of the HiGHS call.
+        The ``scipy.optimize.OptimizeResult`` of the HiGHS call (:func:`~dexmanip.capacity.highs.solve_lp`).
     """
 
     problem: CapacityProblem
@@ -416,55 +441,24 @@ def build_capacity(
                 "(the paper's model welds the object to every fingertip and has no friction)"
             )
         chosen = ContactModel.HARD_FINGER
-    gamma = float(torsional_friction)
-    if not (math.isfinite(gamma) and gamma >= 0.0):
-        raise ConfigurationError(f"torsional_friction must be a finite length >= 0 [m], got {torsional_friction!r}")
-    if limits is None:
-        limits = joint_limits(placed.hand, getattr(placed.grasp, "limits", None))
-    J = np.asarray(placed.contact_jacobians())  # (k, 6, n_z)
-    p, n = placed.p_world_contacts, placed.normals_world
     p_ref = placed.p_world_reference()
-    r = p - p_ref
-    k = len(p)
-    if chosen is ContactModel.COMPLETE:
-        gens = np.concatenate([np.eye(6), -np.eye(6)])  # (12, 6) [f; c]
-        f_c = np.broadcast_to(gens, (k, 12, 6))
-    else:
-        W = primitive_wrenches(
-            p, n, p_ref, friction=friction, cone_edges=cone_edges, torque_length=1.0, tangents_world=tangents_world
-        )
-        m = W.shape[0] // k
-        f = W[:, :3].reshape(k, m, 3)
-        c = np.zeros_like(f)
-        if chosen is ContactModel.SOFT_FINGER:
-            f = np.concatenate([f, -n[:, None, :], -n[:, None, :]], axis=1)
-            c = np.concatenate([c, gamma * n[:, None, :], -gamma * n[:, None, :]], axis=1)
-        f_c = np.concatenate([f, c], axis=2)
-    per = f_c.shape[1]
-    forces = f_c[..., :3].reshape(-1, 3)
-    couples = f_c[..., 3:].reshape(-1, 3)
-    who = np.repeat(np.arange(k), per)
-    moments = np.cross(r[who], forces) + couples
-    # tau_z = J_v^T f + J_w^T c, contact by contact: (k, n_z, per) -> (n_z, k per)
-    tau = np.einsum("kan,kga->ngk", J[:, :3, :], f_c[..., :3]) + np.einsum("kan,kga->ngk", J[:, 3:, :], f_c[..., 3:])
-    torques = np.transpose(tau, (0, 2, 1)).reshape(J.shape[2], -1)
-    A, S = metric_constraints(Metric.VELOCITY, chosen, J, r, n)
-    return CapacityProblem(
-        name=placed.name,
+    blocks = contact_blocks(
+        placed.contact_jacobians(),
+        placed.p_world_contacts,
+        placed.normals_world,
+        p_ref,
         model=chosen,
-        friction=float(friction),
-        cone_edges=int(cone_edges),
-        torsional_friction=gamma,
+        friction=friction,
+        cone_edges=cone_edges,
+        torsional_friction=torsional_friction,
+        tangents_world=tangents_world,
+    )
+    return CapacityProblem.from_blocks(
+        [blocks],
+        name=placed.name,
         contact_names=tuple(c.name for c in placed.contacts),
-        p_world_reference=np.asarray(p_ref, dtype=float),
-        limits=limits,
-        forces=forces,
-        moments=moments,
-        couples=couples,
-        torques=torques,
-        generator_contact=who,
-        A=np.asarray(A),
-        S=np.asarray(S),
+        p_world_reference=p_ref,
+        limits=joint_limits(placed.hand, placed.grasp.limits) if limits is None else limits,
     )
 
 
