@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import ConfigurationError
-from ..manipulability.assembly import metric_constraints
+from ..manipulability.assembly import metric_constraints, skew_batch
 from ..quality import primitive_wrenches
 from ..vocabulary import ContactModel, Metric
 
@@ -136,7 +136,8 @@ def contact_blocks(
             c = np.concatenate([c, gamma * n[:, None, :], -gamma * n[:, None, :]], axis=1)
         f_c = np.concatenate([f, c], axis=2)
     forces, couples = np.ascontiguousarray(f_c[..., :3]), np.ascontiguousarray(f_c[..., 3:])
-    moments = np.cross(r[:, None, :], forces) + couples
+    moments = skew_batch(r)[:, None] @ forces[..., None]  # r_i x f_g, (k, g, 3, 1)
+    moments = moments[..., 0] + couples
     # tau_z = J_v^T f + J_w^T c per contact and generator: (k, n_z, g)
     torques = np.einsum("kan,kga->kng", J[:, :3, :], forces) + np.einsum("kan,kga->kng", J[:, 3:, :], couples)
     A, S = metric_constraints(Metric.VELOCITY, chosen, J, r, n)

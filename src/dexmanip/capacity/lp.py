@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -199,6 +200,7 @@ class CapacityProblem:
         """Number of independent coordinates."""
         return int(self.torques.shape[0])
 
+    @cached_property
     def _effort_rows(self) -> tuple[np.ndarray, np.ndarray, list[tuple[str, float]]]:
         """Rows (T on upper, -T on lower) <= b of the finite effort limits, and (name, sign) per row."""
         lim = self.limits
@@ -210,6 +212,7 @@ class CapacityProblem:
         names = [(lim.coordinates[i], 1.0) for i in up] + [(lim.coordinates[i], -1.0) for i in lo]
         return rows, b, names
 
+    @cached_property
     def _speed_rows(self) -> tuple[np.ndarray, np.ndarray, list[tuple[str, float]]]:
         """Rows +-B of the finite joint speed limits that move with z, and (joint, sign) per row."""
         lim = self.limits
@@ -228,13 +231,13 @@ class CapacityProblem:
             eq = np.zeros((6, n + 1))
             eq[:3, :n], eq[3:, :n] = self.forces.T, self.moments.T
             eq[(slice(0, 3) if kind is Capacity.FORCE else slice(3, 6)), n] = -u
-            rows, b_ub, names = self._effort_rows()
+            rows, b_ub, names = self._effort_rows
         else:
             n = self.n_z
             eq = np.zeros((self.A.shape[0], n + 1))
             eq[:, :n] = self.A
             eq[:, n] = -(self.S[:, :3] if kind is Capacity.VELOCITY else self.S[:, 3:]) @ u
-            rows, b_ub, names = self._speed_rows()
+            rows, b_ub, names = self._speed_rows
         ub = np.zeros((rows.shape[0], n + 1))
         ub[:, :n] = rows
         return eq, np.zeros(eq.shape[0]), ub, b_ub, names
@@ -295,11 +298,9 @@ class CapacityProblem:
         sens = tuple(float(-duals[i]) for i in keep)
         if kind.is_static:
             lam = x[:-1]
-            k = len(self.contact_names)
-            f = np.zeros((k, 3))
-            c = np.zeros((k, 3))
-            np.add.at(f, self.generator_contact, lam[:, None] * self.forces)
-            np.add.at(c, self.generator_contact, lam[:, None] * self.couples)
+            k = len(self.contact_names)  # generators are contact-major, as many per contact
+            f = (lam[:, None] * self.forces).reshape(k, -1, 3).sum(axis=1)
+            c = (lam[:, None] * self.couples).reshape(k, -1, 3).sum(axis=1)
             return CapacityValue(kind, u, value, status, limiting, sens, f, c, self.torques @ lam, None, x)
         qd = self.limits.B @ x[:-1]
         return CapacityValue(kind, u, value, status, limiting, sens, None, None, None, qd, x)
