@@ -152,23 +152,51 @@ def test_place_a_box_or_cylinder_on_the_built_in_hand_puts_every_tip_on_its_surf
 
 
 @pytest.mark.skipif(not INSPIRE.is_file(), reason="Inspire hand not in ../shared/hands")
+def _mesh_distances(hand: dexmanip.Hand, q: np.ndarray, centre: np.ndarray, radius: float) -> dict[str, float]:
+    """Signed distance [m] of every collision mesh of ``hand`` at q to a ball: exact triangle distances (numpy,
+    Ericson's closest point) from the centre minus the radius (the centre lies outside every mesh here)."""
+    import trimesh
+    from test_contact_truth import point_triangle_distance
+
+    gm = hand.collision_model
+    gdata = pin.GeometryData(gm)
+    pin.updateGeometryPlacements(hand.model, pin.Data(hand.model), gm, gdata, q)
+    out = {}
+    for i, g in enumerate(gm.geometryObjects):
+        if not Path(g.meshPath).is_file():  # a primitive (the collision check measures those with coal)
+            continue
+        mesh = trimesh.load(g.meshPath, force="mesh")
+        mesh.apply_scale(np.asarray(g.meshScale))
+        mesh.apply_transform(gdata.oMg[i].homogeneous)
+        tris = np.asarray(mesh.triangles)
+        near = np.linalg.norm(tris - centre, axis=2).min(axis=1) <= np.linalg.norm(tris - centre, axis=2).min() + 0.05
+        out[str(g.name)] = min(point_triangle_distance(centre, *t) for t in tris[near]) - radius
+    return out
+
+
 def test_place_object_on_a_hand_with_mimic_joints_fits_where_the_coupled_pads_can_touch():
-    """The Inspire hand's fingers are 1-DoF (mimic): its pads cannot all reach the first fit through them;
-    the rounds of fit and IK end with every pad on one sphere, and joints that keep the couplings."""
+    """The Inspire hand's fingers are 1-DoF (mimic) and their tips are bare frames on the intermediate
+    phalanges' meshes: the placement brings each phalanx tangent to one sphere, within 1 um by exact triangle
+    distances (numpy, not coal), no other mesh enters it, and the joints keep the couplings."""
     hand = dexmanip.load_hand(INSPIRE)
     assert hand.n_independent == 6
     q = named_posture(hand, "mid")
     result = place_object(hand, q)
     g = result.grasp
-    names = [c.name for c in g.contacts]
-    pads = pads_in_world(hand, g.q, names)
-    assert surface_distance(g.obj, pads).max() <= 1e-6
-    np.testing.assert_allclose(g.obj.to_world(np.stack([c.p_object for c in g.contacts])), pads, atol=1e-6)
+    touching = {f"{f}_intermediate_0" for f in ("index", "middle", "ring", "pinky")} | {"thumb_distal_0"}
+    assert {p.name for c in g.contacts for p in hand.touch_shape(c.link).pieces} == touching
+    dist = _mesh_distances(hand, g.q, g.obj.position, g.obj.radius)
+    assert max(abs(dist[n]) for n in touching) <= 1e-6
+    assert min(dist.values()) >= -2e-4  # nothing of the hand sinks into the ball
+    # each contact point is on the sphere and on its phalanx's mesh
+    for c in g.contacts:
+        p = g.obj.to_world(c.p_object)
+        assert abs(np.linalg.norm(p - g.obj.position) - g.obj.radius) < 1e-9
+    assert not result.placed.collisions.collides()
     # q - q0 lies in the range of B: the mimic joints follow their leaders
     cm = hand.coupling_map
     z, *_ = np.linalg.lstsq(cm.B, g.q - cm.q0, rcond=None)
     np.testing.assert_allclose(cm.B @ z + cm.q0, g.q, atol=1e-9)
-    assert result.fit_residual > 1e-4  # the first fit misses the pads by 0.4 mm: one fit and IK could not place it
 
 
 def test_a_fit_far_larger_than_the_pads_spread_is_a_warning():

@@ -301,7 +301,7 @@ class CollisionChecker:
         for g, finger in zip(source.geometryObjects, self.geometry_fingers, strict=True):
             frame = int(g.parentFrame)
             link = str(model.frames[frame].name) if 0 <= frame < model.nframes else str(model.names[g.parentJoint])
-            solid, triangles = _shapes(g.geometry, hull_only)
+            solid, triangles = collision_shapes(g.geometry, hull_only)
             joint, placement = int(g.parentJoint), pin.SE3(g.placement)
             placed = [
                 int(gm.addGeometryObject(pin.GeometryObject(name, joint, frame, placement, shape)))
@@ -621,7 +621,7 @@ def object_shape(obj: GraspedObject) -> coal.ShapeBase:
     return coal.Cylinder(float(obj.radius), float(obj.length))
 
 
-def _shapes(
+def collision_shapes(
     geometry: coal.CollisionGeometry, hull_only: bool
 ) -> tuple[coal.CollisionGeometry, coal.CollisionGeometry | None]:
     """(the shape measured against other fingers, the triangles measured against the object or None).

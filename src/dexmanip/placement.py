@@ -30,20 +30,17 @@ is placed with :func:`~dexmanip.grasp.place`. So the object is where the coupled
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from .contacts import Contact
-from .errors import ConfigurationError
-from .grasp import Grasp, PlacedGrasp, check_couplings, contact_normals, contact_offset, place
+from .errors import ConfigurationError, UnreachableContact
+from .grasp import Grasp, PlacedGrasp, check_couplings, place
 from .hand import Finger, Hand
-from .ik import solve_position_ik
 from .objects import GraspedObject
+from .tangency import solve_tangent
 from .vocabulary import ContactModel, Shape
 
 
@@ -195,18 +192,6 @@ class Placement:
         return tuple(out)
 
 
-#: Rounds of fit and IK (coupled fingers cannot put every pad on the first fit: the fit follows the pads).
-FIT_ROUNDS = 100
-#: A round that does not bring the worst pad this much closer (a factor) makes no progress ...
-FIT_PROGRESS = 0.95
-#: ... and this many such rounds in a row end the rounds.
-FIT_PATIENCE = 3
-#: Refits of the object through the touching shapes' points nearest it, per round.
-TOUCH_REFITS = 3
-#: Iterations of a touching shape's nearest point to the object (:func:`_touching_points`).
-TOUCH_ITERATIONS = 4
-
-
 def hand_with_fingers(
     source: str | Path, names: Sequence[str] | None = None, **load_args: Any
 ) -> tuple[Hand, list[str] | None]:
@@ -260,53 +245,29 @@ def place_object(
         raise ConfigurationError(f"finger(s) {', '.join(map(repr, repeated))} given twice")
     chosen = [hand.finger(f) for f in fingers] if fingers else list(hand.fingers)
     q0 = hand.configuration(q).q
-    q_k = q0
-    fit_residual = math.nan
-    closest, stalled = math.inf, 0
-    for _ in range(FIT_ROUNDS):  # fit, IK as close as it gets (no restarts), refit through where the pads went
-        pads = _pads(hand, chosen, q_k)
-        obj = fit_object(pads, shape)
-        for _ in range(TOUCH_REFITS):  # fit through the touching shapes' points nearest the object instead
-            pads = _touching_points(hand, chosen, q_k, obj, pads)
-            obj = fit_object(pads, shape)
-        on_surface = nearest_surface_point(obj, pads)
-        if math.isnan(fit_residual):
-            fit_residual = float(np.max(np.linalg.norm(obj.to_world(on_surface) - pads, axis=1)))
-        contacts = [Contact(name=f.name, link=f.tip_frame, p_object=p) for f, p in zip(chosen, on_surface, strict=True)]
-        points = {c.link: off for c in contacts if (off := contact_offset(hand, c)) is not None}
-        targets = {c.link: obj.to_world(c.p_object) for c in contacts}
-        normals = contact_normals(contacts, list(targets.values()), obj)
-        ik = solve_position_ik(
-            hand,
-            targets,
-            q_k,
-            points=points,
-            normals=normals,
-            tolerance=Grasp.ik_tolerance,
-            restarts=0,
-            raise_on_failure=False,
+    pads = _pads(hand, chosen, q0)
+    first = fit_object(pads, shape)
+    fit_residual = float(np.max(np.linalg.norm(first.to_world(nearest_surface_point(first, pads)) - pads, axis=1)))
+    solution = solve_tangent(hand, chosen, q0, first)
+    if solution.max_distance > Grasp.ik_tolerance:  # no posture keeps the rest of the hand out: touch anyway
+        solution = solve_tangent(hand, chosen, q0, first, clear=False)  # (the collision check will say where)
+    worst = max(solution.touches, key=lambda t: abs(t.distance))
+    if abs(worst.distance) > Grasp.ik_tolerance:
+        finger = hand.finger(worst.finger)
+        raise UnreachableContact(
+            f"{worst.finger} (link {finger.tip_frame})", worst.p_world_object, abs(worst.distance), Grasp.ik_tolerance
         )
-        if ik.is_feasible():
-            break  # every pad reaches the fitted surface
-        stalled = stalled + 1 if ik.max_residual > FIT_PROGRESS * closest else 0
-        if stalled == FIT_PATIENCE:  # the rounds stall: try IK's seeded restarts on this fit once
-            ik = solve_position_ik(
-                hand, targets, q_k, points=points, normals=normals, tolerance=Grasp.ik_tolerance, raise_on_failure=False
-            )
-            if ik.is_feasible() or ik.max_residual > FIT_PROGRESS * closest:
-                break  # reached, or the pads cannot reach a common surface from here
-            stalled = 0
-        closest = min(closest, ik.max_residual)
-        q_k = ik.q
-    # the last fit, from where the pads got to: when they fell short, IK's restarts are tried, and
-    # UnreachableContact names the contact if those fail too
-    placed = place(Grasp(hand=hand, obj=obj, contacts=contacts, ik_start=ik.q, name=name, model=model))
-    grasp = Grasp(hand=hand, obj=obj, contacts=contacts, q=placed.q, name=name, model=model)
+    obj = solution.obj
+    contacts = [
+        Contact(name=t.finger, link=hand.finger(t.finger).tip_frame, p_object=obj.to_object(t.p_world_object))
+        for t in solution.touches
+    ]
+    grasp = Grasp(hand=hand, obj=obj, contacts=contacts, q=solution.q, name=name, model=model)
     return Placement(
         grasp=grasp,
         placed=place(grasp),
         fit_residual=fit_residual,
-        joint_change=float(np.max(np.abs(placed.q - q0))),
+        joint_change=float(np.max(np.abs(solution.q - q0))),
     )
 
 
@@ -319,28 +280,6 @@ def _pads(hand: Hand, fingers: Sequence[Finger], q: np.ndarray) -> np.ndarray:
             for f in fingers
         ]
     )
-
-
-def _touching_points(
-    hand: Hand, fingers: Sequence[Finger], q: np.ndarray, obj: GraspedObject, guess: np.ndarray
-) -> np.ndarray:
-    """Each finger's point nearest ``obj`` at q, world frame [m], (k, 3): its touching shape's, else ``guess``.
-
-    For a finger whose tip has a touching shape G (:meth:`~dexmanip.hand.model.Hand.touch_shape`), the
-    iteration p <- s_G(-n(p)), n(p) the object's outward normal at the surface point nearest p, from the
-    pad: its fixed point is G's point nearest the (convex) object. Point tips keep ``guess``.
-    """
-    conf = hand.configuration(q)
-    out = np.array(guess, dtype=float)
-    for i, f in enumerate(fingers):
-        shape = hand.touch_shape(f.tip_frame)
-        if shape is None:
-            continue
-        oMtip = conf.placement(f.tip_frame)
-        for _ in range(TOUCH_ITERATIONS):
-            n = obj.normal(obj.to_world(nearest_surface_point(obj, out[i : i + 1])[0]))
-            out[i] = shape.support_world(oMtip, n)
-    return out
 
 
 #: Largest coupling violation [rad] accepted between joint values given together (typed to 6 digits or so).
