@@ -872,7 +872,8 @@ def previous_partitions(out: OutputDir, problem: StudyProblem, *, force: bool) -
     (:meth:`~dexmanip.io.outputs.OutputDir.owns`: unchanged since written, inside the folder; never a name
     listed without a digest) are read and written again under the same names, so that this run owns them and
     they survive its clean finish; an unreadable one is removed (its designs run again). With ``force`` the
-    listed ones are all removed (the study starts over), never through a symlink out of the folder. Returns the earlier rows (or None) and the next partition number.
+    listed ones are all removed (the study starts over), never through a symlink out of the folder. Returns the
+    earlier rows (or None) and the next partition number.
 
     Raises
     ------
