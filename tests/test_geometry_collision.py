@@ -56,6 +56,8 @@ from dexmanip.geometry_collision import (
     finger_membership,
 )
 from dexmanip.hand import Hand
+from dexmanip.hand.pads import tip_geometry_ids
+from dexmanip.hand.tips import origin_distance
 from dexmanip.objects import GraspedObject
 
 XML = MODELS / "three_finger_hand.xml"
@@ -479,9 +481,14 @@ def test_mjcf_copy_gives_the_same_distances(rng):
     assert sorted(g.name for g in mjcf_hand.collision_model.geometryObjects) == sorted(
         g.name for g in xacro_hand.collision_model.geometryObjects
     )
-    for f in mjcf_hand.fingers:  # not marked point tips: the tip touches with link 3, the link it is fixed to
-        assert [p.name for p in mjcf_hand.touch_shape(f.tip_frame).pieces] == [f"{f.name}_link3_0", f"{f.name}_link3_1"]
+    for f in mjcf_hand.fingers:
+        # not marked point tips, but the tip frame lies in free space 4 mm (PAD_LENGTH) beyond the end of
+        # link 3's cylinder, on its axis: a bare frame off its link's shape touches with that point
+        assert mjcf_hand.touch_shape(f.tip_frame) is None
         assert xacro_hand.touch_shape(f.tip_frame) is None  # the built-in hand keeps the paper's point tips
+        ids = tip_geometry_ids(mjcf_hand.model, mjcf_hand.collision_model, f.tip_frame)
+        gap, _ = origin_distance(mjcf_hand.model, mjcf_hand.collision_model, f.tip_frame, ids)
+        assert gap == pytest.approx(PAD_LENGTH, abs=1e-9)
     postures = [xacro_hand.q_from_fingers(S1_JOINTS), dexmanip.load_grasp(S2_FILE).place().q]
     postures += [rng.uniform(xacro_hand.lower_limits, xacro_hand.upper_limits) for _ in range(10)]
     obj = s1_sphere()

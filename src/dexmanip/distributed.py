@@ -356,7 +356,7 @@ class DaskCluster:
                             host="127.0.0.1",
                             dashboard_address="127.0.0.1:0",  # a free port: never 0.0.0.0, never a clash on 8787
                             worker_dashboard_address=None,
-                            silence_logs=logging.ERROR,
+                            silence_logs=logging.CRITICAL,  # a worker losing its scheduler at close logs ERROR tracebacks
                         )
                 except RuntimeError as exc:
                     if "failed to start" not in str(exc):
