@@ -16,7 +16,7 @@ SRC = Path(__file__).resolve().parent.parent / "src" / "dexmanip"
 
 #: Lowest first; a module is in the layer of its longest matching prefix.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "vocabulary", "formatting", "present", "resources", "untrusted", "directions", "contacts"),
+    ("errors", "vocabulary", "formatting", "present", "resources", "untrusted", "sandbox", "directions", "contacts"),
     ("objects",),
     ("hand",),
     ("manipulability", "collision", "geometry_collision", "ik"),

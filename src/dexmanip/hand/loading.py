@@ -9,8 +9,13 @@
 - MJCF: MuJoCo's own compiler reads the file (includes, defaults, several roots, sites, the root pose);
   the Pinocchio model is built from what MuJoCo compiled (:mod:`dexmanip.hand.mjcf`).
 
-Hands are cached: the same source file (same size and modification time) and the same arguments give the
-same immutable object.
+Hands are cached (:data:`dexmanip.hand.cache.HAND_CACHE`): the same source file (same size and
+modification time) and the same arguments give the same immutable object.
+
+Untrusted work runs in a child process (:mod:`dexmanip.sandbox`): expanding a xacro file, checking a URDF
+with Pinocchio's parser (what it prints to file descriptor 2 names the mistakes it otherwise accepts) and
+compiling an MJCF file. The built-in hands are dexmanip's own files: they are expanded in this process. The
+caller's resource limits, signal handlers, timers and file descriptors are never changed.
 """
 
 from __future__ import annotations
@@ -18,12 +23,11 @@ from __future__ import annotations
 import contextlib
 import os
 import re
-import sys
-import tempfile
+import threading
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import pinocchio as pin
 
@@ -31,13 +35,14 @@ from ..errors import (
     ModelLoadError,
 )
 from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
+from ..sandbox import check_urdf, expand_xacro
 from ..untrusted import note_reads, parse_xml, read_text, recording_reads
+from .cache import HAND_CACHE
 from .couplings import urdf_couplings
 from .model import Hand, HandOrigin
 from .policy import allowed_roots, check_confined, model_policy
 
-_CACHE: dict[tuple[Any, ...], tuple[Hand, tuple[str, ...]]] = {}  # the hand and the files it was built from
-_CACHE_SIZE = 16
+_XACRO_LOCK = threading.Lock()  # xacro keeps its state in module globals (the built-in hands' expansion)
 
 
 def load_hand(
@@ -126,10 +131,11 @@ def load_hand(
         root,
         model_policy(),
     )
-    if cache and key in _CACHE:
-        hand, built_from = _CACHE[key]
+    hit = HAND_CACHE.get(key) if cache else None
+    if hit is not None:
+        cached, built_from = cast(tuple[Hand, tuple[str, ...]], hit)
         note_reads(built_from)  # the files it was built from are inputs of this caller too
-        return hand
+        return cached
     with recording_reads() as files:
         hand = _load_hand_uncached(
             source,
@@ -143,9 +149,7 @@ def load_hand(
         note_reads(_mesh_paths(hand))  # the meshes Pinocchio read (MuJoCo's: mjcf.py notes them)
     hand.origin = origin
     if cache:
-        if len(_CACHE) >= _CACHE_SIZE:
-            _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = (hand, tuple(files))
+        HAND_CACHE.put(key, (hand, tuple(files)))
     return hand
 
 
@@ -172,9 +176,10 @@ def _load_hand_uncached(
 ) -> Hand:
     """load_hand without the cache."""
     name = str(source)
+    builtin = name in BUILTIN_HANDS
     # the built-in hand of the seed paper has point fingertips at its fN_tip frames
     opts: dict[str, Any] = {"locked_joints": locked_joints, "point_tips": name == "three_finger", "root": root}
-    if name in BUILTIN_HANDS:
+    if builtin:
         path, builtin_fingers = builtin_path(name)
         if fingers is None:
             fingers = builtin_fingers
@@ -195,14 +200,16 @@ def _load_hand_uncached(
         raise ModelLoadError(f"{label}: xacro args {sorted(xacro_args)} given, but the model is not a xacro file")
     build: Callable[[bool], Hand]
     if suffix.endswith(".xacro") or suffix.endswith(".urdf"):
-        xml = (
-            _process_xacro(path, label, xacro_args)
-            if suffix.endswith(".xacro")
-            else read_text(path, what="URDF", kind="model")
-        )
+        native: tuple[str, ...] = ()  # what Pinocchio's parser prints for the text (the built-in hands: nothing)
+        if suffix.endswith(".xacro"):
+            xml, native = _process_xacro(path, label, xacro_args, package_dirs, builtin)
+        else:
+            xml = read_text(path, what="URDF", kind="model")
+            if not builtin:
+                native = check_urdf(xml, label=label, seconds=model_policy().xacro_seconds)
 
         def build(visuals: bool) -> Hand:
-            return _hand_from_urdf_string(xml, path, label, fingers, package_dirs, visuals, opts)
+            return _hand_from_urdf_string(xml, path, label, fingers, package_dirs, visuals, opts, native)
 
     elif suffix.endswith(".xml") or suffix.endswith(".mjcf"):
 
@@ -222,136 +229,46 @@ def _load_hand_uncached(
     return hand
 
 
-def _process_xacro(path: Path, label: str, args: Mapping[str, object]) -> str:
-    import xacro
+def _process_xacro(
+    path: Path, label: str, args: Mapping[str, object], package_dirs: Sequence[str | Path], builtin: bool
+) -> tuple[str, tuple[str, ...]]:
+    """The URDF a xacro file expands to, and what Pinocchio's parser printed for it (see :func:`load_hand`).
 
+    A model file is expanded in a child process (:func:`dexmanip.sandbox.expand_xacro`), confined to the
+    model's folder, its parent and the package folders unless the policy trusts it, within the policy's time
+    budget and :data:`dexmanip.sandbox.MEMORY_BYTES`. A built-in hand is expanded here.
+    """
     mappings = {str(k): str(v) for k, v in args.items()}
     text = read_text(path, what="xacro file", kind="model")
     root = parse_xml(text, label=label, what="xacro file")
-    if not model_policy().trust_model:
-        _check_xacro_reads(text, root, path, label)
     declared = {el.attrib["name"] for el in root.iter() if el.tag.split("}")[-1] == "arg" and "name" in el.attrib}
     unknown = sorted(set(mappings) - declared)
     if unknown:
         raise ModelLoadError(
             f"{label}: unknown xacro arg(s) {unknown}; the file declares: {', '.join(sorted(declared))}"
         )
-    try:
-        budget = model_policy().xacro_seconds
-        with (
-            _time_budget(
-                budget,
-                f"{label}: xacro expansion took longer than {budget:g} s (the budget; raise it with "
-                "dexmanip --max-xacro-seconds S, or ModelPolicy(xacro_seconds=S))",
-            ),
-            _memory_budget(XACRO_BYTES),
-        ):
-            included = len(xacro.all_includes)
-            doc = xacro.process_file(str(path), mappings=mappings)
-            note_reads([str(Path(f).resolve()) for f in xacro.all_includes[included:]])  # inputs, never outputs
-    except ModelLoadError:
-        raise
-    except RecursionError:
-        raise ModelLoadError(f"{label}: xacro failed: macros nested too deeply") from None
-    except MemoryError:
-        raise ModelLoadError(_xacro_memory_message(label)) from None
-    except Exception as exc:  # xacro raises many exception types (XacroException, ParseError, ...)
-        if any(isinstance(e, MemoryError) for e in _causes(exc)):  # xacro wraps the error of an expression
-            raise ModelLoadError(f"{_xacro_memory_message(label)}: {_first_line(exc)[:300]}") from None
-        raise ModelLoadError(f"{label}: xacro failed: {_first_line(exc)[:300]}") from exc
+    if builtin:
+        return _expand_builtin(path, label, mappings), ()
+    policy = model_policy()
+    roots = allowed_roots(path, package_search_dirs(package_dirs))
+    expanded = expand_xacro(
+        path, mappings, label=label, roots=roots, trusted=policy.trust_model, seconds=policy.xacro_seconds
+    )
+    note_reads(expanded.reads)  # inputs, never outputs
+    return expanded.text, expanded.native
+
+
+def _expand_builtin(path: Path, label: str, mappings: Mapping[str, str]) -> str:
+    """Expand one of dexmanip's own xacro files in this process (xacro's globals under a lock)."""
+    import xacro
+
+    with _XACRO_LOCK:
+        try:
+            doc = xacro.process_file(str(path), mappings=dict(mappings))
+        except Exception as exc:  # xacro raises many exception types (XacroException, ParseError, ...)
+            raise ModelLoadError(f"{label}: xacro failed: {_first_line(exc)[:300]}") from exc
+        note_reads([str(Path(f).resolve()) for f in xacro.all_includes])
     return str(doc.toxml())
-
-
-def _xacro_memory_message(label: str) -> str:
-    return f"{label}: xacro expansion needed more than {XACRO_BYTES / 2**30:g} GiB of memory (the budget)"
-
-
-def _causes(exc: BaseException) -> Iterator[BaseException]:
-    """``exc`` and the exceptions behind it (``__cause__`` or ``__context__``), each once."""
-    seen: set[int] = set()
-    e: BaseException | None = exc
-    while e is not None and id(e) not in seen:
-        seen.add(id(e))
-        yield e
-        e = e.__cause__ or e.__context__
-
-
-_XACRO_READS = re.compile(r"load_yaml\s*\(|\$\(\s*(env|optenv)\b|__import__|\bopen\s*\(")
-
-
-def _check_xacro_reads(text: str, root: ET.Element, path: Path, label: str) -> None:
-    """Refuse what an untrusted xacro file may not do.
-
-    It may include files of its own folder only, and may not read the environment or YAML files
-    (``$(env ...)``, ``$(optenv ...)``, ``load_yaml``): they would put the contents of any file, or the
-    user's environment, into link names that reports print.
-    """
-    m = _XACRO_READS.search(text)
-    if m:
-        line = text.count("\n", 0, m.start()) + 1
-        raise ModelLoadError(
-            f"{label}:{line}: {m.group(0).strip()!r} reads the environment or files; pass --trust-model if you "
-            "trust this xacro file"
-        )
-    roots = allowed_roots(path, [])
-    for el in root.iter():
-        if el.tag.split("}")[-1] == "include" and "filename" in el.attrib:
-            fname = el.attrib["filename"]
-            if "$(" in fname or "${" in fname:
-                raise ModelLoadError(f"{label}: xacro include {fname!r} is computed; pass --trust-model to allow it")
-            check_confined(path.parent / fname, roots, label, "xacro include")
-
-
-#: Most memory a xacro expansion may take beyond what the process uses already [bytes].
-XACRO_BYTES = 2 * 2**30
-
-
-@contextlib.contextmanager
-def _memory_budget(extra_bytes: int) -> Iterator[None]:
-    """Cap the process's address space at its current size plus ``extra_bytes`` inside the block (Linux).
-
-    An allocation past the cap raises MemoryError (``${'a' * 10**10}`` in a xacro file) instead of taking the
-    machine's memory. Elsewhere, or when the limit cannot be set, the block runs unbounded.
-    """
-    try:
-        import resource
-
-        with open("/proc/self/statm") as fh:
-            current = int(fh.read().split()[0]) * resource.getpagesize()
-        soft, hard = resource.getrlimit(resource.RLIMIT_AS)
-        cap = current + extra_bytes
-        if hard != resource.RLIM_INFINITY:
-            cap = min(cap, hard)
-        resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
-    except (ImportError, OSError, ValueError):
-        yield
-        return
-    try:
-        yield
-    finally:
-        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
-
-
-@contextlib.contextmanager
-def _time_budget(seconds: float, message: str) -> Iterator[None]:
-    """Raise ModelLoadError(message) if the block runs longer than ``seconds`` (main thread, POSIX)."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "setitimer"):
-        yield
-        return
-
-    def _expired(signum: int, frame: object) -> None:
-        raise ModelLoadError(message)
-
-    previous = signal.signal(signal.SIGALRM, _expired)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 def package_search_dirs(package_dirs: Sequence[str | Path] = ()) -> list[Path]:
@@ -407,6 +324,7 @@ def _hand_from_urdf_string(
     package_dirs: Sequence[str | Path],
     load_visuals: bool,
     opts: Mapping[str, Any],
+    native: Sequence[str] = (),
 ) -> Hand:
     root = parse_xml(xml, label=label, what="URDF")
     if root.tag != "robot":
@@ -439,6 +357,7 @@ def _hand_from_urdf_string(
         for m in joint.findall("mimic"):
             joint.remove(m)
     resolved_xml = ET.tostring(plain, encoding="unicode")
+    _raise_native_errors(native, label)
     model = _native_build(label, "Pinocchio could not build the model", pin.buildModelFromXML, resolved_xml)
     collision = None
     collision_missing = any(
@@ -584,40 +503,21 @@ def _hand_from_mjcf(
 
 
 def _native_build(label: str, what: str, build: Any, *args: Any) -> Any:
-    """Call a Pinocchio builder; its exceptions and the errors its C++ parsers print become ModelLoadError."""
-    with _native_stderr() as native:
-        try:
-            result = build(*args)
-        except Exception as exc:  # Pinocchio raises RuntimeError / ValueError from urdfdom, MJCF, assimp
-            raise ModelLoadError(f"{label}: {what}: {_first_line(exc)}") from exc
-    _raise_native_errors(native, label)
-    return result
+    """Call a Pinocchio builder; its exceptions become ModelLoadError."""
+    try:
+        return build(*args)
+    except Exception as exc:  # Pinocchio raises RuntimeError / ValueError from urdfdom, MJCF, assimp
+        raise ModelLoadError(f"{label}: {what}: {_first_line(exc)}") from exc
 
 
-@contextlib.contextmanager
-def _native_stderr() -> Iterator[list[str]]:
-    """Capture what C++ code (urdfdom, assimp) writes to file descriptor 2 while the block runs."""
-    lines: list[str] = []
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 2)
-        try:
-            yield lines
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            lines.extend(tmp.read().decode(errors="replace").splitlines())
+def _raise_native_errors(lines: Sequence[str], label: str) -> None:
+    """Turn the errors Pinocchio's URDF parser printed (in the child that checked the text) into a ModelLoadError.
 
-
-def _raise_native_errors(lines: list[str], label: str) -> None:
-    """Turn native parser errors into a ModelLoadError; pass other native output on to stderr."""
+    urdfdom reports some mistakes (``<mass value="abc">``) only on file descriptor 2 and builds a model anyway.
+    """
     errors = [ln.strip() for ln in lines if "error" in ln.lower() and ln.strip()]
     if errors:
         raise ModelLoadError(f"{label}: the model parser reported: {errors[0]}")
-    for ln in lines:
-        print(ln, file=sys.stderr)
 
 
 def _first_line(exc: BaseException) -> str:

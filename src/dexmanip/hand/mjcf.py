@@ -51,9 +51,9 @@ Geometry
     height-field and SDF geoms on a hand body are a :class:`ModelLoadError`. Names: the MJCF name, else
     ``<body>_geom<k>`` with k the geom's index among its body's geoms.
     Without ``load_visuals``, the mesh files of the geoms that do not collide are not read when nothing
-    that reaches Pinocchio depends on them (their body declares its inertia, see :func:`_compile`): MuJoCo
-    then compiles a small stand-in mesh in their place, which saves reading and hulling megabytes of
-    visual meshes (Menagerie's Shadow hand).
+    that reaches Pinocchio depends on them (their body declares its inertia, see
+    :func:`dexmanip.sandbox.compile_mjcf`): MuJoCo then compiles a small stand-in mesh in their place,
+    which saves reading and hulling megabytes of visual meshes (Menagerie's Shadow hand).
 Couplings
     ``<equality><joint joint1 joint2 polycoef="c0 c1 0 0 0">``: MuJoCo's constraint is
     y - y0 = c0 + c1 (x - x0), y = qpos[joint1], x = qpos[joint2], y0 and x0 their ``ref``; in q = qpos this
@@ -72,10 +72,12 @@ Hostile input
     Before MuJoCo sees the file, the numeric attributes (``pos``, ``quat``, ``euler``, ``axis``, ``range``,
     ``size``, ...) of the main file and of every file it includes must be lists of plain decimal numbers:
     MuJoCo itself rejects ``pi`` or ``-pi/2`` but silently accepts ``nan``, ``inf`` and hexadecimal
-    (``0x10`` is 16). XML entity declarations are refused. After compiling, every number that reaches
-    Pinocchio is checked to be finite, and a joint range with lower > upper (which MuJoCo silently turns
-    into an unlimited joint) is refused. MuJoCo's own errors (a zero joint axis, a repeated name, a missing
-    include) become one-line :class:`ModelLoadError` messages in MuJoCo's words.
+    (``0x10`` is 16). XML entity declarations are refused. MuJoCo compiles the file in a child process
+    (:func:`dexmanip.sandbox.compile_mjcf`) within the policy's time budget and its own memory budget.
+    After compiling, every number that reaches Pinocchio is checked to be finite, and a joint range with
+    lower > upper (which MuJoCo silently turns into an unlimited joint) is refused. MuJoCo's own errors (a
+    zero joint axis, a repeated name, a missing include) become one-line :class:`ModelLoadError` messages
+    in MuJoCo's words.
 """
 
 from __future__ import annotations
@@ -92,11 +94,12 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelLoadError
+from ..sandbox import compile_mjcf, mesh_files
 from ..untrusted import note_reads, parse_xml_file
 from .couplings import JointCoupling
-from .policy import allowed_roots, check_confined
+from .policy import allowed_roots, check_confined, model_policy
 
-__all__ = ["MjcfHand", "build_from_mjcf"]
+__all__ = ["MjcfHand", "build_from_mjcf", "mesh_files"]
 
 _OBJ = mujoco.mjtObj
 # MuJoCo's enums as plain ints: a numpy integer is not found `in` a tuple of pybind11 enum members.
@@ -212,8 +215,9 @@ def build_from_mjcf(
     if not path.is_file():
         raise ModelLoadError(f"{label}: MJCF file not found: {path}")
     _check_xml_numbers(path, label)
-    mj = _compile(path, label, load_visuals=load_visuals)
-    return _Builder(mj, label).build(load_visuals)
+    compiled = compile_mjcf(path, label=label, load_visuals=load_visuals, seconds=model_policy().xacro_seconds)
+    note_reads(list(compiled.reads))  # inputs of the command (never an output)
+    return _Builder(compiled.model, label).build(load_visuals)
 
 
 # ---------------------------------------------------------------------------- reading and compiling
@@ -269,102 +273,6 @@ def _scan_element(el: ET.Element, named_parent: str | None, label: str, where: s
             )
     for child in el:
         _scan_element(child, f"<{el.tag} name={name!r}>" if name else named_parent, label, where)
-
-
-def mesh_files(model: Path | str, spec: mujoco.MjSpec | None = None) -> list[Path]:
-    """The mesh files an MJCF model makes MuJoCo read, resolved as MuJoCo does (``meshdir`` / ``assetdir``).
-
-    ``spec``: the model's parsed spec, when the caller has it (else the file is parsed here; a file that
-    cannot be parsed names no mesh).
-    """
-    model = Path(model)
-    if spec is None:
-        try:
-            spec = mujoco.MjSpec.from_file(str(model))
-        except Exception:
-            return []
-    base = Path(spec.modelfiledir or model.parent)
-    meshdir = Path(spec.meshdir) if spec.meshdir else Path()
-    folder = meshdir if meshdir.is_absolute() else base / meshdir
-    files = []
-    for mesh in spec.meshes:
-        if mesh.file:
-            f = Path(mesh.file)
-            files.append((f if f.is_absolute() else folder / f).resolve())
-    return files
-
-
-def _compile(path: Path, label: str, *, load_visuals: bool = True) -> mujoco.MjModel:
-    """The compiled model; without ``load_visuals``, visual-only meshes need not be read (see below).
-
-    A geom that does not collide (``contype`` and ``conaffinity`` 0) only enters the visual model, and its
-    mesh only its own placement and its body's inertia. When its body's inertia does not come from its
-    geoms (an explicit ``<inertial>`` and ``inertiafromgeom`` not ``true``), such a geom's mesh is
-    replaced by a small stand-in (:func:`_without_visual_meshes`) and the files read by no other geom are
-    left unread: every number the Pinocchio model and the collision model are built from stays MuJoCo's.
-    Should that fail in any way, the file is compiled as it is, so errors are MuJoCo's own as before.
-    """
-    if not load_visuals:
-        try:
-            parsed = mujoco.MjSpec.from_file(str(path))
-            note_reads([str(f) for f in mesh_files(path, parsed)])  # inputs of the command (never an output)
-            spec = _without_visual_meshes(parsed)
-            if spec is not None:
-                return spec.compile()
-        except Exception:  # whatever went wrong, compiling the file itself reports it in MuJoCo's words
-            pass
-    else:
-        note_reads([str(f) for f in mesh_files(path)])
-    try:
-        return mujoco.MjModel.from_xml_path(str(path))
-    except Exception as exc:  # mujoco raises ValueError for every compile error; be safe with others
-        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
-        text = "; ".join(lines) or type(exc).__name__
-        raise ModelLoadError(f"{label}: MuJoCo could not compile the model: {text}") from exc
-
-
-#: Vertices [m] of the stand-in for a visual-only mesh (a tetrahedron: MuJoCo needs a volume).
-_STAND_IN_VERTICES = [0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.01]
-
-
-def _without_visual_meshes(spec: mujoco.MjSpec) -> mujoco.MjSpec | None:
-    """``spec`` with its visual-only meshes replaced by one stand-in mesh, or None when there are none.
-
-    A mesh is replaced when every geom that uses it is a ``mesh`` geom that does not collide, on a body
-    whose inertia is not computed from its geoms; it is then deleted (MuJoCo does not read its file). The
-    geoms keep their order, names and bodies, and so do the other geoms, bodies, joints and sites.
-    """
-    inertia_from_geoms = spec.compiler.inertiafromgeom
-    if inertia_from_geoms == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE:
-        return None
-    auto = inertia_from_geoms == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_AUTO
-    users: dict[str, list[mujoco.MjsGeom]] = {}
-    visual: dict[str, bool] = {}
-    for geom in spec.geoms:
-        if not geom.meshname:
-            continue
-        body = geom.parent
-        only_visual = (
-            int(geom.type) == _MESH
-            and geom.contype == 0
-            and geom.conaffinity == 0
-            and not (auto and not body.explicitinertial)
-        )
-        users.setdefault(geom.meshname, []).append(geom)
-        visual[geom.meshname] = visual.get(geom.meshname, True) and only_visual
-    replaced = {m.name: m for m in spec.meshes if m.name and visual.get(m.name, False)}
-    if not replaced:
-        return None
-    taken = {m.name for m in spec.meshes}
-    stand_in = "dexmanip_visual_stand_in"
-    while stand_in in taken:
-        stand_in += "_"
-    spec.add_mesh(name=stand_in, uservert=_STAND_IN_VERTICES)
-    for name, mesh in replaced.items():
-        for geom in users[name]:
-            geom.meshname = stand_in
-        spec.delete(mesh)
-    return spec
 
 
 def _quat_to_rotation(quat: np.ndarray) -> np.ndarray:

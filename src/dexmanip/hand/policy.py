@@ -31,7 +31,8 @@ class ModelPolicy:
     max_joints
         Most joints a hand may have (a 2,000-joint file would need gigabytes of Pinocchio data).
     xacro_seconds
-        Longest a xacro expansion may take [s].
+        Longest a model expansion may take in its child process [s] (a xacro expansion, the URDF check by
+        Pinocchio's parser, an MJCF compile; see :mod:`dexmanip.sandbox`).
     """
 
     trust_model: bool = False
