@@ -18,6 +18,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from conftest import MODELS
@@ -197,3 +198,52 @@ def test_hand_cache_is_bounded_least_recently_used_and_thread_safe():
     assert len(cache) == 0
     with pytest.raises(ValueError, match="at least 1"):
         HandCache(size=0)
+
+
+# ---------------------------------------------------------------------------- special and oversized mesh files
+MJCF_WITH_MESH = """<mujoco><asset><mesh name="m" file="{mesh}"/></asset><worldbody><body name="palm">
+<joint name="j" type="hinge" axis="0 0 1"/><geom type="mesh" mesh="m"/>
+<body name="tip" pos="0.05 0 0"><geom type="sphere" size="0.01"/></body></body></worldbody></mujoco>"""
+URDF_WITH_MESH = (
+    HEAD.replace('<link name="base"/>', "")
+    + ('<link name="base"><collision><geometry><mesh filename="{mesh}"/></geometry></collision></link>')
+    + JOINT
+)
+
+
+def _fifo(path: Path) -> Path:
+    os.mkfifo(path)
+    return path
+
+
+def _sparse_stl(path: Path) -> Path:
+    with open(path, "wb") as fh:
+        fh.truncate(3 * 2**30)  # 3 GB, no blocks on disk
+    return path
+
+
+def _declares_4m_triangles(path: Path) -> Path:
+    path.write_bytes(b"\0" * 80 + (4_000_000).to_bytes(4, "little"))
+    return path
+
+
+MESH_CASES = {
+    "fifo": (_fifo, "is not a regular file (a FIFO, device or socket)"),
+    "sparse_3gb": (_sparse_stl, "is 3,221,225,472 bytes, more than the mesh budget of 67,108,864 bytes"),
+    "4m_triangles": (_declares_4m_triangles, "declares 4,000,000 triangles, more than the mesh budget of 1,000,000"),
+}
+
+
+@pytest.mark.parametrize("kind", ["mjcf", "urdf"])
+@pytest.mark.parametrize("case", sorted(MESH_CASES))
+def test_special_and_oversized_mesh_files_are_refused_before_they_are_read(tmp_path, kind, case):
+    make, reason = MESH_CASES[case]
+    mesh = make(tmp_path / "part.stl")
+    model = tmp_path / ("hand.xml" if kind == "mjcf" else "hand.urdf")
+    model.write_text((MJCF_WITH_MESH if kind == "mjcf" else URDF_WITH_MESH).format(mesh="part.stl"))
+    start = time.monotonic()
+    with pytest.raises(ModelLoadError) as info:
+        dexmanip.load_hand(model, cache=False)
+    message = str(info.value)
+    assert time.monotonic() - start < 20  # not the 30 s time budget of a blocked compile, nor a hang
+    assert "\n" not in message and reason in message and str(mesh) in message and str(model) in message

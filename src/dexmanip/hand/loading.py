@@ -40,7 +40,7 @@ from ..untrusted import note_reads, parse_xml, read_text, recording_reads
 from .cache import HAND_CACHE
 from .couplings import urdf_couplings
 from .model import Hand, HandOrigin
-from .policy import allowed_roots, check_confined, model_policy
+from .policy import allowed_roots, check_asset_file, check_confined, model_policy
 
 _XACRO_LOCK = threading.Lock()  # xacro keeps its state in module globals (the built-in hands' expansion)
 
@@ -306,14 +306,14 @@ def _resolve_mesh(uri: str, model_dir: Path, package_dirs: Sequence[Path]) -> Pa
         rest = uri[len("package://") :]
         pkg, _, rel = rest.partition("/")
         for c in _package_candidates(pkg, rel, model_dir, package_dirs):
-            if c.is_file():
+            if c.exists() and not c.is_dir():  # a FIFO or device too: check_asset_file names it
                 return c.resolve()
         return None
     if uri.startswith("file://"):
         uri = uri[len("file://") :]
     p = Path(uri)
     p = p if p.is_absolute() else model_dir / p
-    return p.resolve() if p.is_file() else None
+    return p.resolve() if p.exists() and not p.is_dir() else None
 
 
 def _hand_from_urdf_string(
@@ -345,6 +345,7 @@ def _hand_from_urdf_string(
             missing.append(uri)
         else:
             check_confined(resolved, roots, label, f"mesh {uri!r} resolves to")
+            check_asset_file(resolved, label)  # a FIFO, a device or a huge mesh: refused before assimp opens it
             mesh.attrib["filename"] = str(resolved)
     if missing and load_visuals:
         raise ModelLoadError(

@@ -97,7 +97,7 @@ from ..errors import ModelLoadError
 from ..sandbox import compile_mjcf, mesh_files
 from ..untrusted import note_reads, parse_xml_file
 from .couplings import JointCoupling
-from .policy import allowed_roots, check_confined, model_policy
+from .policy import allowed_roots, check_asset_file, check_confined, model_policy
 
 __all__ = ["MjcfHand", "build_from_mjcf", "mesh_files"]
 
@@ -248,10 +248,12 @@ def _check_xml_numbers(main: Path, label: str) -> None:
                 kind = "texturedir" if el.tag == "texture" else "meshdir"
                 folder = folders.get(kind, folders.get("assetdir", main.parent))
                 check_confined(folder / el.attrib["file"], roots, label, f"<{el.tag} file=...>")
+                check_asset_file(folder / el.attrib["file"], label, el.tag)  # before MuJoCo opens it
         for inc in root.iter("include"):
             name = inc.attrib.get("file", "")
             if name:
                 check_confined(file.parent / name, roots, label, "<include file=...>")
+                check_asset_file(file.parent / name, label, "include")
             for candidate in (file.parent / name, main.parent / name):
                 if name and candidate.is_file():
                     scan(candidate, depth + 1)

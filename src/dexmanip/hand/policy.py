@@ -9,12 +9,14 @@ defaults the command line can raise; a model file cannot raise its own.
 from __future__ import annotations
 
 import contextlib
+import os
+import stat
 from collections.abc import Iterator, Sequence
 from contextvars import ContextVar
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import ModelLoadError
+from ..errors import ModelFileError, ModelLoadError
 
 
 @dataclass(frozen=True)
@@ -75,3 +77,51 @@ def check_confined(target: Path, roots: Sequence[Path], label: str, what: str) -
             f"{label}: {what} {str(target)!r} is outside the model's folder and the package folders; "
             "pass --trust-model (trust_model=True) if you trust this file"
         )
+
+
+MESH_MAX_BYTES = 64 * 2**20
+"""Largest mesh or asset file a model may name [bytes] (64 MiB), checked before any library reads it."""
+MESH_MAX_TRIANGLES = 1_000_000
+"""Most triangles a binary STL file may declare (a 2-million-triangle STL takes gigabytes once loaded)."""
+
+
+def check_asset_file(path: Path, label: str, what: str = "mesh") -> None:
+    """Refuse a mesh (or other asset) file before a parser opens it, trusted model or not.
+
+    Refused: anything but a regular file (a FIFO blocks its reader for ever, a device never ends), a file over
+    :data:`MESH_MAX_BYTES`, and a binary STL that declares more than :data:`MESH_MAX_TRIANGLES` triangles.
+    Only ``fstat`` and the first 84 bytes are read (the file is opened non-blocking). A missing file is left
+    to the caller, which names it.
+
+    Raises
+    ------
+    ModelFileError
+        One line: ``"<what> of <label> <path>: <reason>"``, the budget named.
+    """
+    where = f"{what} of {label}"
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        return
+    except IsADirectoryError:
+        raise ModelFileError(path, "is a folder, not a file", what=where) from None
+    except OSError as exc:
+        raise ModelFileError(path, f"cannot be opened: {exc.strerror or exc}", what=where) from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise ModelFileError(path, "is not a regular file (a FIFO, device or socket)", what=where)
+        if st.st_size > MESH_MAX_BYTES:
+            raise ModelFileError(
+                path, f"is {st.st_size:,} bytes, more than the mesh budget of {MESH_MAX_BYTES:,} bytes", what=where
+            )
+        head = os.read(fd, 84) if str(path).lower().endswith(".stl") else b""
+    finally:
+        os.close(fd)
+    if len(head) == 84:
+        n = int.from_bytes(head[80:84], "little")
+        binary = not head.startswith(b"solid") or st.st_size == 84 + 50 * n
+        if binary and n > MESH_MAX_TRIANGLES:
+            raise ModelFileError(
+                path, f"declares {n:,} triangles, more than the mesh budget of {MESH_MAX_TRIANGLES:,}", what=where
+            )
