@@ -57,8 +57,9 @@ def test_xacro_error(tmp_path):
 
 
 def test_xacro_budgets_are_one_line_errors_naming_the_budget(tmp_path):
-    """A 10 GB string in a xacro expression is refused by the loader's own memory cap (in this process), and
-    a slow expansion by the time budget, whose message names the flag that raises it."""
+    """A 10 GB string in a xacro expression is refused by the memory cap of the child that expands it (the
+    caller's own limit is untouched), and a slow expansion by the time budget, whose message names the flag
+    that raises it."""
     import resource
 
     from dexmanip.hand.policy import ModelPolicy, using_policy

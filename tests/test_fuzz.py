@@ -16,8 +16,7 @@ the memory budget exceeded) is an *escape*.
 Runs
 ----
 The default run (``DEXMANIP_FUZZ_N``, 1,000 inputs) loops in this process: a watchdog thread sends SIGUSR1
-to the main thread after :data:`SECONDS` (not ``signal.alarm``: the xacro loader's own time budget uses
-``ITIMER_REAL`` and cancels any alarm it finds), and the growth of the peak resident memory is checked
+to the main thread after :data:`SECONDS`, and the growth of the peak resident memory is checked
 after each input. ``DEXMANIP_FUZZ_FORK=1`` runs each input in a forked child instead, with
 ``RLIMIT_AS`` set in the child only and the wall-clock limit enforced by the parent: a segfault, a hang
 inside native code or an allocation beyond the budget then shows as an escape instead of ending the
@@ -81,8 +80,8 @@ FIXED = {
     "urdf_limit_vector.urdf",  # a joint limit of several numbers: now a one-line ModelLoadError
     "grasp_ik_offset_10m.yaml",  # a singular IK step (a contact 10 m off its link): now no step, unreachable
     "grasp_hand_name_too_long.yaml",  # ENAMETOOLONG from Path.is_file(): now a ModelLoadError
-    # a 10 GB string in a xacro expression: the loader caps the address space of a xacro expansion (2 GiB,
-    # RLIMIT_AS, in-process too) and says so in one line
+    # a 10 GB string in a xacro expression: the child that expands it caps its own address space (2 GiB,
+    # RLIMIT_AS) and the loader says so in one line
     "xacro_string_bomb.urdf.xacro",
 }
 

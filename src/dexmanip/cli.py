@@ -252,7 +252,7 @@ def _posture_with_joints(hand: Hand, q: np.ndarray, joint_values: Sequence[str])
     type=click.FloatRange(min=0.1),
     default=30.0,
     show_default=True,
-    help="Budget: the longest a xacro expansion may take [s].",
+    help="Budget: the longest a model expansion (xacro, URDF check, MJCF compile) may take in its child process [s].",
 )
 @click.pass_context
 def cli(ctx: click.Context, trust_model: bool, max_joints: int, max_xacro_seconds: float) -> None:
