@@ -1,8 +1,8 @@
 """dexmanip.sandbox: untrusted expansion in a child process; the caller's process is never touched.
 
-- Loading a xacro, an MJCF and a URDF hand leaves the caller's address-space limit, SIGALRM handler, real
-  timer and file descriptor 2 as they were, seen from another thread while the loads run; a pending
-  ``signal.alarm`` survives.
+- Loading a xacro, an MJCF and a URDF hand (uncached, the sandbox's zygote started by the first) leaves the
+  caller's address-space limit, SIGALRM handler, real timer and file descriptor 2 as they were, seen from
+  another thread while the loads run; a pending ``signal.alarm`` survives.
 - An untrusted xacro file reads nothing outside its folder, its parent and the package folders, whatever
   the spelling (aliases, Unicode folding, character references, python expressions, includes), and no
   environment variable: each attempt is one line that does not contain what it tried to read.
@@ -24,6 +24,7 @@ import pytest
 from conftest import MODELS
 
 import dexmanip
+from dexmanip import sandbox
 from dexmanip.errors import ModelLoadError
 from dexmanip.hand import ModelPolicy, using_policy
 from dexmanip.hand.cache import HandCache
@@ -63,6 +64,7 @@ def test_loading_hands_leaves_the_callers_process_alone(tmp_path):
             time.sleep(0.0005)
 
     watcher = threading.Thread(target=poll)
+    sandbox._ZYGOTE.stop()  # so that the sandbox's start-up is watched too, not only its workers
     watcher.start()
     try:
         xacro_loaded = dexmanip.load_hand(xacro_hand, cache=False)

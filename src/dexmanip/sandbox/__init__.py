@@ -2,21 +2,30 @@
 
 Expanding a xacro file, checking a URDF with Pinocchio's parser and compiling an MJCF file with MuJoCo run
 untrusted code paths (xacro's ``${...}`` expressions, native parsers) that may loop, allocate without end or
-print to file descriptor 2. Each runs here in a fresh Python child (``python -I``, the parent's ``sys.path``),
-whose budgets are its own:
+print to file descriptor 2. Each runs in a *worker*: a fresh ``fork`` of a *zygote*, one long-lived child
+Python (``python -I`` with the parent's ``sys.path``, started on first use; see
+:mod:`dexmanip.sandbox.child`) that has imported xacro, Pinocchio and MuJoCo once, so a worker starts in
+milliseconds. The budgets are the worker's own:
 
-- memory: the child caps its own address space (``RLIMIT_AS``) at its size after start-up plus
-  :data:`MEMORY_BYTES`; an allocation past it is a ``MemoryError`` in the child;
-- time: the parent waits at most ``seconds`` [s] from the moment the child reports it is ready (start-up and
-  imports are not counted), then kills it;
-- output: the child's stdout and stderr are pipes the parent reads (at most :data:`MAX_OUTPUT_BYTES`);
-  what native parsers print comes back as lines, xacro's warnings are passed on to ``sys.stderr``.
+- memory: the worker caps its own address space (``RLIMIT_AS``) at its size after the fork plus
+  :data:`MEMORY_BYTES`; an allocation past it is a ``MemoryError`` in the worker;
+- time: the zygote waits at most ``seconds`` [s] from the moment the worker reports it is ready, then kills
+  it (``SIGKILL``: a loop in native code ends too); the worker's own ``alarm`` is a backstop;
+- output: the worker's stdout and stderr are pipes (at most :data:`MAX_OUTPUT_BYTES`); what native parsers
+  print comes back as lines, xacro's warnings are passed on to ``sys.stderr``.
+
+The zygote is no child of the caller (a short-lived launcher forks it and exits), so the caller's
+``os.wait`` and ``SIGCHLD`` handler never see it. The caller holds one file descriptor for it, a socket
+that programs it runs do not inherit; the zygote ends when that socket closes: at exit, or when the caller
+ends in any way. Expansions from several threads take turns (one lock); a process forked from the caller
+closes its copy of the socket and starts its own zygote; a zygote that died is replaced at the next load.
 
 The caller's resource limits, signal handlers, timers and file descriptors are never changed.
 
-Confinement of an untrusted xacro file (``trusted=False``) is built into the child, not a scan of the text:
+Confinement of an untrusted xacro file (``trusted=False``) is built into the worker, not a scan of the text:
 
-- the child's environment holds only ``PATH``, the locale and the library search path;
+- the worker's environment holds only ``PATH``, the locale and the library search path (a trusted model's
+  worker gets the caller's environment);
 - xacro's own symbol tables and substitution handlers are replaced by confined versions before the file is
   read: ``load_yaml`` (every spelling reaches the same function: ``xacro.load_yaml``, an alias through a
   property, a name that Unicode normalisation folds to ``load_yaml``), ``xacro:include`` (also globbed and
@@ -31,18 +40,23 @@ refused file is never read.
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import json
 import os
-import selectors
+import select
+import signal
+import socket
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any, NoReturn, cast
+from typing import Any, NoReturn
 
-from .child import NATIVE_MARK, READY_LINE, mesh_files
+from .child import NATIVE_MARK, STARTUP_SECONDS, mesh_files
 
 __all__ = [
     "MAX_OUTPUT_BYTES",
@@ -59,8 +73,6 @@ MEMORY_BYTES = 2 * 2**30
 """Most memory [bytes] one expansion may take beyond the child's size after start-up (2 GiB)."""
 MAX_OUTPUT_BYTES = 256 * 2**20
 """Most bytes a child may send back (the expanded text or the compiled model)."""
-STARTUP_SECONDS = 120.0
-"""Longest the child may take to start and import its libraries [s] (not part of the budget)."""
 
 _ENV_KEPT = ("PATH", "LANG", "LC_ALL", "LC_CTYPE", "LD_LIBRARY_PATH", "DYLD_LIBRARY_PATH", "SYSTEMROOT", "TMPDIR")
 
@@ -173,39 +185,20 @@ def compile_mjcf(path: Path, *, label: str, load_visuals: bool, seconds: float) 
     return Compiled(model, tuple(header["reads"]))
 
 
-def _child_env(trusted: bool) -> dict[str, str]:
-    if trusted:
-        return dict(os.environ)
-    return {k: os.environ[k] for k in _ENV_KEPT if k in os.environ}
-
-
 def _run(request: dict[str, Any], *, label: str, seconds: float, what: str) -> tuple[dict[str, Any], bytes]:
-    """Run ``request`` in a fresh child; its header (a dict) and payload, or a one-line ModelLoadError."""
-    paths = [p for p in sys.path if p]
-    boot = f"import sys; sys.path[:0] = {paths!r}; from dexmanip.sandbox.child import run_child; run_child()"
-    try:
-        proc = subprocess.Popen(
-            [sys.executable, "-I", "-c", boot],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            env=_child_env(bool(request.get("trusted"))),
-            bufsize=0,
-            close_fds=True,
-        )
-    except OSError as exc:  # no usable sys.executable (an embedded interpreter), no processes left
-        _fail(f"{label}: {what} needs a child Python process, which could not start: {exc.strerror or exc}")
-    try:
-        try:
-            cast(IO[bytes], proc.stdin).write(json.dumps({**request, "memory": MEMORY_BYTES}).encode() + b"\n")
-            cast(IO[bytes], proc.stdin).close()
-        except BrokenPipeError:
-            pass
-        out, err, late = _collect(proc, seconds)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
+    """Run ``request`` in a fresh worker; its header (a dict) and payload, or a one-line ModelLoadError."""
+    env = dict(os.environ) if request.get("trusted") else {k: os.environ[k] for k in _ENV_KEPT if k in os.environ}
+    full = {
+        **request,
+        "memory": MEMORY_BYTES,
+        "seconds": seconds,
+        "max_output": MAX_OUTPUT_BYTES,
+        "env": env,
+        "cwd": _cwd(),
+        "sys_path": [p for p in sys.path if p],
+    }
+    with _ZYGOTE.lock:
+        out, err, late, code = _ZYGOTE.ask(full, label=label, what=what, seconds=seconds)
     warnings, _, native = err.decode("utf-8", "replace").partition(NATIVE_MARK)
     if late:
         _fail(
@@ -219,7 +212,6 @@ def _run(request: dict[str, Any], *, label: str, seconds: float, what: str) -> t
         header = json.loads(first)
     except ValueError:
         last = [ln.strip() for ln in (warnings + native).splitlines() if ln.strip()][-1:]
-        code = proc.returncode
         why = f"was killed by signal {-code}" if code < 0 else f"exited with code {code}"
         _fail(f"{label}: {what} failed: the child process {why}{': ' + last[0][:200] if last else ''}")
     if not header.get("ok"):
@@ -235,36 +227,175 @@ def _run(request: dict[str, Any], *, label: str, seconds: float, what: str) -> t
     return header, payload
 
 
-def _collect(proc: subprocess.Popen[bytes], seconds: float) -> tuple[bytes, bytes, bool]:
-    """Read the child's stdout and stderr until it ends: (stdout after the ready line, stderr, timed out)."""
-    out, err = bytearray(), bytearray()
-    ready = False
-    deadline = time.monotonic() + STARTUP_SECONDS
-    with selectors.DefaultSelector() as sel:
-        sel.register(cast(IO[bytes], proc.stdout), selectors.EVENT_READ, out)
-        sel.register(cast(IO[bytes], proc.stderr), selectors.EVENT_READ, err)
-        while sel.get_map():
-            left = deadline - time.monotonic()
-            if left <= 0:
-                proc.kill()
-                return bytes(out), bytes(err), ready
-            for key, _ in sel.select(left):
-                chunk = os.read(key.fd, 1 << 16)
-                if not chunk:
-                    sel.unregister(key.fileobj)
-                    continue
-                buf = key.data
-                if buf is err and len(err) > 1 << 20:  # a flood on stderr: keep the first MiB
-                    continue
-                buf.extend(chunk)
-                if buf is out and not ready and out.startswith(READY_LINE):
-                    del out[: len(READY_LINE)]
-                    ready = True
-                    deadline = time.monotonic() + seconds
-                if len(out) > MAX_OUTPUT_BYTES:
-                    proc.kill()
-                    return bytes(out), bytes(err), False
-    return bytes(out), bytes(err), False
+class _Zygote:
+    """The parent's link to the zygote (see :func:`dexmanip.sandbox.child.serve`): one socket, no child.
+
+    Started on first use and kept for the life of the process: the zygote ends when the socket closes (at
+    :meth:`stop`, at exit, or when this process ends in any way). The socket is the only file descriptor
+    this process holds for it; it is not inherited by programs this process runs, and a process forked
+    from this one closes its copy (:meth:`forget`) and starts its own zygote. A dead zygote is noticed
+    before a request and replaced. Used under :attr:`lock`.
+    """
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.sock: socket.socket | None = None
+        self.pid = 0
+        """The zygote's process id (0: none)."""
+        self.group = 0
+        """The process group of the zygote and its workers."""
+        self.inode = (0, 0)
+        """The socket's (device, inode): whether its descriptor still is the socket."""
+
+    def _start(self, label: str, what: str) -> socket.socket:
+        if not hasattr(os, "fork"):
+            _fail(f"{label}: {what} needs os.fork (a POSIX system) for its sandbox process")
+        paths = [p for p in sys.path if p]
+        boot = f"import sys; sys.path[:0] = {paths!r}; from dexmanip.sandbox.child import serve; serve()"
+        env = {k: os.environ[k] for k in _ENV_KEPT if k in os.environ}
+        env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")  # a single-threaded zygote forks safely
+        ours, theirs = socket.socketpair()
+        stat = os.fstat(ours.fileno())
+        self.inode = (stat.st_dev, stat.st_ino)
+        try:
+            with theirs:
+                launcher = subprocess.Popen(
+                    [sys.executable, "-I", "-c", boot],
+                    stdin=theirs.fileno(),
+                    stdout=theirs.fileno(),
+                    stderr=subprocess.DEVNULL,
+                    env=env,
+                    close_fds=True,
+                    start_new_session=True,  # no terminal signals (Ctrl-C) to the zygote and its workers
+                )
+            launcher.wait()  # it forks the zygote and exits at once
+            self.sock, self.group = ours, launcher.pid
+            hello = json.loads(_Reader(ours, time.monotonic() + STARTUP_SECONDS).line())
+            self.pid = int(hello["pid"])
+        except BaseException as exc:  # an interrupt too: no socket or zygote is left behind
+            self.sock = self.sock or ours
+            self.stop(kill=True)
+            if not isinstance(exc, (OSError, ValueError, KeyError, EOFError)):
+                raise
+            if isinstance(exc, TimeoutError):
+                why = f"it did not answer within {STARTUP_SECONDS:g} s"
+            elif isinstance(exc, OSError) and exc.strerror:
+                why = exc.strerror
+            else:
+                why = "it ended at once"
+            _fail(f"{label}: {what} needs a child Python process, which could not start: {why}")
+        return ours
+
+    def _alive(self) -> bool:
+        """Whether the zygote of this process is there and waiting (a dead one's socket reads as ended)."""
+        if self.sock is None or self.pid == 0:
+            return False
+        if not self._owned(self.sock):  # the caller closed it (os.closerange)
+            self.stop()
+            return False
+        readable = select.select([self.sock], [], [], 0)[0]
+        return not readable  # between requests the zygote sends nothing: readable means it ended
+
+    def _owned(self, sock: socket.socket) -> bool:
+        """Whether the socket's descriptor is still the socket (not closed, nor another file by now)."""
+        try:
+            stat = os.fstat(sock.fileno())
+        except OSError:
+            return False
+        return (stat.st_dev, stat.st_ino) == self.inode
+
+    def _drop(self, sock: socket.socket) -> None:
+        if self._owned(sock):
+            sock.close()
+        else:  # the number may be another file of the caller's by now: leave it alone
+            sock.detach()
+
+    def stop(self, kill: bool = False) -> None:
+        """Close the socket (the zygote ends at that); ``kill`` a live zygote and its worker at once."""
+        sock, group, self.sock, self.pid, self.group = self.sock, self.group, None, 0, 0
+        if sock is not None:
+            self._drop(sock)
+        if kill and group:
+            with contextlib.suppress(OSError):
+                os.killpg(group, signal.SIGKILL)
+
+    def forget(self) -> None:
+        """In a process just forked from this one: drop the copy of the socket (the zygote is the parent's)."""
+        self.lock = threading.Lock()  # another thread may have held it at the fork
+        sock, self.sock, self.pid, self.group = self.sock, None, 0, 0
+        if sock is not None:
+            self._drop(sock)  # this copy only: the parent's link stays open
+
+    def ask(self, request: dict[str, Any], *, label: str, what: str, seconds: float) -> tuple[bytes, bytes, bool, int]:
+        """One worker's (stdout, stderr, timed out, exit code) for ``request``."""
+        if not self._alive():
+            self.stop()
+        sock = self.sock or self._start(label, what)
+        done, alive = False, True
+        try:
+            sock.sendall(json.dumps(request).encode() + b"\n")
+            reader = _Reader(sock, time.monotonic() + STARTUP_SECONDS + seconds + 60)
+            frame = json.loads(reader.line())
+            if "error" in frame:
+                done = True
+                _fail(f"{label}: {what} failed: {frame['error']}")
+            out, err = reader.exactly(int(frame["out"])), reader.exactly(int(frame["err"]))
+            done = True
+            return out, err, bool(frame["late"]), int(frame["code"])
+        except (OSError, ValueError, KeyError, EOFError, TimeoutError) as exc:
+            alive = isinstance(exc, (TimeoutError, ValueError, KeyError))
+            why = "stopped answering" if isinstance(exc, TimeoutError) else "ended unexpectedly"
+            _fail(f"{label}: {what} failed: the sandbox process {why}")
+        finally:
+            if not done:  # a frame half read, an interrupt, a dead or stuck zygote: the next request starts anew
+                self.stop(kill=alive)
+
+
+class _Reader:
+    """Reads from the zygote's socket until a deadline (TimeoutError past it, EOFError at its end)."""
+
+    def __init__(self, sock: socket.socket, deadline: float) -> None:
+        self.sock = sock
+        self.deadline = deadline
+        self.buffer = bytearray()
+
+    def _fill(self) -> None:
+        left = self.deadline - time.monotonic()
+        if left <= 0 or not select.select([self.sock], [], [], left)[0]:
+            raise TimeoutError
+        chunk = self.sock.recv(1 << 20)
+        if not chunk:
+            raise EOFError
+        self.buffer.extend(chunk)
+
+    def line(self) -> bytes:
+        """The next line (without its newline)."""
+        while b"\n" not in self.buffer:
+            self._fill()
+        line, _, rest = bytes(self.buffer).partition(b"\n")
+        self.buffer = bytearray(rest)
+        return line
+
+    def exactly(self, n: int) -> bytes:
+        """The next ``n`` bytes."""
+        while len(self.buffer) < n:
+            self._fill()
+        data = bytes(self.buffer[:n])
+        del self.buffer[:n]
+        return data
+
+
+_ZYGOTE = _Zygote()
+atexit.register(_ZYGOTE.stop)
+os.register_at_fork(after_in_child=_ZYGOTE.forget)
+
+
+def _cwd() -> str:
+    """The caller's working folder, which the worker takes ("/" if it was removed)."""
+    try:
+        return os.getcwd()
+    except OSError:
+        return os.sep
 
 
 def _fail(message: str) -> NoReturn:

@@ -1,37 +1,164 @@
-"""The child's side of :mod:`dexmanip.sandbox`: one request from stdin, one answer on stdout.
+"""The sandbox's side of :mod:`dexmanip.sandbox`: the zygote and its workers (a request in, a frame out).
 
-Run as ``python -I -c "...; from dexmanip.sandbox.child import run_child; run_child()"``. This module imports
-only the standard library at the top (xacro, Pinocchio or MuJoCo when the request needs them), so that a
-child starts fast. What it confines, and how, is described in :mod:`dexmanip.sandbox`.
+Run as ``python -I -c "...; from dexmanip.sandbox.child import serve; serve()"``: a zygote that forks one
+worker per request (:func:`serve`). This module imports only the standard library at the top (xacro,
+Pinocchio or MuJoCo when a request first needs them), so that the zygote starts fast. What it confines,
+and how, is described in :mod:`dexmanip.sandbox`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
+import selectors
+import signal
 import sys
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-__all__ = ["NATIVE_MARK", "READY_LINE", "Refused", "mesh_files", "run_child"]
+__all__ = ["NATIVE_MARK", "READY_LINE", "STARTUP_SECONDS", "Refused", "collect", "mesh_files", "serve"]
 
 NATIVE_MARK = "\x1fdexmanip-native\x1f"
 """Written to stderr before Pinocchio's parser runs: what follows it is the parser's output."""
 READY_LINE = b"ready\n"
-"""Written to stdout once the child has imported its libraries and set its limits (the budget starts)."""
+"""Written to stdout once the worker has set its limits and confinement (its time budget starts)."""
+STARTUP_SECONDS = 120.0
+"""Longest a worker may take to set itself up [s] (not part of the budget)."""
 
 
 class Refused(Exception):
     """A read, environment access or operation an untrusted model may not make (raised in the child)."""
 
 
-def run_child() -> None:
-    """The child's main: read one request from stdin, answer on stdout (header line, then payload)."""
-    request = json.loads(sys.stdin.readline())
-    kind = request["kind"]
-    roots = [os.path.realpath(r) for r in request["roots"]]
+def serve() -> None:
+    """The zygote's main: fork a worker for each request line on fd 0 and answer one frame on fd 1.
+
+    Started by the parent with fd 0 and fd 1 on one socket (its only link to the parent) and stderr on
+    ``/dev/null``, the process first forks and its first half exits: the zygote is no child of the caller
+    (nothing for the caller's ``os.wait`` or ``SIGCHLD`` handler to see). It then writes ``{"pid": n}`` and
+    serves until the socket ends, which is when the parent closes it or ends. The libraries a request
+    needs (xacro, Pinocchio, MuJoCo) are imported once, here, so that a worker, a ``fork`` of the zygote,
+    starts in milliseconds. A frame is a JSON line ``{"out": n, "err": m, "late": bool, "code": int}``
+    followed by the worker's n bytes of stdout (after its ready line) and m bytes of stderr, or a JSON line
+    ``{"error": "..."}`` when no worker could run. The zygote times the worker (``seconds`` from its ready
+    line) and kills it past that; the worker has its own ``SIGALRM`` as a backstop.
+    """
+    if os.fork():
+        os._exit(0)
+    stdin = os.fdopen(0, "rb")
+    try:
+        _write_all(1, json.dumps({"pid": os.getpid()}).encode() + b"\n")
+        for line in stdin:
+            try:
+                frame, data = _serve_one(json.loads(line))
+            except Exception as exc:  # a bug or an odd request: say so, keep serving
+                frame, data = {"error": f"the sandbox failed: {type(exc).__name__}: {_first_line(exc)[:300]}"}, b""
+            _write_all(1, json.dumps(frame).encode() + b"\n" + data)
+    except OSError:  # the parent is gone
+        pass
+    os._exit(0)
+
+
+def _serve_one(request: dict[str, Any]) -> tuple[dict[str, Any], bytes]:
+    """Run ``request`` in a fresh worker: the frame (see :func:`serve`) and the worker's stdout and stderr."""
+    sys.path[:0] = [p for p in request["sys_path"] if p not in sys.path]  # the caller's, as it is now
+    try:
+        _preload(request["kind"], bool(request.get("check")))
+    except Exception as exc:
+        return {"error": f"the sandbox could not import what it needs: {_first_line(exc)[:300]}"}, b""
+    try:
+        out_r, out_w = os.pipe()
+        try:
+            err_r, err_w = os.pipe()
+        except OSError:
+            os.close(out_r)
+            os.close(out_w)
+            raise
+    except OSError as exc:
+        return {"error": f"no worker process could start (no pipe: {exc.strerror or exc})"}, b""
+    try:
+        pid = os.fork()
+    except OSError as exc:
+        for fd in (out_r, out_w, err_r, err_w):
+            os.close(fd)
+        return {"error": f"no worker process could start: {exc.strerror or exc}"}, b""
+    if pid == 0:  # the worker
+        code = 1
+        try:
+            os.close(out_r)
+            os.close(err_r)
+            null = os.open(os.devnull, os.O_RDONLY)
+            os.dup2(null, 0)
+            os.dup2(out_w, 1)
+            os.dup2(err_w, 2)
+            for fd in (null, out_w, err_w):
+                os.close(fd)
+            _work(request)
+            sys.stderr.flush()
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(out_w)
+    os.close(err_w)
+
+    def kill() -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+
+    try:
+        out, err, late = collect(out_r, err_r, kill, float(request["seconds"]), int(request["max_output"]))
+    finally:
+        os.close(out_r)
+        os.close(err_r)
+        kill()  # it answered or its time is up: nothing more of it is read
+        code = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+    return {"out": len(out), "err": len(err), "late": late, "code": code}, out + err
+
+
+def collect(
+    out_fd: int, err_fd: int, kill: Callable[[], None], seconds: float, max_output: int
+) -> tuple[bytes, bytes, bool]:
+    """Read a worker's stdout and stderr until both end: (stdout after the ready line, stderr, timed out).
+
+    The worker has :data:`STARTUP_SECONDS` to write its ready line, then ``seconds``; past either, or past
+    ``max_output`` bytes of stdout, ``kill`` is called. At most 1 MiB of stderr is kept.
+    """
+    out, err = bytearray(), bytearray()
+    ready = False
+    deadline = time.monotonic() + STARTUP_SECONDS
+    with selectors.DefaultSelector() as sel:
+        sel.register(out_fd, selectors.EVENT_READ, out)
+        sel.register(err_fd, selectors.EVENT_READ, err)
+        while sel.get_map():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                kill()
+                return bytes(out), bytes(err), ready
+            for key, _ in sel.select(left):
+                chunk = os.read(key.fd, 1 << 16)
+                if not chunk:
+                    sel.unregister(key.fileobj)
+                    continue
+                buf = key.data
+                if buf is err and len(err) > 1 << 20:  # a flood on stderr: keep the first MiB
+                    continue
+                buf.extend(chunk)
+                if buf is out and not ready and out.startswith(READY_LINE):
+                    del out[: len(READY_LINE)]
+                    ready = True
+                    deadline = time.monotonic() + seconds
+                if len(out) > max_output:
+                    kill()
+                    return bytes(out), bytes(err), False
+    return bytes(out), bytes(err), False
+
+
+def _preload(kind: str, check: bool) -> None:
+    """Import, in the zygote, what a request of ``kind`` needs (before any audit hook; once)."""
     if kind in ("xacro", "urdf"):
         import xml.dom.expatbuilder
         import xml.etree.ElementPath
@@ -41,12 +168,24 @@ def run_child() -> None:
         import xacro.substitution_args  # noqa: F401
         import yaml  # noqa: F401 - load_yaml imports it lazily
 
-        if kind == "urdf" or request.get("check"):
+        if kind == "urdf" or check:
             import pinocchio  # noqa: F401
     else:
         import mujoco  # noqa: F401
         import numpy  # noqa: F401
+
+
+def _work(request: dict[str, Any]) -> None:
+    """The worker: set its limits, environment and confinement, say it is ready, answer on stdout."""
+    kind = request["kind"]
+    signal.signal(signal.SIGALRM, signal.SIG_DFL)  # the worker's own backstop, should the zygote be gone
+    signal.alarm(int(STARTUP_SECONDS + float(request["seconds"])) + 1)
+    with contextlib.suppress(OSError):
+        os.chdir(request["cwd"])  # the caller's, now: a relative path or $(cwd) means what it means there
+    roots = [os.path.realpath(r) for r in request["roots"]]
     _limit_memory(int(request["memory"]))
+    os.environ.clear()
+    os.environ.update(request["env"])  # the caller's for a trusted model, else PATH and the locale only
     if kind == "xacro" and not request["trusted"]:
         _confine_xacro(roots)
         sys.addaudithook(_audit_hook(roots))
@@ -63,10 +202,13 @@ def run_child() -> None:
     except BaseException as exc:
         header = _answer_error(kind, exc)
         payload = b""
-    data = json.dumps(header).encode() + b"\n" + payload
+    _write_all(1, json.dumps(header).encode() + b"\n" + payload)
+
+
+def _write_all(fd: int, data: bytes) -> None:
     view = memoryview(data)
     while view:
-        view = view[os.write(1, view) :]
+        view = view[os.write(fd, view) :]
 
 
 def _limit_memory(extra: int) -> None:
