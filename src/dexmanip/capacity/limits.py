@@ -324,9 +324,11 @@ def _mjcf_efforts(hand: Hand, B: np.ndarray) -> tuple[np.ndarray, np.ndarray, li
     """Effort bounds on z from the MJCF actuators (module notes): lower, upper, sources, notes."""
     import mujoco
 
-    from ..hand.mjcf import _compile
+    from ..hand.policy import model_policy
+    from ..sandbox import compile_mjcf
 
-    mj = _compile(Path(hand.source), hand.source, load_visuals=False)
+    seconds = model_policy().xacro_seconds
+    mj = compile_mjcf(Path(hand.source), label=hand.source, load_visuals=False, seconds=seconds).model
     model = hand.model
     n_z = B.shape[1]
     names = [hand.coupling_map.independent[k] for k in range(n_z)]
