@@ -13,7 +13,9 @@ from conftest import S1_FILE, S2_FILE
 
 import dexmanip
 from dexmanip import analyze, load_grasp, viz
-from dexmanip.viz.meshcat_view import content_points, hand_points, palm_to_object, simplify_mesh
+from dexmanip.viz import legend, meshes, scene
+from dexmanip.viz.meshes import rgba_color, simplify_mesh, with_visuals
+from dexmanip.viz.scene import content_points, hand_points, palm_to_object
 
 ROOT = Path(__file__).resolve().parents[1]
 SHADOW = ROOT / "models" / "grasps" / "shadow_sphere.yaml"
@@ -87,9 +89,9 @@ def test_auto_camera_frames_object_and_fingertips_from_the_palm_side(which, requ
 
 def test_shadow_view_is_not_from_behind_the_forearm(shadow):
     # the old fixed view (azimuth -120 deg) looked at the Shadow hand from its forearm's end
-    old = viz.meshcat_view._unit(viz.meshcat_view.CAMERA_ELEVATION_DEG, viz.meshcat_view.CAMERA_AZIMUTH_DEG)
+    old = scene.unit_vector(scene.CAMERA_ELEVATION_DEG, scene.CAMERA_AZIMUTH_DEG)
     assert old @ palm_to_object(shadow) < 0  # the bug this fixes
-    direction = viz.meshcat_view.camera_direction("auto", palm_to_object(shadow))
+    direction = scene.camera_direction("auto", palm_to_object(shadow))
     assert direction @ palm_to_object(shadow) > np.cos(np.radians(75.0))
 
 
@@ -126,15 +128,12 @@ def test_hand_meshes_carry_the_model_colours(s1):
 def test_shadow_mjcf_geoms_carry_their_rgba(shadow_scene, shadow):
     page, _ = shadow_scene
     objects = {c["path"]: c for c in scene_commands(page) if c["type"] == "set_object"}
-    hand = viz.meshcat_view._with_visuals(shadow.grasp.hand)
+    hand = with_visuals(shadow.grasp.hand)
     assert hand.visual_model is not None
     for geom in hand.visual_model.geometryObjects:
         cmd = objects[f"/meshcat/dexmanip/shadow_sphere/hand/visuals/{geom.name}"]
         colour = cmd["object"]["materials"][0]["color"]
-        assert (
-            colour == viz.meshcat_view._rgba_color(geom.meshColor)
-            or abs(((colour >> 16) & 255) - round(geom.meshColor[0] * 255)) <= 1
-        )
+        assert colour == rgba_color(geom.meshColor) or abs(((colour >> 16) & 255) - round(geom.meshColor[0] * 255)) <= 1
 
 
 # ------------------------------------------------------------------ big meshes
@@ -172,7 +171,7 @@ def test_huge_mesh_is_simplified_under_the_budget(tmp_path):
     assert info.size_bytes == size
     assert size < 3_000_000  # the raw STL alone is 16 MB
     (drawn,) = info.meshes
-    assert drawn.faces == len(mesh.faces) and 0 < drawn.drawn_faces <= viz.meshcat_view.MESH_FACE_BUDGET
+    assert drawn.faces == len(mesh.faces) and 0 < drawn.drawn_faces <= meshes.MESH_FACE_BUDGET
     assert drawn.method in ("quadric", "clustering")
     page = (tmp_path / "big.html").read_text()
     (cmd,) = [c for c in scene_commands(page) if c["type"] == "set_object" and c["path"].endswith("/palm_0")]
@@ -221,7 +220,7 @@ def test_real_hand_view_is_decimated_and_a_few_mb(tmp_path):
             originals[f"{link.get('name')}_0"] = trimesh.load(
                 INSPIRE.parent / mesh.get("filename"), force="mesh", process=False
             )
-    budget, total_budget = viz.meshcat_view.MESH_FACE_BUDGET, viz.meshcat_view.TOTAL_FACE_BUDGET
+    budget, total_budget = meshes.MESH_FACE_BUDGET, meshes.TOTAL_FACE_BUDGET
     faces = {name: len(m.faces) for name, m in originals.items()}
     assert sum(faces.values()) <= total_budget  # so each mesh's cap is the per-mesh budget
     over = {name for name, n in faces.items() if n > budget}
@@ -291,7 +290,7 @@ def test_legend_is_collapsible_and_collapsed_on_small_windows(s1):
     html = viz.scene_html(s1)[1].overlay_html()
     assert html.startswith('<details id="dexmanip-legend"') and "<summary" in html
     assert " open" not in html.split(">", 1)[0]  # collapsed at first
-    w, h = viz.meshcat_view.LEGEND_OPEN_MIN_SIZE
+    w, h = legend.LEGEND_OPEN_MIN_SIZE
     assert f"window.innerWidth>={w}" in html and f"window.innerHeight>={h}" in html
     assert "max-width:min(30vw,380px)" in html
 
@@ -306,7 +305,7 @@ def grasp_screen_box(result: dexmanip.GraspAnalysis, layer, camera: viz.Camera, 
     import coal
     import pinocchio as pin
 
-    hand = viz.meshcat_view._with_visuals(result.grasp.hand)
+    hand = with_visuals(result.grasp.hand)
     assert hand.visual_model is not None and len(hand.visual_model.geometryObjects) > 0
     vdata = hand.visual_model.createData()
     pin.updateGeometryPlacements(hand.model, hand.model.createData(), hand.visual_model, vdata, result.q)

@@ -22,7 +22,7 @@ from dexmanip.cli import cli
 from dexmanip.grasp import Grasp
 from dexmanip.hand import Hand
 from dexmanip.objects import GraspedObject
-from dexmanip.viz.meshcat_view import CLIP_FACTOR, FLAT_FRACTION, ellipsoid_display
+from dexmanip.viz.scene import CLIP_FACTOR, FLAT_FRACTION, ellipsoid_display
 
 S1, S2 = S1_FILE, S2_FILE
 

@@ -32,7 +32,7 @@ import dexmanip
 from dexmanip import viz
 from dexmanip.errors import ModelLoadError, VisualizationError
 from dexmanip.hand import ModelPolicy, using_policy
-from dexmanip.viz.meshcat_view import check_mesh_files, mesh_roots, mg, random_ids
+from dexmanip.viz.meshes import check_mesh_files, mesh_roots, mg, random_ids
 from dexmanip.viz.server import REFUSED, allowed_hosts, is_local_request
 
 MODELS = Path(__file__).resolve().parent.parent / "models"

@@ -6,10 +6,16 @@
 - :func:`plot_surfaces` draws M_v, M_f and M_w over (alpha, beta) as 3-D surfaces and heat maps.
 - :func:`dexmanip.viz.browser.screenshot` renders a page in headless Chromium.
 
-The display scale of the ellipsoids is explained in :mod:`dexmanip.viz.meshcat_view`.
+The display scale of the ellipsoids and the camera are explained in :mod:`dexmanip.viz.scene`; the layers
+in :mod:`dexmanip.viz.meshcat_view`.
 """
 
-from .meshcat_view import (
+from ..errors import VisualizationError
+from .live import MeshcatView, show
+from .meshcat_view import SceneInfo, StaticScene, build_scene, export_html, notebook, scene_html
+from .meshes import MeshDisplay
+from .plots import PlotInfo, plot_surfaces
+from .scene import (
     ANGULAR_COLOR,
     CAMERA_PRESETS,
     COLORS,
@@ -23,18 +29,7 @@ from .meshcat_view import (
     Camera,
     EllipsoidDisplay,
     GraspLayer,
-    MeshcatView,
-    MeshDisplay,
-    SceneInfo,
-    StaticScene,
-    VisualizationError,
-    build_scene,
-    export_html,
-    notebook,
-    scene_html,
-    show,
 )
-from .plots import PlotInfo, plot_surfaces
 
 __all__ = [
     "ANGULAR_COLOR",

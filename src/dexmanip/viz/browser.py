@@ -14,8 +14,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from ..errors import ConfigurationError
-from .meshcat_view import VisualizationError
+from ..errors import ConfigurationError, VisualizationError
 
 #: Where Debian's chromium package installs its launcher (``scripts/install_browser.sh``).
 DEFAULT_CHROMIUM = "/usr/bin/chromium"

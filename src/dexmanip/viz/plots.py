@@ -29,9 +29,8 @@ from matplotlib.figure import Figure
 
 from ..analysis import GraspAnalysis
 from ..directions import DirectionGrid, axis_angles, direction_grid
-from ..errors import ConfigurationError
+from ..errors import ConfigurationError, VisualizationError
 from ..formatting import fmt_value
-from .meshcat_view import VisualizationError
 
 #: Order and labels of the plotted metrics.
 PLOT_KINDS = ("velocity", "force", "angular")
