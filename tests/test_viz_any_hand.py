@@ -15,11 +15,13 @@ import dexmanip
 from dexmanip import analyze, load_grasp, viz
 from dexmanip.viz import legend, meshes, scene
 from dexmanip.viz.meshes import rgba_color, simplify_mesh, with_visuals
-from dexmanip.viz.scene import content_points, hand_points, palm_to_object
+from dexmanip.viz.scene import palm_to_object
 
 ROOT = Path(__file__).resolve().parents[1]
 SHADOW = ROOT / "models" / "grasps" / "shadow_sphere.yaml"
+SHIPPED = sorted(p.stem for p in (ROOT / "models" / "grasps").glob("*.yaml"))
 W, H = 1000, 700
+SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
 
 
 def scene_commands(page: str) -> list[dict]:
@@ -40,6 +42,106 @@ def project(camera: viz.Camera, points: np.ndarray, w: int = W, h: int = H) -> t
     return np.column_stack([w / 2 + focal * (d @ right) / depth, h / 2 - focal * (d @ up) / depth]), depth
 
 
+def camera_axes(camera: viz.Camera) -> np.ndarray:
+    """Rows: the camera's right, up and forward unit vectors (three.js: up is world z projected)."""
+    f = camera.target - camera.position
+    f = f / np.linalg.norm(f)
+    right = np.cross(f, camera.up)
+    right /= np.linalg.norm(right)
+    return np.array([right, np.cross(right, f), f])
+
+
+def hand_geometry(result: dexmanip.GraspAnalysis) -> np.ndarray:
+    """World points (n, 3) of the hand's visual geometry at the grasp, derived here.
+
+    Pinocchio places the hand's visual geometries at the grasp; every mesh vertex, and for a primitive the
+    corners of its local box.
+    """
+    import coal
+    import pinocchio as pin
+
+    hand = with_visuals(result.grasp.hand)
+    assert hand.visual_model is not None and len(hand.visual_model.geometryObjects) > 0
+    vdata = hand.visual_model.createData()
+    pin.updateGeometryPlacements(hand.model, hand.model.createData(), hand.visual_model, vdata, result.q)
+    pts = []
+    for geom, placement in zip(hand.visual_model.geometryObjects, vdata.oMg, strict=True):
+        if isinstance(geom.geometry, coal.BVHModelBase):
+            local = np.asarray(geom.geometry.vertices(), float).reshape(-1, 3)
+        else:
+            geom.geometry.computeLocalAABB()
+            lo, hi = np.asarray(geom.geometry.aabb_local.min_), np.asarray(geom.geometry.aabb_local.max_)
+            local = (lo + hi) / 2 + SIGNS * (hi - lo) / 2
+        pts.append(local @ np.asarray(placement.rotation).T + np.asarray(placement.translation))
+    return np.vstack(pts)
+
+
+def shown_points(result: dexmanip.GraspAnalysis, layer) -> np.ndarray:
+    """Scene points the initial view must show: the hand's geometry, the sphere's box, the visible ellipsoids'
+    boxes (from their reported drawn semi-axes and axes) and the ends of the visible arrows."""
+    obj = result.grasp.obj
+    p_ref = layer.p_world_reference
+    pts = [hand_geometry(result), obj.position + obj.radius * SIGNS]
+    pts += [p_ref + (SIGNS * e.display_semi_axes) @ e.axes.T for e in layer.ellipsoids.values() if e.visible]
+    pts += [p_ref + np.outer([-1, 1], a.direction) * a.half_length for a in layer.axes.values() if a.visible]
+    return np.vstack(pts) + layer.offset
+
+
+BARRETT_LIKE = """<robot name="barrett_like">
+  <link name="world"/>
+  <link name="palm"><visual><origin xyz="0 0 0.04"/><geometry><cylinder radius="0.045" length="0.08"/></geometry>
+    <material name="p"><color rgba="0.8 0.8 0.85 1"/></material></visual></link>
+  <joint name="mount" type="fixed"><parent link="world"/><child link="palm"/>
+    <origin xyz="0.6 -0.4 0.9" rpy="1.2 0.3 2.0"/></joint>
+{fingers}
+</robot>"""
+BARRETT_FINGER = """
+  <link name="f{i}_prox"><visual><origin xyz="0 0 0.035"/><geometry><box size="0.02 0.02 0.07"/></geometry>
+    <material name="g"><color rgba="0.6 0.6 0.6 1"/></material></visual></link>
+  <link name="f{i}_dist"><visual><origin xyz="0 0 0.028"/><geometry><box size="0.018 0.018 0.056"/></geometry>
+    <material name="d"><color rgba="0.3 0.3 0.3 1"/></material></visual></link>
+  <link name="f{i}_tip"/>
+  <joint name="f{i}_j1" type="revolute"><parent link="palm"/><child link="f{i}_prox"/>
+    <origin xyz="{x} {y} 0.08" rpy="0 0 {yaw}"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="f{i}_j2" type="revolute"><parent link="f{i}_prox"/><child link="f{i}_dist"/>
+    <origin xyz="0 0 0.07"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="f{i}_jt" type="fixed"><parent link="f{i}_dist"/><child link="f{i}_tip"/>
+    <origin xyz="0 0 0.056"/></joint>"""
+
+
+@pytest.fixture(scope="module")
+def offset_barrett(tmp_path_factory) -> dexmanip.GraspAnalysis:
+    """A three-finger hand with a big round palm (Barrett-like) mounted 1.2 m from the world origin, rotated,
+    holding a ball through its three fingertips."""
+    from dexmanip.contacts import Contact
+    from dexmanip.objects import GraspedObject
+
+    folder = tmp_path_factory.mktemp("barrett")
+    fingers = "".join(
+        BARRETT_FINGER.format(i=i, x=0.025 * np.cos(yaw), y=0.025 * np.sin(yaw), yaw=yaw)
+        for i, yaw in enumerate((0.0, 2 * np.pi / 3, 4 * np.pi / 3))
+    )
+    (folder / "hand.urdf").write_text(BARRETT_LIKE.format(fingers=fingers))
+    hand = dexmanip.load_hand(folder / "hand.urdf", fingers={f"f{i}": f"f{i}_tip" for i in range(3)})
+    q = np.zeros(hand.model.nq)
+    for i in range(3):
+        q[hand.joint_q_index(f"f{i}_j1")], q[hand.joint_q_index(f"f{i}_j2")] = -0.5, -1.0
+    tips = hand.fingertip_positions(q)
+    centre = np.mean(list(tips.values()), axis=0)
+    assert np.linalg.norm(centre) > 1.0  # far from the world frame's origin
+    radius = float(np.mean([np.linalg.norm(p - centre) for p in tips.values()]))
+    grasp = dexmanip.Grasp(
+        hand=hand,
+        obj=GraspedObject.sphere(radius, centre),
+        contacts=[Contact(name=k, link=f"{k}_tip", p_object=p - centre) for k, p in tips.items()],
+        q=q,
+        name="offset_barrett",
+        surface_tolerance=1.0,
+    )
+    return analyze(grasp)
+
+
 @pytest.fixture(scope="module")
 def s1() -> dexmanip.GraspAnalysis:
     return analyze(load_grasp(S1_FILE))
@@ -58,32 +160,36 @@ def shadow_scene(shadow):
 
 
 # ------------------------------------------------------------------ camera
-@pytest.mark.parametrize("which", ["s1", "shadow"])
-def test_auto_camera_frames_object_and_fingertips_from_the_palm_side(which, request):
-    result = request.getfixturevalue(which)
+@pytest.mark.parametrize("which", [*SHIPPED, "offset_barrett"])
+def test_auto_camera_shows_the_whole_box_of_hand_and_object_from_the_palm_side(which, request):
+    if which in SHIPPED:
+        result = analyze(load_grasp(ROOT / "models" / "grasps" / f"{which}.yaml"))
+    else:
+        result = request.getfixturevalue(which)
     _, info = viz.scene_html(result)
     cam, layer = info.camera, info.layers[0]
     obj = result.grasp.obj
-    tips = np.array([c.p_world for c in result.contacts]) + layer.offset
-    hand = hand_points(result) + layer.offset
-    framed = np.vstack([obj.position + layer.offset, tips, hand])
-    px, depth = project(cam, framed, H, H)  # a square window: the narrower field of view
+    assert obj.shape == "sphere"
+    # the bounding box of the hand's drawn geometry and the ball, in scene coordinates
+    pts = np.vstack([hand_geometry(result), obj.position + obj.radius * SIGNS]) + layer.offset
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    assert np.all(lo - 1e-9 <= cam.target) and np.all(cam.target <= hi + 1e-9), (cam.target, lo, hi)
+    # its eight corners are in front of the camera (so the camera is outside the hand) and inside the
+    # view frustum of a square window (the narrower field of view): |x|, |y| <= tan(fov / 2) depth
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    right, up, forward = camera_axes(cam)
+    d = corners - cam.position
+    depth, t = d @ forward, np.tan(np.radians(cam.fov_deg) / 2)
     assert np.all(depth > 0)
-    assert np.all((px >= 0) & (px <= H)), "a hand point, fingertip or the object centre is out of view"
-    # the object's whole silhouette is in view as well
-    right = np.cross(cam.target - cam.position, cam.up)
-    right /= np.linalg.norm(right)
-    rim, _ = project(cam, obj.position + layer.offset + np.outer([-1, 1], right) * obj.radius, H, H)
-    assert np.all((rim >= 0) & (rim <= H))
+    assert np.all(np.abs(d @ right) <= t * depth) and np.all(np.abs(d @ up) <= t * depth)
     # not behind the hand: the camera (seen from the object) lies on the side the palm faces,
     # angle(camera - object, object - palm) < 90 deg, palm = centroid of the fingers' knuckles
     to_camera = cam.position - (obj.position + layer.offset)
-    palm_dir = palm_to_object(result)
-    angle = np.degrees(np.arccos(to_camera @ palm_dir / np.linalg.norm(to_camera)))
+    angle = np.degrees(np.arccos(to_camera @ palm_to_object(result) / np.linalg.norm(to_camera)))
     assert angle < 90.0
-    # and not too far: halving the distance would push some framed point out of the view
+    # and not too far: halving the distance would push some shown point out of the view
     near = viz.Camera(cam.target + 0.5 * (cam.position - cam.target), cam.target, cam.fov_deg)
-    px_near, depth_near = project(near, content_points(result, info.fraction) + layer.offset, H, H)
+    px_near, depth_near = project(near, shown_points(result, layer), H, H)
     assert np.any((px_near < 0) | (px_near > H) | (depth_near[:, None] <= 0))
 
 

@@ -79,7 +79,10 @@ def check_rendered_scene(png: Path, info: viz.SceneInfo) -> None:
     right /= np.linalg.norm(right)
     centre = project(cam, p)[0]
     r_px = np.linalg.norm(project(cam, p + radius * right)[0] - centre)
-    assert 60 < r_px < 250 and abs(centre[0] - W / 2) < 5  # the grasp is in the middle of the view
+    # the grasp is in the middle of the view: the camera looks at the middle of the box of the hand, the ball
+    # and the ellipsoids, and S1's hand is not symmetric about the ball's vertical (three fingers), so the
+    # reference point (the ball's centre) lies a little off the view's centre
+    assert 60 < r_px < 250 and abs(centre[0] - W / 2) < 0.05 * W
 
     # not blank: the scene region holds many different colours, and far corners are background
     scene = img[:, int(0.4 * W) :]

@@ -36,9 +36,19 @@ with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated zmq.eventl
 
 from ..analysis import GraspAnalysis
 from ..errors import ConfigurationError
+from ..hand import Hand
 from ..objects import GraspedObject
 from .legend import overlay_html
-from .meshes import MESH_FACE_BUDGET, TOTAL_FACE_BUDGET, MeshDisplay, draw_hand, material, random_ids
+from .meshes import (
+    MESH_FACE_BUDGET,
+    TOTAL_FACE_BUDGET,
+    MeshDisplay,
+    draw_hand,
+    hand_outline,
+    material,
+    random_ids,
+    with_visuals,
+)
 from .scene import (
     ARROW_LENGTH,
     ARROW_RADIUS,
@@ -56,11 +66,10 @@ from .scene import (
     Camera,
     EllipsoidDisplay,
     GraspLayer,
+    bounding_box,
     camera_direction,
-    content_points,
     ellipsoid_display,
-    fit_camera,
-    hand_points,
+    frame_camera,
     layout_offsets,
     object_corners,
     object_size,
@@ -158,6 +167,7 @@ def _draw_arrow(node: meshcat.Visualizer, half_length: float, radius: float, col
 def _draw_grasp(
     vis: meshcat.Visualizer,
     result: GraspAnalysis,
+    hand: Hand,
     group: str,
     offset: np.ndarray,
     fraction: float,
@@ -173,7 +183,7 @@ def _draw_grasp(
     g.set_transform(transform(translation=offset))
     paths = {name: f"{group}/{name}" for name in ("hand", "object", "contacts", "reference", "ellipsoids", "axes")}
 
-    drawn, hand_outline = draw_hand(vis, result, paths["hand"], trust_model, budget or {})
+    drawn = draw_hand(vis, hand, result, paths["hand"], trust_model, budget or {})
     if meshes is not None:
         meshes.extend(drawn)
 
@@ -242,11 +252,9 @@ def _draw_grasp(
     for key in axes:
         paths[f"axes/{key}"] = axes[key].path
 
-    pts = [hand_points(result), object_corners(obj), p_ref + np.array([[-1, -1, -1], [1, 1, 1]]) * 1.45 * target]
-    allpts = np.vstack(pts) + offset
-    bounds = np.array([allpts.min(axis=0), allpts.max(axis=0)])
+    geometry = np.vstack([hand_outline(hand, result.q), object_corners(obj)])
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
-    shown = [hand_outline, object_corners(obj)]
+    shown = [geometry]
     shown += [p_ref + (signs * e.display_semi_axes) @ np.asarray(e.axes).T for e in ellipsoids.values() if e.visible]
     shown += [p_ref + np.outer([-1.0, 1.0], a.direction) * a.half_length for a in axes.values() if a.visible]
     return GraspLayer(
@@ -255,7 +263,7 @@ def _draw_grasp(
         offset=np.asarray(offset, float),
         p_world_reference=p_ref,
         object_size=size,
-        bounds=bounds,
+        bounds=bounding_box(geometry + offset),
         ellipsoids=ellipsoids,
         axes=axes,
         paths=paths,
@@ -302,8 +310,9 @@ def build_scene(
         in force trusts models: the command line's ``--trust-model``).
     camera
         Camera preset, one of :data:`CAMERA_PRESETS` (:func:`camera_direction`; ``"auto"``: from the palm
-        side of the first grasp). The distance fits every hand frame, the object and the ellipsoids in the
-        field of view (:func:`fit_camera`).
+        side of the first grasp). It looks at the centre of the box of the hands' drawn geometry and the
+        objects, far enough to show that box, the ellipsoids and the arrows whole
+        (:func:`~dexmanip.viz.scene.frame_camera`).
 
     Hand meshes above :data:`MESH_FACE_BUDGET` triangles (or, all together, above
     :data:`TOTAL_FACE_BUDGET`) are simplified before being embedded (:attr:`SceneInfo.meshes`); every
@@ -342,18 +351,27 @@ def _build_scene(
     layers = []
     direction = camera_direction(preset, palm_to_object(items[0]))
     u = screen_right(direction)
-    offsets = layout_offsets(items, fraction, u)
+    hands = [with_visuals(r.grasp.hand, trust_model) for r in items]
+    extents = [
+        np.vstack(
+            [
+                hand_outline(h, r.q),
+                object_corners(r.grasp.obj),
+                r.p_world_reference + np.outer([-1, 1], u) * 1.45 * fraction * object_size(r.grasp.obj),
+            ]
+        )
+        for h, r in zip(hands, items, strict=True)
+    ]
+    offsets = layout_offsets(extents, u)
     budget = {"mesh": MESH_FACE_BUDGET, "total": max(TOTAL_FACE_BUDGET // len(items), MESH_FACE_BUDGET)}
     meshes: list[MeshDisplay] = []
-    for r, off in zip(items, offsets, strict=True):
+    for r, h, off in zip(items, hands, offsets, strict=True):
         group = f"dexmanip/{safe_name(r.name, taken)}"
-        layers.append(_draw_grasp(vis, r, group, off, fraction, trust_model, budget, meshes))
-    lo = np.min([g.bounds[0] for g in layers], axis=0)
-    hi = np.max([g.bounds[1] for g in layers], axis=0)
-    centre = (lo + hi) / 2.0
+        layers.append(_draw_grasp(vis, r, h, group, off, fraction, trust_model, budget, meshes))
+    box = bounding_box(np.vstack([g.bounds for g in layers]))
+    camera = frame_camera(box, np.vstack([g.outline for g in layers]), direction)
+    centre = camera.target
     root.set_transform(transform(translation=-centre))
-    points = np.vstack([content_points(r, fraction) + off for r, off in zip(items, offsets, strict=True)])
-    camera = fit_camera(points, centre, direction)
     offset = camera.position - centre
     distance = float(np.linalg.norm(offset))
     cam = vis["/Cameras/default/rotated/<object>"]

@@ -29,7 +29,7 @@ from ..analysis import GraspAnalysis
 from ..errors import VisualizationError
 from ..hand import Hand
 from ..hand.mjcf import mesh_files
-from .scene import CONTACT_COLOR, SKELETON_COLOR, hand_points, object_size, rotation_y_to, safe_name, transform
+from .scene import CONTACT_COLOR, SKELETON_COLOR, object_size, rotation_y_to, safe_name, transform
 
 #: Largest number of triangles of one embedded hand mesh; bigger meshes are simplified.
 MESH_FACE_BUDGET = 20_000
@@ -321,45 +321,71 @@ def draw_hand_meshes(
     return drawn
 
 
+def skeleton(hand: Hand, q: np.ndarray) -> list[tuple[str, np.ndarray, np.ndarray, bool]]:
+    """The rods of a hand drawn without visual geometry: ``(name, a, b, joint)`` per frame, world [m].
+
+    One rod per frame (but the universe and operational frames) from its parent frame's origin ``a`` to
+    its own origin ``b``; ``joint`` says whether a joint sits at ``b`` (drawn as a ball). A rod of zero
+    length is listed but not drawn.
+    """
+    model, data = hand.model, hand.model.createData()
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    rods = []
+    for i, frame in enumerate(model.frames):
+        if i == 0 or frame.type == pin.FrameType.OP_FRAME:
+            continue
+        a = np.array(data.oMf[frame.parentFrame].translation)
+        b = np.array(data.oMf[i].translation)
+        rods.append((str(frame.name), a, b, frame.type == pin.FrameType.JOINT))
+    return rods
+
+
+def hand_outline(hand: Hand, q: np.ndarray) -> np.ndarray:
+    """World positions [m] (n, 3) of what is drawn of the hand at q; their box holds the drawn hand.
+
+    The visual geometry (:func:`visual_points`: mesh vertices, corners of primitives' boxes); without visual
+    geometry, the ends of the skeleton's drawn rods and its joint balls (:func:`skeleton`). Frames with no
+    geometry (a world frame far from the hand, say) are not part of it.
+    """
+    if hand.visual_model is not None and len(hand.visual_model.geometryObjects) > 0:
+        return visual_points(hand, q)
+    pts = [np.zeros((0, 3))]
+    for _, a, b, joint in skeleton(hand, q):
+        if float(np.linalg.norm(b - a)) > 1e-9:
+            pts.append(np.array([a, b]))
+        elif joint:
+            pts.append(b[None, :])
+    return np.vstack(pts)
+
+
 def draw_hand(
     vis: meshcat.Visualizer,
+    hand: Hand,
     result: GraspAnalysis,
     path: str,
     trust_model: bool = False,
     budget: dict[str, int] | None = None,
-) -> tuple[list[MeshDisplay], np.ndarray]:
-    """Draw the hand (visual meshes, else a skeleton); the simplified meshes and its outline (world [m])."""
-    hand = with_visuals(result.grasp.hand, trust_model)
+) -> list[MeshDisplay]:
+    """Draw ``hand`` (:func:`with_visuals`) at the grasp: visual meshes, else a skeleton; the simplified meshes."""
     if hand.visual_model is None:  # no visual geometry: a skeleton of rods between the frames' origins
-        model, data = hand.model, hand.model.createData()
-        pin.forwardKinematics(model, data, result.q)
-        pin.updateFramePlacements(model, data)
         radius = 0.06 * object_size(result.grasp.obj)
-        rod, joint = material(SKELETON_COLOR), material(CONTACT_COLOR)
-        for i, frame in enumerate(model.frames):
-            if i == 0 or frame.type == pin.FrameType.OP_FRAME:
-                continue
-            a = np.array(data.oMf[frame.parentFrame].translation)
-            b = np.array(data.oMf[i].translation)
+        rod, ball = material(SKELETON_COLOR), material(CONTACT_COLOR)
+        for name, a, b, joint in skeleton(hand, result.q):
+            node = vis[path]["skeleton"][safe_name(name, set())]
             length = float(np.linalg.norm(b - a))
-            node = vis[path]["skeleton"][safe_name(str(frame.name), set())]
             if length > 1e-9:
                 node.set_object(mg.Cylinder(length, radius), rod)
                 node.set_transform(transform(rotation_y_to(b - a), (a + b) / 2.0))
-            if frame.type == pin.FrameType.JOINT:
-                vis[path]["skeleton"][f"{safe_name(str(frame.name), set())}_joint"].set_object(
-                    mg.Sphere(1.3 * radius), joint
-                )
-                vis[path]["skeleton"][f"{safe_name(str(frame.name), set())}_joint"].set_transform(
-                    transform(translation=b)
-                )
-        return [], hand_points(result)
+            if joint:
+                vis[path]["skeleton"][f"{safe_name(name, set())}_joint"].set_object(mg.Sphere(1.3 * radius), ball)
+                vis[path]["skeleton"][f"{safe_name(name, set())}_joint"].set_transform(transform(translation=b))
+        return []
     from ..hand.policy import model_policy
 
     if not (trust_model or model_policy().trust_model):
         check_mesh_files(hand)
-    drawn = draw_hand_meshes(vis, hand, result.q, path, budget or {})
-    return drawn, np.vstack([hand_points(result), visual_points(hand, result.q)])
+    return draw_hand_meshes(vis, hand, result.q, path, budget or {})
 
 
 def visual_points(hand: Hand, q: np.ndarray) -> np.ndarray:

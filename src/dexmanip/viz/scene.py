@@ -70,8 +70,6 @@ CLIP_FACTOR = 1.25
 CAMERA_FOV_DEG = 40.0
 CAMERA_ELEVATION_DEG = 24.0
 CAMERA_AZIMUTH_DEG = -120.0
-#: Camera distance as a multiple of the one that fits the scene's bounding sphere in the field of view.
-CAMERA_MARGIN = 0.72
 #: Camera distance as a multiple of the smallest one that keeps every framed point inside the view.
 CAMERA_FIT_MARGIN = 1.15
 #: Camera presets (:func:`camera_direction`); ``"auto"`` looks at the grasp from the palm side.
@@ -202,7 +200,8 @@ class GraspLayer:
     object_size
         Characteristic size of the object [m].
     bounds
-        Lower and upper corners (2, 3) of the drawn content in scene coordinates [m].
+        Lower and upper corners (2, 3) of the box of the hand's drawn geometry and the object, in scene
+        coordinates [m]; the camera looks at the centre of the grasps' boxes (:func:`frame_camera`).
     outline
         Points (n, 3) whose convex hull holds what is shown at first, in scene coordinates [m]: the hand's
         visual vertices (or frames), the object's corners, the visible ellipsoids' boxes and arrow ends. The
@@ -311,21 +310,6 @@ def object_corners(obj: GraspedObject) -> np.ndarray:
     return obj.to_world(signs * half)
 
 
-def hand_points(result: GraspAnalysis) -> np.ndarray:
-    """World positions of every frame and visual geometry of the hand at the grasp [m]."""
-    hand = result.grasp.hand
-    model = hand.model
-    data = model.createData()
-    pin.forwardKinematics(model, data, result.q)
-    pin.updateFramePlacements(model, data)
-    pts = [np.array(f.translation) for f in data.oMf]
-    if hand.visual_model is not None:
-        vdata = hand.visual_model.createData()
-        pin.updateGeometryPlacements(model, data, hand.visual_model, vdata)
-        pts += [np.array(m.translation) for m in vdata.oMg]
-    return np.array(pts)
-
-
 def screen_right(direction: np.ndarray | None = None) -> np.ndarray:
     """Horizontal unit vector pointing to the right of a view from ``direction`` (target to camera).
 
@@ -431,32 +415,43 @@ def fit_camera(
     return Camera(position=target + distance * d, target=np.asarray(target, float).copy(), fov_deg=fov_deg)
 
 
-def content_points(result: GraspAnalysis, fraction: float) -> np.ndarray:
-    """What the view must show of one grasp [m], world frame: hand points, object corners, ellipsoid box."""
-    target = fraction * object_size(result.grasp.obj)
-    p_ref = np.asarray(result.p_world_reference, float)
-    box = p_ref + np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * 1.45 * target
-    return np.vstack([hand_points(result), object_corners(result.grasp.obj), box])
+def box_corners(box: np.ndarray) -> np.ndarray:
+    """The 8 corners (8, 3) of an axis-aligned box given by its lower and upper corners (2, 3)."""
+    lo, hi = np.asarray(box, float)
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
 
 
-def layout_offsets(results: list[GraspAnalysis], fraction: float, u: np.ndarray | None = None) -> list[np.ndarray]:
-    """Offsets [m] placing the grasps side by side (left to right in the initial view), 30 % gaps."""
+def bounding_box(points: np.ndarray) -> np.ndarray:
+    """Lower and upper corners (2, 3) of the axis-aligned box of ``points`` (n, 3), n > 0."""
+    pts = np.atleast_2d(np.asarray(points, float))
+    return np.array([pts.min(axis=0), pts.max(axis=0)])
+
+
+def frame_camera(box: np.ndarray, shown: np.ndarray, direction: np.ndarray, fov_deg: float = CAMERA_FOV_DEG) -> Camera:
+    """The initial camera: looking from ``direction`` at the middle of the grasps, far enough to show it all.
+
+    ``box`` (2, 3) is the bounding box of the hands' drawn geometry and the objects, ``shown`` (n, 3) the
+    other points shown at first (visible ellipsoids and arrows), scene coordinates [m]. The target is the
+    centre of the box of both, moved (per axis) into ``box``: the view is centred on what it shows, and on
+    the hands and objects however far a hand's base (or world frame) lies from them. The distance
+    (:func:`fit_camera`) keeps the box's eight corners and the ``shown`` points inside the field of view.
+    """
+    box = np.asarray(box, float)
+    points = np.vstack([box_corners(box), np.reshape(shown, (-1, 3))])
+    target = np.clip(bounding_box(points).mean(axis=0), box[0], box[1])
+    return fit_camera(points, target, direction, fov_deg)
+
+
+def layout_offsets(extents: list[np.ndarray], u: np.ndarray | None = None) -> list[np.ndarray]:
+    """Offsets [m] placing grasps side by side along ``u`` (left to right in the initial view), 30 % gaps.
+
+    ``extents`` holds per grasp the points (n, 3) whose span along ``u`` it takes (its world frame [m]).
+    """
     u = screen_right() if u is None else u
-    extents = []
-    for r in results:
-        size = object_size(r.grasp.obj)
-        pts = np.vstack(
-            [
-                hand_points(r),
-                object_corners(r.grasp.obj),
-                r.p_world_reference + np.array([[-1, 0, 0], [1, 0, 0]]) * 1.45 * fraction * size,
-            ]
-        )
-        along = pts @ u
-        extents.append((float(along.min()), float(along.max())))
-    gap = 0.3 * max(hi - lo for lo, hi in extents)
+    spans = [(float((pts @ u).min()), float((pts @ u).max())) for pts in extents]
+    gap = 0.3 * max(hi - lo for lo, hi in spans)
     shifts = [0.0]
-    for (_, hi_prev), (lo, _) in itertools.pairwise(extents):
+    for (_, hi_prev), (lo, _) in itertools.pairwise(spans):
         shifts.append(shifts[-1] + hi_prev + gap - lo)
     return [s * u for s in shifts]
 
