@@ -120,6 +120,12 @@ def check_rendered_scene(png: Path, info: viz.SceneInfo) -> None:
     beyond = project(cam, p + np.array([0.0, 0.0, 1.0]) * force.display_semi_axes[0] * 1.6)[0]
     assert window(purple, beyond, 20, 4).sum() == 0  # nothing purple above the ellipsoid (nor arrows)
 
+    # the angular layer starts hidden: no cyan in the scene, neither its ellipsoid nor its arrows (a few
+    # anti-aliased pixels where the blue fingers cross the green ball have a cyan hue; S1's arrows, when
+    # drawn, were some 800 pixels)
+    cyan = hue_mask(img, viz.ANGULAR_COLOR, min_sat=0.35)
+    assert cyan[:, int(0.4 * W) :].sum() < 20
+
 
 def test_static_html_renders_in_chromium(s1, tmp_path):
     html = tmp_path / "paper_s1.html"

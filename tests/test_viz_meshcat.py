@@ -162,6 +162,37 @@ def test_angular_ellipsoid_of_s1_is_flat_and_hidden(s1):
     assert "2 zero semi-axes drawn flat" in "\n".join(info.legend_lines())
 
 
+def hidden_paths(page: str) -> set[str]:
+    """Paths whose last ``visible`` property in the page is False."""
+    last = {
+        c["path"]: c["value"]
+        for c in scene_commands(page)
+        if c["type"] == "set_property" and c["property"] == "visible"
+    }
+    return {path for path, value in last.items() if value is False}
+
+
+def test_a_layer_hidden_at_first_draws_nothing(s1):
+    # the angular layer starts hidden: every object drawn for it (the ellipsoid, both arrows' shafts and heads)
+    # sits under a node that is hidden, and the other metrics' arrows are shown
+    page, info = viz.scene_html(s1)
+    hidden = hidden_paths(page)
+    drawn = {c["path"] for c in scene_commands(page) if c["type"] == "set_object"}
+    g = "/meshcat/dexmanip/paper_s1"
+    angular = {p for p in drawn if p.startswith((f"{g}/ellipsoids/angular", f"{g}/axes/angular_"))}
+    assert len(angular) == 7  # the ellipsoid, and a shaft and two heads per arrow
+    for path in angular:
+        ancestors = {path.rsplit("/", i)[0] for i in range(path.count("/"))}
+        assert ancestors & hidden, f"{path} is drawn although the angular layer starts hidden"
+    for kind in ("velocity", "force"):
+        for which in ("max", "min"):
+            assert f"{g}/axes/{kind}_{which}" not in hidden
+            assert info.layers[0].axes[f"{kind}_{which}"].visible
+    assert not any(a.visible for k, a in info.layers[0].axes.items() if k.startswith("angular"))
+    # the legend still gives the angular metric's best axis (M_w = 1/3 along z)
+    assert "M_w max = 0.3333 along (alpha, beta) = (90.0, 0.0) deg" in "\n".join(info.legend_lines())
+
+
 def test_zero_and_infinite_semi_axes_are_flat_and_clipped():
     el = ellipsoid_display("force", np.eye(3), np.array([np.inf, 2.0, 0.0]), 0.03, "x")
     assert el.clipped == (0,) and el.flat == (2,)

@@ -5,7 +5,8 @@ Every grasp is a group ``dexmanip/<grasp>`` of named layers that the meshcat con
 - ``hand`` (the hand's visual geometry at the grasp's joints, drawn by Pinocchio's ``MeshcatVisualizer``),
 - ``object``, ``contacts/<name>`` (a marker and the outward normal), ``reference`` (the point A),
 - ``ellipsoids/velocity``, ``ellipsoids/force``, ``ellipsoids/angular`` (hidden at first),
-- ``axes/<metric>_max`` and ``axes/<metric>_min``: the best and worst axis of each directional metric.
+- ``axes/<metric>_max`` and ``axes/<metric>_min``: the best and worst axis of each directional metric
+  (the angular metric's hidden at first, like its ellipsoid: a layer hidden at first draws nothing).
 
 The display scales, the camera and the layout are computed in :mod:`dexmanip.viz.scene`, the hand is drawn
 by :mod:`dexmanip.viz.meshes`, the legend written by :mod:`dexmanip.viz.legend`. Everything is drawn through
@@ -235,8 +236,8 @@ def _draw_grasp(
             anode = vis[apath]
             anode.set_transform(transform(rotation_y_to(direction), p_ref))
             _draw_arrow(anode, half, radius, color)
-            meaningful = bool(ex.max > 0)
-            if not meaningful:
+            zero = not bool(ex.max > 0)
+            if zero or not visible:  # a layer hidden at first draws nothing, its arrows neither
                 anode.set_property("visible", False)
             axes[key] = AxisDisplay(
                 kind=kind,
@@ -245,8 +246,9 @@ def _draw_grasp(
                 direction=np.asarray(direction, float),
                 value=float(value),
                 half_length=half,
-                visible=meaningful,
+                visible=visible and not zero,
                 multiplicity=mult,
+                zero=zero,
             )
         paths[f"ellipsoids/{kind}"] = epath
     for key in axes:

@@ -157,8 +157,8 @@ class EllipsoidDisplay:
 class AxisDisplay:
     """A best or worst axis of a metric, drawn as a double-headed arrow through the reference point.
 
-    ``visible`` is False (the arrow hidden at first) when the metric is 0 in every direction: no axis is
-    better than another then.
+    ``visible`` says whether the arrow is shown at first: not when its metric's ellipsoid starts hidden (the
+    angular one), nor when the metric is 0 in every direction (``zero``: no axis is better than another).
     """
 
     kind: str
@@ -169,10 +169,11 @@ class AxisDisplay:
     half_length: float
     visible: bool = True
     multiplicity: int = 1
+    zero: bool = False
 
     def describe(self, short: bool = False) -> str:
         """One line: the metric's value along the axis and its (alpha, beta) angles."""
-        if not self.visible:
+        if self.zero:
             return f"{_SYMBOL[self.kind]} = 0 in every direction (arrows hidden)"
         a, b = axis_angles(self.direction)
         units = _METRIC_UNITS[self.kind]
