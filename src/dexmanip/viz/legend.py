@@ -12,14 +12,34 @@ from .scene import COLORS, METRIC_KINDS, GraspLayer
 LEGEND_OPEN_MIN_SIZE = (1200, 760)
 #: Smallest gap [px] the open legend leaves to the grasps' projected box; else it stays collapsed.
 LEGEND_CLEARANCE_PX = 8
+#: Gap [px] between the legend and the window's edges.
+LEGEND_INSET_PX = 6
+#: The window corners the legend may open in, in the order tried (meshcat's controls take the top right).
+LEGEND_CORNERS = ("top-left", "bottom-left", "bottom-right")
 
 
 def overlay_html(layers: Sequence[GraspLayer], fraction: float, box: tuple[float, float, float, float]) -> str:
-    """The legend as an HTML block for the viewer page (fixed at the top left).
+    """The legend as an HTML block for the viewer page (fixed in a corner of the window, the top left at first).
 
-    Collapsed at first; it opens when the window is at least :data:`LEGEND_OPEN_MIN_SIZE` and the open
-    legend leaves the grasps' box ``box`` (:func:`~dexmanip.viz.scene.screen_box`) free, and follows window
-    resizes until the user opens or closes it.
+    Collapsed at first; it opens, in the first of :data:`LEGEND_CORNERS` where it fits, when the window is at
+    least :data:`LEGEND_OPEN_MIN_SIZE` and the open legend leaves the grasps' box ``box``
+    (:func:`~dexmanip.viz.scene.screen_box`) free (:func:`legend_script`), and follows window resizes until
+    the user opens or closes it. Open, it takes at most 30 % of the window's width and 45 % of its height
+    (scrolling inside), so even a legend opened by hand on a small window leaves most of the view free.
+
+    Parameters
+    ----------
+    layers
+        The grasps drawn (:class:`~dexmanip.viz.scene.GraspLayer`).
+    fraction
+        The display scale (each ellipsoid's longest finite semi-axis in object sizes).
+    box
+        ``(left, right, bottom, top)`` of the grasps in the initial view, in half view heights.
+
+    Returns
+    -------
+    str
+        The ``<details>`` block and its script.
     """
     sw = (
         '<span style="display:inline-block;width:0.85em;height:0.85em;margin-right:0.3em;'
@@ -48,7 +68,7 @@ def overlay_html(layers: Sequence[GraspLayer], fraction: float, box: tuple[float
         opt = "; ".join(g.axes[f"{k}_max"].describe(short=True) for k in METRIC_KINDS)
         rows.append(f"<div>best axes: {html.escape(opt)}</div>")
     return (
-        '<details id="dexmanip-legend" style="position:fixed;left:6px;top:6px;'
+        f'<details id="dexmanip-legend" style="position:fixed;left:{LEGEND_INSET_PX}px;top:{LEGEND_INSET_PX}px;'
         "max-width:min(30vw,380px);max-height:min(45vh,calc(100vh - 12px));overflow:auto;padding:3px 6px;"
         "background:rgba(255,255,255,0.86);border:1px solid #aaa;border-radius:4px;"
         'font:11px/1.3 sans-serif;color:#111"><summary style="cursor:pointer;font-weight:bold">'
@@ -57,20 +77,43 @@ def overlay_html(layers: Sequence[GraspLayer], fraction: float, box: tuple[float
 
 
 def legend_script(box: tuple[float, float, float, float]) -> str:
-    """The script that opens the legend (collapsed at first) when it fits and leaves the grasps free.
+    """The script that opens the legend (collapsed at first) where it fits and leaves the grasps free.
 
-    It opens when the window is at least :data:`LEGEND_OPEN_MIN_SIZE` and the open legend's rectangle (as laid
-    out) stays left of or above ``box`` (:func:`~dexmanip.viz.scene.screen_box`) by :data:`LEGEND_CLEARANCE_PX`.
-    Evaluated at load and on every resize until the user toggles the legend: a window's size at load (an
-    iframe's, a headless browser's) is not always its final one.
+    When the window is at least :data:`LEGEND_OPEN_MIN_SIZE`, the legend is opened in each of
+    :data:`LEGEND_CORNERS` in turn (:data:`LEGEND_INSET_PX` from the window's edges) and stays open in the first
+    where its rectangle, as laid out, lies left of, right of, above or below ``box``
+    (:func:`~dexmanip.viz.scene.screen_box`; pixel ``x = W/2 + a H/2``, ``y = H/2 - b H/2`` in a W x H window)
+    by :data:`LEGEND_CLEARANCE_PX`; where it fits nowhere, or the window is smaller, it stays collapsed at the
+    top left. Evaluated at load and on every resize until the user toggles the legend: a window's size at
+    load (an iframe's, a headless browser's) is not always its final one.
+
+    Parameters
+    ----------
+    box
+        ``(left, right, bottom, top)`` of the grasps in the initial view, in half view heights (infinite: the
+        whole plane).
+
+    Returns
+    -------
+    str
+        A ``<script>`` element.
     """
-    left, _, _, top = (f"{x:.6g}" if math.isfinite(x) else ("-1e9" if x < 0 else "1e9") for x in box)
+    left, right, bottom, top = (f"{x:.6g}" if math.isfinite(x) else ("-1e9" if x < 0 else "1e9") for x in box)
+    c, inset = LEGEND_CLEARANCE_PX, LEGEND_INSET_PX
+    corners = ",".join(f"'{k}'" for k in LEGEND_CORNERS)
     return (
         "<script>(function(){var d=document.getElementById('dexmanip-legend');if(!d)return;var user=false;"
         "d.querySelector('summary').addEventListener('click',function(){user=true;});"
-        "function fit(){if(user)return;var W=window.innerWidth,H=window.innerHeight,open=false;"
-        f"if(window.innerWidth>={LEGEND_OPEN_MIN_SIZE[0]}&&window.innerHeight>={LEGEND_OPEN_MIN_SIZE[1]})"
-        "{d.open=true;var r=d.getBoundingClientRect();"
-        f"open=r.right+{LEGEND_CLEARANCE_PX}<=W/2+{left}*H/2||r.bottom+{LEGEND_CLEARANCE_PX}<=H/2-{top}*H/2;}}"
-        "d.open=open;}fit();window.addEventListener('resize',fit);})();</script>"
+        "function place(k){var s=d.style,v=k.split('-');"
+        f"s.top=v[0]==='top'?'{inset}px':'auto';s.bottom=v[0]==='top'?'auto':'{inset}px';"
+        f"s.left=v[1]==='left'?'{inset}px':'auto';s.right=v[1]==='left'?'auto':'{inset}px';}}"
+        "function free(r,W,H){"
+        f"return r.right+{c}<=W/2+({left})*H/2||r.left-{c}>=W/2+({right})*H/2"
+        f"||r.bottom+{c}<=H/2-({top})*H/2||r.top-{c}>=H/2-({bottom})*H/2;}}"
+        "function fit(){if(user)return;var W=window.innerWidth,H=window.innerHeight,ks=[" + corners + "];"
+        f"if(window.innerWidth>={LEGEND_OPEN_MIN_SIZE[0]}&&window.innerHeight>={LEGEND_OPEN_MIN_SIZE[1]}){{d.open=true;"
+        "for(var i=0;i<ks.length;i++){place(ks[i]);if(free(d.getBoundingClientRect(),W,H)){"
+        "d.setAttribute('data-corner',ks[i]);return;}}}"
+        "d.open=false;place(ks[0]);d.setAttribute('data-corner','');}"
+        "fit();window.addEventListener('resize',fit);})();</script>"
     )
