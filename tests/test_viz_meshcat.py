@@ -22,7 +22,16 @@ from dexmanip.cli import cli
 from dexmanip.grasp import Grasp
 from dexmanip.hand import Hand
 from dexmanip.objects import GraspedObject
-from dexmanip.viz.scene import CLIP_FACTOR, FLAT_FRACTION, ellipsoid_display
+from dexmanip.viz.scene import (
+    CLIP_FACTOR,
+    ENCLOSING_OPACITY,
+    FLAT_FRACTION,
+    EllipsoidDisplay,
+    ellipsoid_display,
+    ellipsoid_norm,
+    keep_object_visible,
+    object_surface,
+)
 
 S1, S2 = S1_FILE, S2_FILE
 
@@ -191,6 +200,63 @@ def test_a_layer_hidden_at_first_draws_nothing(s1):
     assert not any(a.visible for k, a in info.layers[0].axes.items() if k.startswith("angular"))
     # the legend still gives the angular metric's best axis (M_w = 1/3 along z)
     assert "M_w max = 0.3333 along (alpha, beta) = (90.0, 0.0) deg" in "\n".join(info.legend_lines())
+
+
+def ellipsoid_material(page: str, kind: str) -> dict:
+    """The material S1's ``kind`` ellipsoid is drawn with in a page."""
+    objects = by_path(scene_commands(page), "set_object")
+    return objects[f"/meshcat/dexmanip/paper_s1/ellipsoids/{kind}"]["object"]["materials"][0]
+
+
+def test_an_ellipsoid_that_would_hide_the_object_is_drawn_translucent(s1):
+    r = s1.grasp.obj.radius  # 20 mm
+    # default scale: S1's velocity ellipsoid (30 x 6.9 x 6.9 mm) sticks out of the ball only along z, and the
+    # ball out of it sideways: drawn opaque
+    page, info = viz.scene_html(s1)
+    vel = info.layers[0].ellipsoids["velocity"]
+    np.testing.assert_allclose(vel.display_semi_axes, [0.030, 0.0068850, 0.0068850], rtol=1e-4)
+    assert not vel.encloses_object and vel.opacity == 1.0 == ellipsoid_material(page, "velocity")["opacity"]
+    # --scale 10: 200 x 45.9 x 45.9 mm about the ball's centre, every point of the ball inside: it would hide
+    # the ball, drawn translucent (the force ellipsoid, a wireframe, and the flat angular one are unchanged)
+    page, info = viz.scene_html(s1, fraction=10.0)
+    layer = info.layers[0]
+    vel = layer.ellipsoids["velocity"]
+    np.testing.assert_allclose(vel.display_semi_axes, [0.200, 0.045900, 0.045900], rtol=1e-4)
+    assert vel.display_semi_axes.min() > 2 * r
+    assert vel.encloses_object and vel.opacity == ENCLOSING_OPACITY < 1.0
+    mat = ellipsoid_material(page, "velocity")
+    assert mat["opacity"] == ENCLOSING_OPACITY and mat["transparent"] is True
+    assert "translucent (0.4): it encloses the object" in vel.describe()
+    force, angular = layer.ellipsoids["force"], layer.ellipsoids["angular"]
+    assert force.display_semi_axes.min() > r and not force.encloses_object
+    assert ellipsoid_material(page, "force")["wireframe"] is True and ellipsoid_material(page, "force")["opacity"] == 1
+    assert angular.display_semi_axes.min() < r and not angular.encloses_object  # flat: 4 mm thick
+    assert ellipsoid_material(page, "angular")["opacity"] == 0.6
+
+
+def test_enclosing_is_told_by_the_objects_surface():
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    box = GraspedObject("box", np.array([0.1, 0.0, 0.0]), R, size=np.array([0.02, 0.04, 0.06]))
+    cylinder = GraspedObject("cylinder", np.zeros(3), np.eye(3), radius=0.01, length=0.04)
+    sphere = GraspedObject("sphere", np.zeros(3), np.eye(3), radius=0.01)
+
+    def ball(radius: float, kind: str = "velocity") -> EllipsoidDisplay:
+        return ellipsoid_display(kind, np.eye(3), np.ones(3), radius, "x")
+
+    # the box's corners lie sqrt(0.01^2 + 0.02^2 + 0.03^2) = 37.4 mm from its centre
+    corner = float(np.sqrt(0.01**2 + 0.02**2 + 0.03**2))
+    assert ellipsoid_norm(ball(1.0), box.position, object_surface(box)).max() == pytest.approx(corner)
+    assert not keep_object_visible(ball(0.035), box.position, box).encloses_object  # the corners stick out
+    assert keep_object_visible(ball(0.036), box.position, box).opacity == ENCLOSING_OPACITY  # 4 % out: hides it
+    assert keep_object_visible(ball(0.0375), box.position, box).encloses_object
+    # the cylinder's rims: sqrt(0.01^2 + 0.02^2) = 22.4 mm out; the sphere's surface: 10 mm
+    assert not keep_object_visible(ball(0.021), np.zeros(3), cylinder).encloses_object
+    assert keep_object_visible(ball(0.0225), np.zeros(3), cylinder).encloses_object
+    assert not keep_object_visible(ball(0.0095), np.zeros(3), sphere).encloses_object
+    assert keep_object_visible(ball(0.0100), np.zeros(3), sphere).encloses_object
+    # off centre, the same ball leaves part of the sphere out; a wireframe never hides it
+    assert not keep_object_visible(ball(0.0100), np.array([0.002, 0.0, 0.0]), sphere).encloses_object
+    assert keep_object_visible(ball(1.0, "force"), np.zeros(3), sphere).opacity == 1.0
 
 
 def test_zero_and_infinite_semi_axes_are_flat_and_clipped():

@@ -63,6 +63,7 @@ from .scene import (
     OBJECT_COLOR,
     OPACITY,
     REFERENCE_COLOR,
+    WIREFRAME_KINDS,
     AxisDisplay,
     Camera,
     EllipsoidDisplay,
@@ -71,6 +72,7 @@ from .scene import (
     camera_direction,
     ellipsoid_display,
     frame_camera,
+    keep_object_visible,
     layout_offsets,
     object_corners,
     object_size,
@@ -213,13 +215,13 @@ def _draw_grasp(
         el = ellipsoid_display(
             kind, summary.ellipsoid.axes, summary.ellipsoid.semi_axes, target, epath, visible=visible
         )
+        el = keep_object_visible(el, p_ref, obj)  # translucent where it would hide the object
         ellipsoids[kind] = el
         node = vis[epath]
         node.set_transform(transform(el.axes, p_ref))
-        wire = kind == "force"
         node.set_object(
             mg.Ellipsoid([float(x) for x in el.display_semi_axes]),
-            material(COLORS[kind], OPACITY[kind], wireframe=wire),
+            material(COLORS[kind], el.opacity, wireframe=kind in WIREFRAME_KINDS),
         )
         if not visible:
             node.set_property("visible", False)

@@ -10,6 +10,10 @@ scale. A zero semi-axis (a direction the grasp cannot move in) is drawn flat, wi
 that length. Both are said in the legend. The force ellipsoid, which usually encloses the object and the
 fingertips, is drawn as a wireframe.
 
+No ellipsoid hides the object entirely: a solid one (not a wireframe) that would enclose it (no point of its
+surface further out than :data:`ENCLOSING_MARGIN` in the ellipsoid's norm, a large ``fraction`` or a round
+ellipsoid) is drawn translucent, at :data:`ENCLOSING_OPACITY` (:func:`keep_object_visible`).
+
 Coordinates: the scene is the first grasp's world (palm) frame [m]; grasp i is translated by
 ``GraspLayer.offset``. The viewer shows the whole scene shifted by the camera's target (so that its orbit
 centre, the viewer's origin, is the middle of the scene); :class:`Camera` is given in scene coordinates.
@@ -20,7 +24,7 @@ from __future__ import annotations
 import itertools
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -57,6 +61,13 @@ COLORS = {
 }
 #: Opacity of the object, the velocity, force and angular ellipsoids.
 OPACITY = {"object": 0.25, "velocity": 1.0, "force": 1.0, "angular": 0.6}
+#: The ellipsoids drawn as a wireframe (the others are solid).
+WIREFRAME_KINDS = ("force",)
+#: Largest opacity of a solid ellipsoid that encloses the object (so that the object shows through it).
+ENCLOSING_OPACITY = 0.4
+#: A solid ellipsoid encloses the object when no point of the object's surface lies further out than this,
+#: in the ellipsoid's norm (1: on its surface), i.e. the object sticks out by less than 5 %.
+ENCLOSING_MARGIN = 1.05
 #: Viewer background, top and bottom colours (RGB in [0, 1]).
 BACKGROUND = ([1.0, 1.0, 1.0], [0.86, 0.88, 0.91])
 
@@ -107,6 +118,10 @@ class EllipsoidDisplay:
         Indices of the zero semi-axes drawn flat and of the infinite ones clipped.
     visible
         Whether the layer is shown at first.
+    opacity
+        Opacity it is drawn with, in (0, 1] (:data:`OPACITY`, lowered by :func:`keep_object_visible`).
+    encloses_object
+        Whether the drawn ellipsoid (solid) would enclose the object, and is drawn translucent for it.
     """
 
     kind: str
@@ -118,6 +133,8 @@ class EllipsoidDisplay:
     flat: tuple[int, ...]
     clipped: tuple[int, ...]
     visible: bool
+    opacity: float = 1.0
+    encloses_object: bool = False
 
     @property
     def units(self) -> str:
@@ -146,6 +163,8 @@ class EllipsoidDisplay:
         if self.clipped:
             n = len(self.clipped)
             notes.append(f"{n} infinite semi-ax{'es' if n > 1 else 'is'} clipped to {CLIP_FACTOR:g} x longest")
+        if self.encloses_object:
+            notes.append(f"translucent ({self.opacity:g}): it encloses the object")
         extra = f"; {'; '.join(notes)}" if notes else ""
         hidden = "" if self.visible else " (hidden at first)"
         name = self.kind if short else f"{self.kind} ellipsoid"
@@ -266,7 +285,10 @@ def tint(color: int, amount: float) -> int:
 def ellipsoid_display(
     kind: str, axes: np.ndarray, semi_axes: np.ndarray, target: float, path: str, visible: bool = True
 ) -> EllipsoidDisplay:
-    """Scale an ellipsoid for display: the longest finite semi-axis drawn ``target`` [m] (see module doc)."""
+    """Scale an ellipsoid for display: the longest finite semi-axis drawn ``target`` [m] (see module doc).
+
+    Drawn with the opacity of its kind (:data:`OPACITY`); :func:`keep_object_visible` lowers it.
+    """
     semi = np.asarray(semi_axes, float).reshape(3)
     R = np.array(axes, float).reshape(3, 3)
     if np.linalg.det(R) < 0:
@@ -295,7 +317,63 @@ def ellipsoid_display(
         flat=tuple(flat),
         clipped=tuple(clipped),
         visible=visible,
+        opacity=float(OPACITY[kind]),
     )
+
+
+def object_surface(obj: GraspedObject, n: int = 400) -> np.ndarray:
+    """Points (m, 3) of the object's surface, in the grasp's world frame [m], whose convex hull is the object.
+
+    A box's 8 corners; a cylinder's two rim circles (64 points each); a sphere's ``n`` points of a Fibonacci
+    lattice (no direction more than some 0.1 rad from one of them for n = 400).
+    """
+    if obj.shape == "box":
+        return object_corners(obj)
+    if obj.shape == "cylinder":
+        t = np.linspace(0.0, 2.0 * np.pi, 64, endpoint=False)
+        ring = np.column_stack([obj.radius * np.cos(t), obj.radius * np.sin(t), np.zeros_like(t)])
+        ends = [ring + np.array([0.0, 0.0, z]) for z in (-obj.length / 2.0, obj.length / 2.0)]
+        return obj.to_world(np.vstack(ends))
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = np.pi * (1.0 + 5.0**0.5) * i
+    rho = np.sqrt(1.0 - z**2)
+    return obj.to_world(obj.radius * np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z]))
+
+
+def ellipsoid_norm(el: EllipsoidDisplay, centre: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The drawn ellipsoid's norm of ``points`` (n, 3) [m] about ``centre``: 1 on its surface, < 1 inside."""
+    local = (np.atleast_2d(points) - np.asarray(centre, float)) @ np.asarray(el.axes, float)
+    return np.asarray(np.linalg.norm(local / el.display_semi_axes, axis=1))
+
+
+def keep_object_visible(el: EllipsoidDisplay, centre: np.ndarray, obj: GraspedObject) -> EllipsoidDisplay:
+    """The ellipsoid, translucent if it is solid and would hide the object, drawn about ``centre`` [m].
+
+    A solid ellipsoid (not one of :data:`WIREFRAME_KINDS`) encloses the object when no point of the object's
+    surface (:func:`object_surface`) lies further out than :data:`ENCLOSING_MARGIN` (:func:`ellipsoid_norm`);
+    it is then drawn at most :data:`ENCLOSING_OPACITY` opaque, and says so (``encloses_object``).
+
+    Parameters
+    ----------
+    el
+        The ellipsoid as scaled (:func:`ellipsoid_display`).
+    centre
+        Where it is drawn: the reference point, in the grasp's world frame [m].
+    obj
+        The grasped object (same frame).
+
+    Returns
+    -------
+    EllipsoidDisplay
+        ``el``, or a copy with the lowered ``opacity`` and ``encloses_object`` set.
+    """
+    semi = np.asarray(el.display_semi_axes, float)
+    if el.kind in WIREFRAME_KINDS or not np.all(np.isfinite(semi) & (semi > 0)):
+        return el
+    if float(ellipsoid_norm(el, centre, object_surface(obj)).max()) > ENCLOSING_MARGIN:
+        return el
+    return replace(el, opacity=min(el.opacity, ENCLOSING_OPACITY), encloses_object=True)
 
 
 def object_corners(obj: GraspedObject) -> np.ndarray:
