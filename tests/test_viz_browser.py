@@ -79,7 +79,10 @@ def check_rendered_scene(png: Path, info: viz.SceneInfo) -> None:
     right /= np.linalg.norm(right)
     centre = project(cam, p)[0]
     r_px = np.linalg.norm(project(cam, p + radius * right)[0] - centre)
-    assert 60 < r_px < 250 and abs(centre[0] - W / 2) < 5  # the grasp is in the middle of the view
+    # the grasp is in the middle of the view: the camera looks at the middle of the box of the hand, the ball
+    # and the ellipsoids, and S1's hand is not symmetric about the ball's vertical (three fingers), so the
+    # reference point (the ball's centre) lies a little off the view's centre
+    assert 60 < r_px < 250 and abs(centre[0] - W / 2) < 0.05 * W
 
     # not blank: the scene region holds many different colours, and far corners are background
     scene = img[:, int(0.4 * W) :]
@@ -116,6 +119,12 @@ def check_rendered_scene(png: Path, info: viz.SceneInfo) -> None:
         assert window(purple, ring, 6, 14).sum() >= 8, f"no force-ellipsoid pixels at {ring}"
     beyond = project(cam, p + np.array([0.0, 0.0, 1.0]) * force.display_semi_axes[0] * 1.6)[0]
     assert window(purple, beyond, 20, 4).sum() == 0  # nothing purple above the ellipsoid (nor arrows)
+
+    # the angular layer starts hidden: no cyan in the scene, neither its ellipsoid nor its arrows (a few
+    # anti-aliased pixels where the blue fingers cross the green ball have a cyan hue; S1's arrows, when
+    # drawn, were some 800 pixels)
+    cyan = hue_mask(img, viz.ANGULAR_COLOR, min_sat=0.35)
+    assert cyan[:, int(0.4 * W) :].sum() < 20
 
 
 def test_static_html_renders_in_chromium(s1, tmp_path):
