@@ -19,7 +19,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors", "vocabulary", "formatting", "present", "resources", "untrusted", "sandbox", "directions", "contacts"),
     ("objects",),
     ("hand",),
-    ("manipulability", "collision", "geometry_collision", "ik", "tangency"),
+    ("manipulability", "collision", "geometry_shapes", "geometry_collision", "ik", "tangency"),
     (
         "grasp",
         "analysis",

@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import least_squares
 
-from .geometry_collision import EPA_TOLERANCE, GJK_TOLERANCE, collision_shapes, object_shape
+from .geometry_shapes import EPA_TOLERANCE, GJK_TOLERANCE, collision_shapes, object_shape
 from .hand import Finger, Hand
 from .hand.ranges import effective_ranges
 from .objects import GraspedObject
