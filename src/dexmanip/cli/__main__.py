@@ -1,0 +1,5 @@
+"""``python -m dexmanip.cli``: the ``dexmanip`` command."""
+
+from . import main
+
+main()

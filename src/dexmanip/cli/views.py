@@ -1,0 +1,189 @@
+"""``dexmanip view``, ``plot`` and ``plot-study``: pictures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import click
+
+from .common import (
+    _inputs,
+    _load_analysis,
+    _opt_coupling,
+    _opt_force,
+    _opt_model,
+    _opt_package_dir,
+    _output_path,
+    _user_errors,
+    cli,
+)
+
+if TYPE_CHECKING:
+    pass
+
+
+@cli.command()
+@click.argument("grasp_files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option(
+    "-o",
+    "--output",
+    "--html",
+    "html_out",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Write the scene as one standalone HTML FILE (opens in any browser, no server) and exit.",
+)
+@click.option("--no-browser", is_flag=True, help="Do not open a web browser (headless server).")
+@click.option(
+    "--camera",
+    type=click.Choice(["auto", "palm", "top", "front", "side"]),
+    default="auto",
+    show_default=True,
+    help="Initial view: auto = from the side the palm faces, framing hand and object.",
+)
+@_opt_model
+@_opt_coupling
+@click.option(
+    "--scale",
+    "fraction",
+    type=click.FloatRange(min=0.01, max=100.0),
+    default=1.5,
+    show_default=True,
+    help="Display scale: each ellipsoid's longest finite semi-axis is drawn this many object sizes.",
+)
+@_opt_force
+@_opt_package_dir
+@_user_errors
+def view(
+    grasp_files: tuple[str, ...],
+    html_out: str | None,
+    no_browser: bool,
+    camera: str,
+    model: str | None,
+    coupling: str,
+    fraction: float,
+    force: bool,
+    package_dirs: tuple[str, ...],
+) -> None:
+    """Show grasps in meshcat: hand, object, contacts, reference point, ellipsoids, best/worst axes.
+
+    The server listens on 127.0.0.1 only; several GRASP_FILES are shown side by side. Ctrl-C stops it.
+    """
+    import signal
+
+    from ..viz import export_html, show
+
+    results = [_load_analysis(path, model, coupling, package_dirs) for path in grasp_files]
+    if html_out is not None and Path(html_out).suffix.lower() not in (".html", ".htm"):
+        from ..errors import ConfigurationError
+
+        raise ConfigurationError(f"-o {html_out}: the view is one standalone HTML file; name it .html")
+    if html_out is not None:
+        info = export_html(
+            results, _output_path(html_out), fraction=fraction, inputs=_inputs(*grasp_files), force=force, camera=camera
+        )
+        click.echo("\n".join(info.legend_lines()))
+        size = "" if info.size_bytes is None else f", {info.size_bytes / 1e6:.2f} MB"
+        click.echo(f"scene written to {html_out} (standalone: open it in any browser{size})")
+        return
+    viewer = show(results, open_browser=not no_browser, fraction=fraction, camera=camera)
+
+    def _interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, _interrupt)
+        click.echo("\n".join(viewer.scene.legend_lines()))
+        click.echo(f"meshcat viewer: {viewer.url}  (Ctrl-C to stop)")
+        viewer.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.close()
+    click.echo("viewer stopped")
+
+
+#: Most grid points a plot may evaluate unless --max-grid-points raises it.
+MAX_GRID_POINTS = 2_000_000  # 1.6M points: 0.2 GB; 3.8M points took 3.8 GB in matplotlib
+
+
+@cli.command()
+@click.argument("grasp_file", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Output PNG FILE.")
+@click.option("--step", "step_deg", type=float, default=2.0, show_default=True, help="Grid step [deg].")
+@click.option("--dpi", type=int, default=100, show_default=True, help="Resolution of the PNG [dots per inch].")
+@click.option(
+    "--max-grid-points",
+    type=int,
+    default=MAX_GRID_POINTS,
+    show_default=True,
+    help="Budget: the most (alpha, beta) grid points the plot may evaluate.",
+)
+@_opt_model
+@_opt_coupling
+@_opt_force
+@_opt_package_dir
+@_user_errors
+def plot(
+    grasp_file: str,
+    output: str,
+    step_deg: float,
+    dpi: int,
+    max_grid_points: int,
+    model: str | None,
+    coupling: str,
+    force: bool,
+    package_dirs: tuple[str, ...],
+) -> None:
+    """Plot M_v, M_f and M_w over (alpha, beta): 3-D surfaces and heat maps with the exact optimum."""
+    from ..errors import ConfigurationError
+
+    if not (step_deg > 0) or step_deg > 90:
+        raise ConfigurationError(f"--step must be in (0, 90] degrees, got {step_deg}")
+    points = (180.0 / step_deg + 1) * (360.0 / step_deg + 1)
+    if points > max_grid_points:
+        raise ConfigurationError(
+            f"--step {step_deg} deg gives {points:.3g} grid points, over the budget of {max_grid_points}; "
+            "use a coarser step or raise --max-grid-points"
+        )
+    if not (10 <= dpi <= 1200):
+        raise ConfigurationError(f"--dpi must be within [10, 1200], got {dpi}")
+    from ..viz.plots import plot_surfaces
+
+    result = _load_analysis(grasp_file, model, coupling, package_dirs)
+    info = plot_surfaces(
+        result, _output_path(output), step_deg=step_deg, dpi=dpi, inputs=_inputs(grasp_file), force=force
+    )
+    width, height = info.size_px
+    click.echo(f"surfaces written to {output} ({width} x {height} px)")
+    for kind, (alpha, beta) in info.optimum_deg.items():
+        click.echo(f"  {kind}: best axis at (alpha, beta) = ({alpha:.2f}, {beta:.2f}) deg")
+        for note in info.notes[kind]:
+            click.echo(f"    note: {note}")
+
+
+@cli.command("plot-study")
+@click.argument("study_dir", type=click.Path(file_okay=False, exists=True))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Output PNG FILE.")
+@click.option("--x", "x_var", default=None, metavar="VAR", help="Design variable on the x axis [default: the first].")
+@click.option("--y", "y_var", default=None, metavar="VAR", help="Design variable on the y axis [default: the second].")
+@click.option("--dpi", type=click.IntRange(10, 1200), default=120, show_default=True, help="Resolution [dpi].")
+@_opt_force
+@_user_errors
+def plot_study_command(
+    study_dir: str, output: str, x_var: str | None, y_var: str | None, dpi: int, force: bool
+) -> None:
+    """Plot a study's objective over two design variables (heat map or scatter), the best design marked."""
+    from ..viz.study_plot import plot_study
+
+    info = plot_study(study_dir, _output_path(output), x=x_var, y=y_var, force=force, dpi=dpi, inputs=_inputs())
+    click.echo(f"{info.kind} of {info.points} points written to {output}")
+    if info.best_design is None:
+        click.echo("no design is ok: nothing to mark")
+    else:
+        bx, by = info.best_xy or (None, None)
+        where = f"{info.x} = {bx:.6g}" + ("" if by is None else f", {info.y} = {by:.6g}")
+        click.echo(f"best design: {info.best_design} ({where})")
+    for note in info.notes:
+        click.echo(f"  note: {note}")
