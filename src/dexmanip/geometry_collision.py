@@ -116,6 +116,8 @@ class PairDistance:
             what = f"link {self.link_a}" if self.link_a else self.a
             detail = f"geometry {self.a}" if self.link_a else "link centre line"
             who = "hand" if self.finger_a is None else f"finger {self.finger_a!r}"
+            if mm < 0.0005:  # shown as 0.000 mm either way: it touches
+                return f"{who}: {what} touches the object (|d| = {mm * 1e3:.3f} um, {detail})"
             if self.distance < 0:
                 return f"{who}: {what} is {mm:.3f} mm inside the object ({detail})"
             return f"{who}: {what} is {mm:.3f} mm from the object ({detail})"

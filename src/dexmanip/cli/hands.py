@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -141,13 +142,14 @@ def place(
     command += f" --keyframes {keyframes}" if keyframes else ""
     command += "".join(f" --joints {pair}" for pair in joint_values)
     command += f" --fingers {fingers}" if fingers else ""
-    header = (
-        f"Placed by `{command} --object {shape}`: the {shape} fitted through\n"
-        f"the fingertips of {', '.join(c.name for c in result.grasp.contacts)}, each tip's shape tangent to it; "
-        "joints by IK from that posture.\n"
-        f"Fit residual {result.fit_residual * 1e3:.3f} mm before IK; "
-        f"largest joint change {result.joint_change:.4f} rad."
+    command += f" --model {model}" if model else ""
+    text = (
+        f"Placed by `{command} --object {shape}`: the {shape} fitted through the pads of "
+        f"{', '.join(c.name for c in result.grasp.contacts)}, then it and the joints solved together so that "
+        f"each tip's shape is tangent to it. The first fit missed the pads by {result.fit_residual * 1e3:.3f} mm; "
+        f"largest joint change {result.joint_change:.4f} rad. {result.placed.collisions.summary()}."
     )
+    header = textwrap.fill(text, width=112, break_on_hyphens=False, break_long_words=False)
     hand_path = None if hand.origin.is_builtin else Path(hand.origin.source)
     atomic_write(
         out,
