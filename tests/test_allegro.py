@@ -60,7 +60,11 @@ def rotated_hand(hand: Hand, T: pin.SE3) -> Hand:
         if f.parentJoint == 0:
             f.placement = T * f.placement
             model.frames[i] = f
-    return Hand(model, None, source="allegro_right (rotated)", fingers=TIPS)
+    collision = pin.GeometryModel(hand.collision_model)  # geometry on the universe (the palm) moves with it
+    for g in collision.geometryObjects:
+        if g.parentJoint == 0:
+            g.placement = T * g.placement
+    return Hand(model, None, source="allegro_right (rotated)", fingers=TIPS, collision_model=collision)
 
 
 # ---------------------------------------------------------------------- the shipped grasp
@@ -68,8 +72,9 @@ BALL, PAD = 0.035, 0.012  # the ball's radius and the fingertip spheres' (exampl
 
 
 def test_fingertip_spheres_touch_the_ball_at_the_contacts(grasp):
-    """The tip frames are the fingertip spheres' centres: each is BALL + PAD from the ball's centre, and the contact
-    is where the two spheres touch, BALL along that line; its offset is that point in the tip frame."""
+    """The tip frames are the fingertip spheres' centres: at the file's joints each is BALL + PAD from the ball's
+    centre, and the contact is where the two spheres touch, BALL along that line; IK from the contact points
+    (the fingertip spheres tangent to the ball there) reaches the same contacts."""
     model = load_hand("allegro_right").model
     data = fk(model, grasp.q)
     c = grasp.obj.position
@@ -79,48 +84,59 @@ def test_fingertip_spheres_touch_the_ball_at_the_contacts(grasp):
         assert np.linalg.norm(tip.translation - c) == pytest.approx(BALL + PAD, abs=1e-9)
         touch = c + BALL * (tip.translation - c) / np.linalg.norm(tip.translation - c)
         np.testing.assert_allclose(grasp.obj.to_world(s.contact.p_object), touch, atol=1e-9)
-        np.testing.assert_allclose(s.contact.offset, tip.actInv(touch), atol=1e-9)
         np.testing.assert_allclose(s.p_world, touch, atol=1e-9)
-        assert s.link_offset < 1e-9 and s.ik_residual is None  # joints given; the offset point is on its contact
-        assert abs(np.linalg.norm(s.p_world - c) - BALL) < 1e-9  # on the ball
+        np.testing.assert_allclose(s.p_link, tip.actInv(touch), atol=1e-9)  # the point of the sphere that touches
+        assert s.link_offset < 1e-9 and s.ik_residual is None  # joints given; the sphere touches at its contact
     lo, hi = grasp.hand.lower_limits, grasp.hand.upper_limits
     assert np.all(grasp.q >= lo) and np.all(grasp.q <= hi)
-    # IK of the offsets from ik_start reaches the same contacts (the redundant fingers may settle elsewhere)
     by_ik = place(dataclasses.replace(grasp.grasp, q=None))
     assert all(s.ik_residual < 1e-9 for s in by_ik.contact_states)
     d = fk(model, by_ik.q)
     for s in by_ik.contact_states:
-        p = d.oMf[model.getFrameId(s.contact.link)].act(s.contact.offset)
-        np.testing.assert_allclose(p, grasp.obj.to_world(s.contact.p_object), atol=1e-9)
+        centre = d.oMf[model.getFrameId(s.contact.link)].translation
+        target = grasp.obj.to_world(s.contact.p_object)
+        np.testing.assert_allclose(centre, c + (BALL + PAD) / BALL * (target - c), atol=1e-8)  # tangent at target
     assert np.abs(by_ik.q - grasp.q).max() < 1e-2
 
 
-def test_the_distal_box_of_the_index_enters_the_ball(grasp):
+def _ball_point(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
+    a, e = np.radians(azimuth_deg), np.radians(elevation_deg)
+    return BALL * np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+
+
+def test_the_distal_box_of_the_index_enters_the_ball_unless_the_contact_is_moved(grasp):
     """example-robot-data's link_3.0 box (27.5 mm wide) is wider than the 24 mm fingertip sphere on top of it:
-    the closed form of a ball against a box (conftest.box_sphere_depths) says how deep."""
+    with the index contact at (90, 5) deg (the file's earlier design) the box enters the ball by 1.770 mm, by
+    the closed form of a ball against a box (conftest.box_sphere_depths), and the report says so; at the
+    shipped (105, 20) deg every link but the fingertips is clear by that closed form."""
     depth = box_sphere_depths(grasp.hand, grasp.q, grasp.obj.position, grasp.obj.radius)
-    assert len(depth) == 17  # every link but the fingertips, the palm's box included (no finger's: not checked)
+    assert len(depth) == 17  # every link but the fingertips, the palm's box included
+    assert max(depth.values()) < 0.0 and not grasp.collisions.collides()
+    np.testing.assert_allclose(grasp.contacts[0].p_object, _ball_point(105, 20), atol=1e-10)
+    old = [dataclasses.replace(grasp.contacts[0], p_object=_ball_point(90, 5)), *grasp.contacts[1:]]
+    placed = place(dataclasses.replace(grasp.grasp, contacts=old, q=None))
+    depth = box_sphere_depths(placed.hand, placed.q, placed.obj.position, placed.obj.radius)
     deepest = max(depth, key=depth.get)
-    assert deepest == "link_3.0_0" and depth[deepest] == pytest.approx(1.770e-3, abs=5e-7)
+    assert deepest == "link_3.0_0" and depth[deepest] == pytest.approx(1.770e-3, abs=5e-6)
     assert sorted(n for n, d in depth.items() if d > 1e-5) == ["link_3.0_0"]
-    assert grasp.collisions.depth == pytest.approx(depth[deepest], abs=1e-9)
-    assert grasp.warnings == (
+    assert placed.collisions.depth == pytest.approx(depth[deepest], abs=1e-9)
+    assert placed.warnings == (
         f"finger 'index': link link_3.0 is {depth[deepest] * 1e3:.3f} mm inside the object (geometry link_3.0_0)",
     )
     # the fingertip spheres are measured too (nothing is excused): each touches the ball, its centre
     # r_tip + R from the ball's centre (closed form), and the report's signed distance says the same
-    hand = grasp.hand
+    hand = placed.hand
     gdata = pin.GeometryData(hand.collision_model)
-    pin.updateGeometryPlacements(hand.model, pin.Data(hand.model), hand.collision_model, gdata, grasp.q)
+    pin.updateGeometryPlacements(hand.model, pin.Data(hand.model), hand.collision_model, gdata, placed.q)
     tips = {}
     for i, o in enumerate(hand.collision_model.geometryObjects):
         if o.name.endswith("_tip_0"):
             centre = gdata.oMg[i].translation
-            tips[o.name] = np.linalg.norm(centre - grasp.obj.position) - o.geometry.radius - grasp.obj.radius
+            tips[o.name] = np.linalg.norm(centre - placed.obj.position) - o.geometry.radius - placed.obj.radius
     assert sorted(tips) == ["link_11.0_tip_0", "link_15.0_tip_0", "link_3.0_tip_0", "link_7.0_tip_0"]
-    measured = {d.a: d.distance for d in grasp.collisions.finger_object if d.a in tips}
+    measured = {d.a: d.distance for d in placed.collisions.finger_object if d.a in tips}
     assert measured == {k: pytest.approx(v, abs=1e-9) for k, v in tips.items()}
-    assert max(abs(v) for v in tips.values()) < 1e-9
+    assert max(abs(v) for v in tips.values()) < 1e-8
 
 
 def test_no_finger_link_enters_the_sphere(grasp):
@@ -247,4 +263,4 @@ def test_allegro_grasp_analyses_through_the_cli(tmp_path):
         touch = c + 0.035 * (tip - c) / np.linalg.norm(tip - c)  # where the 12 mm fingertip sphere meets the ball
         np.testing.assert_allclose(np.array(entry["position"]), touch, atol=1e-9)
         assert abs(entry["surface_distance"]) < 1e-9
-    assert any(w.startswith("finger 'index': link link_3.0 is 1.770 mm inside the object") for w in d["warnings"])
+    assert d["collision"]["clean"] and not any("inside the object" in w for w in d["warnings"])
