@@ -38,8 +38,9 @@ from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
 from ..sandbox import check_urdf, expand_xacro
 from ..untrusted import note_reads, parse_xml, read_text, recording_reads
 from .cache import HAND_CACHE
+from .fingers import finger_name_from_tip
 from .mimic import urdf_couplings
-from .model import Hand, HandOrigin, _finger_name_from_tip
+from .model import Hand, HandOrigin
 from .policy import allowed_roots, check_asset_file, check_confined, model_policy
 
 _XACRO_LOCK = threading.Lock()  # xacro keeps its state in module globals (the built-in hands' expansion)
@@ -68,8 +69,8 @@ def load_hand(
     fingers
         Finger names mapped to their tip frames, or a list of tip frames. Default: one finger per leaf
         body frame of the kinematic tree moved by a joint, except sensors, dummies and side branches (the
-        rule: ``Hand._automatic_tips``; the built-in hands name theirs). None found: :class:`NoFingerFound`,
-        listing the leaves.
+        rule: :func:`dexmanip.hand.fingers.automatic_tips`; the built-in hands name theirs). None found:
+        :class:`NoFingerFound`, listing the leaves.
     package_dirs
         Extra folders to resolve ``package://`` mesh URIs against. The model file's own folder, its
         ancestors and example-robot-data's share folder are always searched.
@@ -105,7 +106,7 @@ def load_hand(
         finger_key = table = tuple(sorted((str(k), str(v)) for k, v in fingers.items()))
     elif fingers is not None:
         finger_key = tuple(str(f) for f in fingers)
-        table = tuple((_finger_name_from_tip(t), t) for t in finger_key)
+        table = tuple((finger_name_from_tip(t), t) for t in finger_key)
     origin = HandOrigin(
         source=name,
         xacro_args=tuple(sorted((str(k), str(v)) for k, v in args.items())),

@@ -9,7 +9,6 @@ of the frame's origin [m/s per rad/s], w the angular velocity [rad/s per rad/s],
 from __future__ import annotations
 
 import math
-import re
 import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -31,6 +30,13 @@ from ..resources import BUILTIN_HANDS
 from .closures import LinearConstraint, constrained_map
 from .configuration import Configuration
 from .couplings import CouplingMap, JointCoupling
+from .fingers import (
+    automatic_tips,
+    finger_name_from_tip,
+    frames_at_or_below,
+    leaf_body_frames,
+    under_root,
+)
 from .pads import find_pad, tip_geometry_ids
 from .ranges import effective_ranges
 from .tips import ON_SHAPE_RELATIVE, TouchShape, origin_distance, touch_shape
@@ -155,7 +161,9 @@ class Hand:
         self._touch_lock = threading.Lock()
         self.fingers: tuple[Finger, ...] = self._make_fingers(fingers, point_tips)
         if not self.fingers:
-            raise NoFingerFound(source, [t for t in self._leaf_body_frames() if self._under_root(t)])
+            raise NoFingerFound(
+                source, [t for t in leaf_body_frames(self.model) if under_root(self.model, self.root, t)]
+            )
 
     # ------------------------------------------------------------------ structure
     @property
@@ -253,7 +261,7 @@ class Hand:
             return ()
         fid = self.frame_id(link)
         branch = tip_geometry_ids(self.model, geometry, link)
-        below = _frames_at_or_below(self.model, fid)
+        below = frames_at_or_below(self.model, fid)
         own = tuple(i for i in branch if geometry.geometryObjects[i].parentFrame in below)
         if not own and branch:
             distance, size = origin_distance(self.model, geometry, link, branch)
@@ -401,11 +409,14 @@ class Hand:
     # ------------------------------------------------------------------ fingers
     def _make_fingers(self, fingers: Mapping[str, str] | Sequence[str] | None, point_tips: bool) -> tuple[Finger, ...]:
         if fingers is None:
-            named = {_finger_name_from_tip(t): t for t in self._automatic_tips()}
+            named = {
+                finger_name_from_tip(t): t
+                for t in automatic_tips(self.model, self.root, (self.collision_model, self.visual_model))
+            }
         elif isinstance(fingers, Mapping):
             named = dict(fingers)
         else:
-            named = {_finger_name_from_tip(t): t for t in fingers}
+            named = {finger_name_from_tip(t): t for t in fingers}
         out = []
         for fname, tip in named.items():
             fid = self.frame_id(tip)
@@ -442,76 +453,6 @@ class Hand:
                 )
             )
         return tuple(out)
-
-    def _under_root(self, frame: str) -> bool:
-        """True when ``frame`` is in the sub-tree of the hand's root frame (always, without a root)."""
-        if self.root is None:
-            return True
-        k, root_id = self.model.getFrameId(frame), self.model.getFrameId(self.root)
-        root_joint = self.model.frames[root_id].parentJoint
-        j = self.model.frames[k].parentJoint
-        while j > root_joint:
-            j = self.model.parents[j]
-        if j != root_joint:
-            return False
-        if self.model.frames[k].parentJoint != root_joint:
-            return True
-        while k > 0 and k != root_id:  # same joint: follow the frame tree up to the root frame
-            k = self.model.frames[k].parentFrame
-        return k == root_id
-
-    def _automatic_tips(self) -> list[str]:
-        """The fingertips found without a finger table: leaves of the kinematic tree moved by a joint.
-
-        A leaf body frame below the root and moved by a joint is a fingertip, except (each rule conservative,
-        so that a real fingertip is never dropped for its name alone):
-
-        - a sensor or dummy by its name: a name part ``imu``, ``sensor``, ``camera``, ``cam``, ``lidar``,
-          ``depth`` or ``dummy`` (``palm_imu``, ``ff_camera_link``, ``dummy2``; not ``link_f1_head``);
-        - a side branch: a leaf whose moving joint also moves another leaf's joint (a frame on the palm of a
-          hand on a wrist, a marker on a middle phalanx), since a fingertip ends its chain;
-        - of several leaves on the same moving body, those without collision or visual geometry when one
-          has some (a bare frame beside the tip link). Pinocchio merges fixed links into their body, so
-          masses cannot tell a bare frame; geometry can.
-        """
-        leaves = [t for t in self._leaf_body_frames() if self._under_root(t) and not _NOT_A_FINGER.search(t)]
-        frames, parents = self.model.frames, self.model.parents
-        joint_of = {t: int(frames[self.model.getFrameId(t)].parentJoint) for t in leaves}
-        above: set[int] = set()  # every joint strictly above some leaf's joint
-        for j in joint_of.values():
-            k = int(parents[j])
-            while k > 0:
-                above.add(k)
-                k = int(parents[k])
-        ends = [t for t in leaves if joint_of[t] not in above]
-        dressed = {
-            str(frames[o.parentFrame].name)
-            for geometry in (self.collision_model, self.visual_model)
-            if geometry is not None
-            for o in geometry.geometryObjects
-        }
-        dressed_joints = {joint_of[t] for t in ends if t in dressed}
-        return [t for t in ends if t in dressed or joint_of[t] not in dressed_joints]
-
-    def _leaf_body_frames(self) -> list[str]:
-        frames = self.model.frames
-        has_child = set()
-        for i, f in enumerate(frames):
-            if f.type != pin.FrameType.BODY:
-                continue
-            k = f.parentFrame
-            while True:
-                if frames[k].type == pin.FrameType.BODY and k != i:
-                    has_child.add(k)
-                    break
-                if k == 0:
-                    break
-                k = frames[k].parentFrame
-        leaves = []
-        for i, f in enumerate(frames):
-            if f.type == pin.FrameType.BODY and i not in has_child and f.parentJoint > 0:
-                leaves.append(str(f.name))
-        return leaves
 
     # ------------------------------------------------------------------ printing
     def __repr__(self) -> str:
@@ -624,25 +565,3 @@ class Hand:
         for f in self.model.frames:
             lines.append(f"  {f.name:<24} {str(f.type).split('.')[-1]}")
         return "\n".join(lines)
-
-
-#: Leaf frames that are not fingers: sensors, cameras, end-effector and dummy links, a humanoid's head and feet.
-#: A name part that says a leaf is a sensor or a dummy frame, not a fingertip (see ``Hand._automatic_tips``).
-_NOT_A_FINGER = re.compile(r"(^|[_\-.])(imu|sensor|camera|cam|lidar|depth|dummy)($|[_\-.]|\d)", re.IGNORECASE)
-
-
-def _frames_at_or_below(model: pin.Model, fid: int) -> set[int]:
-    """Frame ``fid`` and the frames below it in the frame tree on the same joint (links fixed to it)."""
-    joint = model.frames[fid].parentJoint
-    out = {fid}
-    for i in range(len(model.frames)):
-        k = i
-        while model.frames[k].parentJoint == joint and k not in out and model.frames[k].parentFrame != k:
-            k = int(model.frames[k].parentFrame)
-        if k in out:
-            out.add(i)
-    return {i for i in out if model.frames[i].parentJoint == joint}
-
-
-def _finger_name_from_tip(tip: str) -> str:
-    return tip[: -len("_tip")] if tip.endswith("_tip") and len(tip) > 4 else tip
