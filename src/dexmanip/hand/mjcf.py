@@ -73,8 +73,6 @@ Hostile input
 from __future__ import annotations
 
 import math
-import re
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -85,11 +83,12 @@ import pinocchio as pin
 
 from ..errors import ModelLoadError
 from ..sandbox import compile_mjcf, mesh_files
-from ..untrusted import note_reads, parse_xml_file
+from ..untrusted import note_reads
 from .closures import LinearConstraint
 from .couplings import JointCoupling
 from .mjcf_equalities import MjcfEqualities
-from .policy import allowed_roots, check_asset_file, check_confined, model_policy
+from .mjcf_text import check_mjcf_text
+from .policy import model_policy
 
 __all__ = ["MjcfHand", "build_from_mjcf", "mesh_files"]
 
@@ -100,33 +99,6 @@ _SPHERE, _CAPSULE, _CYLINDER, _BOX, _ELLIPSOID, _MESH = (
     int(getattr(mujoco.mjtGeom, f"mjGEOM_{k}")) for k in ("SPHERE", "CAPSULE", "CYLINDER", "BOX", "ELLIPSOID", "MESH")
 )
 
-#: MJCF attributes whose values are numbers that can reach the Pinocchio model.
-_NUMERIC_ATTRS = frozenset(
-    {
-        "pos",
-        "quat",
-        "euler",
-        "axisangle",
-        "xyaxes",
-        "zaxis",
-        "axis",
-        "range",
-        "ref",
-        "size",
-        "fromto",
-        "mass",
-        "diaginertia",
-        "fullinertia",
-        "polycoef",
-        "coef",
-        "scale",
-        "rgba",
-        "refpos",
-        "refquat",
-    }
-)
-_DECIMAL = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
-_MAX_INCLUDE_DEPTH = 32
 _DEFAULT_GEOM_RGBA = np.array([0.5, 0.5, 0.5, 1.0])
 
 
@@ -213,67 +185,10 @@ def build_from_mjcf(
     label = str(path) if label is None else label
     if not path.is_file():
         raise ModelLoadError(f"{label}: MJCF file not found: {path}")
-    _check_xml_numbers(path, label)
+    check_mjcf_text(path, label)
     compiled = compile_mjcf(path, label=label, load_visuals=load_visuals, seconds=model_policy().xacro_seconds)
     note_reads(list(compiled.reads))  # inputs of the command (never an output)
     return _Builder(compiled.model, label).build(load_visuals)
-
-
-# ---------------------------------------------------------------------------- reading and compiling
-def _check_xml_numbers(main: Path, label: str) -> None:
-    """Refuse numeric attributes that are not plain decimals, in ``main`` and every file it includes."""
-    seen: set[Path] = set()
-    roots = allowed_roots(main, [])
-    folders: dict[str, Path] = {}  # <compiler meshdir/texturedir/assetdir>, where MuJoCo reads assets from
-
-    def scan(file: Path, depth: int) -> None:
-        resolved = file.resolve()
-        if resolved in seen or depth > _MAX_INCLUDE_DEPTH:
-            return
-        seen.add(resolved)
-        where = "" if depth == 0 else f"included file {file.name}: "
-        # bounded size, strict UTF-8, depth and element limits, no entities (dexmanip.untrusted)
-        root = parse_xml_file(file, what="MJCF" if depth == 0 else "included MJCF")
-        if root.tag != "mujoco":
-            raise ModelLoadError(f"{label}: {where}not an MJCF file (root element <{root.tag}>, expected <mujoco>)")
-        _scan_element(root, None, label, where)
-        for comp in root.iter("compiler"):
-            for attr in ("meshdir", "texturedir", "assetdir"):
-                if attr in comp.attrib:
-                    folders[attr] = main.parent / comp.attrib[attr]
-                    check_confined(folders[attr], roots, label, f"<compiler {attr}=...>")
-        for el in root.iter():
-            if el.tag in ("mesh", "texture", "hfield", "skin") and "file" in el.attrib:
-                kind = "texturedir" if el.tag == "texture" else "meshdir"
-                folder = folders.get(kind, folders.get("assetdir", main.parent))
-                check_confined(folder / el.attrib["file"], roots, label, f"<{el.tag} file=...>")
-                check_asset_file(folder / el.attrib["file"], label, el.tag)  # before MuJoCo opens it
-        for inc in root.iter("include"):
-            name = inc.attrib.get("file", "")
-            if name:
-                check_confined(file.parent / name, roots, label, "<include file=...>")
-                check_asset_file(file.parent / name, label, "include")
-            for candidate in (file.parent / name, main.parent / name):
-                if name and candidate.is_file():
-                    scan(candidate, depth + 1)
-                    break  # a missing include is left to MuJoCo, which names it
-
-    scan(main, 0)
-
-
-def _scan_element(el: ET.Element, named_parent: str | None, label: str, where: str) -> None:
-    name = el.attrib.get("name")
-    me = f"<{el.tag} name={name!r}>" if name else f"<{el.tag}>"
-    if not name and named_parent:
-        me = f"{me} in {named_parent}"
-    for attr, value in el.attrib.items():
-        if attr in _NUMERIC_ATTRS and not all(_DECIMAL.fullmatch(tok) for tok in value.split()):
-            raise ModelLoadError(
-                f"{label}: {where}{me}: attribute {attr}={value!r} is not a list of decimal numbers "
-                "(MJCF takes no constants or expressions such as pi, and dexmanip refuses nan, inf and hex)"
-            )
-    for child in el:
-        _scan_element(child, f"<{el.tag} name={name!r}>" if name else named_parent, label, where)
 
 
 def _quat_to_rotation(quat: np.ndarray) -> np.ndarray:
