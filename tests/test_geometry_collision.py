@@ -48,13 +48,8 @@ from conftest import (
 import dexmanip
 from dexmanip.collision import finger_clearances
 from dexmanip.errors import ConfigurationError, FingerNotFound
-from dexmanip.geometry_collision import (
-    GJK_TOLERANCE,
-    CollisionChecker,
-    checker_for,
-    collision_report,
-    finger_membership,
-)
+from dexmanip.geometry_collision import CollisionChecker, checker_for, collision_report
+from dexmanip.geometry_shapes import GJK_TOLERANCE, finger_membership
 from dexmanip.hand import Hand
 from dexmanip.hand.pads import tip_geometry_ids
 from dexmanip.hand.tips import origin_distance
