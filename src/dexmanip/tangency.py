@@ -52,7 +52,7 @@ class _Piece:
 
 
 def _piece(hand: Hand, g: pin.GeometryObject) -> _Piece:
-    """A geometry object as the collision check measures it (:func:`~dexmanip.geometry_collision.collision_shapes`)."""
+    """A geometry object as the collision check measures it (:func:`~dexmanip.geometry_shapes.collision_shapes`)."""
     hull_only = str(hand.source).lower().endswith((".xml", ".mjcf"))
     solid, triangles = collision_shapes(g.geometry, hull_only)
     return _Piece(int(g.parentJoint), pin.SE3(g.placement), solid, triangles)
