@@ -23,6 +23,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     (
         "grasp",
         "analysis",
+        "friction",
         "quality",
         "placement",
         "report",

@@ -8,11 +8,11 @@ to the hull).
 
 from __future__ import annotations
 
-import ast
 import itertools
 import json
+import subprocess
+import sys
 from dataclasses import FrozenInstanceError
-from pathlib import Path
 from unittest import mock
 
 import numpy as np
@@ -653,22 +653,14 @@ def test_bad_grasp_matrices_and_batches_raise():
 # import hygiene
 
 
-def test_module_imports_only_numpy_the_assembly_and_lazy_scipy():
-    src = Path(__file__).resolve().parent.parent / "src" / "dexmanip" / "quality.py"
-    tree = ast.parse(src.read_text())
-    top = set()
-    for node in tree.body:
-        if isinstance(node, ast.Import):
-            top.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            top.add(("." * node.level) + (node.module or ""))
-    assert top <= {"__future__", "dataclasses", "numpy", ".errors", ".manipulability.assembly", ".vocabulary"}
-    inner = set()
-    for fn in ast.walk(tree):
-        if isinstance(fn, ast.FunctionDef):
-            for node in ast.walk(fn):
-                if isinstance(node, ast.ImportFrom):
-                    inner.add(("." * node.level) + (node.module or ""))
-                elif isinstance(node, ast.Import):
-                    inner.update(a.name for a in node.names)
-    assert inner and all(name.startswith("scipy.") for name in inner)
+def test_importing_quality_does_not_import_scipy():
+    """scipy (qhull, HiGHS) is imported only when a hull or an LP is needed: a fresh interpreter that imports
+    dexmanip.quality and dexmanip.friction has no scipy module loaded, and one epsilon brings it in."""
+    code = (
+        "import sys, numpy as np; import dexmanip.quality as q, dexmanip.friction; "
+        "before = sorted(m for m in sys.modules if m == 'scipy' or m.startswith('scipy.')); "
+        "W = q.primitive_wrenches(np.eye(3) * 0.02, np.eye(3), np.zeros(3), friction=0.5, cone_edges=8, torque_length=0.02); "
+        "q.epsilon_quality(W); print(len(before), 'scipy.spatial' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["0", "True"]
