@@ -659,7 +659,8 @@ def test_importing_quality_does_not_import_scipy():
     code = (
         "import sys, numpy as np; import dexmanip.quality as q, dexmanip.friction; "
         "before = sorted(m for m in sys.modules if m == 'scipy' or m.startswith('scipy.')); "
-        "W = q.primitive_wrenches(np.eye(3) * 0.02, np.eye(3), np.zeros(3), friction=0.5, cone_edges=8, torque_length=0.02); "
+        "W = q.primitive_wrenches(np.eye(3) * 0.02, np.eye(3), np.zeros(3), friction=0.5, cone_edges=8, "
+        "torque_length=0.02); "
         "q.epsilon_quality(W); print(len(before), 'scipy.spatial' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
