@@ -228,14 +228,22 @@ def test_allegro_file_ranking_flips_with_the_task_and_rows_equal_pinocchio():
             assert np.linalg.norm(tip.translation - c) == pytest.approx(0.047, abs=1e-9)
             touch = c + 0.035 * (tip.translation - c) / np.linalg.norm(tip.translation - c)
             np.testing.assert_allclose(s.p_world, touch, atol=1e-9)
-            np.testing.assert_allclose(s.contact.offset, tip.actInv(touch), atol=1e-9)
-        # the links' boxes reach into the ball (closed form), by up to 3.45 mm: the file's 4 mm tolerance accepts them
+            np.testing.assert_allclose(s.p_link, tip.actInv(touch), atol=1e-9)  # the sphere's touching point
+        # the links' boxes of reach_over and low_wrap reach into the ball (closed form), by up to 3.45 mm: the
+        # file's 4 mm tolerance accepts them; the re-posed base (opposing_pairs) is clear
         depth = box_sphere_depths(allegro, a.q, c, a.grasp.obj.radius)
-        assert r.penetration == pytest.approx(max(depth.values()), abs=1e-9)
-        assert 1e-3 < r.penetration < along_x.penetration_tolerance == 4.0e-3
+        assert r.penetration == pytest.approx(max(max(depth.values()), 0.0), abs=1e-9)
+        if r.name == "opposing_pairs":
+            assert r.penetration < 1e-9
+        else:
+            assert 1e-3 < r.penetration < along_x.penetration_tolerance == 4.0e-3
     assert along_x.row("reach_over").penetration == pytest.approx(3.452e-3, abs=5e-7)
     strict = dexmanip.compare(ALLEGRO_SETS_FILE, penetration_tolerance=2e-4)
-    assert [r.status for r in strict.rows] == ["colliding"] * 3
+    assert [(r.name, r.status) for r in strict.rows] == [
+        ("opposing_pairs", "ok"),  # ranked first now: the two others collide at 0.2 mm
+        ("reach_over", "colliding"),
+        ("low_wrap", "colliding"),
+    ]
 
 
 def test_no_task_direction_keeps_file_order(tmp_path):

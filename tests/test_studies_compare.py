@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from conftest import (
     ALLEGRO_FILE,
+    ALLEGRO_SETS_FILE,
     S1_FILE,
     S1_JOINTS,
     S2_FILE,
@@ -244,20 +245,25 @@ def test_row_from_analysis_and_rank_rows(s1, s2):
 
 def test_allegro_rows_equal_pinocchio():
     base = load_grasp(ALLEGRO_FILE)
-    result = compare([base], task_direction=[1, 0, 0], penetration_tolerance=4e-3)  # the shipped files' 4 mm
+    result = compare([base], task_direction=[1, 0, 0])
     row = result.rows[0]
     assert row.status == "ok" and row.ik_residual is None  # joints given
     a = row.analysis
     Q = pinocchio_velocity_form(a.grasp.hand, a.q, [c.link for c in base.contacts], a.grasp.obj.position)
     assert row.task_value == pytest.approx(1.0 / Q[0, 0], rel=1e-9)
     assert row.maximum == pytest.approx(1.0 / np.linalg.eigvalsh(Q)[0], rel=1e-9)
-    # with the default 0.2 mm the index's distal box, wider than its fingertip sphere, collides (closed form)
-    depth = box_sphere_depths(a.grasp.hand, a.q, a.grasp.obj.position, a.grasp.obj.radius)["link_3.0_0"]
-    assert row.penetration == pytest.approx(depth, abs=1e-9)
-    strict = compare([base], task_direction=[1, 0, 0]).rows[0]
+    # every link box is clear of the ball (closed form), the fingertip spheres touch it: no penetration
+    depth = box_sphere_depths(a.grasp.hand, a.q, a.grasp.obj.position, a.grasp.obj.radius)
+    assert max(depth.values()) < -1e-4 and row.penetration < 1e-9
+    # the reach_over set of the comparison file: its ring's distal box enters the ball (closed form); at the
+    # default 0.2 mm it is colliding, with the depth in its reason
+    reach = next(r for r in dexmanip.compare(ALLEGRO_SETS_FILE).rows if r.name == "reach_over").analysis.grasp
+    strict = compare([reach], task_direction=[1, 0, 0]).rows[0]
+    depth = box_sphere_depths(reach.hand, strict.analysis.q, reach.obj.position, reach.obj.radius)["link_11.0_0"]
+    assert strict.penetration == pytest.approx(depth, abs=1e-9) and depth > 3e-3
     assert strict.status == "colliding" and strict.task_value is not None and strict.rank is None
     assert strict.reason == (
-        f"finger 'index': link link_3.0 is {depth * 1e3:.3f} mm inside the object (geometry link_3.0_0) "
+        f"finger 'ring': link link_11.0 is {depth * 1e3:.3f} mm inside the object (geometry link_11.0_0) "
         "(tolerance 0.200 mm)"
     )
 

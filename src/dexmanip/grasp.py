@@ -36,6 +36,7 @@ from .hand import Hand
 from .hand.configuration import Configuration
 from .ik import IKResult, solve_position_ik
 from .objects import GraspedObject
+from .tangency import shape_point_distance
 from .vocabulary import ContactModel
 
 if TYPE_CHECKING:
@@ -346,11 +347,11 @@ def place(grasp: Grasp) -> PlacedGrasp:
     for c, p, res, off in zip(grasp.contacts, p_world, residuals, offsets, strict=True):
         p_link = conf.point_in_frame(c.link, p)
         shape = hand.touch_shape(c.link) if c.offset is None else None
-        if shape is not None:  # the shape's point towards the object: on the contact when it is tangent there
-            touching = shape.support_world(conf.placement(c.link), obj.normal(p))
+        if shape is not None:  # a tangent contact's point lies on the shape's surface (a face, an edge: anywhere)
+            offset = shape_point_distance(hand, c.link, q, p)
         else:
             touching = conf.position(c.link) if off is None else conf.point_position(c.link, off)
-        offset = float(np.linalg.norm(touching - p))
+            offset = float(np.linalg.norm(touching - p))
         dist = float(obj.signed_distance(p))
         if abs(dist) > grasp.surface_tolerance:
             where = "outside" if dist > 0 else "inside"
@@ -362,7 +363,7 @@ def place(grasp: Grasp) -> PlacedGrasp:
             where = (
                 "the origin of link frame"
                 if off is None and shape is None
-                else "the point nearest the object of the shape of link"
+                else "the surface of the shape of link"
                 if shape is not None
                 else "the touching point (pad) of link"
             )

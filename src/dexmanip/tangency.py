@@ -243,3 +243,32 @@ def solve_tangent(
     q, placed_obj = problem.split(x)
     _, _, touches = problem.evaluate(x)
     return TangentSolution(q=q, obj=placed_obj, touches=tuple(touches))
+
+
+def shape_point_distance(hand: Hand, link: str, q: np.ndarray, p_world: np.ndarray) -> float:
+    """Distance [m] from a world point to the surface of ``link``'s touching shape at q (0 on it).
+
+    |sd(point, T)| with T the union of the shape's pieces as the collision check measures them (coal; a
+    non-convex mesh by its triangles): the contact point of a tangent contact lies on the shape. Raises
+    ``ValueError`` when the link has no touching shape.
+    """
+    shape = hand.touch_shape(link)
+    if shape is None:
+        raise ValueError(f"link {link!r} has no touching shape")
+    geometry = hand.collision_model if shape.source == "collision geometry" else hand.visual_model
+    assert geometry is not None
+    data = hand.model.createData()
+    pin.forwardKinematics(hand.model, data, np.asarray(q, dtype=float))
+    point = coal.Sphere(0.0)
+    at = coal.Transform3s(np.eye(3), np.asarray(p_world, dtype=float))
+    request = coal.DistanceRequest()
+    request.enable_signed_distance = True
+    best = np.inf
+    for p in shape.pieces:
+        piece = _piece(hand, geometry.geometryObjects[geometry.getGeometryId(p.name)])
+        oMg = data.oMi[piece.joint] * piece.jMg
+        T = coal.Transform3s(oMg.rotation, oMg.translation)
+        solid = piece.triangles if piece.triangles is not None else piece.shape
+        d = abs(float(coal.distance(solid, T, point, at, request, coal.DistanceResult())))
+        best = min(best, d)
+    return float(best)
