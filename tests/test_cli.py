@@ -352,7 +352,9 @@ def test_place_that_cannot_touch_the_fitted_object_says_what_to_try(tmp_path, mo
         cli, ["place", "three_finger", "--posture", "mid", "--object", "box", "-o", str(tmp_path / "g.yaml")]
     )
     assert res.exit_code == 2 and not (tmp_path / "g.yaml").exists()
-    assert "the pads cannot all touch a box fitted through them at this posture; try --object sphere" in res.output
+    assert "the fingertips cannot all touch a box fitted through them near this posture; try --object sphere" in (
+        res.output
+    )
 
 
 def test_sweep_and_study_print_csv_markdown_and_json(runner, tmp_path):

@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 import dexmanip
-from dexmanip.errors import ConfigurationError
+from dexmanip.errors import CollidingGrasp, ConfigurationError
 from dexmanip.placement import Placement, fit_object, named_posture, nearest_surface_point, place_object
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -139,9 +139,21 @@ def test_place_object_on_the_built_in_hand_puts_the_tips_on_the_sphere():
     assert surface_distance(g.obj, tips).max() <= 1e-6
 
 
-@pytest.mark.parametrize("shape", ["box", "cylinder"])
 @pytest.mark.parametrize("posture", ["mid", "neutral"])
-def test_place_a_box_or_cylinder_on_the_built_in_hand_puts_every_tip_on_its_surface(shape, posture):
+def test_a_box_the_links_would_enter_is_refused_naming_the_deepest_link(posture):
+    """The box fitted through the three coplanar tips is a slab the fingers reach from below: with every tip
+    on its face, link 3 of a finger is inside it. That is no grasp: CollidingGrasp names the link and its depth
+    beyond the 0.2 mm tolerance."""
+    hand = dexmanip.load_hand("three_finger")
+    with pytest.raises(CollidingGrasp) as info:
+        place_object(hand, named_posture(hand, posture), shape="box")
+    assert info.value.depth > 10 * info.value.tolerance and info.value.tolerance == pytest.approx(2e-4)
+    assert "_link3 is" in info.value.deepest and "inside the object" in info.value.deepest
+
+
+@pytest.mark.parametrize("shape", ["cylinder"])
+@pytest.mark.parametrize("posture", ["mid", "neutral"])
+def test_place_a_cylinder_on_the_built_in_hand_puts_every_tip_on_its_surface(shape, posture):
     hand = dexmanip.load_hand("three_finger")
     result = place_object(hand, named_posture(hand, posture), shape=shape)
     g = result.grasp

@@ -97,6 +97,22 @@ class UnreachableContact(DexmanipError):
         )
 
 
+class CollidingGrasp(DexmanipError):
+    """No grasp near the posture touches the object without the hand entering it (or a finger another).
+
+    Attributes: ``deepest`` the report's line for the deepest geometry, ``depth`` [m] how deep it is,
+    ``tolerance`` [m] the penetration tolerance it exceeds.
+    """
+
+    def __init__(self, deepest: str, depth: float, tolerance: float) -> None:
+        self.deepest = deepest
+        self.depth = float(depth)
+        self.tolerance = float(tolerance)
+        super().__init__(
+            f"when every chosen fingertip touches the object, {deepest} (tolerance {self.tolerance * 1e3:.3f} mm)"
+        )
+
+
 class SingularGrasp(DexmanipError):
     """A grasp whose matrices are too degenerate to give the requested quantity."""
 

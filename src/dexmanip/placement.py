@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from .contacts import Contact
-from .errors import ConfigurationError, UnreachableContact
+from .errors import CollidingGrasp, ConfigurationError, UnreachableContact
 from .grasp import Grasp, PlacedGrasp, check_couplings, place
 from .hand import Finger, Hand
 from .objects import GraspedObject
@@ -238,7 +238,10 @@ def place_object(
     FingerNotFound
         An unknown finger name.
     UnreachableContact
-        When IK cannot put the pads onto the fitted surface.
+        When no posture near q brings every chosen fingertip's shape tangent to one object.
+    CollidingGrasp
+        When the fingertips can touch the object only with part of the hand inside it deeper than the
+        collision check's tolerance (fingers overlapping each other at the posture are warnings).
     """
     if fingers is not None and not fingers:
         raise ConfigurationError("no finger chosen: name the fingers whose pads touch, or all of them by default")
@@ -265,9 +268,14 @@ def place_object(
         for t in solution.touches
     ]
     grasp = Grasp(hand=hand, obj=obj, contacts=contacts, q=solution.q, name=name, model=model)
+    placed = place(grasp)
+    report = placed.collisions
+    if report.penetrates():  # a fingertip or link inside the object: no grasp (finger overlaps are warnings)
+        deepest = min(report.finger_object, key=lambda d: d.distance)
+        raise CollidingGrasp(deepest.describe(), deepest.depth, report.tolerance)
     return Placement(
         grasp=grasp,
-        placed=place(grasp),
+        placed=placed,
         fit_residual=fit_residual,
         joint_change=float(np.max(np.abs(solution.q - q0))),
     )

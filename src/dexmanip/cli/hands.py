@@ -121,7 +121,7 @@ def place(
     if joint_values:
         q = _posture_with_joints(hand, q, joint_values)
     out = _output_path(output)
-    from ..errors import ConfigurationError, UnreachableContact
+    from ..errors import CollidingGrasp, ConfigurationError, UnreachableContact
 
     try:
         result = place_object(
@@ -132,10 +132,11 @@ def place(
             name=name or out.stem,
             model=model or "paper",
         )
-    except UnreachableContact as exc:
+    except (UnreachableContact, CollidingGrasp) as exc:
         others = "--object sphere, " if shape != "sphere" else ""
+        why = "cannot all touch" if isinstance(exc, UnreachableContact) else "cannot touch, the hand clear of it,"
         raise ConfigurationError(
-            f"{exc}: the pads cannot all touch a {shape} fitted through them at this posture; try {others}"
+            f"{exc}: the fingertips {why} a {shape} fitted through them near this posture; try {others}"
             "other --fingers or another --posture"
         ) from None
     command = f"dexmanip place {source} --posture {posture!r}"
