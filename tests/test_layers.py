@@ -31,13 +31,16 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "capacity.highs",
         "capacity.lp",
         "capacity.present",
+        "trajectory.path",
+        "trajectory.follow",
     ),
     ("studies", "capacity.ranking"),
     ("io",),
     ("distributed", "api", "viz", "reproduce"),
     # "" is the package itself (its lazy public names reach the whole API); "capacity" is the capacity
     # package's __init__, a facade callable as dexmanip.api.capacity (its modules sit with grasp)
-    ("cli", "", "capacity"),
+    # "trajectory" likewise: its package __init__ is callable as dexmanip.api.trajectory
+    ("cli", "", "capacity", "trajectory", "cli_trajectory"),
 )
 
 

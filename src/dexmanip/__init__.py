@@ -50,6 +50,7 @@ _EXPORTS = {
     "sweep": "dexmanip.api",
     "optimize": "dexmanip.api",
     "study": "dexmanip.api",
+    "trajectory": "dexmanip.trajectory",
     "ConfigurationError": "dexmanip.errors",
     "DexmanipError": "dexmanip.errors",
     "FingerNotFound": "dexmanip.errors",
@@ -103,14 +104,15 @@ __all__ = [
     "solve_position_ik",
     "study",
     "sweep",
+    "trajectory",
 ]
 
 
 def __getattr__(name: str) -> Any:
     if name in _EXPORTS:
         module = importlib.import_module(_EXPORTS[name])
-        # dexmanip.capacity is a package that can be called: dexmanip.capacity(grasp, direction)
-        value = module if name == "capacity" else getattr(module, name)
+        # dexmanip.capacity and dexmanip.trajectory are packages that can be called: dexmanip.capacity(grasp, d)
+        value = module if name in ("capacity", "trajectory") else getattr(module, name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'dexmanip' has no attribute {name!r}")
@@ -121,7 +123,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerly
-    from . import capacity
+    from . import capacity, trajectory
     from .analysis import GraspAnalysis, analyze, analyze_many
     from .api import compare, load_grasp, optimize, study, sweep
     from .contacts import Contact

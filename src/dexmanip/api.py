@@ -31,7 +31,7 @@ from .studies.study import StudyProblem, StudyResult
 from .studies.sweep import SweepProblem, SweepResult, solve_sweep
 from .vocabulary import Coupling, Metric
 
-__all__ = ["capacity", "compare", "load_grasp", "optimize", "sweep"]
+__all__ = ["capacity", "compare", "load_grasp", "optimize", "sweep", "trajectory"]
 
 
 def compare(
@@ -220,6 +220,44 @@ def optimize(
     result = solve_optimization(problem, progress=progress)
     if out_dir is not None:
         write_optimization(result, out_dir, inputs=inputs, force=force)
+    return result
+
+
+def trajectory(
+    source: str | Path | Any,
+    *,
+    out_dir: str | Path | None = None,
+    metric: Metric | str | None = None,
+    package_dirs: tuple[str, ...] = (),
+    force: bool = False,
+    **settings: Any,
+) -> Any:
+    """Follow a known object trajectory: the contacts stay, the posture follows (:mod:`dexmanip.trajectory`).
+
+    ``source`` is a trajectory file (:mod:`dexmanip.io.trajectories`) or a built
+    :class:`~dexmanip.trajectory.TrajectoryProblem`; ``metric`` and ``settings`` (``max_joint_step``,
+    ``penetration_tolerance``, ...) override the file's. With ``out_dir`` the run writes ``trajectory.json``
+    there (the command line adds the plot).
+
+    Returns
+    -------
+    TrajectoryResult
+        The waypoints up to the first failure: posture, M along the tangent, quality, margins, status.
+    """
+    from .io.trajectories import load_trajectory, write_trajectory
+    from .trajectory.follow import TrajectoryProblem, follow
+
+    inputs: tuple[str | Path, ...] = ()
+    if isinstance(source, TrajectoryProblem):
+        problem = source
+    else:
+        problem = load_trajectory(
+            source, package_dirs=package_dirs, metric=None if metric is None else str(metric), **settings
+        )
+        inputs = problem.inputs or (source,)
+    result = follow(problem)
+    if out_dir is not None:
+        write_trajectory(result, out_dir, inputs=inputs, force=force)
     return result
 
 

@@ -168,6 +168,35 @@ class Status(_Word):
         }[self.value]
 
 
+class WaypointStatus(_Word):
+    """The outcome of one waypoint of a known object trajectory (:mod:`dexmanip.trajectory`).
+
+    A trajectory stops at its first waypoint that is not ``ok``; the shared spellings (``unreachable``,
+    ``colliding``, ``singular``) mean what they mean in :class:`Status`.
+    """
+
+    OK = "ok"
+    UNREACHABLE = "unreachable"
+    JOINT_LIMIT = "joint_limit"
+    JOINT_JUMP = "joint_jump"
+    COLLIDING = "colliding"
+    NO_FORCE_CLOSURE = "no_force_closure"
+    SINGULAR = "singular"
+
+    @property
+    def description(self) -> str:
+        """One line."""
+        return {
+            "ok": "the posture follows the object; every check passed",
+            "unreachable": "inverse kinematics cannot keep a contact on its point of the object (workspace)",
+            "joint_limit": "keeping the contacts needs a joint at or beyond its limit",
+            "joint_jump": "a joint moves more than the bound between waypoints (a branch change, or too coarse a path)",
+            "colliding": "a finger enters the object or another finger beyond the tolerance",
+            "no_force_closure": "the contacts no longer hold the object in force closure",
+            "singular": "the metric along the tangent is zero, or the posture is next to a kinematic singularity",
+        }[self.value]
+
+
 class Shape(_Word):
     """A grasped object's shape."""
 

@@ -13,8 +13,11 @@ from __future__ import annotations
 
 import os
 
-from . import grasps, hands, studies, views  # noqa: F401 (each registers its commands on the group)
+from ..cli_trajectory import trajectory_command
+from . import common, grasps, hands, studies, views  # noqa: F401 (each registers its commands on the group)
 from .common import COUPLINGS, FORMATS, METRICS, MODELS, cli
+
+cli.add_command(trajectory_command(common))
 
 __all__ = ["COUPLINGS", "FORMATS", "METRICS", "MODELS", "cli", "main"]
 
