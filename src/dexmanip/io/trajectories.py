@@ -87,15 +87,16 @@ class TrajectorySpec(StrictModel):
 
 
 def _spec_error(exc: GraspSpecError) -> GraspSpecError:
-    """Add what was expected to a message about a field this module introduced."""
+    """Say what was expected of a field this module introduced (``samples`` here is not a sweep region's)."""
     last = exc.field.split(".")[-1].split("[")[0]
-    if last in _EXPECTED and "expected" not in exc.reason:
-        return GraspSpecError(exc.path, exc.field, f"{exc.reason}; expected {_EXPECTED[last]}")
+    if last in _EXPECTED and f"expected {_EXPECTED[last]}" not in exc.reason:  # ours, not the grasp files' word
+        return GraspSpecError(exc.path, exc.field, f"{exc.reason.split('; expected ')[0]}; expected {_EXPECTED[last]}")
     return exc
 
 
 def load_trajectory(
-    path: str | Path,
+    source: str | Path,
+    /,
     *,
     max_waypoints: int = MAX_WAYPOINTS,
     package_dirs: tuple[str, ...] = (),
@@ -104,15 +105,21 @@ def load_trajectory(
     """Read a trajectory file into a :class:`~dexmanip.trajectory.TrajectoryProblem`.
 
     ``overrides`` replace top-level fields before validation (None values are ignored), e.g.
-    ``metric="force"``, ``penetration_tolerance=1e-3``.
+    ``metric="force"``, ``penetration_tolerance=1e-3``, ``path={"to": [...], "samples": 21}`` (which also
+    drops the file's ``waypoints``, and ``waypoints=[...]`` its ``path``).
 
     Raises
     ------
     GraspSpecError
         One line naming the file, the field and what was expected (also past the ``max_waypoints`` budget).
     """
-    label = str(path)
-    data = read_data_with_overrides(path, overrides)
+    label = str(source)
+    given = {k: v for k, v in overrides.items() if v is not None}
+    data = read_data_with_overrides(source, given)
+    if isinstance(data, dict):  # a path given replaces the file's waypoints, and waypoints its path
+        for key, other in (("path", "waypoints"), ("waypoints", "path")):
+            if key in given and other not in given:
+                data.pop(other, None)
     refuse_other_kind(data, label, "trajectory")
     try:
         spec: TrajectorySpec = validate(TrajectorySpec, data, label)
@@ -152,14 +159,14 @@ def load_trajectory(
             positions,
             rotations,
             metric=spec.metric,
-            name=spec.name or Path(path).stem,
+            name=spec.name or Path(source).stem,
             max_joint_step=spec.max_joint_step,
             min_limit_margin=spec.min_limit_margin,
             penetration_tolerance=spec.penetration_tolerance,
             require_force_closure=spec.stability == "force_closure",
             coupling=spec.coupling,
             source=label,
-            inputs=files_read(path, grasp_label, bool(prefix), base),
+            inputs=files_read(source, grasp_label, bool(prefix), base),
         )
     except ConfigurationError as exc:
         raise GraspSpecError(label, "waypoints" if spec.waypoints is not None else "path", str(exc)) from None
