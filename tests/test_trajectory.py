@@ -9,6 +9,7 @@ with J_iCv = J_iv + [r_i x] J_iw, and M_w(k) = 1 / sum_i |J_iw^+ k|^2 (k in ever
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -29,6 +30,7 @@ from conftest import (
     S1_CONTACTS_OBJECT,
     S1_FILE,
     S1_JOINTS,
+    S2_FILE,
     analytic_angular_jacobian,
     analytic_linear_jacobian,
     analytic_tip_base,
@@ -41,7 +43,7 @@ from conftest import (
 import dexmanip as dm
 from dexmanip import ConfigurationError
 from dexmanip.cli import cli
-from dexmanip.trajectory import straight_path, trajectory_problem
+from dexmanip.trajectory import follow, straight_path, trajectory_problem
 from dexmanip.trajectory.path import rotation_tangents, translation_tangents
 from dexmanip.vocabulary import WaypointStatus
 
@@ -83,12 +85,14 @@ def finger_ik(i: int, p_world: np.ndarray, previous: np.ndarray) -> np.ndarray |
     return theta
 
 
-def oracle_path(positions: np.ndarray, rotations: np.ndarray) -> list[np.ndarray | None]:
-    """Joints (3, 3) per waypoint from S1, fingers by rows; None from the first waypoint a finger cannot reach."""
+def oracle_path(
+    positions: np.ndarray, rotations: np.ndarray, contacts: np.ndarray = S1_CONTACTS_OBJECT
+) -> list[np.ndarray | None]:
+    """Joints (3, 3) per waypoint from S1's branch, fingers by rows; None from the first waypoint out of reach."""
     previous = np.array([S1_JOINTS[f] for f in ("f1", "f2", "f3")])
     out: list[np.ndarray | None] = []
     for p, R in zip(positions, rotations, strict=True):
-        rows = [finger_ik(i, p + R @ S1_CONTACTS_OBJECT[i], previous[i]) for i in range(3)]
+        rows = [finger_ik(i, p + R @ contacts[i], previous[i]) for i in range(3)]
         if any(r is None for r in rows):
             out.append(None)
             break
@@ -104,20 +108,30 @@ def finger_jacobians(theta: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarr
     return Jv, Jw
 
 
-def oracle_velocity_matrix(theta: np.ndarray, p_com: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """J_Cv = sum_i (J_iCv J_iCv^T)^-1, J_iCv = J_iv + [r_i x] J_iw, r_i from the CoM to contact i."""
+def object_jacobians(theta: np.ndarray, R: np.ndarray, contacts: np.ndarray = S1_CONTACTS_OBJECT) -> list[np.ndarray]:
+    """J_iCv = J_iv + [r_i x] J_iw (3, 3) per finger, r_i = R c_i from the CoM to contact i (world axes)."""
     Jv, Jw = finger_jacobians(theta)
-    Q = np.zeros((3, 3))
-    for i in range(3):
-        r = R @ S1_CONTACTS_OBJECT[i]
-        A = Jv[i] + skew(r) @ Jw[i]
-        Q += np.linalg.inv(A @ A.T)
-    return Q
+    return [Jv[i] + skew(R @ contacts[i]) @ Jw[i] for i in range(3)]
 
 
-def oracle_M_v(theta: np.ndarray, p_com: np.ndarray, R: np.ndarray, p: np.ndarray) -> float:
+def oracle_velocity_matrix(
+    theta: np.ndarray, p_com: np.ndarray, R: np.ndarray, contacts: np.ndarray = S1_CONTACTS_OBJECT
+) -> np.ndarray:
+    """J_Cv = sum_i (J_iCv J_iCv^T)^-1."""
+    return sum(np.linalg.inv(A @ A.T) for A in object_jacobians(theta, R, contacts))
+
+
+def oracle_M_v(
+    theta: np.ndarray, p_com: np.ndarray, R: np.ndarray, p: np.ndarray, contacts: np.ndarray = S1_CONTACTS_OBJECT
+) -> float:
     p = np.asarray(p, float) / np.linalg.norm(p)
-    return float(1.0 / (p @ oracle_velocity_matrix(theta, p_com, R) @ p))
+    return float(1.0 / (p @ oracle_velocity_matrix(theta, p_com, R, contacts) @ p))
+
+
+def oracle_conditioning(theta: np.ndarray, R: np.ndarray) -> float:
+    """s_min / s_max of A = [J_1Cv; J_2Cv; J_3Cv] (block-diagonal over the fingers' joints): over every block."""
+    s = np.concatenate([np.linalg.svd(A, compute_uv=False) for A in object_jacobians(theta, R)])
+    return float(s.min() / s.max())
 
 
 def oracle_M_w(theta: np.ndarray, k: np.ndarray) -> float:
@@ -214,6 +228,63 @@ def test_a_finer_push_finds_the_dip_the_coarse_one_steps_over():
     np.testing.assert_allclose(fine.M_tangent, expected, rtol=1e-6)
     assert fine.min_index == 56 and fine.min_M_tangent == pytest.approx(expected[56], rel=1e-6)
     assert fine.min_M_tangent < 1e-9  # 10^4 below S1's 1.06e-5 m^2 at 5.6 mm
+
+
+def test_singular_postures_stop_the_run_where_the_oracle_says():
+    result = dm.trajectory(PUSH_X, penetration_tolerance=1.0, singular_rtol=0.02)
+    positions, rotations = push_poses()
+    thetas = oracle_path(positions, rotations)
+    cond = [oracle_conditioning(t, np.eye(3)) for t in thetas]
+    first = next(k for k, c in enumerate(cond) if c < 0.02)
+    assert first == 5
+    fail = result.first_failure
+    assert fail is not None and fail.index == first and fail.status is WaypointStatus.SINGULAR
+    assert f"s_min / s_max = {cond[first]:.2e}" in fail.reason
+    for w, c in zip(result.waypoints, cond, strict=False):
+        assert w.conditioning == pytest.approx(c, rel=1e-6)
+
+
+def test_fixed_contacts_keep_the_quality_and_two_contacts_are_no_force_closure():
+    full = dm.trajectory(PUSH_X, penetration_tolerance=1.0)
+    eps = [w.epsilon for w in full.waypoints]
+    assert eps == pytest.approx([eps[0]] * 11, abs=1e-12)  # the contacts do not move on the ball
+    base = dm.load_grasp(S1_FILE)
+    pair = dataclasses.replace(base, contacts=base.contacts[:2])
+    # two contacts are in force closure only if the chord between them lies in both friction cones: here the
+    # chord c1 -> c2 is 30 deg off c1's inward normal, beyond atan(0.5) = 26.6 deg
+    chord = (S1_CONTACTS_OBJECT[1] - S1_CONTACTS_OBJECT[0]) / np.linalg.norm(
+        S1_CONTACTS_OBJECT[1] - S1_CONTACTS_OBJECT[0]
+    )
+    angle = np.degrees(np.arccos(chord @ np.array([1.0, 0.0, 0.0])))
+    assert angle == pytest.approx(30.0) and angle > np.degrees(np.arctan(0.5))
+    positions, rotations = push_poses(3, 0.002)
+    held = follow(trajectory_problem(pair, positions, rotations, penetration_tolerance=1.0))
+    fail = held.first_failure
+    assert fail is not None and fail.index == 0 and fail.status is WaypointStatus.NO_FORCE_CLOSURE
+    assert "force closure lost" in fail.reason and held.min_M_tangent is None
+    free = follow(
+        trajectory_problem(pair, positions, rotations, penetration_tolerance=1.0, require_force_closure=False)
+    )
+    assert free.completed
+
+
+def test_base_override_follows_s2_as_the_oracle_says(tmp_path, three_finger):
+    r = R_OBJECT
+    s2 = np.array([rot_z(a) @ np.array([r * np.cos(np.pi / 6), 0.0, r / 2]) for a in S1_AZIMUTHS])
+    positions, rotations = push_poses()
+    thetas = oracle_path(positions, rotations, s2)
+    # S2's own posture has every link 3 inside the ball (paper-notes): the command stops at once, and says so
+    out = run_json([str(PUSH_X), "--base", str(S2_FILE), "--out-dir", str(tmp_path / "out"), "--no-plot"])
+    assert out["base"] == "paper_s2" and out["first_failure"]["index"] == 0
+    assert out["first_failure"]["status"] == "colliding"
+    depth = oracle_deepest_in_ball(three_finger, thetas[0].reshape(-1), positions[0])
+    assert depth < -2e-4 and out["waypoints"][0]["deepest_collision_m"] == pytest.approx(depth, abs=1e-6)
+    # the kinematics alone, no force closure asked (S2 has none): every waypoint against the oracle
+    result = dm.trajectory(PUSH_X, base=str(S2_FILE), penetration_tolerance=1.0, stability="none")
+    assert result.completed
+    for w, t, p in zip(result.waypoints, thetas, positions, strict=True):
+        np.testing.assert_allclose(w.q, t.reshape(-1), atol=1e-8)
+        assert w.M_tangent == pytest.approx(oracle_M_v(t, p, np.eye(3), [1, 0, 0], s2), rel=1e-6)
 
 
 # ---------------------------------------------------------------------- rotation

@@ -25,6 +25,13 @@ def trajectory_command(shared: ModuleType) -> click.Command:
 
     @click.command("trajectory", cls=shared._OneLineErrorsCommand)
     @click.argument("trajectory_file", type=click.Path(dir_okay=False))
+    @click.option(
+        "--base",
+        "base_file",
+        type=click.Path(dir_okay=False),
+        default=None,
+        help="Follow the path from this grasp file instead of the file's base (e.g. an optimiser's best.yaml).",
+    )
     @shared._opt_metric
     @click.option(
         "--out-dir",
@@ -48,6 +55,7 @@ def trajectory_command(shared: ModuleType) -> click.Command:
     @shared._user_errors
     def trajectory(
         trajectory_file: str,
+        base_file: str | None,
         metric_kind: str | None,
         out_dir: str | None,
         no_plot: bool,
@@ -70,8 +78,9 @@ def trajectory_command(shared: ModuleType) -> click.Command:
         from .present import render_records
         from .trajectory.follow import follow
 
+        base = None if base_file is None else str(Path(base_file).resolve())  # relative to here, not to the file
         problem = load_trajectory(
-            trajectory_file, max_waypoints=max_waypoints, package_dirs=package_dirs, metric=metric_kind
+            trajectory_file, max_waypoints=max_waypoints, package_dirs=package_dirs, metric=metric_kind, base=base
         )
         result = follow(problem)
         png = None

@@ -14,6 +14,7 @@
     min_limit_margin: 0.0               # [rad] smallest accepted distance of a joint to its limits
     penetration_tolerance: 2.0e-4       # [m] deepest accepted finger-object / finger-finger overlap
     stability: force_closure            # force_closure | none
+    singular_rtol: 1.0e-6               # s_min / s_max of the metric's constraint Jacobian below this: singular
     coupling: pure                      # standard contact models: pure | free
 
 Every problem is a one-line :class:`~dexmanip.errors.GraspSpecError` naming the file and the field.
@@ -31,6 +32,7 @@ import numpy as np
 from pydantic import Field
 
 from ..errors import ConfigurationError, GraspSpecError
+from ..manipulability.assembly import NEAR_SINGULAR_RTOL
 from ..objects import GraspedObject
 from ..trajectory.follow import MAX_JOINT_STEP, TrajectoryProblem, TrajectoryResult, trajectory_problem
 from ..trajectory.path import straight_path
@@ -52,6 +54,7 @@ _EXPECTED = {
     "max_joint_step": "a positive angle [rad]",
     "min_limit_margin": "an angle >= 0 [rad]",
     "stability": "force_closure or none",
+    "singular_rtol": "a number from 0 to 1 (s_min / s_max below it is singular)",
 }
 
 
@@ -83,6 +86,7 @@ class TrajectorySpec(StrictModel):
     min_limit_margin: Number = Field(default=0.0, ge=0, le=10.0)
     penetration_tolerance: Number = Field(default=2e-4, ge=0, le=1.0)
     stability: Literal["force_closure", "none"] = "force_closure"
+    singular_rtol: Number = Field(default=NEAR_SINGULAR_RTOL, ge=0, lt=1)
     coupling: CouplingName = "pure"
 
 
@@ -164,6 +168,7 @@ def load_trajectory(
             min_limit_margin=spec.min_limit_margin,
             penetration_tolerance=spec.penetration_tolerance,
             require_force_closure=spec.stability == "force_closure",
+            singular_rtol=spec.singular_rtol,
             coupling=spec.coupling,
             source=label,
             inputs=files_read(source, grasp_label, bool(prefix), base),
