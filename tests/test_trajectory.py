@@ -441,3 +441,9 @@ def test_waypoint_statuses_are_vocabulary():
         "singular",
     ]
     assert all(len(s.description) > 10 for s in WaypointStatus)
+
+
+def test_a_trajectory_file_given_to_analyze_names_the_command_that_reads_it():
+    res = CliRunner().invoke(cli, ["analyze", str(PUSH_X)], prog_name="dexmanip")
+    assert res.exit_code == 2
+    assert "this is a trajectory file" in res.stderr and f"`dexmanip trajectory {PUSH_X}`" in res.stderr

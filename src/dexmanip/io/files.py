@@ -250,6 +250,8 @@ FILE_KINDS = (
     ("starts", "optimisation", "optimize"),
     ("objective", "optimisation", "optimize"),
     ("regions", "sweep", "sweep"),
+    ("waypoints", "trajectory", "trajectory"),
+    ("path", "trajectory", "trajectory"),
 )
 
 
@@ -291,7 +293,7 @@ def refuse_other_kind(data: object, path: str, expected: str) -> None:
         raise GraspSpecError(
             path,
             "(top level)",
-            f"this file has a `base` and no `hand`: a comparison, sweep, optimisation or study file, not "
+            f"this file has a `base` and no `hand`: a comparison, sweep, optimisation, study or trajectory file, not "
             f"{_a(expected)} file",
         )
 
