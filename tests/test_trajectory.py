@@ -341,6 +341,26 @@ def test_a_lift_out_of_reach_stops_at_the_oracles_first_unreachable_waypoint(tmp
     assert out["first_failure"]["status"] == "colliding"
 
 
+def test_a_lowered_ball_stops_where_the_oracles_elbow_passes_its_limit(tmp_path):
+    n = 26  # 1 mm steps down to 25 mm
+    data = {"base": str(S1_FILE), "path": {"to": [0.0, 0.0, float(H_CENTRE) - 0.025], "samples": n}}
+    lower = write_yaml(tmp_path / "lower.yaml", {**data, "penetration_tolerance": 1.0})
+    positions = CENTRE - np.linspace(0.0, 0.025, n)[:, None] * np.array([0.0, 0.0, 1.0])
+    thetas = oracle_path(positions, np.stack([np.eye(3)] * n))
+    k_limit = len(thetas) - 1
+    # why the oracle stops there: the tip is within reach, but the elbow would pass 3 pi / 4
+    b, R = finger_base(2)
+    x, y, z = R.T @ (positions[k_limit] + S1_CONTACTS_OBJECT[2] - b)
+    c3 = (x**2 + y**2 + (z - L1) ** 2 - L2**2 - L3**2) / (2 * L2 * L3)
+    assert k_limit == 19 and abs(c3) < 1.0 and np.arccos(c3) > 3 * np.pi / 4 > thetas[-2][2, 2]
+    res = dm.trajectory(lower)
+    fail = res.first_failure
+    assert fail is not None and fail.index == k_limit and fail.status is WaypointStatus.JOINT_LIMIT
+    assert "joint3 is held at its upper limit 2.3562 rad" in fail.reason and fail.q is None
+    margin = min(3 * np.pi / 4 - thetas[k_limit - 1][:, 2])
+    assert res.waypoints[k_limit - 1].limit_margin == pytest.approx(margin, abs=1e-8)
+
+
 def test_a_joint_jump_is_a_failure_not_a_silent_flip(tmp_path):
     far = write_yaml(
         tmp_path / "jump.yaml",

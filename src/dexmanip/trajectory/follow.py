@@ -38,6 +38,7 @@ from ..collision import PENETRATION_TOLERANCE
 from ..errors import ConfigurationError, check_finite
 from ..formatting import json_number, json_vector
 from ..grasp import Grasp, PlacedGrasp, place
+from ..hand import Hand
 from ..ik import solve_position_ik
 from ..manipulability.assembly import NEAR_SINGULAR_RTOL, assemble
 from ..vocabulary import Coupling, Metric, WaypointStatus
@@ -413,7 +414,7 @@ def follow(problem: TrajectoryProblem) -> TrajectoryResult:
     points = {s.contact.link: s.p_link for s in placed.contact_states}
     p_object = np.stack([s.contact.p_object for s in placed.contact_states])
     lo, hi = hand.lower_limits, hand.upper_limits
-    names = list(hand.joint_names)
+    names = _q_names(hand)
     q_prev = placed.q
     out: list[Waypoint] = []
     for k in range(len(problem)):
@@ -450,10 +451,11 @@ def _waypoint(
         "rotation": rot.copy(),
         "tangent": problem.tangents[k].copy(),
     }
-    ik = solve_position_ik(
+    first = solve_position_ik(
         hand, targets, q_prev, points=points, tolerance=grasp.ik_tolerance, restarts=0, raise_on_failure=False
     )
-    if not ik.is_feasible() and grasp.ik_restarts > 0:
+    ik = first
+    if not first.is_feasible() and grasp.ik_restarts > 0:  # another start may reach: the joint step then judges it
         retry = solve_position_ik(
             hand,
             targets,
@@ -463,20 +465,22 @@ def _waypoint(
             restarts=grasp.ik_restarts,
             raise_on_failure=False,
         )
-        if retry.max_residual < ik.max_residual:
+        if retry.is_feasible():
             ik = retry
-    if not ik.is_feasible():
-        worst = max(ik.residuals, key=lambda n: ik.residuals[n])
+    if not ik.is_feasible():  # why, from the solve that followed the posture (not a random restart)
+        worst = max(first.residuals, key=lambda n: first.residuals[n])
         who = next(s.contact.name for s in base.contact_states if s.contact.link == worst)
-        far = f"contact {who} (link {worst}) stays {ik.residuals[worst] * 1e3:.3f} mm from its point of the object"
-        held = [i for i in range(len(names)) if ik.q[i] <= lo[i] + AT_LIMIT or ik.q[i] >= hi[i] - AT_LIMIT]
+        far = f"contact {who} (link {worst}) stays {first.residuals[worst] * 1e3:.3f} mm from its point of the object"
+        q = first.q
+        moving = _moving_joints(hand, worst)
+        held = [i for i in moving if q[i] <= lo[i] + AT_LIMIT or q[i] >= hi[i] - AT_LIMIT]
         if held:
             i = held[0]
-            side, value = ("lower", lo[i]) if ik.q[i] <= lo[i] + AT_LIMIT else ("upper", hi[i])
+            side, value = ("lower", lo[i]) if q[i] <= lo[i] + AT_LIMIT else ("upper", hi[i])
             why = f"{far}: joint {names[i]} is held at its {side} limit {value:.4f} rad"
-            return Waypoint(**head, status=WaypointStatus.JOINT_LIMIT, reason=why, ik_residual=ik.max_residual)
+            return Waypoint(**head, status=WaypointStatus.JOINT_LIMIT, reason=why, ik_residual=first.max_residual)
         why = f"{far}: outside the finger's workspace"
-        return Waypoint(**head, status=WaypointStatus.UNREACHABLE, reason=why, ik_residual=ik.max_residual)
+        return Waypoint(**head, status=WaypointStatus.UNREACHABLE, reason=why, ik_residual=first.max_residual)
     q = ik.q
     dq = np.abs(q - q_prev)
     j = int(np.argmax(dq))
@@ -541,3 +545,20 @@ def _waypoint(
             else f"near a kinematic singularity: s_min / s_max = {cond:.2e} (< {problem.singular_rtol:g})"
         )
     return Waypoint(**fields, status=status, reason=reason)  # type: ignore[arg-type]
+
+
+def _q_names(hand: Hand) -> list[str]:
+    """The joint name of each configuration coordinate, (n_q,) (``name[k]`` for a joint of several)."""
+    model = hand.model
+    out = [""] * model.nq
+    for jid in range(1, model.njoints):
+        for k in range(model.nqs[jid]):
+            out[model.idx_qs[jid] + k] = model.names[jid] if model.nqs[jid] == 1 else f"{model.names[jid]}[{k}]"
+    return out
+
+
+def _moving_joints(hand: Hand, link: str) -> list[int]:
+    """Configuration indices of the joints that move ``link`` (its chain from the root), root first."""
+    model = hand.model
+    joint = model.frames[hand.frame_id(link)].parentJoint
+    return [model.idx_qs[j] + k for j in model.supports[joint] if j > 0 for k in range(model.nqs[j])]
