@@ -220,6 +220,17 @@ def test_push_x_past_the_collision_check_matches_the_oracle_at_every_waypoint():
         np.testing.assert_allclose(w.analysis.J_Cv, oracle_velocity_matrix(t, p, np.eye(3)), rtol=1e-7, atol=1e-3)
 
 
+def test_push_x_force_metric_matches_the_oracle(tmp_path):
+    out = run_json([str(PUSH_X), "--metric", "force", "--out-dir", str(tmp_path / "out"), "--no-plot"])
+    positions, rotations = push_poses()
+    thetas = oracle_path(positions, rotations)
+    assert out["metric"] == "force" and out["metric_units"] == "m^-2"
+    for w, t in zip(out["waypoints"], thetas, strict=False):
+        Jv, _ = finger_jacobians(t)
+        J_Cf = np.linalg.inv(sum(np.linalg.inv(J @ J.T) for J in Jv))  # M_f(p) = 1 / (p^T J_Cf p), G_if = I
+        assert w["M_tangent"] == pytest.approx(1.0 / J_Cf[0, 0], rel=1e-6)
+
+
 def test_a_finer_push_finds_the_dip_the_coarse_one_steps_over():
     fine = dm.trajectory(PUSH_X, penetration_tolerance=1.0, path={"to": [0.01, 0.0, H_CENTRE], "samples": 101})
     positions, rotations = push_poses(101)
@@ -288,8 +299,8 @@ def test_base_override_follows_s2_as_the_oracle_says(tmp_path, three_finger):
 
 
 # ---------------------------------------------------------------------- rotation
-def test_turn_about_z_matches_the_oracle():
-    out = run_json([str(TURN_Z), "--out-dir", "out", "--no-plot"])
+def test_turn_about_z_matches_the_oracle(tmp_path):
+    out = run_json([str(TURN_Z), "--out-dir", str(tmp_path / "out"), "--no-plot"])
     result = dm.trajectory(TURN_Z)
     n = 11
     angles = np.linspace(0.0, 0.3, n)
