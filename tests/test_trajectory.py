@@ -478,3 +478,16 @@ def test_a_trajectory_file_given_to_analyze_names_the_command_that_reads_it():
     res = CliRunner().invoke(cli, ["analyze", str(PUSH_X)], prog_name="dexmanip")
     assert res.exit_code == 2
     assert "this is a trajectory file" in res.stderr and f"`dexmanip trajectory {PUSH_X}`" in res.stderr
+
+
+def test_the_plot_draws_M_along_the_path_and_marks_the_failure():
+    from dexmanip.viz.trajectory_plot import plot_trajectory
+
+    result = dm.trajectory(PUSH_X)
+    info = plot_trajectory(result, dpi=60)
+    assert info.png[:8] == b"\x89PNG\r\n\x1a\n" and info.s_scale == 1e3
+    assert info.failure_x == pytest.approx(5.0)  # waypoint 5, 5 mm along
+    (line,) = info.axes[0].get_lines()[:1]
+    np.testing.assert_allclose(line.get_xdata(), np.arange(6.0))
+    np.testing.assert_allclose(line.get_ydata(), [w.M_tangent for w in result.waypoints])
+    assert info.axes[0].get_yscale() == "log" and info.axes[2].get_xlim()[1] > 10.0  # the whole 10 mm path
