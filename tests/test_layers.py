@@ -40,7 +40,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     # "" is the package itself (its lazy public names reach the whole API); "capacity" is the capacity
     # package's __init__, a facade callable as dexmanip.api.capacity (its modules sit with grasp)
     # "trajectory" likewise: its package __init__ is callable as dexmanip.api.trajectory
-    ("cli", "", "capacity", "trajectory", "cli_trajectory"),
+    ("cli", "", "capacity", "trajectory"),
 )
 
 

@@ -6,18 +6,15 @@ The same option means the same thing on every command: ``--model``, ``--coupling
 message on stderr and exit code 2. Only click is imported to print ``--help``; each command imports what
 it needs. The commands live by group: :mod:`.hands` (info, place), :mod:`.grasps` (analyze, metric,
 capacity, reproduce), :mod:`.views` (view, plot, plot-study), :mod:`.studies` (compare, sweep, optimize,
-study); :mod:`.common` holds the group and what they share.
+study), :mod:`.trajectory` (trajectory); :mod:`.common` holds the group and what they share.
 """
 
 from __future__ import annotations
 
 import os
 
-from ..cli_trajectory import trajectory_command
-from . import common, grasps, hands, studies, views  # noqa: F401 (each registers its commands on the group)
+from . import grasps, hands, studies, trajectory, views  # noqa: F401 (each registers its commands on the group)
 from .common import COUPLINGS, FORMATS, METRICS, MODELS, cli
-
-cli.add_command(trajectory_command(common))
 
 __all__ = ["COUPLINGS", "FORMATS", "METRICS", "MODELS", "cli", "main"]
 

@@ -1,0 +1,90 @@
+"""``dexmanip trajectory FILE``: the object moves along a known path, the contacts stay, the posture follows."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .common import _inputs, _opt_force, _opt_format, _opt_metric, _opt_package_dir, _user_errors, cli
+
+
+@cli.command("trajectory")
+@click.argument("trajectory_file", type=click.Path(dir_okay=False))
+@click.option(
+    "--base",
+    "base_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Follow the path from this grasp file instead of the file's base (e.g. an optimiser's best.yaml).",
+)
+@_opt_metric
+@click.option(
+    "--out-dir",
+    "-o",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Folder for trajectory.json and trajectory.png [default: out/trajectories/<trajectory name>].",
+)
+@click.option("--no-plot", is_flag=True, help="Do not draw trajectory.png.")
+@_opt_format
+@click.option(
+    "--max-waypoints",
+    type=click.IntRange(min=2),
+    default=10_000,
+    show_default=True,
+    help="Budget: the most waypoints a trajectory file may ask for.",
+)
+@_opt_force
+@_opt_package_dir
+@_user_errors
+def trajectory(
+    trajectory_file: str,
+    base_file: str | None,
+    metric_kind: str | None,
+    out_dir: str | None,
+    no_plot: bool,
+    fmt: str,
+    max_waypoints: int,
+    force: bool,
+    package_dirs: tuple[str, ...],
+) -> None:
+    """Follow a known object path with the contacts fixed: IK waypoint by waypoint, M along the tangent.
+
+    Each waypoint gets its posture, M along the path's tangent (M_v / M_f along the CoM's motion, M_w
+    about the rotation axis), the grasp quality, joint-limit margins and the deepest collision. The run
+    stops at the first failing waypoint and says why (a finding, exit code 0: JSON "completed": false).
+    Writes trajectory.json and trajectory.png.
+    """
+    import json
+
+    from ..io.outputs import safe_name
+    from ..io.trajectories import load_trajectory, write_trajectory
+    from ..present import render_records
+    from ..trajectory.follow import follow
+
+    base = None if base_file is None else str(Path(base_file).resolve())  # relative to here, not to the file
+    problem = load_trajectory(
+        trajectory_file, max_waypoints=max_waypoints, package_dirs=package_dirs, metric=metric_kind, base=base
+    )
+    result = follow(problem)
+    png = None
+    if not no_plot:
+        from ..viz.trajectory_plot import plot_trajectory
+
+        png = plot_trajectory(result).png
+    out = Path(out_dir) if out_dir is not None else Path("out") / "trajectories" / safe_name(problem.name)
+    inputs = tuple(_inputs(*problem.inputs, trajectory_file))
+    paths = write_trajectory(result, out, png=png, inputs=inputs, force=force)
+    if fmt == "json":
+        click.echo(json.dumps({**result.to_dict(), "files": [str(p) for p in paths]}, indent=2))
+    elif fmt == "csv":  # the waypoints alone, so that stdout is one CSV
+        click.echo(render_records(result.records(), "csv"))
+    else:
+        click.echo(result.describe())
+        click.echo("")
+        click.echo(render_records(result.records(), fmt))
+        click.echo("")
+        for path in paths:
+            click.echo(f"{'plot' if path.suffix == '.png' else 'result'}: {path}")
