@@ -491,3 +491,9 @@ def test_the_plot_draws_M_along_the_path_and_marks_the_failure():
     np.testing.assert_allclose(line.get_xdata(), np.arange(6.0))
     np.testing.assert_allclose(line.get_ydata(), [w.M_tangent for w in result.waypoints])
     assert info.axes[0].get_yscale() == "log" and info.axes[2].get_xlim()[1] > 10.0  # the whole 10 mm path
+
+
+def test_the_waypoint_budget_is_the_callers():
+    res = CliRunner().invoke(cli, ["trajectory", str(PUSH_X), "--max-waypoints", "5"], prog_name="dexmanip")
+    assert res.exit_code == 2
+    assert "field 'path.samples': 11 waypoints exceed the budget of 5; raise --max-waypoints" in res.stderr
