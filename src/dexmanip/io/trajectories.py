@@ -131,13 +131,15 @@ def load_trajectory(
         raise _spec_error(exc) from None
     if spec.waypoints is not None and spec.path is not None:
         raise GraspSpecError(label, "path", "give waypoints: [...] or path: {to, to_rpy, samples}, not both")
-    if spec.waypoints is None and spec.path is None:
+    if spec.waypoints is not None:
+        count, where = len(spec.waypoints), "waypoints"
+    elif spec.path is not None:
+        count, where = spec.path.samples, "path.samples"
+    else:
         raise GraspSpecError(
             label, "waypoints", f"required field is missing; expected {_EXPECTED['waypoints']} or path"
         )
-    count = len(spec.waypoints) if spec.waypoints is not None else spec.path.samples  # type: ignore[union-attr]
     if count > max_waypoints:
-        where = "waypoints" if spec.waypoints is not None else "path.samples"
         raise GraspSpecError(
             label, where, f"{count} waypoints exceed the budget of {max_waypoints}; raise --max-waypoints"
         )
@@ -151,9 +153,7 @@ def load_trajectory(
                 for w in spec.waypoints
             ]
         )
-    else:
-        ps = spec.path
-        assert ps is not None  # one of the two is given (checked above)
+    elif (ps := spec.path) is not None:
         end = base.obj.position if ps.to is None else np.array(ps.to, dtype=float)
         R_end = R_base if ps.to_rpy is None else GraspedObject.rotation_from_rpy(np.array(ps.to_rpy))
         positions, rotations = straight_path(base.obj.position, R_base, end, R_end, ps.samples)
