@@ -203,3 +203,45 @@ def test_a_non_convex_mesh_is_measured_by_its_triangles(tmp_path):
     # a ball through the outer wall collides, by the triangles' depth
     wall = collision_report(conf, GraspedObject.sphere(0.004, [0.0, 0.021, 0.0]))
     assert wall.collides() and 2.9e-3 < wall.depth < 3.1e-3
+
+
+_FILTERED = """<mujoco model="filtered">
+  <worldbody>
+    <body name="palm">
+      <geom name="palm_box" type="box" size="0.02 0.02 0.005"/>
+      {fingers}
+    </body>
+  </worldbody>
+  <contact><exclude body1="a_tip" body2="b_tip"/></contact>
+</mujoco>"""
+_FINGER = """<body name="{f}_link" pos="{x} 0 0.01">
+        <joint name="{f}_j" axis="0 1 0" range="-1.5 1.5"/>
+        <geom name="{f}_shaft" type="capsule" fromto="0 0 0 0 0 0.04" size="0.006" {bits}/>
+        <body name="{f}_tip" pos="0 0 0.04"><geom name="{f}_ball" type="sphere" size="0.009"/></body>
+      </body>"""
+
+
+def test_finger_pairs_are_those_mujoco_collides(tmp_path):
+    """Three fingers leaning together, their shafts and tip balls overlapping: the pairs the collision check
+    reports as overlapping are exactly the geom pairs MuJoCo's own collision finds in contact (mj_forward):
+    a ``<contact><exclude>`` (tips a and b) and contype/conaffinity bits that do not meet (shaft c) filter
+    pairs out in both."""
+    fingers = "\n      ".join(
+        _FINGER.format(f=f, x=x, bits='contype="2" conaffinity="2"' if f == "c" else "")
+        for f, x in (("a", -0.012), ("b", 0.0), ("c", 0.012))
+    )
+    path = tmp_path / "filtered.xml"
+    path.write_text(_FILTERED.format(fingers=fingers))
+    hand = dexmanip.load_hand(path, fingers=["a_tip", "b_tip", "c_tip"])
+    q = np.array([0.15, 0.0, -0.15])  # a and c lean onto b
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    theirs = {frozenset((m.geom(c.geom1).name, m.geom(c.geom2).name)) for c in d.contact[: d.ncon] if c.dist < 0}
+    theirs = {p for p in theirs if "palm_box" not in p}
+    report = collision_report(hand.configuration(q), GraspedObject.sphere(0.01, np.array([0.0, 0.0, 1.0])))
+    ours = {frozenset((p.a, p.b)) for p in report.finger_finger if p.distance < 0}
+    assert frozenset(("a_ball", "b_ball")) in hand.collision_exclusions
+    assert frozenset(("b_shaft", "c_shaft")) in hand.collision_exclusions  # bits 1 and 2 do not meet
+    assert ours == theirs and len(ours) >= 2, (ours, theirs)

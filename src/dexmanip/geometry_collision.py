@@ -6,8 +6,8 @@ which ignores the links' thickness. This module measures the hand's collision ge
 
 - **finger-object**: the signed distance [m] from every geometry object of every finger to the object,
   a coal ``Sphere``, ``Box`` or ``Cylinder`` placed at the object's pose (attached to the universe joint);
-- **finger-finger**: the signed distance [m] between every pair of geometry objects of *different*
-  fingers.
+- **finger-finger**: the signed distance [m] between every pair of geometry objects of *different* fingers
+  that the model lets collide (not in ``Hand.collision_exclusions``: MJCF bits, excludes, parent bodies).
 
 Signed distance d: the length of the shortest segment between the two shapes when they are apart
 (d > 0), minus the penetration depth when they overlap (d < 0: the shortest translation that separates
@@ -223,11 +223,10 @@ class CollisionReport:
     def summary(self) -> str:
         """One line: clean or colliding at the report's tolerance, and the deepest geometry with its distance."""
         worst = self.deepest()
-        tol = f"tolerance {self.tolerance * 1e3:.3f} mm"
         if worst is None:
             return f"nothing measured ({self.method})"
         verdict = "colliding" if self.collides() else "clean"
-        return f"{verdict} ({tol}, {self.method}); deepest: {worst.describe()}"
+        return f"{verdict} (tolerance {self.tolerance * 1e3:.3f} mm, {self.method}); deepest: {worst.describe()}"
 
     def to_dict(self) -> dict[str, object]:
         """JSON-able: method, tolerance [m], clean, and the deepest pair (geometry, link, finger, distance [m])."""
@@ -328,7 +327,8 @@ class CollisionChecker:
         self._finger_pairs: list[tuple[int, int, int]] = []  # (pair index, i, j), i < j, different fingers
         for i, j in itertools.combinations(range(len(ids)), 2):
             fi, fj = self._fingers[i], self._fingers[j]
-            if fi is not None and fj is not None and fi != fj:
+            allowed = frozenset((self._names[i], self._names[j])) not in hand.collision_exclusions
+            if fi is not None and fj is not None and fi != fj and allowed:
                 self._finger_pairs.append((len(gm.collisionPairs), i, j))
                 gm.addCollisionPair(pin.CollisionPair(ids[i][1], ids[j][1]))
         self._pair_shapes = {k: i for i, k in enumerate(self._object_pair)}

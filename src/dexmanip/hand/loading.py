@@ -505,6 +505,7 @@ def _hand_from_mjcf(
         closures=built.closures,
         reference_q=built.reference_q,
         prefer_independent=built.actuated,
+        collision_exclusions=built.collision_exclusions,
         **opts,
     )
 

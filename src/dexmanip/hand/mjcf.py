@@ -137,6 +137,7 @@ class MjcfHand:
     closures: tuple[LinearConstraint, ...] = ()
     reference_q: np.ndarray | None = None
     actuated: tuple[str, ...] = ()
+    collision_exclusions: frozenset[frozenset[str]] = frozenset()
 
     def __repr__(self) -> str:
         joints = [str(self.model.names[j]) for j in range(1, self.model.njoints)]
@@ -439,6 +440,7 @@ class _Builder:
             closures=closures,
             reference_q=q_ref,
             actuated=equalities.actuated_joints(),
+            collision_exclusions=self._never_colliding(),
         )
 
     def _joint(self, j: int) -> tuple[pin.SE3, pin.JointModel, pin.SE3, list[float], list[float]]:
@@ -539,6 +541,38 @@ class _Builder:
         if mat >= 0 and np.allclose(rgba, _DEFAULT_GEOM_RGBA, rtol=0.0, atol=1e-7):
             rgba = np.array(mj.mat_rgba[mat], dtype=float)
         return rgba
+
+    def _never_colliding(self) -> frozenset[frozenset[str]]:
+        """Name pairs of colliding geoms that MuJoCo never collides (its broad-phase filters).
+
+        Two geoms are filtered when their contype/conaffinity bits do not meet
+        ((contype_1 & conaffinity_2) | (contype_2 & conaffinity_1) == 0), their bodies are welded together
+        or (``filterparent``, on by default) one's weld body is the parent of the other's, or a
+        ``<contact><exclude>`` names their bodies; an explicit ``<contact><pair>`` overrides all of them.
+        """
+        mj = self.mj
+        kept = [
+            g
+            for g in range(mj.ngeom)
+            if mj.geom_bodyid[g] != 0 and not self.skipped[int(mj.geom_bodyid[g])]
+            if mj.geom_contype[g] or mj.geom_conaffinity[g]
+        ]
+        excluded = {int(x) for x in mj.exclude_signature[: mj.nexclude]}
+        paired = {frozenset((int(a), int(b))) for a, b in zip(mj.pair_geom1, mj.pair_geom2, strict=True)}
+        filterparent = not (mj.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_FILTERPARENT))
+        weld, parent = mj.body_weldid, mj.body_parentid
+        out = set()
+        for i, g1 in enumerate(kept):
+            for g2 in kept[i + 1 :]:
+                if frozenset((g1, g2)) in paired:
+                    continue
+                b1, b2 = int(mj.geom_bodyid[g1]), int(mj.geom_bodyid[g2])
+                w1, w2 = int(weld[b1]), int(weld[b2])
+                bits = (mj.geom_contype[g1] & mj.geom_conaffinity[g2]) | (mj.geom_contype[g2] & mj.geom_conaffinity[g1])
+                family = filterparent and w1 != 0 and w2 != 0 and (w1 == weld[parent[w2]] or w2 == weld[parent[w1]])
+                if not bits or w1 == w2 or family or ((min(b1, b2) << 16) + max(b1, b2)) in excluded:
+                    out.add(frozenset((self._geom_name(g1), self._geom_name(g2))))
+        return frozenset(out)
 
     def _geometry(self, *, collide: bool) -> pin.GeometryModel:
         mj = self.mj

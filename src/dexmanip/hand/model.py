@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -125,10 +125,14 @@ class Hand:
         closures: Sequence[LinearConstraint] = (),
         reference_q: np.ndarray | None = None,
         prefer_independent: Sequence[str] = (),
+        collision_exclusions: Iterable[frozenset[str]] = (),
     ) -> None:
         self.model = model
         self.visual_model = visual_model
         self.collision_model = collision_model
+        #: Pairs of collision geometry names the model never collides (MJCF: contype/conaffinity bits,
+        #: ``<contact><exclude>``, welded and parent-child bodies): not measured against each other.
+        self.collision_exclusions: frozenset[frozenset[str]] = frozenset(collision_exclusions)
         self.source = source
         if model.nv == 0:
             raise ModelLoadError(f"{source}: the model has no actuated joint; a hand needs at least one")
