@@ -84,6 +84,12 @@ def main() -> None:
     print(f"dexmanip --help:                     {t:8.3f} s wall   (target <= 0.15 s)")
     t = wall([*DEXMANIP, "analyze", str(GRASPS / "paper_s1.yaml")], args.repeat)
     print(f"dexmanip analyze paper_s1.yaml:      {t:8.3f} s wall   (target <= 0.5 s)")
+    # the floor: importing the command's dependencies alone, measured in this run (issue 18's ratio)
+    floor = wall([sys.executable, "-c", "import numpy, pinocchio, scipy.spatial, pydantic, click, xacro"], args.repeat)
+    print(
+        f"  import floor (numpy, pinocchio, scipy.spatial, pydantic, click, xacro): {floor:.3f} s; "
+        f"analyze / floor = {t / floor:.2f}x   (target <= 1.25x)"
+    )
 
     for name in ("shadow_sphere", "menagerie_allegro_sphere"):  # real hands (MJCF), meshes not loaded
         t = wall([*DEXMANIP, "analyze", str(GRASPS / f"{name}.yaml")], args.repeat)
