@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import H_CENTRE, MODELS, R_OBJECT, S1_CONTACTS_OBJECT, S1_JOINTS
 
 import dexmanip
 from dexmanip import ConfigurationError, FingerNotFound, FrameNotFound, ModelLoadError
@@ -190,3 +191,32 @@ def test_hand_without_joints_is_refused(tmp_path):
     p = _urdf(tmp_path, "<joint name='j' type='fixed'><parent link='base'/><child link='tip'/></joint>")
     with pytest.raises(ModelLoadError, match="no actuated joint"):
         dexmanip.load_hand(p)
+
+
+@pytest.mark.parametrize("scale", [1e-200, 1e-12, 1e155, 1e300])
+def test_a_joint_axis_at_any_scale_is_its_direction(tmp_path, scale):
+    """A URDF axis is a direction: xyz = s (0, -1, 0) for s from 1e-200 to 1e300 gives the same hand as s = 1
+    (Pinocchio's normalisation underflowed to a zero axis, or overflowed, and M_v was 0 everywhere, exit 0)."""
+    import xacro
+
+    from dexmanip import analyze
+    from dexmanip.contacts import Contact
+    from dexmanip.grasp import Grasp
+    from dexmanip.objects import GraspedObject
+
+    xml = xacro.process_file(str(MODELS / "three_finger_hand.urdf.xacro")).toxml()
+    axis = next(a for a in re.findall(r'<axis xyz="([^"]+)"', xml))
+    vec = np.array([float(v) for v in axis.split()])
+    assert np.isclose(np.linalg.norm(vec), 1.0)
+    scaled = " ".join(repr(float(v) * scale) for v in vec)
+    (tmp_path / "unit.urdf").write_text(xml)
+    (tmp_path / "scaled.urdf").write_text(xml.replace(f'<axis xyz="{axis}"', f'<axis xyz="{scaled}"', 1))
+    results = []
+    for name in ("unit", "scaled"):
+        hand = dexmanip.load_hand(tmp_path / f"{name}.urdf")
+        obj = GraspedObject("sphere", np.array([0, 0, H_CENTRE]), radius=R_OBJECT)
+        contacts = [Contact(f"c{i + 1}", f"f{i + 1}_tip", S1_CONTACTS_OBJECT[i]) for i in range(3)]
+        results.append(analyze(Grasp(hand, obj, contacts, q=hand.q_from_fingers(S1_JOINTS))))
+    unit, scaled_result = results
+    np.testing.assert_allclose(scaled_result.velocity.matrix, unit.velocity.matrix, rtol=1e-12, atol=1e-18)
+    assert scaled_result.velocity.extrema.reachable_dim == unit.velocity.extrema.reachable_dim == 3

@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, cast
 
+import numpy as np
 import pinocchio as pin
 
 from ..errors import (
@@ -423,8 +424,12 @@ def _check_urdf_structure(root: ET.Element, label: str) -> None:
         if jtype in {"revolute", "continuous", "prismatic"} and axis is not None:
             text = axis.attrib.get("xyz", "")
             vals = text.split()
-            if len(vals) != 3 or not _is_numbers(text) or all(float(v) == 0.0 for v in vals):
+            vec = np.array([float(v) for v in vals]) if len(vals) == 3 and _is_numbers(text) else np.zeros(0)
+            scale = float(np.max(np.abs(vec))) if vec.size == 3 else 0.0
+            if not (np.isfinite(scale) and scale > 0.0):
                 raise ModelLoadError(f"{label}: joint {jname!r} has axis xyz={text!r}; expected a non-zero 3-vector")
+            unit = vec / scale  # a relative test: 1e-200 or 1e300 scales are a direction, not zero or inf
+            axis.attrib["xyz"] = " ".join(repr(float(x)) for x in unit / np.linalg.norm(unit))
         if jtype in {"revolute", "prismatic"}:
             lim = joint.find("limit")
             if lim is None or "lower" not in lim.attrib or "upper" not in lim.attrib:
