@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 import subprocess
 import sys
 from dataclasses import FrozenInstanceError
@@ -17,6 +18,7 @@ from unittest import mock
 
 import numpy as np
 import pytest
+from conftest import S1_CONTACTS_OBJECT
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -665,3 +667,26 @@ def test_importing_quality_does_not_import_scipy():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["0", "True"]
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "words"),
+    [
+        ("friction", 1e308, "friction must be in [0, 100]"),
+        ("friction", 101.0, "friction must be in [0, 100]"),
+        ("torque_length", 1e-300, "torque_length must be in [1e-06, 1000] m"),
+        ("torque_length", 1e6, "torque_length must be in [1e-06, 1000] m"),
+    ],
+)
+def test_settings_that_would_overflow_are_refused_naming_the_field(field, value, words):
+    """mu 1e308 or a torque length of 1e-300 overflowed the wrench norms: S1 (force closure at mu 0.5, by the
+    hull) came out "not force closure, epsilon 0". Now a one-line error names the setting; within the range
+    the verdict is unchanged (mu 100 and L 1e-6 m still give S1 force closure)."""
+    p = np.asarray(S1_CONTACTS_OBJECT, dtype=float)  # S1's contacts, the ball's centre at the origin
+    n = p / np.linalg.norm(p, axis=1, keepdims=True)
+    settings = {"friction": 0.5, "cone_edges": 8, "torque_length": 0.02, field: value}
+    with pytest.raises(ConfigurationError, match=re.escape(words)):
+        primitive_wrenches(p, n, np.zeros(3), **settings)
+    for ok in ({"friction": 100.0}, {"torque_length": 1e-6}):
+        W = primitive_wrenches(p, n, np.zeros(3), **{"friction": 0.5, "cone_edges": 8, "torque_length": 0.02, **ok})
+        assert force_closure(W)

@@ -36,6 +36,13 @@ _SOUTH_POLE = 1e-12  # 1 + n_z below this: the default tangent rule uses the wor
 # validation
 
 
+#: Largest friction coefficient accepted: beyond it the pyramid is a half-space for every purpose, and
+#: mu 1e308 overflowed the wrench norms (force closure turned to "no").
+MAX_FRICTION = 100.0
+#: Torque lengths accepted [m]: a micrometre to the 1000 m bound of every length (1e-300 overflowed).
+TORQUE_LENGTH_RANGE = (1e-6, 1e3)
+
+
 def finite_scalar(name: str, value: object) -> float:
     """``value`` as a finite float, or :class:`ConfigurationError` naming it."""
     arr = check_finite(name, value)  # type: ignore[arg-type]
@@ -47,8 +54,10 @@ def finite_scalar(name: str, value: object) -> float:
 def check_settings(friction: float, cone_edges: int, torque_length: float) -> tuple[float, int, float]:
     """Validate the pyramid and torque settings; return them as (float, int, float)."""
     mu = finite_scalar("friction", friction)
-    if mu < 0.0:
-        raise ConfigurationError(f"friction must be >= 0 (Coulomb coefficient mu), got {mu!r}")
+    if not 0.0 <= mu <= MAX_FRICTION:
+        raise ConfigurationError(
+            f"friction must be in [0, {MAX_FRICTION:g}] (Coulomb coefficient mu; rubber on steel: about 1), got {mu!r}"
+        )
     if isinstance(cone_edges, bool) or not isinstance(cone_edges, (int, np.integer)):
         raise ConfigurationError(f"cone_edges must be an integer (edges of the friction pyramid), got {cone_edges!r}")
     m = int(cone_edges)
@@ -57,9 +66,11 @@ def check_settings(friction: float, cone_edges: int, torque_length: float) -> tu
             f"cone_edges must be >= 3 when friction > 0 (a pyramid needs 3 edges; 8 is usual), got {m}"
         )
     length = finite_scalar("torque_length", torque_length)
-    if length <= 0.0:
+    if not TORQUE_LENGTH_RANGE[0] <= length <= TORQUE_LENGTH_RANGE[1]:
+        lo, hi = TORQUE_LENGTH_RANGE
         raise ConfigurationError(
-            f"torque_length must be > 0 [m] (pass the object's radius or characteristic length), got {length!r}"
+            f"torque_length must be in [{lo:g}, {hi:g}] m (pass the object's radius or characteristic length), "
+            f"got {length!r}"
         )
     return mu, m, length
 
