@@ -245,3 +245,38 @@ def test_finger_pairs_are_those_mujoco_collides(tmp_path):
     assert frozenset(("a_ball", "b_ball")) in hand.collision_exclusions
     assert frozenset(("b_shaft", "c_shaft")) in hand.collision_exclusions  # bits 1 and 2 do not meet
     assert ours == theirs and len(ours) >= 2, (ours, theirs)
+
+
+def _fan(n: int, flat: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A fan of n triangles about one apex (a cone 10 mm high of radius 10 mm, or flat in z = 0) [m]."""
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    rim = np.stack([0.01 * np.cos(t), 0.01 * np.sin(t), np.zeros(n)], axis=1)
+    apex = np.array([[0.0, 0.0, 0.0 if flat else 0.01]])
+    vertices = np.vstack([apex, rim])
+    faces = np.array([[0, 1 + i, 1 + (i + 1) % n] for i in range(n)])
+    return vertices, faces
+
+
+@pytest.mark.parametrize("flat", [False, True])
+def test_a_mesh_coal_cannot_hull_is_measured_by_its_triangles(tmp_path, flat):
+    """A fan of 300 triangles about one vertex: its hull's apex has 300 neighbours, more than coal's 255
+    ("Too many neighbors", a traceback), and the flat fan crashed the process in coal's qhull call. Both are
+    measured by their triangles: each distance to a ball equals the exact triangle distance minus R."""
+    trimesh = pytest.importorskip("trimesh")
+    vertices, faces = _fan(300, flat)
+    trimesh.Trimesh(vertices, faces, process=False).export(tmp_path / "fan.stl")
+    urdf = tmp_path / "fan.urdf"
+    urdf.write_text(
+        '<robot name="fan"><link name="base"/><link name="arm"/><link name="tip"><collision><geometry>'
+        '<mesh filename="fan.stl"/></geometry></collision></link><joint name="j" type="revolute">'
+        '<parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint><joint name="f" type="fixed">'
+        '<parent link="arm"/><child link="tip"/><origin xyz="0 0 0.03"/></joint></robot>'
+    )
+    hand = dexmanip.load_hand(urdf, fingers=["tip"])
+    tris = vertices[faces]
+    for centre in ([0.0, 0.0, 0.03], [0.02, 0.005, 0.004], [-0.004, 0.0, -0.02]):  # in the tip frame, 30 mm up
+        obj = GraspedObject.sphere(0.008, np.array(centre) + [0.0, 0.0, 0.03])
+        (d,) = [p for p in collision_report(hand.configuration(np.zeros(1)), obj).finger_object if p.a == "tip_0"]
+        exact = min(point_triangle_distance(np.array(centre), *t) for t in tris) - 0.008
+        assert exact > 0 and d.distance == pytest.approx(exact, abs=1e-9)

@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .hand import Hand
+from .hand.tips import convex_hull
 from .objects import GraspedObject
 
 #: Tolerance of coal's GJK and EPA iterations (pairs without a closed form: cylinders, boxes, hulls).
@@ -71,13 +72,12 @@ def collision_shapes(
     """
     if not isinstance(geometry, coal.BVHModelBase):
         return geometry, None
-    hull = geometry.clone()
-    hull.buildConvexHull(True, "Qt")
-    if hull.convex is None:  # degenerate (flat) mesh: no hull volume; its triangles serve for both
+    hull = convex_hull(geometry)
+    if hull is None:  # flat, or a hull coal cannot hold: its triangles serve for both
         return geometry, None
     if hull_only or mesh_is_convex(geometry):
-        return hull.convex, None
-    return hull.convex, geometry
+        return hull, None
+    return hull, geometry
 
 
 def mesh_is_convex(mesh: coal.BVHModelBase) -> bool:

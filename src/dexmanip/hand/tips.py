@@ -211,9 +211,8 @@ def origin_distance(
     for i in ids:
         g = geometry_model.geometryObjects[i]
         geometry = g.geometry
-        if isinstance(geometry, coal.BVHModelBase):
-            geometry.buildConvexHull(True, "Qt")
-            geometry = geometry.convex
+        if isinstance(geometry, coal.BVHModelBase):  # its hull when coal can build one, else its triangles
+            geometry = convex_hull(geometry) or geometry
         geometry.computeLocalAABB()
         box = geometry.aabb_local
         size = max(size, float(np.max(np.asarray(box.max_) - np.asarray(box.min_))))
@@ -221,3 +220,37 @@ def origin_distance(
         d = coal.distance(geometry, place, point, at, request, coal.DistanceResult())
         best = min(best, float(d))
     return best, size
+
+
+#: coal keeps a hull vertex's neighbours in 8 bits: a hull with a vertex of more neighbours is refused by
+#: coal ("Too many neighbors"), and a flat vertex set crashes its qhull call.
+HULL_MAX_NEIGHBOURS = 255
+
+
+def convex_hull(mesh: coal.BVHModelBase) -> coal.ConvexBase | None:
+    """The mesh's convex hull as coal builds it (qhull, on a copy: the mesh is not changed), or None.
+
+    None for a mesh coal cannot hull: fewer than 4 vertices, a flat one (rank < 3: scipy's qhull says so
+    first, where coal's would crash the process), or one whose hull has a vertex with more than
+    :data:`HULL_MAX_NEIGHBOURS` neighbours (a fan of 300 triangles about one vertex). Callers then measure
+    the triangles themselves.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    vertices = np.asarray(mesh.vertices(), dtype=float).reshape(-1, 3)
+    if len(vertices) < 4:
+        return None
+    try:
+        hull = ConvexHull(vertices)
+    except (QhullError, ValueError):
+        return None
+    neighbours: dict[int, set[int]] = {}
+    for a, b, c in hull.simplices:
+        for i, j in ((a, b), (b, c), (c, a)):
+            neighbours.setdefault(int(i), set()).add(int(j))
+            neighbours.setdefault(int(j), set()).add(int(i))
+    if max(len(n) for n in neighbours.values()) > HULL_MAX_NEIGHBOURS:
+        return None
+    copy = mesh.clone()
+    copy.buildConvexHull(True, "Qt")
+    return copy.convex
