@@ -276,7 +276,7 @@ def test_a_mesh_coal_cannot_hull_is_measured_by_its_triangles(tmp_path, flat):
     hand = dexmanip.load_hand(urdf, fingers=["tip"])
     tris = vertices[faces]
     for centre in ([0.0, 0.0, 0.03], [0.02, 0.005, 0.004], [-0.004, 0.0, -0.02]):  # in the tip frame, 30 mm up
-        obj = GraspedObject.sphere(0.008, np.array(centre) + [0.0, 0.0, 0.03])
+        obj = GraspedObject.sphere(0.008, np.add(centre, [0.0, 0.0, 0.03]))
         (d,) = [p for p in collision_report(hand.configuration(np.zeros(1)), obj).finger_object if p.a == "tip_0"]
         exact = min(point_triangle_distance(np.array(centre), *t) for t in tris) - 0.008
         assert exact > 0 and d.distance == pytest.approx(exact, abs=1e-9)
