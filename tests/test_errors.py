@@ -220,3 +220,20 @@ def test_a_joint_axis_at_any_scale_is_its_direction(tmp_path, scale):
     unit, scaled_result = results
     np.testing.assert_allclose(scaled_result.velocity.matrix, unit.velocity.matrix, rtol=1e-12, atol=1e-18)
     assert scaled_result.velocity.extrema.reachable_dim == unit.velocity.extrema.reachable_dim == 3
+
+
+@pytest.mark.parametrize("where", ["site", "geom"])
+def test_an_mjcf_position_beyond_1000_m_is_refused_naming_it(tmp_path, where):
+    """A site at 1e300 m became a fingertip pad of 1e303 mm (and NaN objects further on): an MJCF position
+    beyond the 1000 m bound of every length is refused, naming the element."""
+    xml = (MODELS / "three_finger_hand.xml").read_text()
+    tag = (
+        '<site name="f1_far" pos="0 0 1e300"/>'
+        if where == "site"
+        else '<geom name="f1_far" size="0.001" pos="2e3 0 0"/>'
+    )
+    bad = tmp_path / "far.xml"
+    bad.write_text(xml.replace('<body name="f1_tip" pos="0.020 0 0">', '<body name="f1_tip" pos="0.020 0 0">' + tag, 1))
+    with pytest.raises(ModelLoadError, match=rf"far\.xml: {where} 'f1_far' pos.* is beyond 1000 m: not a hand"):
+        dexmanip.load_hand(bad)
+    assert dexmanip.load_hand(MODELS / "three_finger_hand.xml").nq == 9  # the model itself loads

@@ -42,7 +42,7 @@ from .cache import HAND_CACHE
 from .fingers import finger_name_from_tip
 from .mimic import urdf_couplings
 from .model import Hand, HandOrigin
-from .policy import allowed_roots, check_asset_file, check_confined, model_policy
+from .policy import MAX_LENGTH, allowed_roots, check_asset_file, check_confined, model_policy
 
 _XACRO_LOCK = threading.Lock()  # xacro keeps its state in module globals (the built-in hands' expansion)
 
@@ -473,10 +473,6 @@ def _check_urdf_structure(root: ET.Element, label: str) -> None:
             text = el.attrib.get(attr, "0 0 0")
             if _is_numbers(text) and any(abs(float(v)) > MAX_LENGTH for v in text.split()):
                 raise ModelLoadError(f"{label}: origin {attr}={text!r} is beyond {MAX_LENGTH:g} m: not a hand")
-
-
-#: Largest length [m] a hand model may hold (an origin of 1e308 m would overflow every computation).
-MAX_LENGTH = 1e3
 
 
 _NUMBER = re.compile(r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*$")

@@ -86,9 +86,10 @@ from ..sandbox import compile_mjcf, mesh_files
 from ..untrusted import note_reads
 from .closures import LinearConstraint
 from .couplings import JointCoupling
+from .mjcf_contacts import never_colliding
 from .mjcf_equalities import MjcfEqualities
 from .mjcf_text import check_mjcf_text
-from .policy import model_policy
+from .policy import MAX_LENGTH, model_policy
 
 __all__ = ["MjcfHand", "build_from_mjcf", "mesh_files"]
 
@@ -335,6 +336,12 @@ class _Builder:
             shown = " ".join(f"{x:g}" for x in arr.reshape(-1)[:12])
             raise ModelLoadError(f"{self.label}: {what} has a non-finite value ({shown}); every number must be finite")
 
+    def _bounded(self, what: str, position: np.ndarray) -> None:
+        """A position [m] within the model's length bound (a site at 1e300 m became a pad of 1e303 mm)."""
+        if float(np.max(np.abs(position))) > MAX_LENGTH:
+            shown = " ".join(f"{x:g}" for x in np.asarray(position).reshape(-1))
+            raise ModelLoadError(f"{self.label}: {what} ({shown}) is beyond {MAX_LENGTH:g} m: not a hand")
+
     def _check_numbers(self) -> None:
         mj = self.mj
         for b in range(1, mj.nbody):
@@ -342,6 +349,7 @@ class _Builder:
                 continue
             name = self.body_names[b]
             self._finite(f"body {name!r} placement (pos, quat)", np.r_[mj.body_pos[b], mj.body_quat[b]])
+            self._bounded(f"body {name!r} pos", mj.body_pos[b])
             self._finite(
                 f"body {name!r} inertia (mass, inertia, ipos, iquat)",
                 np.r_[mj.body_mass[b], mj.body_inertia[b], mj.body_ipos[b], mj.body_iquat[b]],
@@ -370,6 +378,7 @@ class _Builder:
                 self._finite(
                     f"site {self.site_names[s]!r} placement (pos, quat)", np.r_[mj.site_pos[s], mj.site_quat[s]]
                 )
+                self._bounded(f"site {self.site_names[s]!r} pos", mj.site_pos[s])
         for g in range(mj.ngeom):
             b = int(mj.geom_bodyid[g])
             if b == 0 or self.skipped[b]:
@@ -377,6 +386,7 @@ class _Builder:
             what = f"geom {self._geom_name(g)!r}"
             self._finite(f"{what} (pos, quat, size, rgba)", np.r_[mj.geom_pos[g], mj.geom_quat[g], mj.geom_size[g]])
             self._finite(f"{what} rgba", mj.geom_rgba[g])
+            self._bounded(f"{what} pos and size", np.r_[mj.geom_pos[g], mj.geom_size[g]])
             if int(mj.geom_type[g]) == _MESH:
                 self._finite(f"{what} mesh vertices", self._mesh(int(mj.geom_dataid[g]))[0])
 
@@ -543,36 +553,11 @@ class _Builder:
         return rgba
 
     def _never_colliding(self) -> frozenset[frozenset[str]]:
-        """Name pairs of colliding geoms that MuJoCo never collides (its broad-phase filters).
-
-        Two geoms are filtered when their contype/conaffinity bits do not meet
-        ((contype_1 & conaffinity_2) | (contype_2 & conaffinity_1) == 0), their bodies are welded together
-        or (``filterparent``, on by default) one's weld body is the parent of the other's, or a
-        ``<contact><exclude>`` names their bodies; an explicit ``<contact><pair>`` overrides all of them.
-        """
-        mj = self.mj
+        """Name pairs of colliding geoms that MuJoCo never collides (:func:`~.mjcf_contacts.never_colliding`)."""
         kept = [
-            g
-            for g in range(mj.ngeom)
-            if mj.geom_bodyid[g] != 0 and not self.skipped[int(mj.geom_bodyid[g])]
-            if mj.geom_contype[g] or mj.geom_conaffinity[g]
+            g for g in range(self.mj.ngeom) if self.mj.geom_bodyid[g] != 0 and not self.skipped[self.mj.geom_bodyid[g]]
         ]
-        excluded = {int(x) for x in mj.exclude_signature[: mj.nexclude]}
-        paired = {frozenset((int(a), int(b))) for a, b in zip(mj.pair_geom1, mj.pair_geom2, strict=True)}
-        filterparent = not (mj.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_FILTERPARENT))
-        weld, parent = mj.body_weldid, mj.body_parentid
-        out = set()
-        for i, g1 in enumerate(kept):
-            for g2 in kept[i + 1 :]:
-                if frozenset((g1, g2)) in paired:
-                    continue
-                b1, b2 = int(mj.geom_bodyid[g1]), int(mj.geom_bodyid[g2])
-                w1, w2 = int(weld[b1]), int(weld[b2])
-                bits = (mj.geom_contype[g1] & mj.geom_conaffinity[g2]) | (mj.geom_contype[g2] & mj.geom_conaffinity[g1])
-                family = filterparent and w1 != 0 and w2 != 0 and (w1 == weld[parent[w2]] or w2 == weld[parent[w1]])
-                if not bits or w1 == w2 or family or ((min(b1, b2) << 16) + max(b1, b2)) in excluded:
-                    out.add(frozenset((self._geom_name(g1), self._geom_name(g2))))
-        return frozenset(out)
+        return never_colliding(self.mj, kept, self._geom_name)
 
     def _geometry(self, *, collide: bool) -> pin.GeometryModel:
         mj = self.mj

@@ -79,6 +79,8 @@ def check_confined(target: Path, roots: Sequence[Path], label: str, what: str) -
         )
 
 
+#: Largest length [m] a hand model may hold (an origin of 1e308 m would overflow every computation).
+MAX_LENGTH = 1e3
 MESH_MAX_BYTES = 64 * 2**20
 """Largest mesh or asset file a model may name [bytes] (64 MiB), checked before any library reads it."""
 MESH_MAX_TRIANGLES = 1_000_000
