@@ -56,9 +56,7 @@ from dexmanip.hand.tips import origin_distance
 from dexmanip.objects import GraspedObject
 
 XML = MODELS / "three_finger_hand.xml"
-ALLEGRO_MJCF = (
-    Path(__file__).resolve().parents[2] / "shared" / "hands" / "menagerie" / "wonik_allegro" / "right_hand.xml"
-)
+ALLEGRO_MJCF = Path(__file__).resolve().parents[1] / "models" / "hands" / "wonik_allegro" / "right_hand.xml"
 
 
 # ---------------------------------------------------------------------- helpers
@@ -500,7 +498,7 @@ def test_mjcf_copy_gives_the_same_distances(rng):
     assert n_overlapping >= 3  # random postures do collide
 
 
-@pytest.mark.skipif(not ALLEGRO_MJCF.is_file(), reason="../shared/hands/menagerie is not available")
+@pytest.mark.skipif(not ALLEGRO_MJCF.is_file(), reason="models/hands is not in this checkout")
 def test_menagerie_allegro_loads_with_geometry_and_a_sane_report():
     hand = dexmanip.load_hand(str(ALLEGRO_MJCF))
     gm = hand.collision_model

@@ -16,12 +16,12 @@ from dexmanip.hand.mjcf import MjcfHand, build_from_mjcf
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = ROOT / "models"
-HANDS = ROOT.parent / "shared" / "hands"
-MENAGERIE = HANDS / "menagerie"
+# the Menagerie hands ship in models/hands (unmodified copies with their licences): a fresh clone has them
+MENAGERIE = MODELS / "hands"
 ALLEGRO = MENAGERIE / "wonik_allegro"
 HINGE, SLIDE, BALL, FREE = (int(getattr(mujoco.mjtJoint, f"mjJNT_{k}")) for k in ("HINGE", "SLIDE", "BALL", "FREE"))
 SHADOW = MENAGERIE / "shadow_hand"
-needs_hands = pytest.mark.skipif(not MENAGERIE.is_dir(), reason="../shared/hands is not available")
+needs_hands = pytest.mark.skipif(not MENAGERIE.is_dir(), reason="models/hands is not in this checkout")
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 TWO_ROOTS = """<mujoco model="two_roots">
@@ -162,7 +162,7 @@ def loaded(tmp_path_factory):
 
     def get(name: str) -> tuple[Path, MjcfHand, mujoco.MjModel]:
         if name in NEEDS_HANDS and not MENAGERIE.is_dir():
-            pytest.skip("../shared/hands is not available")
+            pytest.skip("models/hands is not in this checkout")
         if name not in cache:
             path = MODEL_CASES[name](tmp_path_factory)
             if name in TRUSTED_CASES:
