@@ -103,3 +103,27 @@ def direction_grid(step_deg: float = 2.0, *, paper_range: bool = False) -> Direc
         beta = np.arange(0.0, 360.0 - 1e-9, step_deg)
     A, B = np.meshgrid(np.radians(alpha), np.radians(beta), indexing="ij")
     return DirectionGrid(alpha_deg=alpha, beta_deg=beta, directions=direction(A, B))
+
+
+def fibonacci_directions(n: int = 200) -> np.ndarray:
+    """``n`` unit directions spread evenly over the sphere (a Fibonacci lattice), both poles included, (n, 3).
+
+    z_i = 1 - 2 i / (n - 1) and the azimuth phi_i = pi (3 - sqrt 5) i (the golden angle), i = 0 .. n - 1:
+    d_i = (rho_i cos phi_i, rho_i sin phi_i, z_i) with rho_i = sqrt(1 - z_i^2). Direction 0 is +z and
+    direction n - 1 is -z exactly; every cap of area 4 pi / n holds about one direction.
+
+    Raises
+    ------
+    InvalidDirection
+        When ``n`` < 2.
+    """
+    if int(n) != n or n < 2:
+        raise InvalidDirection(f"a Fibonacci lattice needs at least 2 directions, got {n}")
+    i = np.arange(int(n), dtype=float)
+    z = 1.0 - 2.0 * i / (n - 1)
+    z[0], z[-1] = 1.0, -1.0
+    phi = np.pi * (3.0 - 5.0**0.5) * i
+    rho = np.sqrt(np.clip(1.0 - z**2, 0.0, None))
+    out = np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
+    out[[0, -1], :2] = 0.0
+    return out

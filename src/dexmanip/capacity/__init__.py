@@ -6,6 +6,8 @@
   and velocity rows;
 - :mod:`~dexmanip.capacity.lp`: the force, moment, velocity and angular-velocity capacities along a unit
   direction at the reference point, each a linear programme; :mod:`~dexmanip.capacity.highs` solves it;
+- :mod:`~dexmanip.capacity.polytope`: the force (or velocity) capacity polytope, conv of the radial points
+  F(d_i) d_i over a Fibonacci lattice, with its triangles and its measured gap (an inner approximation);
 - :mod:`~dexmanip.capacity.present`: tables and JSON; :mod:`~dexmanip.capacity.ranking`: a sweep's
   candidates ranked by a capacity.
 
@@ -27,8 +29,10 @@ from typing import Any
 from .generators import ContactBlocks, contact_blocks
 from .limits import JointLimits, LimitOverrides, joint_limits
 from .lp import CapacityProblem, CapacityValue, GraspCapacity, build_capacity
+from .polytope import CapacityPolytope, capacity_polytope
 
 __all__ = [
+    "CapacityPolytope",
     "CapacityProblem",
     "CapacityValue",
     "ContactBlocks",
@@ -36,6 +40,7 @@ __all__ = [
     "JointLimits",
     "LimitOverrides",
     "build_capacity",
+    "capacity_polytope",
     "contact_blocks",
     "joint_limits",
 ]
