@@ -1,4 +1,4 @@
-"""Capacity polytopes (dexmanip.capacity.polytope) against the independent LPs of tests/test_capacity.py.
+"""Capacity polytopes (dexmanip.capacity.polytope, dexmanip.viz.polytope) against independent LPs, and in the view.
 
 The polytope's radial points come from the library's LPs; here they are checked against the LPs written in
 tests/test_capacity.py (contact forces as variables, pyramids by their facets), against
@@ -11,12 +11,16 @@ import dataclasses
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 from conftest import S1_FILE
 from scipy.spatial import ConvexHull
 from test_capacity import SPEED, random_units, speed_lp, static_lp
+from test_viz_meshcat import hidden_paths, scene_commands
 
 import dexmanip as dm
+from dexmanip import viz
 from dexmanip.capacity import build_capacity, capacity_polytope, joint_limits
+from dexmanip.cli import cli
 from dexmanip.directions import fibonacci_directions
 from dexmanip.errors import ConfigurationError, InvalidDirection
 
@@ -117,3 +121,78 @@ def test_an_unbounded_capacity_gives_no_polytope_and_says_so(s1):
     assert "unbounded, not drawn" in poly.describe()
     with pytest.raises(ConfigurationError, match="at least 4 directions"):
         capacity_polytope(build_capacity(s1), "force", directions=3)
+
+
+# ------------------------------------------------------------------ the polytope in the view
+G = "/meshcat/dexmanip/paper_s1"
+
+
+@pytest.fixture(scope="module")
+def s1_analysis():
+    return dm.analyze(dm.load_grasp(S1_FILE))
+
+
+def drawn_mesh(page: str, path: str) -> tuple[np.ndarray, np.ndarray, dict, np.ndarray]:
+    """Vertices (n, 3), faces (t, 3), material and node transform (4, 4) of the mesh drawn at ``path``."""
+    commands = scene_commands(page)
+    (obj,) = [c["object"] for c in commands if c["type"] == "set_object" and c["path"] == path]
+    data = obj["geometries"][0]["data"]
+    v = np.frombuffer(data["attributes"]["position"]["array"].data, dtype=np.float32).reshape(-1, 3)
+    f = np.frombuffer(data["index"]["array"].data, dtype=np.uint32).reshape(-1, 3)
+    (T,) = [c["matrix"] for c in commands if c["type"] == "set_transform" and c["path"] == path]
+    return v.astype(float), f, obj["materials"][0], np.array(T).reshape(4, 4).T
+
+
+def test_the_force_polytope_is_drawn_scaled_about_the_reference_point_and_hidden_at_first(s1_analysis):
+    poly = capacity_polytope(build_capacity(s1_analysis.grasp), "force")
+    page, info = viz.scene_html(s1_analysis, polytopes=poly)
+    layer = info.layers[0]
+    shown = layer.polytopes["force"]
+    size = 0.020  # the ball's radius: the farthest vertex is drawn 1.5 x it
+    assert shown.scale == pytest.approx(1.5 * size / np.max(np.linalg.norm(poly.vertices, axis=1)), rel=1e-12)
+    v, f, mat, T = drawn_mesh(page, f"{G}/capacity/force")
+    # each triangle its own three vertices: they are the polytope's triangles, scaled by the stated scale
+    np.testing.assert_allclose(v[f].reshape(-1, 3, 3), shown.scale * poly.vertices[poly.triangles], atol=1e-8)
+    assert len(np.unique(v.round(7), axis=0)) == len(poly.vertices)
+    np.testing.assert_allclose(T[:3, 3], s1_analysis.p_world_reference, atol=1e-12)  # centred at A
+    np.testing.assert_allclose(T[:3, :3], np.eye(3))
+    assert mat["type"] == "MeshLambertMaterial" and mat["opacity"] == 0.3 and mat["transparent"] is True
+    # hidden at first, as the angular layer: the node's last `visible` is False and it is in no outline
+    assert f"{G}/capacity/force" in hidden_paths(page) and not shown.visible
+    assert len(layer.outline) == len(viz.scene_html(s1_analysis)[1].layers[0].outline)
+    legend = "\n".join(info.legend_lines())
+    assert "force capacity polytope (hard_finger, mu 0.5, 8-edge pyramids) (hidden at first)" in legend
+    assert f"1 N drawn {1e3 * shown.scale:.4g} mm" in legend and "up 35.15 N, down 56.9 N" in legend
+    assert "force capacity polytope" in info.overlay_html()
+    # asked for: shown, and framed by the camera
+    page, info = viz.scene_html(s1_analysis, polytopes=[[poly]], show_polytopes=True)
+    assert f"{G}/capacity/force" not in hidden_paths(page) and info.layers[0].polytopes["force"].visible
+    assert len(info.layers[0].outline) == len(layer.outline) + len(poly.vertices)
+
+
+def test_view_command_draws_the_polytope_asked_for(tmp_path):
+    out = tmp_path / "s1.html"
+    res = CliRunner().invoke(cli, ["view", str(S1_FILE), "--capacity", "force", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "paper_s1: force capacity polytope from 200 + 64 LPs (hard_finger, mu 0.5, 8 edges)" in res.output
+    assert "up 35.15 N, down 56.9 N" in res.output
+    page = out.read_text()
+    _, f, _, _ = drawn_mesh(page, f"{G}/capacity/force")
+    assert len(f) > 300 and f"{G}/capacity/force" not in hidden_paths(page)  # asked for: shown at first
+    res = CliRunner().invoke(
+        cli, ["view", str(S1_FILE), "--capacity", "velocity", "--friction", "0.3", "-o", str(tmp_path / "v.html")]
+    )
+    assert res.exit_code == 0, res.output
+    assert "velocity capacity polytope (hard_finger contacts held): 1 m/s drawn" in res.output
+    assert "up 0.09282 m/s, down 0.09282 m/s" in res.output
+    bad = CliRunner().invoke(cli, ["view", str(S1_FILE), "--capacity", "torque", "-o", str(tmp_path / "t.html")])
+    assert bad.exit_code == 2 and "'torque' is not one of 'force', 'velocity'" in bad.output
+
+
+def test_the_shared_friction_options_default_to_the_librarys():
+    from dexmanip.capacity.generators import DEFAULT_CONE_EDGES, DEFAULT_FRICTION, DEFAULT_TORSIONAL_FRICTION
+
+    for name in ("view", "capacity"):
+        params = {p.name: p.default for p in cli.commands[name].params}
+        assert params["friction"] == DEFAULT_FRICTION and params["cone_edges"] == DEFAULT_CONE_EDGES
+        assert params["torsional_friction"] == DEFAULT_TORSIONAL_FRICTION

@@ -31,6 +31,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "capacity.generators",
         "capacity.highs",
         "capacity.lp",
+        "capacity.polytope",
         "capacity.present",
         "trajectory.path",
         "trajectory.follow",

@@ -213,6 +213,25 @@ def _opt_task_direction(multiple: bool = False) -> Callable[[F], F]:
     return deco
 
 
+def _opt_contact_friction(f: F) -> F:
+    """``--friction``, ``--cone-edges`` and ``--torsional-friction`` of the capacity LPs (``capacity``, ``view``).
+
+    The defaults are :data:`dexmanip.capacity.generators.DEFAULT_FRICTION` and its neighbours, repeated
+    here so that ``--help`` imports click alone.
+    """
+    f = click.option(
+        "--torsional-friction",
+        type=click.FloatRange(min=0),
+        default=1e-3,
+        show_default=True,
+        help="Soft finger: torsion per newton of normal force [m].",
+    )(f)
+    f = click.option("--cone-edges", type=click.IntRange(min=3), default=8, show_default=True, help="Pyramid edges.")(f)
+    return click.option("--friction", type=click.FloatRange(min=0), default=0.5, show_default=True, help="Coulomb mu.")(
+        f
+    )
+
+
 def _opt_metric(f: F) -> F:
     return click.option(
         "--metric",

@@ -12,6 +12,7 @@ from .common import (
     _finite_directions,
     _inputs,
     _load_analysis,
+    _opt_contact_friction,
     _opt_coupling,
     _opt_force,
     _opt_format,
@@ -126,15 +127,7 @@ def metric(
     metavar="X Y Z",
     help="Axis k of the moment and rotation capacities [default: the task direction].",
 )
-@click.option("--friction", type=click.FloatRange(min=0), default=0.5, show_default=True, help="Coulomb mu.")
-@click.option("--cone-edges", type=click.IntRange(min=3), default=8, show_default=True, help="Pyramid edges.")
-@click.option(
-    "--torsional-friction",
-    type=click.FloatRange(min=0),
-    default=1e-3,
-    show_default=True,
-    help="Soft finger: torsion per newton of normal force [m].",
-)
+@_opt_contact_friction
 @_opt_model
 @_opt_format
 @_opt_output

@@ -10,6 +10,7 @@ import click
 from .common import (
     _inputs,
     _load_analysis,
+    _opt_contact_friction,
     _opt_coupling,
     _opt_force,
     _opt_model,
@@ -52,6 +53,15 @@ if TYPE_CHECKING:
     show_default=True,
     help="Display scale: each ellipsoid's longest finite semi-axis is drawn this many object sizes.",
 )
+@click.option(
+    "--capacity",
+    "capacity_kind",
+    type=click.Choice(["force", "velocity"]),
+    default=None,
+    help="Also draw this capacity polytope about the reference point: every resultant force [N] (or "
+    "translation speed [m/s]) the joint limits allow, as LPs (see `dexmanip capacity`); scaled like the ellipsoids.",
+)
+@_opt_contact_friction
 @_opt_force
 @_opt_package_dir
 @_user_errors
@@ -63,31 +73,65 @@ def view(
     model: str | None,
     coupling: str,
     fraction: float,
+    capacity_kind: str | None,
+    friction: float,
+    cone_edges: int,
+    torsional_friction: float,
     force: bool,
     package_dirs: tuple[str, ...],
 ) -> None:
     """Show grasps in meshcat: hand, object, contacts, reference point, ellipsoids, best/worst axes.
 
     The server listens on 127.0.0.1 only; several GRASP_FILES are shown side by side. Ctrl-C stops it.
+    With --capacity, each grasp's force (or velocity) capacity polytope is drawn too, translucent.
     """
     import signal
 
     from ..viz import export_html, show
 
     results = [_load_analysis(path, model, coupling, package_dirs) for path in grasp_files]
+    polytopes = None
+    if capacity_kind is not None:
+        from ..capacity import build_capacity, capacity_polytope
+
+        polytopes = []
+        for r in results:
+            problem = build_capacity(
+                r.grasp, friction=friction, cone_edges=cone_edges, torsional_friction=torsional_friction
+            )
+            polytopes.append(capacity_polytope(problem, capacity_kind))
+            p = polytopes[-1]
+            click.echo(
+                f"{r.name}: {capacity_kind} capacity polytope from {len(p.directions)} + {len(p.test_directions)} "
+                f"LPs ({problem.model.value}, mu {friction:g}, {cone_edges} edges) in {p.seconds:.2f} s"
+            )
     if html_out is not None and Path(html_out).suffix.lower() not in (".html", ".htm"):
         from ..errors import ConfigurationError
 
         raise ConfigurationError(f"-o {html_out}: the view is one standalone HTML file; name it .html")
     if html_out is not None:
         info = export_html(
-            results, _output_path(html_out), fraction=fraction, inputs=_inputs(*grasp_files), force=force, camera=camera
+            results,
+            _output_path(html_out),
+            fraction=fraction,
+            inputs=_inputs(*grasp_files),
+            force=force,
+            camera=camera,
+            polytopes=polytopes,
+            show_polytopes=polytopes is not None,  # asked for: shown at first
         )
         click.echo("\n".join(info.legend_lines()))
         size = "" if info.size_bytes is None else f", {info.size_bytes / 1e6:.2f} MB"
         click.echo(f"scene written to {html_out} (standalone: open it in any browser{size})")
         return
-    viewer = show(results, open_browser=not no_browser, fraction=fraction, camera=camera)
+    viewer = show(
+        results,
+        open_browser=not no_browser,
+        fraction=fraction,
+        camera=camera,
+        polytopes=polytopes,
+        show_polytopes=polytopes is not None,
+    )
 
     def _interrupt(signum: int, frame: object) -> None:
         raise KeyboardInterrupt

@@ -67,6 +67,8 @@ def overlay_html(layers: Sequence[GraspLayer], fraction: float, box: tuple[float
             rows.append(f"<div>{sw.format(COLORS[kind])}{text}</div>")
         opt = "; ".join(g.axes[f"{k}_max"].describe(short=True) for k in METRIC_KINDS)
         rows.append(f"<div>best axes: {html.escape(opt)}</div>")
+        for pd in g.polytopes.values():  # the capacity polytopes asked for: scale, up and down
+            rows.append(f"<div>{sw.format(pd.color)}{html.escape(pd.describe(short=True))}</div>")
     return (
         f'<details id="dexmanip-legend" style="position:fixed;left:{LEGEND_INSET_PX}px;top:{LEGEND_INSET_PX}px;'
         "max-width:min(30vw,380px);max-height:min(45vh,calc(100vh - 12px));overflow:auto;padding:3px 6px;"

@@ -28,6 +28,7 @@ with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated zmq.eventl
 from ..analysis import GraspAnalysis
 from ..errors import VisualizationError
 from .meshcat_view import SceneInfo, as_list, build_scene, with_legend
+from .polytope import Polytopes
 from .scene import ELLIPSOID_FRACTION
 from .server import OVERLAY_COMMAND
 from .window import LiveWindow
@@ -194,6 +195,8 @@ def show(
     fraction: float = ELLIPSOID_FRACTION,
     trust_model: bool = False,
     camera: str = "auto",
+    polytopes: Polytopes = None,
+    show_polytopes: bool = False,
 ) -> MeshcatView:
     """Start a meshcat server on 127.0.0.1, draw the grasps, and return the live view.
 
@@ -212,6 +215,8 @@ def show(
         Embed mesh files from anywhere the model names (see :func:`build_scene`).
     camera
         Camera preset (see :func:`build_scene`).
+    polytopes, show_polytopes
+        Capacity polytopes to draw, and whether they are shown at first (see :func:`build_scene`).
 
     Returns
     -------
@@ -224,7 +229,15 @@ def show(
     try:
         window = LiveWindow(zmq_url, token, web_url)
         vis = meshcat.Visualizer(window=window)
-        info = build_scene(vis, items, fraction=fraction, trust_model=trust_model, camera=camera)
+        info = build_scene(
+            vis,
+            items,
+            fraction=fraction,
+            trust_model=trust_model,
+            camera=camera,
+            polytopes=polytopes,
+            show_polytopes=show_polytopes,
+        )
         window.request([OVERLAY_COMMAND, info.overlay_html().encode("utf-8")])
         view = MeshcatView(proc, window, info, zmq_url)
     except BaseException:

@@ -6,7 +6,9 @@ Every grasp is a group ``dexmanip/<grasp>`` of named layers that the meshcat con
 - ``object``, ``contacts/<name>`` (a marker and the outward normal), ``reference`` (the point A),
 - ``ellipsoids/velocity``, ``ellipsoids/force``, ``ellipsoids/angular`` (hidden at first),
 - ``axes/<metric>_max`` and ``axes/<metric>_min``: the best and worst axis of each directional metric
-  (the angular metric's hidden at first, like its ellipsoid: a layer hidden at first draws nothing).
+  (the angular metric's hidden at first, like its ellipsoid: a layer hidden at first draws nothing),
+- ``capacity/force``, ``capacity/velocity``: the capacity polytopes given (:mod:`dexmanip.viz.polytope`),
+  translucent triangle meshes about the reference point, hidden at first unless ``show_polytopes``.
 
 The display scales, the camera and the layout are computed in :mod:`dexmanip.viz.scene`, the hand is drawn
 by :mod:`dexmanip.viz.meshes`, the legend written by :mod:`dexmanip.viz.legend`. Everything is drawn through
@@ -36,6 +38,7 @@ with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated zmq.eventl
     import meshcat.geometry as mg
 
 from ..analysis import GraspAnalysis
+from ..capacity.polytope import CapacityPolytope
 from ..errors import ConfigurationError
 from ..hand import Hand
 from ..objects import GraspedObject
@@ -50,6 +53,7 @@ from .meshes import (
     random_ids,
     with_visuals,
 )
+from .polytope import PolytopeDisplay, Polytopes, polytope_display, polytopes_per_grasp
 from .scene import (
     ARROW_LENGTH,
     ARROW_RADIUS,
@@ -126,6 +130,8 @@ class SceneInfo:
                 lines.append("  " + g.ellipsoids[kind].describe())
             for key in ("velocity_max", "force_max", "angular_max"):
                 lines.append("  " + g.axes[key].describe())
+            for pd in g.polytopes.values():
+                lines.append("  " + pd.describe())
         return lines
 
     def screen_box(self) -> tuple[float, float, float, float]:
@@ -177,6 +183,8 @@ def _draw_grasp(
     trust_model: bool = False,
     budget: dict[str, int] | None = None,
     meshes: list[MeshDisplay] | None = None,
+    polytopes: Sequence[CapacityPolytope] = (),
+    show_polytopes: bool = False,
 ) -> GraspLayer:
     obj = result.grasp.obj
     size = object_size(obj)
@@ -255,12 +263,15 @@ def _draw_grasp(
         paths[f"ellipsoids/{kind}"] = epath
     for key in axes:
         paths[f"axes/{key}"] = axes[key].path
+    drawn_polytopes = _draw_polytopes(vis, polytopes, f"{group}/capacity", p_ref, target, show_polytopes)
+    paths |= {f"capacity/{k}": pd.path for k, pd in drawn_polytopes.items()}
 
     geometry = np.vstack([hand_outline(hand, result.q), object_corners(obj)])
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
     shown = [geometry]
     shown += [p_ref + (signs * e.display_semi_axes) @ np.asarray(e.axes).T for e in ellipsoids.values() if e.visible]
     shown += [p_ref + np.outer([-1.0, 1.0], a.direction) * a.half_length for a in axes.values() if a.visible]
+    shown += [p_ref + pd.display_vertices for pd in drawn_polytopes.values() if pd.visible]
     return GraspLayer(
         name=result.name,
         group=group,
@@ -274,7 +285,42 @@ def _draw_grasp(
         object_description=obj.describe(),
         model=result.model,
         outline=np.vstack(shown) + offset,
+        polytopes=drawn_polytopes,
     )
+
+
+def _draw_polytopes(
+    vis: meshcat.Visualizer,
+    polytopes: Sequence[CapacityPolytope],
+    path: str,
+    p_ref: np.ndarray,
+    target: float,
+    visible: bool,
+) -> dict[str, PolytopeDisplay]:
+    """Each polytope at ``path/<kind>``: a translucent mesh about ``p_ref``, its farthest vertex ``target`` [m].
+
+    A layer hidden at first is drawn under a hidden node (nothing of it shows); an unbounded or flat
+    polytope draws nothing and says so in the legend.
+    """
+    out: dict[str, PolytopeDisplay] = {}
+    for poly in polytopes:
+        kind = poly.kind.value
+        if kind in out:
+            raise ConfigurationError(f"two {kind} capacity polytopes for one grasp; give one of each kind")
+        pd = polytope_display(poly, target, f"{path}/{kind}", visible=visible)
+        out[kind] = pd
+        if not pd.drawn:
+            continue
+        node = vis[pd.path]
+        node.set_transform(transform(translation=p_ref))
+        v, f = pd.mesh()
+        node.set_object(
+            mg.TriangularMeshGeometry(v.astype(np.float32), f.astype(np.uint32)),
+            mg.MeshLambertMaterial(color=pd.color, opacity=pd.opacity, transparent=True),
+        )
+        if not visible:
+            node.set_property("visible", False)
+    return out
 
 
 def as_list(results: GraspAnalysis | Sequence[GraspAnalysis]) -> list[GraspAnalysis]:
@@ -295,6 +341,8 @@ def build_scene(
     fraction: float = ELLIPSOID_FRACTION,
     trust_model: bool = False,
     camera: str = "auto",
+    polytopes: Polytopes = None,
+    show_polytopes: bool = False,
 ) -> SceneInfo:
     """Draw analysed grasps into a meshcat visualizer, side by side, and set the camera.
 
@@ -317,6 +365,13 @@ def build_scene(
         side of the first grasp). It looks at the centre of the box of the hands' drawn geometry and the
         objects, far enough to show that box, the ellipsoids and the arrows whole
         (:func:`~dexmanip.viz.scene.frame_camera`).
+    polytopes
+        Capacity polytopes to draw (:func:`~dexmanip.capacity.polytope.capacity_polytope`, force or
+        velocity): one per grasp, or a sequence of them, or None, in the order of ``results``. Each is drawn
+        about the grasp's reference point, its farthest vertex ``fraction`` x object size
+        (:mod:`dexmanip.viz.polytope`).
+    show_polytopes
+        Show the polytopes at first (default: hidden, toggled in meshcat's control panel).
 
     Hand meshes above :data:`MESH_FACE_BUDGET` triangles (or, all together, above
     :data:`TOTAL_FACE_BUDGET`) are simplified before being embedded (:attr:`SceneInfo.meshes`); every
@@ -339,12 +394,19 @@ def build_scene(
         )
     if camera not in CAMERA_PRESETS:
         raise ConfigurationError(f"unknown camera preset {camera!r}; choose one of {', '.join(CAMERA_PRESETS)}")
+    extra = polytopes_per_grasp(polytopes, len(items))
     with random_ids():
-        return _build_scene(vis, items, fraction, trust_model, camera)
+        return _build_scene(vis, items, fraction, trust_model, camera, extra, show_polytopes)
 
 
 def _build_scene(
-    vis: meshcat.Visualizer, items: list[GraspAnalysis], fraction: float, trust_model: bool, preset: str = "auto"
+    vis: meshcat.Visualizer,
+    items: list[GraspAnalysis],
+    fraction: float,
+    trust_model: bool,
+    preset: str = "auto",
+    polytopes: Sequence[Sequence[CapacityPolytope]] = (),
+    show_polytopes: bool = False,
 ) -> SceneInfo:
     vis["/Background"].set_property("top_color", BACKGROUND[0])
     vis["/Background"].set_property("bottom_color", BACKGROUND[1])
@@ -369,9 +431,10 @@ def _build_scene(
     offsets = layout_offsets(extents, u)
     budget = {"mesh": MESH_FACE_BUDGET, "total": max(TOTAL_FACE_BUDGET // len(items), MESH_FACE_BUDGET)}
     meshes: list[MeshDisplay] = []
-    for r, h, off in zip(items, hands, offsets, strict=True):
+    extra = list(polytopes) or [[] for _ in items]
+    for r, h, off, polys in zip(items, hands, offsets, extra, strict=True):
         group = f"dexmanip/{safe_name(r.name, taken)}"
-        layers.append(_draw_grasp(vis, r, h, group, off, fraction, trust_model, budget, meshes))
+        layers.append(_draw_grasp(vis, r, h, group, off, fraction, trust_model, budget, meshes, polys, show_polytopes))
     box = bounding_box(np.vstack([g.bounds for g in layers]))
     camera = frame_camera(box, np.vstack([g.outline for g in layers]), direction)
     centre = camera.target
@@ -407,14 +470,24 @@ def scene_html(
     fraction: float = ELLIPSOID_FRACTION,
     trust_model: bool = False,
     camera: str = "auto",
+    polytopes: Polytopes = None,
+    show_polytopes: bool = False,
 ) -> tuple[str, SceneInfo]:
     """The standalone HTML page of the scene (no server needed to view it) and what it shows.
 
-    ``trust_model``, ``camera``: see :func:`build_scene`.
+    ``trust_model``, ``camera``, ``polytopes``, ``show_polytopes``: see :func:`build_scene`.
     """
     window = RecordingWindow()
     vis = meshcat.Visualizer(window=window)
-    info = build_scene(vis, results, fraction=fraction, trust_model=trust_model, camera=camera)
+    info = build_scene(
+        vis,
+        results,
+        fraction=fraction,
+        trust_model=trust_model,
+        camera=camera,
+        polytopes=polytopes,
+        show_polytopes=show_polytopes,
+    )
     page = with_legend(info, vis.static_html())
     return page, replace(info, size_bytes=len(page.encode("utf-8")))
 
@@ -453,12 +526,22 @@ def notebook(
     trust_model: bool = False,
     camera: str = "auto",
     height_px: int = 520,
+    polytopes: Polytopes = None,
+    show_polytopes: bool = False,
 ) -> StaticScene:
     """The scene for a Jupyter cell: the standalone page of :func:`scene_html`, shown inline (no server).
 
-    Put it last in a cell (or pass it to ``IPython.display.display``).
+    Put it last in a cell (or pass it to ``IPython.display.display``). ``polytopes``, ``show_polytopes``:
+    see :func:`build_scene`.
     """
-    page, info = scene_html(results, fraction=fraction, trust_model=trust_model, camera=camera)
+    page, info = scene_html(
+        results,
+        fraction=fraction,
+        trust_model=trust_model,
+        camera=camera,
+        polytopes=polytopes,
+        show_polytopes=show_polytopes,
+    )
     return StaticScene(page, info, height_px)
 
 
@@ -471,6 +554,8 @@ def export_html(
     force: bool = False,
     trust_model: bool = False,
     camera: str = "auto",
+    polytopes: Polytopes = None,
+    show_polytopes: bool = False,
 ) -> SceneInfo:
     """Write the scene as one standalone HTML file that any browser opens with no server.
 
@@ -488,6 +573,8 @@ def export_html(
         Embed mesh files from anywhere the model names (see :func:`build_scene`).
     camera
         Camera preset (see :func:`build_scene`).
+    polytopes, show_polytopes
+        Capacity polytopes to draw, and whether they are shown at first (see :func:`build_scene`).
 
     Returns
     -------
@@ -496,6 +583,13 @@ def export_html(
     """
     from ..io.outputs import atomic_write
 
-    page, info = scene_html(results, fraction=fraction, trust_model=trust_model, camera=camera)
+    page, info = scene_html(
+        results,
+        fraction=fraction,
+        trust_model=trust_model,
+        camera=camera,
+        polytopes=polytopes,
+        show_polytopes=show_polytopes,
+    )
     atomic_write(Path(path), page, inputs=inputs, force=force)
     return info

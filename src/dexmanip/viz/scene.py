@@ -25,6 +25,7 @@ import itertools
 import math
 import re
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -34,6 +35,9 @@ from ..directions import axis_angles
 from ..errors import ConfigurationError
 from ..formatting import fmt_value
 from ..objects import GraspedObject
+
+if TYPE_CHECKING:
+    from .polytope import PolytopeDisplay
 
 # ---------------------------------------------------------------------------- colours (0xRRGGBB)
 #: Colour of the grasped object (drawn translucent).
@@ -230,6 +234,8 @@ class GraspLayer:
         How the ellipsoids and axes are drawn, by kind and by ``"<kind>_<max|min>"``.
     paths
         meshcat path of each layer (``hand``, ``object``, ``contacts``, ``reference``, ...).
+    polytopes
+        How the capacity polytopes asked for are drawn, by kind (:mod:`dexmanip.viz.polytope`).
     """
 
     name: str
@@ -244,6 +250,7 @@ class GraspLayer:
     object_description: str
     model: str
     outline: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    polytopes: dict[str, PolytopeDisplay] = field(default_factory=dict)
 
     @property
     def p_scene_reference(self) -> np.ndarray:
