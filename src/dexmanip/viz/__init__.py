@@ -3,6 +3,8 @@
 - :func:`show` starts a meshcat server on 127.0.0.1 and draws one or more grasps (side by side);
   :func:`export_html` writes the same scene as one standalone HTML file; :func:`notebook` shows it inline
   in a Jupyter cell. ``camera=`` picks the view (:data:`CAMERA_PRESETS`, ``"auto"``: from the palm side).
+  ``polytopes=`` adds capacity polytopes (:func:`dexmanip.capacity.capacity_polytope`; drawn by
+  :mod:`dexmanip.viz.polytope`), hidden at first unless ``show_polytopes``.
 - :func:`plot_surfaces` draws M_v, M_f and M_w over (alpha, beta) as 3-D surfaces and heat maps.
 - :func:`dexmanip.viz.browser.screenshot` renders a page in headless Chromium.
 
