@@ -168,6 +168,10 @@ def test_the_force_polytope_is_drawn_scaled_about_the_reference_point_and_hidden
     page, info = viz.scene_html(s1_analysis, polytopes=[[poly]], show_polytopes=True)
     assert f"{G}/capacity/force" not in hidden_paths(page) and info.layers[0].polytopes["force"].visible
     assert len(info.layers[0].outline) == len(layer.outline) + len(poly.vertices)
+    with pytest.raises(ConfigurationError, match="each of the 1 grasps"):
+        viz.scene_html(s1_analysis, polytopes=[poly, poly])
+    with pytest.raises(ConfigurationError, match="two force capacity polytopes"):
+        viz.scene_html(s1_analysis, polytopes=[[poly, poly]])
 
 
 def test_view_command_draws_the_polytope_asked_for(tmp_path):
