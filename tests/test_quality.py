@@ -593,14 +593,14 @@ GOOD = {
 @pytest.mark.parametrize(
     ("change", "culprit"),
     [
-        ({"friction": -0.1}, "friction must be >= 0"),
+        ({"friction": -0.1}, "friction must be in [0, 100]"),
         ({"friction": float("nan")}, "friction"),
         ({"friction": [0.5, 0.5]}, "friction must be a single number"),
         ({"cone_edges": 2}, "cone_edges must be >= 3"),
         ({"cone_edges": 8.0}, "cone_edges must be an integer"),
         ({"cone_edges": True}, "cone_edges must be an integer"),
-        ({"torque_length": 0.0}, "torque_length must be > 0"),
-        ({"torque_length": -R}, "torque_length must be > 0"),
+        ({"torque_length": 0.0}, "torque_length must be in [1e-06, 1000] m"),
+        ({"torque_length": -R}, "torque_length must be in [1e-06, 1000] m"),
         ({"torque_length": float("inf")}, "torque_length"),
         ({"p_world_contacts": np.array([[R, 0, np.nan], [-R, 0, 0]])}, "p_world_contacts"),
         ({"p_world_contacts": np.zeros((2, 2))}, "p_world_contacts must have shape"),
