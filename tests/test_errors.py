@@ -237,3 +237,33 @@ def test_an_mjcf_position_beyond_1000_m_is_refused_naming_it(tmp_path, where):
     with pytest.raises(ModelLoadError, match=rf"far\.xml: {where} 'f1_far' pos.* is beyond 1000 m: not a hand"):
         dexmanip.load_hand(bad)
     assert dexmanip.load_hand(MODELS / "three_finger_hand.xml").nq == 9  # the model itself loads
+
+
+def test_an_optimisation_whose_work_estimate_exceeds_the_budget_is_refused_before_it_runs(tmp_path):
+    """manifold_samples: 100000 is inside the schema's bounds and ran 14 min and 3.3 GB: the work estimate
+    W = m k n + (s + r + 1) i n (m samples, k = 3 contacts, n = 9 joints, s starts, r recombinations, i
+    iterations) is checked first, one line naming the field and --max-work; a raised budget lets it load."""
+    import yaml
+
+    from dexmanip import GraspSpecError
+    from dexmanip.io.optimizations import MAX_WORK, load_optimization
+
+    data = yaml.safe_load((MODELS / "optimizations" / "three_finger_push_x.yaml").read_text())
+    data["base"] = str(MODELS / "grasps" / "paper_s1.yaml")
+    data["manifold_samples"] = 100_000
+    path = tmp_path / "heavy.yaml"
+    path.write_text(yaml.safe_dump(data))
+    s, r, i = data["starts"], data.get("recombinations", 4), data.get("max_iterations", 200)
+    work = (100_000 * 3 + (s + r + 1) * i) * 9
+    assert work > MAX_WORK
+    with pytest.raises(GraspSpecError, match=rf"field 'manifold_samples': the run's work estimate {work:,}") as info:
+        load_optimization(path)
+    assert "raise --max-work" in str(info.value) and "\n" not in str(info.value)
+    assert load_optimization(path, max_work=work).search.manifold_samples == 100_000
+    res = subprocess.run(
+        [sys.executable, "-m", "dexmanip.cli", "optimize", str(path), "-o", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "--max-work" in res.stderr

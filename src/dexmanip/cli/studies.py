@@ -265,6 +265,13 @@ def sweep(
     show_default=True,
     help="Budget: the most IK restarts a file may ask for.",
 )
+@click.option(
+    "--max-work",
+    type=click.IntRange(min=1),
+    default=2_000_000,
+    show_default=True,
+    help="Budget: the run's work estimate (manifold samples x contacts x joints + local iterations x joints).",
+)
 @click.option("--no-progress", is_flag=True, help="No progress bar (it is shown only on a terminal anyway).")
 @_opt_force
 @_opt_package_dir
@@ -280,6 +287,7 @@ def optimize(
     max_starts: int,
     max_candidates: int,
     max_ik_restarts: int,
+    max_work: int,
     no_progress: bool,
     force: bool,
     package_dirs: tuple[str, ...],
@@ -301,6 +309,7 @@ def optimize(
         max_starts=max_starts,
         max_candidates=max_candidates,
         max_ik_restarts=max_ik_restarts,
+        max_work=max_work,
         package_dirs=package_dirs,
         task_direction=[list(d) for d in task_direction] or None,
         metric=metric_kind,

@@ -63,6 +63,7 @@ __all__ = [
     "MAX_CANDIDATES",
     "MAX_IK_RESTARTS",
     "MAX_STARTS",
+    "MAX_WORK",
     "ConstraintsSpec",
     "OptimizationRegionSpec",
     "OptimizationSpec",
@@ -75,6 +76,8 @@ __all__ = [
 MAX_STARTS = 64
 MAX_CANDIDATES = 2_000_000
 MAX_IK_RESTARTS = 64
+#: Default budget of the run's work estimate (see :func:`work_estimate`): about a minute on 2 cores.
+MAX_WORK = 2_000_000
 
 _EXPECTED = {
     "objective": "min or mean",
@@ -170,6 +173,7 @@ def load_optimization(
     max_starts: int = MAX_STARTS,
     max_candidates: int = MAX_CANDIDATES,
     max_ik_restarts: int = MAX_IK_RESTARTS,
+    max_work: int = MAX_WORK,
     package_dirs: tuple[str, ...] = (),
     **overrides: Any,
 ) -> OptimizationProblem:
@@ -224,6 +228,16 @@ def load_optimization(
         r = regions.get(c.name)
         own = None if r is None else (r.count if (r.grid is not None or r.samples is not None) else None)
         counts.append(own if own is not None else spec.samples_per_contact)
+    work = work_estimate(spec, len(base.contacts), base.hand.nv)
+    if work > max_work:
+        raise GraspSpecError(
+            label,
+            "manifold_samples"
+            if spec.manifold_samples * len(base.contacts) * base.hand.nv > max_work
+            else "max_iterations",
+            f"the run's work estimate {work:,} (manifold_samples x contacts x joints + (starts + recombinations + 1) "
+            f"x max_iterations x joints) exceeds the budget of {max_work:,}; ask for less or raise --max-work",
+        )
     total = math.prod(counts)
     if total > max_candidates:
         raise GraspSpecError(
@@ -309,3 +323,17 @@ def write_optimization(
         paths = [out.write("best.yaml", text)]
         paths.append(out.write("result.json", json.dumps(optimization_summary(result), indent=2) + "\n"))
     return paths
+
+
+def work_estimate(spec: OptimizationSpec, n_contacts: int, n_joints: int) -> int:
+    """The run's work before it starts: W = m k n + (s + r + 1) i n.
+
+    m ``manifold_samples`` (each a projection of a random posture onto the surface, per contact k), s
+    ``starts``, r ``recombinations`` (the base grasp is one more local solve), i ``max_iterations`` of each
+    local solve, n the hand's joints (each iteration's Jacobians and gradients are n columns). It is an upper
+    bound of the projections and local iterations, in joint-columns: the default files are about 1e4 to 1e5
+    (Shadow: 48 x 5 x 24 + 17 x 200 x 24 = 87,360); ``manifold_samples: 100000`` on the built-in hand (2.7e6)
+    ran 14 minutes and 3.3 GB.
+    """
+    local = (spec.starts + spec.recombinations + 1) * spec.max_iterations
+    return int((spec.manifold_samples * n_contacts + local) * n_joints)
