@@ -182,6 +182,11 @@ def test_the_fingerprint_follows_what_the_results_depend_on(tmp_path):
             "variables.x.targets",
             "'l2' is set by variable 'l2' already",
         ),
+        (  # two spellings of one xacro arg: the designs were mislabelled (l2 = 0.02 built with l2 = 0.03)
+            {"variables": {"l2": {"values": [0.02, 0.03]}, "y": {"values": [0.03], "targets": ["hand_args.l2"]}}},
+            "variables.y.targets",
+            "'hand_args.l2' is set by variable 'l2' already",
+        ),
         ({"top_k": 1_000_000}, "top_k", "less than or equal to 1000"),
         ({"variables": {}}, "variables", "at least 1"),
         ({"varaibles": {}}, "varaibles", "unknown key"),

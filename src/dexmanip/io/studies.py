@@ -320,11 +320,11 @@ def load_study(
     for name, raw in spec.variables.items():
         v = _variable(name, raw, label, base_problem, grasp_data, grasp_dir, Variable)
         for t in v.targets:  # two variables setting one target: the second would silently win
-            if t in set_by:
-                raise GraspSpecError(
-                    label, f"variables.{name}.targets", f"{t!r} is set by variable {set_by[t]!r} already"
-                )
-            set_by[t] = name
+            where = f"variables.{name}.targets"
+            key = f"hand_args.{t.removeprefix('hand_args.')}" if _target_kind(t, label, where) == "xacro" else t
+            if key in set_by:  # l2 and hand_args.l2 are one xacro arg
+                raise GraspSpecError(label, where, f"{t!r} is set by variable {set_by[key]!r} already")
+            set_by[key] = name
         variables.append(v)
     sampled = [v for v in variables if v.kind == "samples"]
     counts = {int(v.samples or 0) for v in sampled}
