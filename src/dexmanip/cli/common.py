@@ -173,6 +173,20 @@ def _opt_force(f: F) -> F:
     )
 
 
+def _opt_budget(flag: str, default: int, what: str, *, minimum: int = 1) -> Callable[[F], F]:
+    """A budget option: ``flag`` N (an integer >= ``minimum``, ``default`` unless given), "Budget: ``what``"."""
+    return click.option(
+        flag, type=click.IntRange(min=minimum), default=default, show_default=True, help=f"Budget: {what}"
+    )
+
+
+def _opt_no_progress(f: F) -> F:
+    """``--no-progress``: no progress bar (one shows only on a terminal anyway)."""
+    return click.option("--no-progress", is_flag=True, help="No progress bar (it is shown only on a terminal anyway).")(
+        f
+    )
+
+
 def _opt_package_dir(f: F) -> F:
     return click.option(
         "--package-dir",

@@ -13,11 +13,13 @@ from .common import (
     F,
     _emit,
     _inputs,
+    _opt_budget,
     _opt_coupling,
     _opt_coupling_over_file,
     _opt_force,
     _opt_format,
     _opt_metric,
+    _opt_no_progress,
     _opt_output,
     _opt_package_dir,
     _opt_task_direction,
@@ -129,22 +131,10 @@ def _opt_cluster(default_workers: str) -> Callable[[F], F]:
     help="Candidate table format: Parquet (columnar, compact) or CSV.",
 )
 @_opt_format
-@click.option(
-    "--max-candidates",
-    type=click.IntRange(min=1),
-    default=2_000_000,
-    show_default=True,
-    help="Budget: the most candidates a sweep file may ask for.",
-)
-@click.option(
-    "--max-ik-restarts",
-    type=click.IntRange(min=0),
-    default=64,
-    show_default=True,
-    help="Budget: the most IK restarts a sweep file may ask for.",
-)
+@_opt_budget("--max-candidates", 2_000_000, "the most candidates a sweep file may ask for.")
+@_opt_budget("--max-ik-restarts", 64, "the most IK restarts a sweep file may ask for.", minimum=0)
 @_opt_cluster("none: no Dask, in this process")
-@click.option("--no-progress", is_flag=True, help="No progress bar (it is shown only on a terminal anyway).")
+@_opt_no_progress
 @_opt_force
 @_opt_package_dir
 @_user_errors
@@ -244,35 +234,17 @@ def sweep(
     help="Folder for best.yaml and result.json [default: out/optimizations/<optimisation name>].",
 )
 @_opt_format
-@click.option(
-    "--max-starts",
-    type=click.IntRange(min=0),
-    default=64,
-    show_default=True,
-    help="Budget: the most starts a file may ask for.",
+@_opt_budget("--max-starts", 64, "the most starts a file may ask for.", minimum=0)
+@_opt_budget(
+    "--max-candidates", 2_000_000, "the most coarse candidates (product of the per-contact samples) a file may ask for."
 )
-@click.option(
-    "--max-candidates",
-    type=click.IntRange(min=1),
-    default=2_000_000,
-    show_default=True,
-    help="Budget: the most coarse candidates (product of the per-contact samples) a file may ask for.",
-)
-@click.option(
-    "--max-ik-restarts",
-    type=click.IntRange(min=0),
-    default=64,
-    show_default=True,
-    help="Budget: the most IK restarts a file may ask for.",
-)
-@click.option(
+@_opt_budget("--max-ik-restarts", 64, "the most IK restarts a file may ask for.", minimum=0)
+@_opt_budget(
     "--max-work",
-    type=click.IntRange(min=1),
-    default=2_000_000,
-    show_default=True,
-    help="Budget: the run's work estimate (manifold samples x contacts x joints + local iterations x joints).",
+    2_000_000,
+    "the run's work estimate (manifold samples x contacts x joints + local iterations x joints).",
 )
-@click.option("--no-progress", is_flag=True, help="No progress bar (it is shown only on a terminal anyway).")
+@_opt_no_progress
 @_opt_force
 @_opt_package_dir
 @_user_errors
@@ -349,27 +321,9 @@ def optimize(
 @click.option(
     "--top-k", type=click.IntRange(0, 1000), default=None, help="How many best designs' grasp files to write."
 )
-@click.option(
-    "--max-designs",
-    type=click.IntRange(min=1),
-    default=100_000,
-    show_default=True,
-    help="Budget: the most designs a study file may ask for.",
-)
-@click.option(
-    "--max-candidates",
-    type=click.IntRange(min=1),
-    default=2_000_000,
-    show_default=True,
-    help="Budget: the most candidates each design's sweep may ask for.",
-)
-@click.option(
-    "--max-ik-restarts",
-    type=click.IntRange(min=0),
-    default=64,
-    show_default=True,
-    help="Budget: the most IK restarts the base sweep may ask for.",
-)
+@_opt_budget("--max-designs", 100_000, "the most designs a study file may ask for.")
+@_opt_budget("--max-candidates", 2_000_000, "the most candidates each design's sweep may ask for.")
+@_opt_budget("--max-ik-restarts", 64, "the most IK restarts the base sweep may ask for.", minimum=0)
 @click.option(
     "--no-progress",
     is_flag=True,
