@@ -16,7 +16,18 @@ SRC = Path(__file__).resolve().parent.parent / "src" / "dexmanip"
 
 #: Lowest first; a module is in the layer of its longest matching prefix.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "vocabulary", "formatting", "present", "resources", "untrusted", "sandbox", "directions", "contacts"),
+    (
+        "errors",
+        "vocabulary",
+        "formatting",
+        "present",
+        "resources",
+        "untrusted",
+        "sandbox",
+        "directions",
+        "contacts",
+        "run",
+    ),
     ("objects",),
     ("hand",),
     ("manipulability", "collision", "geometry_shapes", "geometry_collision", "ik", "tangency"),
@@ -34,6 +45,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ),
     ("studies", "capacity.ranking"),
     ("io",),
+    # running a study writes its rows (io) as they arrive: above io, which only reads and writes files
+    ("studies.study_run",),
     ("distributed", "api", "viz", "reproduce"),
     # "" is the package itself (its lazy public names reach the whole API); "capacity" is the capacity
     # package's __init__, a facade callable as dexmanip.api.capacity (its modules sit with grasp)

@@ -9,15 +9,19 @@ Where the work runs (:class:`DaskCluster`): a new local cluster of worker proces
 ``dask scheduler`` and ``dask worker ADDRESS``, or dask-jobqueue / Kubernetes). Files are read by path on
 the workers: an existing cluster needs the project's files at the same paths (a shared file system).
 
-Studies (:func:`run_study`): whole designs are tasks (:func:`evaluate_design`). ``workers=0`` runs them
-one after another in this process, without Dask: the reference the cluster's results equal exactly
-(tests/test_study_cluster.py). Rows are written as Parquet partitions as they arrive, a rerun resumes,
-a failing design gets a row, Ctrl-C leaves a consistent table (see :mod:`dexmanip.studies.study`).
+Studies (:func:`run_study`): whole designs are tasks (:func:`~dexmanip.studies.study_run.evaluate_design`,
+run by :func:`~dexmanip.studies.study_run.run_study_on`). ``workers=0`` runs them one after another in this
+process, without Dask: the reference the cluster's results equal exactly (tests/test_study_cluster.py). Rows
+are written as Parquet partitions as they arrive, a rerun resumes, a failing design gets a row, Ctrl-C leaves
+a consistent table (see :mod:`dexmanip.studies.study`).
 
 Sweeps (:func:`solve_sweep_on`, :class:`DaskSweep`): the sweep's two stages run as tasks, the IK of point
 tuples of each contact group (each worker rebuilds the sweep from its file, checked against the client's
 by a digest of its candidates) and the metric of chunks of candidates (pure arrays); the client ranks.
 The table is the serial run's, bit for bit (tests/test_study_cluster.py).
+
+:class:`DaskCluster` implements the one executor protocol (:class:`~dexmanip.run.executor.Executor`): the
+studies and sweeps run on it exactly as on :class:`~dexmanip.run.executor.InProcess`.
 """
 
 from __future__ import annotations
@@ -33,179 +37,50 @@ import os
 import signal
 import sys
 import threading
-import time
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 import numpy as np
 
-from .errors import ConfigurationError, DexmanipError
-from .io.files import dump_grasp_text
-from .io.outputs import OutputDir, safe_name
-from .io.studies import (
-    PartitionWriter,
-    design_sweep,
-    previous_partitions,
-    read_partition,
-    rows_table,
-    study_info,
-    study_summary,
-    write_study_json,
-    write_top_designs,
-)
-from .studies.study import SINGULAR_RTOL, Design, StudyProblem, StudyResult
+from .errors import ConfigurationError
+from .formatting import one_line
+from .run.executor import Executor, InProcess, worker_address
+from .studies.study import StudyProblem, StudyResult
+from .studies.study_run import evaluate_design, run_study_on
 from .studies.sweep import (
-    ChunkMetrics,
     GroupRows,
-    MetricInputs,
+    GroupTable,
+    GroupTask,
     SweepProblem,
     SweepResult,
-    _GroupTable,
     contact_groups,
-    metric_chunk,
     plan_groups,
     solve_group_rows,
     solve_sweep,
 )
-from .vocabulary import Status
+
+__all__ = [
+    "CONNECT_TIMEOUT",
+    "MAX_LOCAL_WORKERS_PER_CPU",
+    "DaskCluster",
+    "DaskSweep",
+    "SweepRecipe",
+    "evaluate_design",
+    "run_study",
+    "solve_sweep_on",
+    "sweep_digest",
+    "sweep_recipe",
+    "task_sizes",
+]
 
 #: Seconds to wait for an existing scheduler to answer, and for its first worker.
 CONNECT_TIMEOUT = 30.0
 #: Local worker processes allowed per CPU (each holds its own hands and numpy: about 200 MB).
 MAX_LOCAL_WORKERS_PER_CPU = 4
-_REASON_CHARS = 600
-
-
-# ---------------------------------------------------------------------- a study's task: one design
-def evaluate_design(common: Mapping[str, Any], design: Mapping[str, Any]) -> dict[str, Any]:
-    """Build and solve one design's sweep; a plain dict row whatever happens (never raises an Exception).
-
-    Parameters
-    ----------
-    common
-        :meth:`StudyProblem.task_data`.
-    design
-        :meth:`Design.task`: ``{"index": i, "variables": {name: value}}``.
-
-    Returns
-    -------
-    dict
-        ``design``, ``variables``, ``objective`` (the best candidate's score [metric units], NaN unless
-        ``ok`` or ``singular``), ``status``, ``reason``, ``seconds`` and ``cpu_seconds`` (wall and CPU
-        time [s]), ``worker``, ``candidates``,
-        ``ok_candidates``, ``best_candidate`` (-1: none), per contact ``<c>_azimuth_deg``,
-        ``<c>_elevation_deg``, ``<c>_{x,y,z}_m`` (the best candidate's point, object frame [m]) and
-        ``best_grasp`` (its grasp file's text, explicit joints).
-    """
-    t0 = time.perf_counter(), time.process_time()
-    index = int(design["index"])
-    values = dict(design["variables"])
-    row = _blank_row(common, index, values, worker=_worker_address())
-    try:
-        problem = design_sweep(common, values)
-    except DexmanipError as exc:
-        return _finish(row, Status.INVALID, _one_line(str(exc)), t0)
-    except Exception as exc:
-        return _finish(row, Status.FAILED, _one_line(f"while building: {type(exc).__name__}: {exc}"), t0)
-    try:
-        result = solve_sweep(problem, progress=False)
-    except DexmanipError as exc:
-        return _finish(row, Status.INVALID, _one_line(str(exc)), t0)
-    except Exception as exc:
-        return _finish(row, Status.FAILED, _one_line(f"while solving: {type(exc).__name__}: {exc}"), t0)
-    summary = result.summary
-    row["candidates"], row["ok_candidates"] = int(summary.evaluated), int(summary.ok)
-    if summary.best_index is None or summary.best_score is None:
-        status = Status.UNREACHABLE if summary.unreachable else Status.COLLIDING
-        return _finish(row, status, _one_line(result.why_none_ok()), t0)
-    try:
-        best = int(summary.best_index)
-        row["objective"] = float(summary.best_score)
-        row["best_candidate"] = best
-        pts = result.points_object(best)
-        for k, c in enumerate(common["contacts"]):
-            az, el = problem.angles_deg[k][int(result.point_indices[best, k])]
-            row[f"{c}_azimuth_deg"], row[f"{c}_elevation_deg"] = float(az), float(el)
-            for a, axis in enumerate("xyz"):
-                row[f"{c}_{axis}_m"] = float(pts[k, a])
-        row["best_grasp"] = _grasp_text(common, index, values, result, best)
-        scale = float(np.nanmax(result.maximum[result.status_code == 0]))
-        if not summary.best_score > SINGULAR_RTOL * scale:
-            why = (
-                f"the best candidate's {problem.metric.symbol} along the task is {summary.best_score:.3e} "
-                f"{problem.metric.units}: every ok candidate leaves the task outside its reachable subspace"
-            )
-            return _finish(row, Status.SINGULAR, why, t0)
-    except Exception as exc:
-        return _finish(row, Status.FAILED, _one_line(f"while reporting: {type(exc).__name__}: {exc}"), t0)
-    return _finish(row, Status.OK, "", t0)
-
-
-def _grasp_text(common: Mapping[str, Any], index: int, values: Mapping[str, Any], result: Any, best: int) -> str:
-    """The best candidate's grasp file (explicit joints), with a header saying which design it is."""
-    p = result.problem
-    name = f"{safe_name(str(common['study']))}_design{index:05d}"
-    dirs = "" if p.task_directions is None else f" along {np.round(p.task_directions, 6).tolist()}"
-    shown = ", ".join(f"{k} = {v}" for k, v in values.items())
-    header = (
-        f"dexmanip study {common['study']!r}: design {index} ({shown or 'the base'}), best of "
-        f"{result.summary.evaluated} candidates (candidate {best}).\n"
-        f"objective = best score ({p.metric} metric{dirs}) = {float(result.score[best]):.10e} {p.metric.units}.\n"
-        "Joints are explicit: `dexmanip analyze` reproduces the number."
-    )
-    return dump_grasp_text(result.grasp(best, name=name), out_dir=Path(common["out_dir"]), header=header)
-
-
-def _finish(row: dict[str, Any], status: Status, reason: str, t0: tuple[float, float]) -> dict[str, Any]:
-    row["status"], row["reason"] = str(status), reason
-    row["seconds"] = time.perf_counter() - t0[0]
-    row["cpu_seconds"] = time.process_time() - t0[1]  # the worker process's: one design at a time per process
-    return row
-
-
-def _one_line(text: str) -> str:
-    text = " ".join(str(text).split())
-    return text if len(text) <= _REASON_CHARS else text[: _REASON_CHARS - 3] + "..."
-
-
-def _worker_address() -> str:
-    try:
-        from distributed import get_worker
-
-        return str(get_worker().address)
-    except (ImportError, ValueError):
-        return "local"
-
-
-def _blank_row(common: Mapping[str, Any], index: int, values: Mapping[str, Any], *, worker: str) -> dict[str, Any]:
-    """A design's row before anything is known: status ``failed``, no objective, no best candidate."""
-    row: dict[str, Any] = {
-        "design": index,
-        "variables": dict(values),
-        "objective": math.nan,
-        "status": str(Status.FAILED),
-        "reason": "",
-        "worker": worker,
-        "candidates": 0,
-        "ok_candidates": 0,
-        "best_candidate": -1,
-        "best_grasp": None,
-    }
-    for c in common["contacts"]:
-        for s in ("azimuth_deg", "elevation_deg", "x_m", "y_m", "z_m"):
-            row[f"{c}_{s}"] = math.nan
-    return row
-
-
-def _failed_row(common: Mapping[str, Any], design: Design, exc: BaseException) -> dict[str, Any]:
-    """The row of a design whose task did not return (its worker died, the scheduler lost it)."""
-    row = _blank_row(common, design.index, design.variables, worker="")
-    row["reason"] = _one_line(f"the task did not return: {type(exc).__name__}: {exc}")
-    row["seconds"] = row["cpu_seconds"] = math.nan
-    return row
 
 
 def _check_address(address: str) -> None:
@@ -247,7 +122,7 @@ def _probe(address: str) -> None:
     except (TimeoutError, asyncio.TimeoutError):
         why = f"no Dask scheduler answered within {CONNECT_TIMEOUT:.0f} s"
     except (OSError, MemoryError, ValueError, TypeError, EOFError) as exc:
-        why = f"{type(exc).__name__}: {_one_line(str(exc))}" if str(exc) else type(exc).__name__
+        why = f"{type(exc).__name__}: {one_line(str(exc))}" if str(exc) else type(exc).__name__
     except Exception as exc:  # whatever a peer that does not speak Dask's protocol makes it raise
         why = f"it does not speak Dask's protocol ({type(exc).__name__})"
     else:
@@ -261,25 +136,6 @@ def _probe(address: str) -> None:
 
 
 # ---------------------------------------------------------------------- where the work runs
-class _InProcess:
-    """Designs one after another in this process (``workers=0``): the reference run."""
-
-    address = "in-process"
-
-    def __enter__(self) -> _InProcess:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-    @property
-    def n_workers(self) -> int:
-        return 1
-
-    def describe(self) -> str:
-        return "in this process (no Dask)"
-
-
 @contextlib.contextmanager
 def _workers_ignore_ctrl_c() -> Iterator[None]:
     """Start local worker processes with SIGINT ignored (they inherit it), so Ctrl-C reaches this process alone.
@@ -452,18 +308,6 @@ class DaskCluster:
                 self._futures = {}
 
 
-def _designs(
-    runner: _InProcess | DaskCluster, common: Mapping[str, Any], designs: list[Design]
-) -> Iterator[dict[str, Any]]:
-    """Each design's row, as the designs finish (in order when in-process)."""
-    if isinstance(runner, _InProcess):
-        for d in designs:
-            yield evaluate_design(common, d.task())
-        return
-    for i, result in runner.map_unordered(evaluate_design, dict(common), [d.task() for d in designs], name="design"):
-        yield _failed_row(common, designs[i], result) if isinstance(result, BaseException) else result
-
-
 # ---------------------------------------------------------------------- running a study
 def run_study(
     problem: StudyProblem,
@@ -477,135 +321,35 @@ def run_study(
     flush_seconds: float = 15.0,
     on_design: Callable[[Mapping[str, Any]], None] | None = None,
 ) -> StudyResult:
-    """Evaluate every design of a study (resuming an earlier run into ``out_dir``) and write its results.
+    """Evaluate every design of a study on Dask or in this process: :func:`~dexmanip.studies.study_run.run_study_on`.
 
     Parameters
     ----------
-    problem
-        The study (:func:`dexmanip.io.studies.load_study`).
-    out_dir
-        The study's folder (claimed for the run: locked, every file atomic and in its manifest).
     scheduler
         Address of an existing Dask scheduler (``tcp://host:port``); None: a new local cluster.
     workers
         Worker processes of the local cluster (one thread each); None: one per CPU; 0: no Dask, the
         designs run one after another in this process.
-    progress
-        A tqdm bar with ETA and the cluster's address (and dashboard, when there is one) on stderr: True,
-        False, or None for only when stderr is a terminal.
-    force
-        Discard an earlier run's results in ``out_dir`` (also of another study) and overwrite files that
-        dexmanip did not write.
-    partition_rows, flush_seconds
-        A partition is written every ``partition_rows`` results (default: about 1/16 of the designs to run,
-        1 to 1000) or ``flush_seconds`` after the last one.
-    on_design
-        Called with each result row (a dict) after it is recorded.
 
-    Returns
-    -------
-    StudyResult
-        Every design's row (earlier runs' included), the top designs and the run's facts.
-
-    Raises
-    ------
-    OutputError
-        The folder is in use, holds another study's results (without ``force``) or a user's file.
-    ConfigurationError
-        The scheduler cannot be reached or has no worker.
-    KeyboardInterrupt
-        After the rows received so far are written (the manifest says ``complete: false``).
+    The other parameters, the result and the errors are :func:`~dexmanip.studies.study_run.run_study_on`'s;
+    also a ConfigurationError when the scheduler cannot be reached or has no worker.
     """
-    from tqdm import tqdm
-
-    if progress is None:
-        progress = sys.stderr.isatty()
     if workers is not None and workers < 0:
         raise ConfigurationError(f"workers must be >= 0 (0: in this process), got {workers}")
     if scheduler is not None and workers is not None:
         raise ConfigurationError("give a scheduler address or a number of local workers, not both")
-    t0 = time.perf_counter()
-    root = Path(out_dir)
-    with OutputDir(root, inputs=problem.inputs, force=force, run=f"study {problem.name}") as out:
-        earlier, next_part = previous_partitions(out, problem, force=force)
-        done = set() if earlier is None else {int(x) for x in earlier.column("design").to_pylist()}
-        write_study_json(out, "study.json", study_info(problem))
-        todo = [d for d in problem.designs if d.index not in done]
-        rows = partition_rows or min(1000, max(1, math.ceil(len(todo) / 16)))
-        writer = PartitionWriter(out, problem, start=next_part, rows=rows, seconds=flush_seconds)
-        common = problem.task_data(root)
-        runner: _InProcess | DaskCluster
-        if not todo or (scheduler is None and workers == 0):
-            runner = _InProcess()
-        else:
-            runner = DaskCluster(scheduler, workers)
-        n_workers, address = 1, runner.address
-        bar = None
-        try:
-            with runner:
-                n_workers, address = runner.n_workers, runner.address
-                if progress:
-                    print(
-                        f"study {problem.name!r}: {len(problem.designs)} designs, {len(done)} done earlier, "
-                        f"{len(todo)} to run {runner.describe()}",
-                        file=sys.stderr,
-                        flush=True,
-                    )
-                bar = tqdm(
-                    total=len(problem.designs),
-                    initial=len(done),
-                    desc=f"study {problem.name}",
-                    unit="design",
-                    file=sys.stderr,
-                    disable=not progress,
-                    dynamic_ncols=True,
-                )
-                for row in _designs(runner, common, todo):
-                    writer.add(row)
-                    bar.update(1)
-                    if on_design is not None:
-                        on_design(row)
-        except BaseException:
-            with contextlib.suppress(Exception):  # keep the complete rows; a second Ctrl-C still stops us
-                writer.flush()
-            raise
-        finally:
-            if bar is not None:
-                bar.close()
-        writer.flush()
-        import pyarrow as pa
-
-        parts = [out.path(n) for n in out.written if n.startswith("designs/part-")]
-        tables = [read_partition(p, problem.fingerprint) for p in parts]
-        table = pa.concat_tables(tables).sort_by("design") if tables else _empty(problem)
-        files = write_top_designs(out, problem, table)
-        seconds = time.perf_counter() - t0
-        summary = study_summary(
-            problem,
-            table,
-            ran=len(todo),
-            resumed=len(done),
-            seconds=seconds,
-            scheduler=address,
-            workers=n_workers,
-        )
-        files.append(write_study_json(out, "summary.json", summary))
-    return StudyResult(
-        problem=problem,
-        table=table,
-        out_dir=root,
-        ran=len(todo),
-        resumed=len(done),
-        seconds=seconds,
-        scheduler=address,
-        workers=n_workers,
-        files=tuple(files),
-        summary=summary,
+    in_process = scheduler is None and workers == 0
+    executor: Executor = InProcess() if in_process else DaskCluster(scheduler, workers)
+    return run_study_on(
+        problem,
+        out_dir,
+        executor,
+        progress=progress,
+        force=force,
+        partition_rows=partition_rows,
+        flush_seconds=flush_seconds,
+        on_design=on_design,
     )
-
-
-def _empty(problem: StudyProblem) -> Any:
-    return rows_table(problem, [])
 
 
 # ---------------------------------------------------------------------- big sweeps
@@ -641,7 +385,7 @@ def sweep_digest(problem: SweepProblem) -> str:
 
 
 @functools.lru_cache(maxsize=4)
-def _worker_sweep(recipe: str) -> tuple[SweepProblem, list[_GroupTable], str]:
+def _worker_sweep(recipe: str) -> tuple[SweepProblem, list[GroupTable], str]:
     """The sweep of a recipe, built once per worker process: (problem, its groups, its digest)."""
     from .io.sweeps import load_sweep
 
@@ -649,10 +393,10 @@ def _worker_sweep(recipe: str) -> tuple[SweepProblem, list[_GroupTable], str]:
     file = Path(data["path"])
     if not file.is_file():
         raise ConfigurationError(
-            f"the sweep file {file} is not on worker {_worker_address()}: workers read files by path"
+            f"the sweep file {file} is not on worker {worker_address()}: workers read files by path"
         )
     if hashlib.sha256(file.read_bytes()).hexdigest() != data["sha256"]:
-        raise ConfigurationError(f"the sweep file {file} on worker {_worker_address()} differs from the client's")
+        raise ConfigurationError(f"the sweep file {file} on worker {worker_address()} differs from the client's")
     load = dict(data["load"])
     load["package_dirs"] = tuple(load.get("package_dirs") or ())
     problem = load_sweep(file, **load)
@@ -666,20 +410,36 @@ def _group_task(shared: tuple[str, str], task: tuple[int, int, int]) -> GroupRow
     problem, tables, mine = _worker_sweep(recipe)
     if mine != digest:
         raise ConfigurationError(
-            f"worker {_worker_address()} built a different sweep from the same files (another dexmanip, numpy or "
+            f"worker {worker_address()} built a different sweep from the same files (another dexmanip, numpy or "
             "hand file there?)"
         )
     g, start, stop = task
     return solve_group_rows(problem, tables[g], g, start, stop)
 
 
+@dataclass(frozen=True)
+class SweepRecipe:
+    """A :class:`~dexmanip.studies.sweep.SweepSource` for workers: each rebuilds the sweep from its file, checked.
+
+    ``recipe`` is :func:`sweep_recipe` of the sweep's file; ``digest`` is :func:`sweep_digest` of the client's
+    problem: a worker whose rebuilt sweep differs refuses to work.
+    """
+
+    recipe: str
+    digest: str
+
+    def group_task(self) -> tuple[GroupTask, Any]:
+        """:func:`_group_task`, shared ``(recipe, digest)``: plain text, scattered without importing dexmanip."""
+        return _group_task, (self.recipe, self.digest)
+
+
 class DaskSweep:
-    """A :class:`~dexmanip.studies.sweep.SweepExecutor` on a Dask cluster.
+    """A Dask cluster running a sweep: the cluster's executor, with the recipe its workers rebuild the sweep from.
 
     Parameters
     ----------
     cluster
-        An entered :class:`DaskCluster`.
+        An entered :class:`DaskCluster` (it runs the tasks: :meth:`map_unordered` is its).
     recipe
         :func:`sweep_recipe` of the sweep's file, from which each worker rebuilds the sweep.
     digest
@@ -688,28 +448,23 @@ class DaskSweep:
 
     def __init__(self, cluster: DaskCluster, recipe: str, digest: str) -> None:
         self.cluster = cluster
-        self.recipe = recipe
-        self.digest = digest
+        self.source = SweepRecipe(recipe, digest)
+        self.address = cluster.address
+        self.map_unordered = cluster.map_unordered
+        self.describe = cluster.describe
 
-    def solve_groups(
-        self, problem: SweepProblem, tables: Sequence[_GroupTable], tasks: Sequence[tuple[int, int, int]]
-    ) -> Iterator[GroupRows]:
-        """Each ``(group, start, stop)`` on a worker, as they finish."""
-        for _, result in self.cluster.map_unordered(_group_task, (self.recipe, self.digest), tasks, name="sweep-ik"):
-            yield _task_result(result)
+    def __enter__(self) -> DaskSweep:
+        return self
 
-    def metric_chunks(self, inputs: MetricInputs, chunks: Sequence[np.ndarray]) -> Iterator[ChunkMetrics]:
-        """Each chunk's metric on a worker (the cost blocks are scattered once), as they finish."""
-        for _, result in self.cluster.map_unordered(metric_chunk, inputs, chunks, name="sweep-metrics"):
-            yield _task_result(result)
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        return None  # the cluster's owner closes it
 
-
-def _task_result(result: Any) -> Any:
-    if isinstance(result, DexmanipError):
-        raise result
-    if isinstance(result, BaseException):
-        raise DexmanipError(f"a sweep task failed: {type(result).__name__}: {_one_line(str(result))}") from result
-    return result
+    @property
+    def n_workers(self) -> int:
+        """The cluster's workers."""
+        return self.cluster.n_workers
 
 
 def solve_sweep_on(

@@ -73,3 +73,9 @@ def resolved_path(source: str) -> str:
     """A model path for files and JSON: absolute, resolved (no ``..``); a built-in hand's name unchanged."""
     path = Path(source)
     return str(path.resolve()) if path.is_file() else source
+
+
+def one_line(text: str, limit: int = 600) -> str:
+    """``text`` on one line (runs of whitespace as one space), cut to ``limit`` characters with '...'."""
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."

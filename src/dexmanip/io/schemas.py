@@ -1,4 +1,4 @@
-"""Schemas of every file kind (grasp, comparison, sweep), validated with pydantic, and one error translator.
+"""Schemas of every file kind (grasp, comparison, sweep, study), validated with pydantic, and one error translator.
 
 Every schema derives from :class:`StrictModel`: unknown keys are errors, NaN and inf are rejected, and a
 number field takes a number only (``radius: true`` is an error, not 1 m). :func:`validation_error` turns
@@ -13,6 +13,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from ..collision import PENETRATION_TOLERANCE
 from ..errors import GraspSpecError
 from ..resources import BUILTIN_HANDS
 from ..vocabulary import ContactModel, Coupling, Metric, Shape
@@ -198,7 +199,7 @@ class ComparisonSpec(StrictModel):
     metric: MetricName = "velocity"
     task_direction: Vec3 | None = None
     coupling: CouplingName = "pure"
-    penetration_tolerance: Number = Field(default=2e-4, ge=0)
+    penetration_tolerance: Number = Field(default=PENETRATION_TOLERANCE, ge=0)
     sets: list[Any] = Field(min_length=1)
 
 
@@ -243,7 +244,85 @@ class SweepSpec(StrictModel):
     seed: Integer = Field(default=0, ge=0)
     top_k: Integer = Field(default=5, ge=0, le=1_000)
     ik_restarts: Integer = Field(default=4, ge=0)
-    penetration_tolerance: Number = Field(default=2e-4, ge=0)
+    penetration_tolerance: Number = Field(default=PENETRATION_TOLERANCE, ge=0)
+
+
+# ---------------------------------------------------------------------- study files
+STUDY_EXPECTED = {
+    **{k: EXPECTED[k] for k in ("name", "description", "metric", "task_direction", "seed", "top_k")},
+    "base": "a mapping {sweep: <sweep file path, relative to this file, or an inline sweep mapping>}",
+    "sweep": "a sweep file path (relative to the study file) or a mapping of sweep fields",
+    "objective": "best (the best candidate's score of each design's sweep)",
+    "variables": "a mapping of variable names to {values | grid | samples + range, targets, units}",
+    "values": "a non-empty list of values",
+    "grid": "a mapping {start, stop, num}",
+    "start": "a number",
+    "stop": "a number",
+    "num": "an integer >= 1",
+    "samples": "an integer >= 1 (every sampled variable of a study has the same)",
+    "range": "[low, high], numbers with low <= high",
+    "targets": "a non-empty list of what the value sets: <xacro arg>, object.radius, object.z, task_direction ...",
+    "units": "a string, e.g. m or rad (for plot labels)",
+}
+
+
+class GridSpec(StrictModel):
+    """``grid: {start, stop, num}``: evenly spaced values, both ends included."""
+
+    start: Number
+    stop: Number
+    num: Integer = Field(ge=1)
+
+
+class VariableSpec(StrictModel):
+    """One design variable: exactly one of ``values``, ``grid``, ``samples`` (with ``range``)."""
+
+    values: Annotated[list[Any], Field(min_length=1)] | None = None
+    grid: dict[str, Any] | None = None
+    samples: Integer | None = Field(default=None, ge=1)
+    range: Annotated[list[Number], Field(min_length=2, max_length=2)] | None = None
+    targets: Annotated[list[str], Field(min_length=1)] | None = None
+    units: str | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> VariableSpec:
+        given = [k for k in ("values", "grid", "samples") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "give exactly one of values: [...], grid: {start, stop, num} or samples: n with range: [lo, hi]"
+                + (f" (got {', '.join(given)})" if given else "")
+            )
+        if (self.samples is None) != (self.range is None):
+            raise ValueError("samples: n and range: [lo, hi] go together")
+        if self.range is not None and self.range[0] > self.range[1]:
+            raise ValueError(f"range must be [low, high] with low <= high, got {self.range}")
+        return self
+
+
+class StudyBaseSpec(StrictModel):
+    """``base``: what each design solves, one key (``sweep`` today; an ``optimize`` key can join it)."""
+
+    sweep: str | dict[str, Any] | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> StudyBaseSpec:
+        if self.sweep is None:
+            raise ValueError("say what each design solves: sweep: <sweep file> or an inline sweep mapping")
+        return self
+
+
+class StudySpec(StrictModel):
+    """A whole study file (``base`` and each variable are validated one by one, for exact field names)."""
+
+    name: str | None = None
+    description: str | None = None
+    base: dict[str, Any]
+    metric: MetricName | None = None
+    task_direction: Vec3 | Annotated[list[Vec3], Field(min_length=1)] | None = None
+    objective: Literal["best"] = "best"
+    seed: Integer = Field(default=0, ge=0)
+    top_k: Integer = Field(default=5, ge=0, le=1_000)
+    variables: dict[str, Any] = Field(min_length=1)
 
 
 # ---------------------------------------------------------------------- errors
@@ -284,6 +363,7 @@ def validation_error(
     model: type[BaseModel],
     *,
     prefix: str = "",
+    expected: Mapping[str, str] = EXPECTED,
 ) -> GraspSpecError:
     """A :class:`GraspSpecError` naming the file, the field and what was expected, from pydantic's first error.
 
@@ -297,13 +377,15 @@ def validation_error(
         The schema that was validated (its keys are listed when a key is unknown at its top level).
     prefix
         Field path of the validated mapping inside the file (e.g. ``"sets[1]"``).
+    expected
+        What each field expects, by field name (:data:`EXPECTED`; a study file's :data:`STUDY_EXPECTED`).
     """
     err = exc.errors()[0]
     loc = tuple(err["loc"])
     fld = _field_path(loc)
     field = f"{prefix}.{fld}" if prefix and fld else (prefix or fld or "(top level)")
-    names = [p for p in loc if isinstance(p, str) and p in EXPECTED]
-    want = EXPECTED.get(names[-1]) if names else None
+    names = [p for p in loc if isinstance(p, str) and p in expected]
+    want = expected.get(names[-1]) if names else None
     if err["type"] == "extra_forbidden":
         parents = [p for p in loc[:-1] if isinstance(p, str) and p not in _TYPE_TAGS and "[" not in p]
         schema = SCHEMAS.get(parents[-1], model) if parents else model
@@ -318,12 +400,14 @@ def validation_error(
     return GraspSpecError(path, field, reason)
 
 
-def validate(model: type[BaseModel], data: object, path: str, *, prefix: str = "") -> Any:
-    """``model.model_validate(data)`` with every error as one :class:`GraspSpecError`."""
+def validate(
+    model: type[BaseModel], data: object, path: str, *, prefix: str = "", expected: Mapping[str, str] = EXPECTED
+) -> Any:
+    """``model.model_validate(data)`` with every error as one :class:`GraspSpecError` (:func:`validation_error`)."""
     if not isinstance(data, Mapping):
         where = prefix or "(top level)"
         raise GraspSpecError(path, where, f"expected a mapping of fields, got {type(data).__name__}")
     try:
         return model.model_validate(dict(data))
     except ValidationError as exc:
-        raise validation_error(path, exc, model, prefix=prefix) from None
+        raise validation_error(path, exc, model, prefix=prefix, expected=expected) from None

@@ -1,4 +1,4 @@
-"""Study files and study outputs: design variables over a base sweep, and the designs table on disk.
+"""Study files: design variables over a base sweep, read into a study problem, and one design's sweep.
 
 A study file names a base (a sweep, see :mod:`dexmanip.io.sweeps`), the design variables and what to keep:
 
@@ -33,20 +33,8 @@ included) or ``samples: n`` with ``range: [lo, hi]`` (seeded, uniform). Sampled 
 are drawn together: the designs are every combination of the listed values and grids with the n sampled
 points (sample index fastest). The number of designs is bounded by the caller (``--max-designs``).
 
-Outputs (one folder, claimed by :class:`~dexmanip.io.outputs.OutputDir`):
-
-- ``study.json``: the study (name, fingerprint, variables, objective, units), written first;
-- ``designs/part-<n>.parquet``: the designs table in partitions, each written atomically as results
-  arrive. Columns: ``design`` (index), one per variable (numbers, or text for text values and
-  directions as JSON), ``objective`` [metric units; NaN unless ok or singular], ``status``, ``reason``,
-  ``seconds`` and ``cpu_seconds`` (the design's wall and CPU time in its worker [s]), ``worker`` (its
-  address; ``local`` in-process), ``candidates``, ``ok_candidates``, ``best_candidate`` (-1: none), per
-  contact of the base ``<c>_azimuth_deg``, ``<c>_elevation_deg`` and ``<c>_{x,y,z}_m`` (the best
-  candidate's point, object frame) and ``best_grasp`` (the best candidate's grasp file, YAML text).
-  Each file's metadata carries the study's fingerprint; :func:`read_designs` returns them as one table
-  sorted by design;
-- ``<study>_top01.yaml`` ...: the best grasp of each of the ``top_k`` best designs (explicit joints);
-- ``summary.json``: counts by status, timing and the ranked top designs, written last.
+The outputs (the designs table on disk, ``study.json``, the top grasp files) are :mod:`dexmanip.io.designs`;
+running a study is :mod:`dexmanip.studies.study_run`.
 
 Every problem with a study file is a one-line :class:`~dexmanip.errors.GraspSpecError` naming the file,
 the field and what was expected.
@@ -56,25 +44,22 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import io
 import itertools
 import json
 import math
 import re
-import time
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, Field, ValidationError, model_validator
 
-from ..errors import ConfigurationError, DataFileError, GraspSpecError, InvalidDirection, ModelLoadError
+from ..errors import ConfigurationError, GraspSpecError, InvalidDirection, ModelLoadError
 from ..resources import BUILTIN_HANDS, builtin_path
-from ..studies.study import ranked_rows
-from ..studies.sweep import SweepProblem, surface_points, sweep_problem
-from ..vocabulary import Coupling, Status
+from ..studies.sweep import MAX_CANDIDATES, SweepProblem, surface_points, sweep_problem
+from ..vocabulary import Coupling
+from .designs import CONTACT_SUFFIXES, FIXED_COLUMNS, STUDY_FORMAT, plain_value, read_designs, read_study_info
 from .files import (
     grasp_from_data,
     read_data_file,
@@ -84,146 +69,26 @@ from .files import (
     resolve_hand_source,
     resolve_path,
 )
-from .outputs import OutputDir, safe_name
 from .schemas import (
-    EXPECTED,
-    Integer,
-    MetricName,
-    Number,
-    StrictModel,
+    STUDY_EXPECTED,
+    GridSpec,
+    StudyBaseSpec,
+    StudySpec,
     SweepSpec,
-    Vec3,
-    _field_path,
+    VariableSpec,
     _short,
     validate,
 )
-from .sweeps import MAX_CANDIDATES, MAX_IK_RESTARTS, directions_array, regions_from_specs
+from .sweeps import MAX_IK_RESTARTS, directions_array, regions_from_specs
 
 if TYPE_CHECKING:
-    import pyarrow as pa
-
     from ..studies.study import StudyProblem, Variable
+
+__all__ = ["MAX_DESIGNS", "design_sweep", "load_study", "read_designs", "read_study_info"]
 
 #: Default budget of designs per study (raised on the command line, never by the file).
 MAX_DESIGNS = 100_000
-#: Columns every designs table has besides the variables and the per-contact columns.
-FIXED_COLUMNS = (
-    "design",
-    "objective",
-    "status",
-    "reason",
-    "seconds",
-    "cpu_seconds",
-    "worker",
-    "candidates",
-    "ok_candidates",
-    "best_candidate",
-    "best_grasp",
-)
-PARTS_DIR = "designs"
-_PART = re.compile(r"^designs/part-(\d{5,})\.parquet$")
 _OBJECT_TARGETS = {"object.radius": "m", "object.length": "m", "object.x": "m", "object.y": "m", "object.z": "m"}
-_FORMAT = "dexmanip-study"
-
-STUDY_EXPECTED = {
-    **{k: EXPECTED[k] for k in ("name", "description", "metric", "task_direction", "seed", "top_k")},
-    "base": "a mapping {sweep: <sweep file path, relative to this file, or an inline sweep mapping>}",
-    "sweep": "a sweep file path (relative to the study file) or a mapping of sweep fields",
-    "objective": "best (the best candidate's score of each design's sweep)",
-    "variables": "a mapping of variable names to {values | grid | samples + range, targets, units}",
-    "values": "a non-empty list of values",
-    "grid": "a mapping {start, stop, num}",
-    "start": "a number",
-    "stop": "a number",
-    "num": "an integer >= 1",
-    "samples": "an integer >= 1 (every sampled variable of a study has the same)",
-    "range": "[low, high], numbers with low <= high",
-    "targets": "a non-empty list of what the value sets: <xacro arg>, object.radius, object.z, task_direction ...",
-    "units": "a string, e.g. m or rad (for plot labels)",
-}
-
-
-# ---------------------------------------------------------------------- schemas
-class GridSpec(StrictModel):
-    """``grid: {start, stop, num}``: evenly spaced values, both ends included."""
-
-    start: Number
-    stop: Number
-    num: Integer = Field(ge=1)
-
-
-class VariableSpec(StrictModel):
-    """One design variable: exactly one of ``values``, ``grid``, ``samples`` (with ``range``)."""
-
-    values: Annotated[list[Any], Field(min_length=1)] | None = None
-    grid: dict[str, Any] | None = None
-    samples: Integer | None = Field(default=None, ge=1)
-    range: Annotated[list[Number], Field(min_length=2, max_length=2)] | None = None
-    targets: Annotated[list[str], Field(min_length=1)] | None = None
-    units: str | None = None
-
-    @model_validator(mode="after")
-    def _check(self) -> VariableSpec:
-        given = [k for k in ("values", "grid", "samples") if getattr(self, k) is not None]
-        if len(given) != 1:
-            raise ValueError(
-                "give exactly one of values: [...], grid: {start, stop, num} or samples: n with range: [lo, hi]"
-                + (f" (got {', '.join(given)})" if given else "")
-            )
-        if (self.samples is None) != (self.range is None):
-            raise ValueError("samples: n and range: [lo, hi] go together")
-        if self.range is not None and self.range[0] > self.range[1]:
-            raise ValueError(f"range must be [low, high] with low <= high, got {self.range}")
-        return self
-
-
-class StudyBaseSpec(StrictModel):
-    """``base``: what each design solves, one key (``sweep`` today; an ``optimize`` key can join it)."""
-
-    sweep: str | dict[str, Any] | None = None
-
-    @model_validator(mode="after")
-    def _one(self) -> StudyBaseSpec:
-        if self.sweep is None:
-            raise ValueError("say what each design solves: sweep: <sweep file> or an inline sweep mapping")
-        return self
-
-
-class StudySpec(StrictModel):
-    """A whole study file (``base`` and each variable are validated one by one, for exact field names)."""
-
-    name: str | None = None
-    description: str | None = None
-    base: dict[str, Any]
-    metric: MetricName | None = None
-    task_direction: Vec3 | Annotated[list[Vec3], Field(min_length=1)] | None = None
-    objective: Literal["best"] = "best"
-    seed: Integer = Field(default=0, ge=0)
-    top_k: Integer = Field(default=5, ge=0, le=1_000)
-    variables: dict[str, Any] = Field(min_length=1)
-
-
-def _validate(model: type[BaseModel], data: object, path: str, prefix: str = "") -> Any:
-    """``model.model_validate(data)`` with the first error as one :class:`GraspSpecError` (study wording)."""
-    if not isinstance(data, Mapping):
-        raise GraspSpecError(path, prefix or "(top level)", f"expected a mapping of fields, got {type(data).__name__}")
-    try:
-        return model.model_validate(dict(data))
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = tuple(err["loc"])
-        fld = _field_path(loc)
-        field = ".".join(p for p in (prefix, fld) if p) or "(top level)"
-        named = [p for p in (*prefix.split("."), *loc) if isinstance(p, str) and p in STUDY_EXPECTED]
-        want = STUDY_EXPECTED.get(named[-1]) if named else None
-        if err["type"] == "extra_forbidden":
-            reason = f"unknown key; expected one of: {', '.join(model.model_fields)}"
-        elif err["type"] == "missing":
-            reason = "required field is missing" + (f"; expected {want}" if want else "")
-        else:
-            msg = str(err["msg"]).removeprefix("Value error, ")
-            reason = f"{msg} (got {_short(err.get('input'))})" + (f"; expected {want}" if want else "")
-        raise GraspSpecError(path, field, reason) from None
 
 
 # ---------------------------------------------------------------------- reading a study file
@@ -253,9 +118,9 @@ def load_study(
     label = str(path)
     data = read_data_with_overrides(path, overrides)
     refuse_other_kind(data, label, "study")
-    spec: StudySpec = _validate(StudySpec, data, label)
+    spec: StudySpec = validate(StudySpec, data, label, expected=STUDY_EXPECTED)
     here = Path(path).resolve().parent
-    base_spec: StudyBaseSpec = _validate(StudyBaseSpec, spec.base, label, prefix="base")
+    base_spec: StudyBaseSpec = validate(StudyBaseSpec, spec.base, label, prefix="base", expected=STUDY_EXPECTED)
 
     # ---- the base sweep (a file, or inline), then its base grasp
     if isinstance(base_spec.sweep, str):
@@ -359,7 +224,7 @@ def load_study(
     from .. import __version__
 
     fingerprint_data = {
-        "format": _FORMAT,
+        "format": STUDY_FORMAT,
         "version": 1,
         "dexmanip": __version__,
         "sweep": sweep_data,
@@ -367,7 +232,7 @@ def load_study(
         "package_dirs": list(package_dirs),
         "hand": hand_digest,
         "variables": [[v.name, list(v.targets)] for v in variables],
-        "designs": [[_plain(x) for x in d.variables.values()] for d in designs],
+        "designs": [[plain_value(x) for x in d.variables.values()] for d in designs],
         "objective": spec.objective,
     }
     fingerprint = hashlib.sha256(json.dumps(fingerprint_data, sort_keys=True, default=str).encode()).hexdigest()
@@ -394,15 +259,6 @@ def load_study(
     )
 
 
-def _plain(value: Any) -> Any:
-    """A design value as JSON data (numbers, strings, lists)."""
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, tuple):
-        return [_plain(v) for v in value]
-    return value
-
-
 def _variable(
     name: str,
     raw: object,
@@ -414,9 +270,9 @@ def _variable(
 ) -> Variable:
     """Validate one ``variables`` entry against the base sweep and make its :class:`Variable`."""
     where = f"variables.{name}"
-    if name in FIXED_COLUMNS or any(name == f"{c.name}_{s}" for c in base.contacts for s in _CONTACT_SUFFIXES):
+    if name in FIXED_COLUMNS or any(name == f"{c.name}_{s}" for c in base.contacts for s in CONTACT_SUFFIXES):
         raise GraspSpecError(label, where, f"{name!r} is a column of the designs table; choose another name")
-    spec: VariableSpec = _validate(VariableSpec, raw, label, prefix=where)
+    spec: VariableSpec = validate(VariableSpec, raw, label, prefix=where, expected=STUDY_EXPECTED)
     targets = tuple(spec.targets or [name])
     kinds = {_target_kind(t, label, f"{where}.targets" if spec.targets else where) for t in targets}
     if "direction" in kinds and len(targets) > 1:
@@ -433,7 +289,7 @@ def _variable(
     positive = any(t in ("object.radius", "object.length") for t in targets)
     units = spec.units if spec.units is not None else ("m" if all(t in _OBJECT_TARGETS for t in targets) else "")
     if spec.grid is not None:
-        grid: GridSpec = _validate(GridSpec, spec.grid, label, prefix=f"{where}.grid")
+        grid: GridSpec = validate(GridSpec, spec.grid, label, prefix=f"{where}.grid", expected=STUDY_EXPECTED)
         if "direction" in kinds:
             raise GraspSpecError(label, f"{where}.grid", "task_direction takes values: [[x, y, z], ...] only")
         _check_bound(grid.start, label, f"{where}.grid.start")
@@ -465,9 +321,6 @@ def _variable(
         samples=spec.samples,
         range=None if spec.range is None else (float(spec.range[0]), float(spec.range[1])),
     )
-
-
-_CONTACT_SUFFIXES = ("azimuth_deg", "elevation_deg", "x_m", "y_m", "z_m")
 
 
 def _target_kind(target: str, label: str, where: str) -> str:
@@ -655,317 +508,3 @@ def design_sweep(common: Mapping[str, Any], values: Mapping[str, Any]) -> SweepP
         max_candidates=int(common["max_candidates"]),
         source=str(common["label"]),
     )
-
-
-# ---------------------------------------------------------------------- the designs table
-def design_schema(problem: StudyProblem) -> pa.Schema:
-    """The designs table's schema (columns in the module docstring), with the study in its metadata."""
-    import pyarrow as pa
-
-    fields = [pa.field("design", pa.int64())]
-    for v in problem.variables:
-        fields.append(pa.field(v.name, pa.float64() if v.numeric else pa.string()))
-    fields += [
-        pa.field("objective", pa.float64()),
-        pa.field("status", pa.string()),
-        pa.field("reason", pa.string()),
-        pa.field("seconds", pa.float64()),
-        pa.field("cpu_seconds", pa.float64()),
-        pa.field("worker", pa.string()),
-        pa.field("candidates", pa.int64()),
-        pa.field("ok_candidates", pa.int64()),
-        pa.field("best_candidate", pa.int64()),
-    ]
-    for c in problem.contacts:
-        fields += [pa.field(f"{c}_{s}", pa.float64()) for s in _CONTACT_SUFFIXES]
-    fields.append(pa.field("best_grasp", pa.string()))
-    meta = {
-        b"dexmanip.study": problem.name.encode(),
-        b"dexmanip.fingerprint": problem.fingerprint.encode(),
-        b"dexmanip.objective": problem.objective.encode(),
-        b"dexmanip.metric": str(problem.metric).encode(),
-        b"dexmanip.units": problem.metric.units.encode(),
-    }
-    return pa.schema(fields, metadata=meta)
-
-
-def column_value(variable: Variable, value: Any) -> Any:
-    """A design value as its column holds it: a float, or text (directions as JSON)."""
-    if variable.numeric:
-        return float(value)
-    return value if isinstance(value, str) else json.dumps(_plain(value))
-
-
-def rows_table(problem: StudyProblem, rows: Sequence[Mapping[str, Any]]) -> pa.Table:
-    """Result rows (dicts from :func:`~dexmanip.distributed.evaluate_design`) as a designs table."""
-    import pyarrow as pa
-
-    schema = design_schema(problem)
-    by_name = {v.name: v for v in problem.variables}
-    cols: dict[str, list[Any]] = {f.name: [] for f in schema}
-    for row in rows:
-        for name in cols:
-            if name in by_name:
-                cols[name].append(column_value(by_name[name], row["variables"][name]))
-            else:
-                cols[name].append(row.get(name))
-    return pa.Table.from_pydict(cols, schema=schema)
-
-
-def partition_name(number: int) -> str:
-    """``designs/part-<n>.parquet`` (five digits at least, so that names sort in order)."""
-    return f"{PARTS_DIR}/part-{number:05d}.parquet"
-
-
-def table_bytes(table: pa.Table) -> bytes:
-    """A table as Parquet bytes (zstd)."""
-    import pyarrow.parquet as pq
-
-    buf = io.BytesIO()
-    pq.write_table(table, buf, compression="zstd")
-    return buf.getvalue()
-
-
-class PartitionWriter:
-    """Collects result rows and writes them as numbered partitions, each atomically and recorded.
-
-    A partition is written when it holds ``rows`` rows or ``seconds`` have passed since the last one
-    (checked when a row arrives), and by :meth:`flush`.
-    """
-
-    def __init__(self, out: OutputDir, problem: StudyProblem, *, start: int, rows: int, seconds: float) -> None:
-        self.out = out
-        self.problem = problem
-        self.number = start
-        self.rows = max(1, int(rows))
-        self.seconds = float(seconds)
-        self.pending: list[Mapping[str, Any]] = []
-        self.paths: list[Path] = []
-        self._last = time.monotonic()
-
-    def add(self, row: Mapping[str, Any]) -> None:
-        """Keep a row; write the partition when it is full or due."""
-        self.pending.append(row)
-        if len(self.pending) >= self.rows or time.monotonic() - self._last >= self.seconds:
-            self.flush()
-
-    def flush(self) -> Path | None:
-        """Write the pending rows as the next partition (nothing when there are none)."""
-        if not self.pending:
-            return None
-        table = rows_table(self.problem, self.pending)
-        path = self.out.write(partition_name(self.number), table_bytes(table))
-        self.pending = []
-        self.number += 1
-        self.paths.append(path)
-        self._last = time.monotonic()
-        return path
-
-
-def read_partition(path: Path, fingerprint: str | None = None) -> pa.Table:
-    """One partition, checked to belong to the study with ``fingerprint`` (when given).
-
-    Raises
-    ------
-    DataFileError
-        The file is not a readable Parquet table, or it belongs to another study.
-    """
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    try:
-        table = pq.read_table(path)
-    except (OSError, pa.ArrowException) as exc:
-        raise DataFileError(path, f"not a readable Parquet partition: {exc}", what="designs partition") from None
-    meta = table.schema.metadata or {}
-    got = meta.get(b"dexmanip.fingerprint", b"").decode()
-    if fingerprint is not None and got != fingerprint:
-        raise DataFileError(
-            path,
-            f"a partition of another study (fingerprint {got[:12] or 'none'}, expected {fingerprint[:12]})",
-            what="designs partition",
-        )
-    return table
-
-
-def read_designs(out_dir: str | Path) -> pa.Table:
-    """The designs table of a study's output folder: every partition, one row per design, sorted by design.
-
-    Raises
-    ------
-    DataFileError
-        No ``study.json`` or no partition in the folder, an unreadable partition, or partitions of another
-        study than ``study.json`` names.
-    """
-    import pyarrow as pa
-
-    root = Path(out_dir)
-    info = read_study_info(root)
-    parts = sorted((root / PARTS_DIR).glob("part-*.parquet"))
-    if not parts:
-        raise DataFileError(
-            root / PARTS_DIR, "no designs partition (part-*.parquet): run the study first", what="study"
-        )
-    tables = [read_partition(p, info["fingerprint"]) for p in parts]
-    return _dedupe(pa.concat_tables(tables).sort_by("design"))
-
-
-def _dedupe(table: pa.Table) -> pa.Table:
-    """Keep the first row of each design (the table is sorted by design)."""
-    design = table.column("design").to_numpy()
-    if len(design) < 2 or np.all(design[1:] != design[:-1]):
-        return table
-    keep = np.concatenate([[True], design[1:] != design[:-1]])
-    return table.filter(keep)
-
-
-def read_study_info(out_dir: str | Path) -> dict[str, Any]:
-    """``study.json`` of an output folder (the study's name, fingerprint, variables, units)."""
-    path = Path(out_dir) / "study.json"
-    if not path.is_file():
-        raise DataFileError(path, "not found: this folder holds no study output", what="study")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise DataFileError(path, f"cannot be read: {exc}", what="study") from None
-    if not isinstance(data, dict) or data.get("format") != _FORMAT or not isinstance(data.get("fingerprint"), str):
-        raise DataFileError(path, "not a dexmanip study description", what="study")
-    return data
-
-
-def study_info(problem: StudyProblem) -> dict[str, Any]:
-    """``study.json``: what the folder holds, for readers, plots and resuming."""
-    return {
-        "format": _FORMAT,
-        "version": 1,
-        "name": problem.name,
-        "description": problem.description,
-        "source": problem.source,
-        "fingerprint": problem.fingerprint,
-        "base": "sweep",
-        "objective": problem.objective,
-        "metric": str(problem.metric),
-        "metric_symbol": problem.metric.symbol,
-        "units": problem.metric.units,
-        "task_directions": problem.task_directions,
-        "designs": len(problem.designs),
-        "contacts": list(problem.contacts),
-        "variables": [
-            {
-                "name": v.name,
-                "targets": list(v.targets),
-                "kind": v.kind,
-                "units": v.units,
-                "numeric": v.numeric,
-                **({"values": [_plain(x) for x in v.values]} if v.kind != "samples" else {}),
-                **({"samples": v.samples, "range": list(v.range)} if v.range is not None else {}),
-            }
-            for v in problem.variables
-        ],
-    }
-
-
-def previous_partitions(out: OutputDir, problem: StudyProblem, *, force: bool) -> tuple[pa.Table | None, int]:
-    """The designs an earlier run into this claimed folder completed, adopted by this run.
-
-    Partitions the previous run's manifest lists (written or inherited by it) and that are still dexmanip's
-    (:meth:`~dexmanip.io.outputs.OutputDir.owns`: unchanged since written, inside the folder; never a name
-    listed without a digest) are read and written again under the same names, so that this run owns them and
-    they survive its clean finish; an unreadable one is removed (its designs run again). With ``force`` the
-    listed ones are all removed (the study starts over), never through a symlink out of the folder. Returns the
-    earlier rows (or None) and the next partition number.
-
-    Raises
-    ------
-    OutputError
-        The folder holds partitions of another study (the study file, its sweep, grasp or hand changed), and
-        ``force`` is not given.
-    """
-    import pyarrow as pa
-
-    from ..errors import OutputError
-
-    prev = out.previous
-    listed = () if prev is None else (*prev.files, *prev.stale)  # stale: an earlier run's, not yet adopted again
-    names = sorted({n for n in listed if _PART.match(n)})
-    if force:
-        for n in names:
-            out.remove(n)  # a regular file inside the folder; never through a symlink out of it
-        return None, 0
-    tables, numbers = [], []
-    for n in names:
-        if not out.owns(n):
-            continue  # changed since, listed without a digest, or outside the folder: the user's, never read
-
-        try:
-            table = read_partition(out.root / n, problem.fingerprint)
-        except DataFileError as exc:
-            if "another study" in exc.reason:
-                raise OutputError(
-                    out.root,
-                    f"it holds results of another study ({n}: {exc.reason}; the study file, its sweep, grasp or "
-                    "hand changed); pass --force (force=True) to discard them, or choose another folder",
-                ) from None
-            out.remove(n)  # unreadable though unchanged since written: its designs run again
-            continue
-        out.write(n, (out.root / n).read_bytes())
-        tables.append(table)
-        m = _PART.match(n)
-        if m is not None:
-            numbers.append(int(m.group(1)))
-    if not tables:
-        return None, 0
-    return _dedupe(pa.concat_tables(tables).sort_by("design")), max(numbers) + 1
-
-
-def write_top_designs(out: OutputDir, problem: StudyProblem, table: pa.Table) -> list[Path]:
-    """Write the best grasp of each of the ``top_k`` best ``ok`` designs as ``<study>_top01.yaml`` ..."""
-    paths = []
-    for rank, i in enumerate(ranked_rows(table)[: problem.top_k], start=1):
-        text = table.column("best_grasp")[i].as_py()
-        if not text:
-            continue
-        paths.append(out.write(f"{safe_name(problem.name)}_top{rank:02d}.yaml", text))
-    return paths
-
-
-def study_summary(problem: StudyProblem, table: pa.Table, **run: Any) -> dict[str, Any]:
-    """``summary.json``: counts by status, the run's facts (``run``) and the ranked top designs."""
-    from ..formatting import json_number
-
-    status = table.column("status").to_pylist()
-    counts = {str(s): status.count(str(s)) for s in Status if status.count(str(s))}
-    top = []
-    for rank, i in enumerate(ranked_rows(table)[: max(problem.top_k, 1)], start=1):
-        row = {name: table.column(name)[i].as_py() for name in ("design", "objective", "best_candidate")}
-        top.append(
-            {
-                "rank": rank,
-                "design": row["design"],
-                "variables": {v.name: table.column(v.name)[i].as_py() for v in problem.variables},
-                "objective": json_number(row["objective"]),
-                "best_candidate": row["best_candidate"],
-                "grasp_file": f"{safe_name(problem.name)}_top{rank:02d}.yaml" if rank <= problem.top_k else None,
-            }
-        )
-    return {
-        "name": problem.name,
-        "source": problem.source,
-        "fingerprint": problem.fingerprint,
-        "objective": problem.objective,
-        "metric": str(problem.metric),
-        "units": problem.metric.units,
-        "task_directions": problem.task_directions,
-        "designs": len(problem.designs),
-        "evaluated": table.num_rows,
-        "complete": table.num_rows == len(problem.designs),
-        "by_status": counts,
-        **run,
-        "best": top[0] if top else None,
-        "top": top[: problem.top_k],
-    }
-
-
-def write_study_json(out: OutputDir, name: str, data: Mapping[str, Any]) -> Path:
-    """Write a JSON file of the study's folder atomically (recorded in the manifest)."""
-    return out.write(name, json.dumps(data, indent=2) + "\n")

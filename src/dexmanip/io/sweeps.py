@@ -29,13 +29,15 @@ import numpy as np
 
 from ..directions import normalize_directions
 from ..errors import ConfigurationError, GraspSpecError, InvalidDirection
-from ..studies.sweep import Region, SweepProblem, sweep_problem
+from ..studies.sweep import MAX_CANDIDATES, Region, SweepProblem, sweep_problem
 from ..vocabulary import Coupling
 from .files import base_grasp, files_read, read_data_with_overrides, refuse_other_kind
 from .schemas import SweepSpec, validate
 
-#: Default budgets (raised on the command line, never by the file).
-MAX_CANDIDATES = 2_000_000
+__all__ = ["MAX_CANDIDATES", "MAX_IK_RESTARTS", "directions_array", "load_sweep", "regions_from_specs"]
+
+#: Default budget of IK restarts a file may ask for (raised on the command line, never by the file); the
+#: candidates' budget is :data:`dexmanip.studies.sweep.MAX_CANDIDATES`.
 MAX_IK_RESTARTS = 64
 
 

@@ -4,11 +4,11 @@ A study evaluates many *designs*; each design sets some variables (xacro args of
 size or place, the task direction) on a base sweep (:mod:`dexmanip.studies.sweep`) and solves that sweep.
 Its *objective* is the best candidate's score, min_j M(p_j) over the task directions p_j (the metric's
 minimum over all directions without one), in the metric's units (M_v: m^2). Study files are read by
-:mod:`dexmanip.io.studies`, which also holds the designs table's format.
+:mod:`dexmanip.io.studies`; the designs table's format is :mod:`dexmanip.io.designs`.
 
 How it runs. :func:`dexmanip.distributed.run_study` sends whole designs as tasks to Dask distributed: a
 local cluster of worker processes on this machine (127.0.0.1 only), or an existing cluster given by its
-scheduler's address. A task is :func:`dexmanip.distributed.evaluate_design` with plain data (the base
+scheduler's address. A task is :func:`dexmanip.studies.study_run.evaluate_design` with plain data (the base
 sweep's data, paths, the design's values); it builds its own hand in its worker (``load_hand`` caches per
 process) and returns a plain dict, so no Pinocchio object crosses the wire. ``workers=0`` runs the designs
 one after another in this process, without Dask: the reference the cluster's results equal exactly
@@ -34,6 +34,7 @@ import numpy as np
 
 from ..present import render_records
 from ..vocabulary import Metric, OutputFormat, Status
+from .sweep import MAX_CANDIDATES
 
 #: Relative threshold below which a design's best score counts as zero (``singular``): best <= SINGULAR_RTOL * max.
 SINGULAR_RTOL = 1e-9
@@ -132,7 +133,7 @@ class StudyProblem:
     top_k: int = 5
     seed: int = 0
     package_dirs: tuple[str, ...] = ()
-    max_candidates: int = 2_000_000
+    max_candidates: int = MAX_CANDIDATES
     source: str = ""
     inputs: tuple[str, ...] = ()
     fingerprint: str = ""
@@ -176,7 +177,7 @@ class StudyResult:
     problem
         The study.
     table
-        The designs table (a ``pyarrow.Table``; columns in :mod:`dexmanip.io.studies`), sorted by design.
+        The designs table (a ``pyarrow.Table``; columns in :mod:`dexmanip.io.designs`), sorted by design.
     out_dir
         The study's folder.
     ran, resumed
