@@ -33,6 +33,21 @@ def test_cli_choices_are_the_vocabulary():
     assert list(FORMATS) == OutputFormat.choices()
 
 
+def test_cli_budgets_and_table_formats_are_the_librarys():
+    from dexmanip.cli import common
+    from dexmanip.io.studies import MAX_DESIGNS
+    from dexmanip.io.sweeps import MAX_IK_RESTARTS
+    from dexmanip.io.tables import TABLE_FORMATS
+    from dexmanip.studies.sweep import MAX_CANDIDATES
+
+    assert common.TABLES == TABLE_FORMATS
+    assert (common.MAX_CANDIDATES, common.MAX_IK_RESTARTS, common.MAX_DESIGNS) == (
+        MAX_CANDIDATES,
+        MAX_IK_RESTARTS,
+        MAX_DESIGNS,
+    )
+
+
 def test_analyze_report(runner):
     res = runner.invoke(cli, ["analyze", S1])
     assert res.exit_code == 0, res.output

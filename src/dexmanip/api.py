@@ -19,12 +19,13 @@ from typing import Any
 
 import numpy as np
 
+from .collision import PENETRATION_TOLERANCE
 from .errors import ConfigurationError
 from .grasp import Grasp, PlacedGrasp
 from .io.comparisons import comparison_of_files, load_comparison
 from .io.files import load_grasp
 from .io.sweeps import MAX_CANDIDATES, MAX_IK_RESTARTS, load_sweep
-from .io.tables import write_sweep
+from .io.tables import TABLE_FORMATS, write_sweep
 from .studies.compare import ComparisonResult, SetFailure
 from .studies.compare import compare as compare_grasps
 from .studies.study import StudyProblem, StudyResult
@@ -89,7 +90,7 @@ def compare(
             task_direction=task_direction,
             metric=metric or Metric.VELOCITY,
             coupling=coupling or Coupling.PURE,
-            penetration_tolerance=2e-4 if penetration_tolerance is None else penetration_tolerance,
+            penetration_tolerance=PENETRATION_TOLERANCE if penetration_tolerance is None else penetration_tolerance,
             name=name or "comparison",
         )
     entries: list[Grasp | SetFailure] = cmp.build(package_dirs)
@@ -138,8 +139,8 @@ def sweep(
     SweepResult
         Status and metrics of every candidate, ranked.
     """
-    if table_format not in ("parquet", "csv"):
-        raise ConfigurationError(f"table_format must be 'parquet' or 'csv', got {table_format!r}")
+    if table_format not in TABLE_FORMATS:
+        raise ConfigurationError(f"table_format must be {' or '.join(map(repr, TABLE_FORMATS))}, got {table_format!r}")
     if workers is not None and (not isinstance(workers, int) or workers < 0):
         raise ConfigurationError(f"workers must be an integer >= 0 (0: in this process), got {workers!r}")
     on_dask = scheduler is not None or (workers is not None and workers > 0)

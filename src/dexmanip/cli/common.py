@@ -31,6 +31,11 @@ MODELS = ("paper", "hard_finger", "soft_finger", "complete")
 COUPLINGS = ("pure", "free")
 METRICS = ("velocity", "angular", "force")
 FORMATS = ("table", "markdown", "csv", "json")
+# The library's budgets and table formats, repeated for the same reason (and checked the same way).
+TABLES = ("parquet", "csv")  # dexmanip.io.tables.TABLE_FORMATS
+MAX_CANDIDATES = 2_000_000  # dexmanip.studies.sweep.MAX_CANDIDATES
+MAX_IK_RESTARTS = 64  # dexmanip.io.sweeps.MAX_IK_RESTARTS
+MAX_DESIGNS = 100_000  # dexmanip.io.studies.MAX_DESIGNS
 
 
 def _user_errors(func: F) -> F:

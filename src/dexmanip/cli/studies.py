@@ -10,6 +10,10 @@ from typing import TYPE_CHECKING
 import click
 
 from .common import (
+    MAX_CANDIDATES,
+    MAX_DESIGNS,
+    MAX_IK_RESTARTS,
+    TABLES,
     F,
     _emit,
     _inputs,
@@ -123,8 +127,8 @@ def _opt_cluster(default_workers: str) -> Callable[[F], F]:
 @click.option(
     "--table",
     "table_format",
-    type=click.Choice(["parquet", "csv"]),
-    default="parquet",
+    type=click.Choice(TABLES),
+    default=TABLES[0],
     show_default=True,
     help="Candidate table format: Parquet (columnar, compact) or CSV.",
 )
@@ -132,14 +136,14 @@ def _opt_cluster(default_workers: str) -> Callable[[F], F]:
 @click.option(
     "--max-candidates",
     type=click.IntRange(min=1),
-    default=2_000_000,
+    default=MAX_CANDIDATES,
     show_default=True,
     help="Budget: the most candidates a sweep file may ask for.",
 )
 @click.option(
     "--max-ik-restarts",
     type=click.IntRange(min=0),
-    default=64,
+    default=MAX_IK_RESTARTS,
     show_default=True,
     help="Budget: the most IK restarts a sweep file may ask for.",
 )
@@ -254,14 +258,14 @@ def sweep(
 @click.option(
     "--max-candidates",
     type=click.IntRange(min=1),
-    default=2_000_000,
+    default=MAX_CANDIDATES,
     show_default=True,
     help="Budget: the most coarse candidates (product of the per-contact samples) a file may ask for.",
 )
 @click.option(
     "--max-ik-restarts",
     type=click.IntRange(min=0),
-    default=64,
+    default=MAX_IK_RESTARTS,
     show_default=True,
     help="Budget: the most IK restarts a file may ask for.",
 )
@@ -343,21 +347,21 @@ def optimize(
 @click.option(
     "--max-designs",
     type=click.IntRange(min=1),
-    default=100_000,
+    default=MAX_DESIGNS,
     show_default=True,
     help="Budget: the most designs a study file may ask for.",
 )
 @click.option(
     "--max-candidates",
     type=click.IntRange(min=1),
-    default=2_000_000,
+    default=MAX_CANDIDATES,
     show_default=True,
     help="Budget: the most candidates each design's sweep may ask for.",
 )
 @click.option(
     "--max-ik-restarts",
     type=click.IntRange(min=0),
-    default=64,
+    default=MAX_IK_RESTARTS,
     show_default=True,
     help="Budget: the most IK restarts the base sweep may ask for.",
 )

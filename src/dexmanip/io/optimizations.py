@@ -57,7 +57,7 @@ from ..studies.optimize import (
 from .files import base_grasp, dump_grasp_text, files_read, read_data_file, refuse_other_kind
 from .outputs import OutputDir
 from .schemas import CouplingName, Integer, MetricName, Number, StrictModel, Vec3, check_patch, validate
-from .sweeps import directions_array, regions_from_specs
+from .sweeps import MAX_CANDIDATES, MAX_IK_RESTARTS, directions_array, regions_from_specs
 
 __all__ = [
     "MAX_CANDIDATES",
@@ -71,10 +71,9 @@ __all__ = [
     "write_optimization",
 ]
 
-#: Default budgets (raised by the caller, never by the file).
+#: Default budget of starts (raised by the caller, never by the file); the candidates' and IK restarts' are
+#: a sweep's (:data:`dexmanip.io.sweeps.MAX_CANDIDATES`, :data:`dexmanip.io.sweeps.MAX_IK_RESTARTS`).
 MAX_STARTS = 64
-MAX_CANDIDATES = 2_000_000
-MAX_IK_RESTARTS = 64
 
 _EXPECTED = {
     "objective": "min or mean",

@@ -23,13 +23,18 @@ import numpy as np
 
 from ..analysis import QUALITY_CONE_EDGES, QUALITY_FRICTION
 from ..formatting import json_number
-from ..studies.sweep import SweepResult
-from ..vocabulary import OutputFormat
+from ..studies.sweep import STATUS_CODES, SweepResult
 from .files import dump_grasp_text
 from .outputs import OutputDir, safe_name
 
 CHUNK_ROWS = 131072
-TABLE_FORMATS = (OutputFormat.CSV, "parquet")
+#: Candidate table formats, the default first.
+TABLE_FORMATS = ("parquet", "csv")
+
+
+def table_name(fmt: str) -> str:
+    """The candidate table's file name in the format ``fmt`` (one of :data:`TABLE_FORMATS`)."""
+    return "candidates.csv" if fmt == "csv" else "candidates.parquet"
 
 
 def sweep_columns(result: SweepResult, rows: slice | None = None) -> dict[str, Any]:
@@ -39,7 +44,7 @@ def sweep_columns(result: SweepResult, rows: slice | None = None) -> dict[str, A
     p = result.problem
     sl = slice(0, len(result)) if rows is None else rows
     idx = np.arange(len(result))[sl]
-    statuses = pa.array([str(s) for s in ("ok", "unreachable", "colliding")])
+    statuses = pa.array([str(s) for s in STATUS_CODES])
     cols: dict[str, Any] = {
         "candidate": idx,
         "rank": result.rank[sl],
@@ -91,7 +96,7 @@ def write_sweep_table(result: SweepResult, out: OutputDir, *, fmt: str = "parque
     """Write every candidate into ``candidates.parquet`` (or ``candidates.csv``) in the claimed folder."""
     import pyarrow as pa
 
-    name = "candidates.csv" if fmt == "csv" else "candidates.parquet"
+    name = table_name(fmt)
     n = len(result)
     chunks = [slice(i, min(i + CHUNK_ROWS, n)) for i in range(0, max(n, 1), CHUNK_ROWS)]
     first = _record_batch(result, chunks[0])
@@ -209,7 +214,7 @@ def write_sweep(
     """
     p = result.problem
     with OutputDir(out_dir, inputs=inputs, force=force, run=f"sweep {p.name}") as out:
-        table = "candidates.csv" if fmt == "csv" else "candidates.parquet"
+        table = table_name(fmt)
         tops = [f"{safe_name(p.name)}_top{int(result.rank[i]):02d}.yaml" for i in result.top(top_k)]
         out.check_writable([table, *tops, "summary.json"])
         paths = [write_sweep_table(result, out, fmt=fmt)]
