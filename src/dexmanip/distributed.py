@@ -323,6 +323,9 @@ def run_study(
 ) -> StudyResult:
     """Evaluate every design of a study on Dask or in this process: :func:`~dexmanip.studies.study_run.run_study_on`.
 
+    The other parameters, the result and the errors are :func:`~dexmanip.studies.study_run.run_study_on`'s;
+    also a ConfigurationError when the scheduler cannot be reached or has no worker.
+
     Parameters
     ----------
     scheduler
@@ -330,9 +333,6 @@ def run_study(
     workers
         Worker processes of the local cluster (one thread each); None: one per CPU; 0: no Dask, the
         designs run one after another in this process.
-
-    The other parameters, the result and the errors are :func:`~dexmanip.studies.study_run.run_study_on`'s;
-    also a ConfigurationError when the scheduler cannot be reached or has no worker.
     """
     if workers is not None and workers < 0:
         raise ConfigurationError(f"workers must be >= 0 (0: in this process), got {workers}")
