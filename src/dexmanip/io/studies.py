@@ -79,7 +79,7 @@ from .schemas import (
     _short,
     validate,
 )
-from .sweeps import MAX_IK_RESTARTS, directions_array, regions_from_specs
+from .sweeps import MAX_IK_RESTARTS, directions_array, read_sweep_spec, regions_from_specs, task_directions
 
 if TYPE_CHECKING:
     from ..studies.study import StudyProblem, Variable
@@ -134,13 +134,9 @@ def load_study(
         sweep_label, sweep_here, sweep_prefix = label, here, "base.sweep"
         sweep_raw = base_spec.sweep
         inputs = [str(Path(path).resolve())]
-    sweep_spec: SweepSpec = validate(SweepSpec, sweep_raw, sweep_label, prefix=sweep_prefix)
-    if sweep_spec.ik_restarts > max_ik_restarts:
-        raise GraspSpecError(
-            sweep_label,
-            ".".join(p for p in (sweep_prefix, "ik_restarts") if p),
-            f"{sweep_spec.ik_restarts} exceeds the budget of {max_ik_restarts}; raise --max-ik-restarts",
-        )
+    sweep_spec, _ = read_sweep_spec(sweep_raw, sweep_label, prefix=sweep_prefix, max_ik_restarts=max_ik_restarts)
+    if spec.task_direction is not None:
+        task_directions(spec.task_direction, label, "task_direction")
     grasp_data, grasp_dir, grasp_label, grasp_prefix = resolve_base(sweep_spec.base, sweep_here, sweep_label)
     if not grasp_prefix:
         inputs.append(str(Path(grasp_label).resolve()))
@@ -148,14 +144,6 @@ def load_study(
         grasp_prefix = f"{sweep_prefix}.{grasp_prefix}"
     sweep_data = sweep_spec.model_dump()
     sweep_data["name"] = spec.name or Path(path).stem
-    sweep_dir_field = ".".join(p for p in (sweep_prefix, "task_direction") if p)
-    checks = ((label, "task_direction", spec.task_direction), (sweep_label, sweep_dir_field, sweep_spec.task_direction))
-    for where, field, value in checks:
-        if value is not None:
-            try:
-                directions_array(value)
-            except InvalidDirection as exc:
-                raise GraspSpecError(where, field, str(exc)) from None
     if spec.task_direction is not None:
         sweep_data["task_direction"] = spec.task_direction
     if spec.metric is not None:

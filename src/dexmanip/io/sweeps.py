@@ -34,7 +34,15 @@ from ..vocabulary import Coupling
 from .files import base_grasp, files_read, read_data_with_overrides, refuse_other_kind
 from .schemas import SweepSpec, validate
 
-__all__ = ["MAX_CANDIDATES", "MAX_IK_RESTARTS", "directions_array", "load_sweep", "regions_from_specs"]
+__all__ = [
+    "MAX_CANDIDATES",
+    "MAX_IK_RESTARTS",
+    "directions_array",
+    "load_sweep",
+    "read_sweep_spec",
+    "regions_from_specs",
+    "task_directions",
+]
 
 #: Default budget of IK restarts a file may ask for (raised on the command line, never by the file); the
 #: candidates' budget is :data:`dexmanip.studies.sweep.MAX_CANDIDATES`.
@@ -49,6 +57,42 @@ def directions_array(value: Any) -> np.ndarray:
     if arr.ndim != 2 or arr.shape[0] == 0:
         raise InvalidDirection(f"expected [x, y, z] or a list of them, got shape {arr.shape}")
     return normalize_directions(arr)
+
+
+def task_directions(value: Any, label: str, field: str) -> np.ndarray:
+    """:func:`directions_array` of a file's ``field``; a :class:`GraspSpecError` naming it when invalid."""
+    try:
+        return directions_array(value)
+    except InvalidDirection as exc:
+        raise GraspSpecError(label, field, str(exc)) from None
+
+
+def read_sweep_spec(
+    data: object, label: str, *, prefix: str = "", max_ik_restarts: int = MAX_IK_RESTARTS
+) -> tuple[SweepSpec, np.ndarray | None]:
+    """A sweep's fields (a file, or a mapping at ``prefix`` inside one) validated, with its task directions.
+
+    Its IK restarts are checked against the caller's budget ``max_ik_restarts``; the directions are unit
+    vectors (m, 3), or None without ``task_direction``.
+
+    Raises
+    ------
+    GraspSpecError
+        Naming the file, the field and what was expected (also when the budget is exceeded).
+    """
+    spec: SweepSpec = validate(SweepSpec, data, label, prefix=prefix)
+
+    def field(name: str) -> str:
+        return ".".join(p for p in (prefix, name) if p)
+
+    if spec.ik_restarts > max_ik_restarts:
+        raise GraspSpecError(
+            label,
+            field("ik_restarts"),
+            f"{spec.ik_restarts} exceeds the budget of {max_ik_restarts}; raise --max-ik-restarts",
+        )
+    dirs = None if spec.task_direction is None else task_directions(spec.task_direction, label, field("task_direction"))
+    return spec, dirs
 
 
 def regions_from_specs(specs: Mapping[str, Any]) -> dict[str, Region]:
@@ -85,17 +129,7 @@ def load_sweep(
     label = str(path)
     data = read_data_with_overrides(path, overrides)
     refuse_other_kind(data, label, "sweep")
-    spec: SweepSpec = validate(SweepSpec, data, label)
-    if spec.ik_restarts > max_ik_restarts:
-        raise GraspSpecError(
-            label, "ik_restarts", f"{spec.ik_restarts} exceeds the budget of {max_ik_restarts}; raise --max-ik-restarts"
-        )
-    dirs = None
-    if spec.task_direction is not None:
-        try:
-            dirs = directions_array(spec.task_direction)
-        except InvalidDirection as exc:
-            raise GraspSpecError(label, "task_direction", str(exc)) from None
+    spec, dirs = read_sweep_spec(data, label, max_ik_restarts=max_ik_restarts)
     base, grasp_label, prefix = base_grasp(spec.base, label, package_dirs=package_dirs)
     regions = regions_from_specs(spec.regions)
     try:
