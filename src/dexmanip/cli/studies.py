@@ -10,6 +10,11 @@ from typing import TYPE_CHECKING
 import click
 
 from .common import (
+    MAX_CANDIDATES,
+    MAX_DESIGNS,
+    MAX_IK_RESTARTS,
+    MAX_WORK,
+    TABLES,
     F,
     _emit,
     _inputs,
@@ -125,14 +130,14 @@ def _opt_cluster(default_workers: str) -> Callable[[F], F]:
 @click.option(
     "--table",
     "table_format",
-    type=click.Choice(["parquet", "csv"]),
-    default="parquet",
+    type=click.Choice(TABLES),
+    default=TABLES[0],
     show_default=True,
     help="Candidate table format: Parquet (columnar, compact) or CSV.",
 )
 @_opt_format
-@_opt_budget("--max-candidates", 2_000_000, "the most candidates a sweep file may ask for.")
-@_opt_budget("--max-ik-restarts", 64, "the most IK restarts a sweep file may ask for.", minimum=0)
+@_opt_budget("--max-candidates", MAX_CANDIDATES, "the most candidates a sweep file may ask for.")
+@_opt_budget("--max-ik-restarts", MAX_IK_RESTARTS, "the most IK restarts a sweep file may ask for.", minimum=0)
 @_opt_cluster("none: no Dask, in this process")
 @_opt_no_progress
 @_opt_force
@@ -235,15 +240,9 @@ def sweep(
 )
 @_opt_format
 @_opt_budget("--max-starts", 64, "the most starts a file may ask for.", minimum=0)
-@_opt_budget(
-    "--max-candidates", 2_000_000, "the most coarse candidates (product of the per-contact samples) a file may ask for."
-)
-@_opt_budget("--max-ik-restarts", 64, "the most IK restarts a file may ask for.", minimum=0)
-@_opt_budget(
-    "--max-work",
-    2_000_000,
-    "the run's work estimate (manifold samples x contacts x joints + local iterations x joints).",
-)
+@_opt_budget("--max-candidates", MAX_CANDIDATES, "the most coarse candidates (the per-contact samples' product).")
+@_opt_budget("--max-ik-restarts", MAX_IK_RESTARTS, "the most IK restarts a file may ask for.", minimum=0)
+@_opt_budget("--max-work", MAX_WORK, "the run's work estimate (see the README's budgets).")
 @_opt_no_progress
 @_opt_force
 @_opt_package_dir
@@ -321,9 +320,9 @@ def optimize(
 @click.option(
     "--top-k", type=click.IntRange(0, 1000), default=None, help="How many best designs' grasp files to write."
 )
-@_opt_budget("--max-designs", 100_000, "the most designs a study file may ask for.")
-@_opt_budget("--max-candidates", 2_000_000, "the most candidates each design's sweep may ask for.")
-@_opt_budget("--max-ik-restarts", 64, "the most IK restarts the base sweep may ask for.", minimum=0)
+@_opt_budget("--max-designs", MAX_DESIGNS, "the most designs a study file may ask for.")
+@_opt_budget("--max-candidates", MAX_CANDIDATES, "the most candidates each design's sweep may ask for.")
+@_opt_budget("--max-ik-restarts", MAX_IK_RESTARTS, "the most IK restarts the base sweep may ask for.", minimum=0)
 @click.option(
     "--no-progress",
     is_flag=True,
