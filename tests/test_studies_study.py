@@ -17,6 +17,7 @@ from dexmanip.errors import OutputError, VisualizationError
 from dexmanip.io.outputs import read_manifest
 from dexmanip.io.studies import load_study, read_designs
 from dexmanip.io.sweeps import load_sweep
+from dexmanip.run.executor import InProcess
 from dexmanip.studies.sweep import solve_sweep
 from dexmanip.viz.study_plot import MARKER_COLOR, plot_study
 
@@ -255,3 +256,34 @@ def test_a_null_manifest_record_and_a_symlinked_designs_folder_delete_nothing(cl
         run_study(problem, out, workers=0, progress=False, force=force)
     assert (outside / "part-00000.parquet").read_bytes() == b"the user's file, not a partition"
     assert sorted(os.listdir(outside)) == ["part-00000.parquet"]
+
+
+class _LosingWorkers(InProcess):
+    """An executor whose workers die on some tasks: the exception stands in for their result (as on Dask)."""
+
+    def __init__(self, lose: set[int]) -> None:
+        self.lose = lose
+
+    def map_unordered(self, fn, shared, tasks, *, name=""):
+        for i, task in enumerate(tasks):
+            yield i, (RuntimeError("KilledWorker: the worker died") if i in self.lose else fn(shared, task))
+
+
+def test_designs_whose_worker_died_are_lost_and_a_resume_runs_them(clean, tmp_path):
+    """A dead worker's designs were rows 'failed', the study 'complete: true', and a resume reran nothing. They
+    are 'lost': the study is not complete, and the next run runs exactly them, ending with the clean table."""
+    from dexmanip.studies.study_run import run_study_on
+
+    problem, reference = clean
+    out = tmp_path / "out"
+    first = run_study_on(problem, out, _LosingWorkers({1, 4}), progress=False)
+    lost = [d for d, s in zip(first.design.tolist(), first.status.tolist(), strict=True) if s == "lost"]
+    assert lost == [1, 4] and not first.is_complete()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and summary["by_status"]["lost"] == 2
+    ran: list[int] = []
+    result = run_study(problem, out, workers=0, progress=False, on_design=lambda r: ran.append(r["design"]))
+    assert sorted(ran) == [1, 4] and result.is_complete()
+    assert json.loads((out / "summary.json").read_text())["complete"] is True
+    assert_same_table(result.table, reference.table)
+    assert_same_table(read_designs(out), reference.table)

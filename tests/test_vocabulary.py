@@ -17,7 +17,7 @@ def test_members_are_their_spellings():
     assert {Status.OK: 1}["ok"] == 1  # hash and equality of the string
     assert ContactModel.choices() == ["paper", "hard_finger", "soft_finger", "complete"]
     assert Coupling.choices() == ["pure", "free"]
-    assert Status.choices() == ["ok", "singular", "colliding", "unreachable", "invalid", "failed"]
+    assert Status.choices() == ["ok", "singular", "colliding", "unreachable", "invalid", "failed", "lost"]
     assert Shape.choices() == ["sphere", "box", "cylinder"]
     assert OutputFormat.choices() == ["table", "markdown", "csv", "json"]
 

@@ -154,6 +154,7 @@ class Status(_Word):
     UNREACHABLE = "unreachable"
     INVALID = "invalid"
     FAILED = "failed"
+    LOST = "lost"
 
     @property
     def description(self) -> str:
@@ -165,6 +166,7 @@ class Status(_Word):
             "unreachable": "inverse kinematics cannot bring a contact onto the object",
             "invalid": "the grasp could not be built (file, hand or field error)",
             "failed": "an unexpected error while solving (the reason says which)",
+            "lost": "the task did not return (its worker died, the scheduler lost it): a resume runs it again",
         }[self.value]
 
 

@@ -232,8 +232,9 @@ class StudyResult:
         return np.array(self.table.column("status").to_pylist(), dtype=object)
 
     def is_complete(self) -> bool:
-        """Whether every design of the study has exactly one row."""
-        return sorted(self.design.tolist()) == [d.index for d in self.problem.designs]
+        """Whether every design of the study has exactly one row, none of them ``lost``."""
+        rows = sorted(self.design.tolist()) == [d.index for d in self.problem.designs]
+        return rows and not bool(np.any(self.status == str(Status.LOST)))
 
     def top(self, k: int | None = None) -> np.ndarray:
         """Design indices of the k best ``ok`` designs (default: the study's top_k), best first."""

@@ -32,6 +32,7 @@ from ..io.designs import (
     read_partition,
     rows_table,
     study_info,
+    table_bytes,
     write_study_json,
     write_top_designs,
 )
@@ -157,6 +158,7 @@ def _blank_row(common: Mapping[str, Any], index: int, values: Mapping[str, Any],
 def _failed_row(common: Mapping[str, Any], design: Design, exc: BaseException) -> dict[str, Any]:
     """The row of a design whose task did not return (its worker died, the scheduler lost it)."""
     row = _blank_row(common, design.index, design.variables, worker="")
+    row["status"] = str(Status.LOST)  # not the design's failure: a resume runs it again
     row["reason"] = one_line(f"the task did not return: {type(exc).__name__}: {exc}")
     row["seconds"] = row["cpu_seconds"] = math.nan
     return row
@@ -180,6 +182,7 @@ def previous_partitions(out: OutputDir, problem: StudyProblem, *, force: bool) -
         ``force`` is not given.
     """
     import pyarrow as pa
+    import pyarrow.compute as pc
 
     from ..errors import OutputError
 
@@ -206,8 +209,13 @@ def previous_partitions(out: OutputDir, problem: StudyProblem, *, force: bool) -
                 ) from None
             out.remove(n)  # unreadable though unchanged since written: its designs run again
             continue
-        out.write(n, (out.root / n).read_bytes())
-        tables.append(table)
+        kept = table.filter(pc.not_equal(table.column("status"), str(Status.LOST)))
+        if kept.num_rows == 0:
+            out.remove(n)  # only lost designs: they all run again
+            continue
+        # adopted as it is, or without its lost rows (their designs run again in this run)
+        out.write(n, (out.root / n).read_bytes() if kept.num_rows == table.num_rows else table_bytes(kept))
+        tables.append(kept)
         m = PART_NAME.match(n)
         if m is not None:
             numbers.append(int(m.group(1)))
@@ -245,7 +253,7 @@ def study_summary(problem: StudyProblem, table: pa.Table, **run: Any) -> dict[st
         "task_directions": problem.task_directions,
         "designs": len(problem.designs),
         "evaluated": table.num_rows,
-        "complete": table.num_rows == len(problem.designs),
+        "complete": table.num_rows == len(problem.designs) and str(Status.LOST) not in status,
         "by_status": counts,
         **run,
         "best": top[0] if top else None,
