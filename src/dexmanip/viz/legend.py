@@ -18,7 +18,12 @@ LEGEND_INSET_PX = 6
 LEGEND_CORNERS = ("top-left", "bottom-left", "bottom-right")
 
 
-def overlay_html(layers: Sequence[GraspLayer], fraction: float, box: tuple[float, float, float, float]) -> str:
+def overlay_html(
+    layers: Sequence[GraspLayer],
+    fraction: float,
+    box: tuple[float, float, float, float],
+    notes: Sequence[str] = (),
+) -> str:
     """The legend as an HTML block for the viewer page (fixed in a corner of the window, the top left at first).
 
     Collapsed at first; it opens, in the first of :data:`LEGEND_CORNERS` where it fits, when the window is at
@@ -35,6 +40,8 @@ def overlay_html(layers: Sequence[GraspLayer], fraction: float, box: tuple[float
         The display scale (each ellipsoid's longest finite semi-axis in object sizes).
     box
         ``(left, right, bottom, top)`` of the grasps in the initial view, in half view heights.
+    notes
+        Lines added at the end (an animation's frames, where a trajectory stopped and why).
 
     Returns
     -------
@@ -69,6 +76,7 @@ def overlay_html(layers: Sequence[GraspLayer], fraction: float, box: tuple[float
         rows.append(f"<div>best axes: {html.escape(opt)}</div>")
         for pd in g.polytopes.values():  # the capacity polytopes asked for: scale, up and down
             rows.append(f"<div>{sw.format(pd.color)}{html.escape(pd.describe(short=True))}</div>")
+    rows += [f"<div class='dexmanip-note' style='margin-top:0.3em'>{html.escape(n)}</div>" for n in notes]
     return (
         f'<details id="dexmanip-legend" style="position:fixed;left:{LEGEND_INSET_PX}px;top:{LEGEND_INSET_PX}px;'
         "max-width:min(30vw,380px);max-height:min(45vh,calc(100vh - 12px));overflow:auto;padding:3px 6px;"

@@ -17,7 +17,7 @@ import tempfile
 import time
 import warnings
 import webbrowser
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -224,12 +224,9 @@ def show(
         ``.url``, ``.scene``; ``.wait()`` blocks until Ctrl-C, ``.close()`` stops the server.
     """
     items = as_list(results)
-    proc, zmq_url, web_url, token = _start_server()
-    atexit.register(_stop, proc)
-    try:
-        window = LiveWindow(zmq_url, token, web_url)
-        vis = meshcat.Visualizer(window=window)
-        info = build_scene(
+
+    def draw(vis: meshcat.Visualizer) -> SceneInfo:
+        return build_scene(
             vis,
             items,
             fraction=fraction,
@@ -238,6 +235,22 @@ def show(
             polytopes=polytopes,
             show_polytopes=show_polytopes,
         )
+
+    return serve(draw, open_browser=open_browser)
+
+
+def serve(draw: Callable[[meshcat.Visualizer], SceneInfo], *, open_browser: bool = True) -> MeshcatView:
+    """Start a meshcat server on 127.0.0.1, let ``draw`` build the scene on it, and return the live view.
+
+    ``draw`` gets a ``meshcat.Visualizer`` on the server (:class:`~dexmanip.viz.window.LiveWindow`) and
+    returns what it drew; its legend (:meth:`SceneInfo.overlay_html`, with its notes) is sent to the page.
+    :func:`show` draws grasps with it, :func:`dexmanip.viz.trajectory_view.show_trajectory` an animation.
+    """
+    proc, zmq_url, web_url, token = _start_server()
+    atexit.register(_stop, proc)
+    try:
+        window = LiveWindow(zmq_url, token, web_url)
+        info = draw(meshcat.Visualizer(window=window))
         window.request([OVERLAY_COMMAND, info.overlay_html().encode("utf-8")])
         view = MeshcatView(proc, window, info, zmq_url)
     except BaseException:

@@ -98,7 +98,9 @@ class SceneInfo:
     ``centre`` (scene coordinates [m]) is drawn at the viewer's origin; grasps are laid out along the unit
     vector ``layout_axis``, which points to the right of the initial view. ``camera_preset`` is the preset
     the camera was placed by, ``meshes`` the simplified hand meshes (:class:`MeshDisplay`), and
-    ``size_bytes`` the size of the written page (set by :func:`export_html`, else None).
+    ``size_bytes`` the size of the written page (set by :func:`export_html`, else None). ``notes`` are lines
+    added at the end of the legend (an animation's frames and where it stopped:
+    :mod:`dexmanip.viz.trajectory_view`).
     """
 
     layers: tuple[GraspLayer, ...]
@@ -109,6 +111,7 @@ class SceneInfo:
     camera_preset: str = "auto"
     meshes: tuple[MeshDisplay, ...] = ()
     size_bytes: int | None = None
+    notes: tuple[str, ...] = ()
 
     def layer(self, name: str) -> GraspLayer:
         """The layer of grasp ``name``."""
@@ -132,7 +135,7 @@ class SceneInfo:
                 lines.append("  " + g.axes[key].describe())
             for pd in g.polytopes.values():
                 lines.append("  " + pd.describe())
-        return lines
+        return lines + list(self.notes)
 
     def screen_box(self) -> tuple[float, float, float, float]:
         """Where the grasps appear in the initial view: ``(left, right, bottom, top)`` in half view heights.
@@ -144,10 +147,10 @@ class SceneInfo:
 
     def overlay_html(self) -> str:
         """The legend as an HTML block for the viewer page (:func:`~dexmanip.viz.legend.overlay_html`)."""
-        return overlay_html(self.layers, self.fraction, self.screen_box())
+        return overlay_html(self.layers, self.fraction, self.screen_box(), self.notes)
 
 
-def _object_geometry(obj: GraspedObject) -> tuple[mg.Geometry, np.ndarray]:
+def object_geometry(obj: GraspedObject) -> tuple[mg.Geometry, np.ndarray]:
     """The meshcat geometry of the object and its placement in the grasp's world frame (4, 4)."""
     T = transform(obj.rotation, obj.position)
     if obj.shape == "sphere":
@@ -198,7 +201,7 @@ def _draw_grasp(
     if meshes is not None:
         meshes.extend(drawn)
 
-    geom, T = _object_geometry(obj)
+    geom, T = object_geometry(obj)
     vis[paths["object"]].set_object(geom, material(OBJECT_COLOR, OPACITY["object"]))
     vis[paths["object"]].set_transform(T)
 

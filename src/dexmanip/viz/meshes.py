@@ -35,6 +35,8 @@ from .scene import CONTACT_COLOR, SKELETON_COLOR, object_size, rotation_y_to, sa
 MESH_FACE_BUDGET = 20_000
 #: Largest number of triangles of all the hand meshes of a page together.
 TOTAL_FACE_BUDGET = 120_000
+#: The folder under the hand's node where Pinocchio's ``MeshcatVisualizer`` draws the visual geometry.
+VISUAL_GROUP = "visuals"
 
 
 @dataclass(frozen=True)
@@ -376,10 +378,10 @@ def draw_hand(
             length = float(np.linalg.norm(b - a))
             if length > 1e-9:
                 node.set_object(mg.Cylinder(length, radius), rod)
-                node.set_transform(transform(rotation_y_to(b - a), (a + b) / 2.0))
             if joint:
                 vis[path]["skeleton"][f"{safe_name(name, set())}_joint"].set_object(mg.Sphere(1.3 * radius), ball)
-                vis[path]["skeleton"][f"{safe_name(name, set())}_joint"].set_transform(transform(translation=b))
+        for node_path, T in hand_transforms(hand, result.q, path).items():
+            vis[node_path].set_transform(T)
         return []
     from ..hand.policy import model_policy
 
@@ -393,12 +395,9 @@ def visual_points(hand: Hand, q: np.ndarray) -> np.ndarray:
     import coal
 
     assert hand.visual_model is not None
-    data = hand.model.createData()
-    vdata = hand.visual_model.createData()
-    pin.updateGeometryPlacements(hand.model, data, hand.visual_model, vdata, q)
     corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
     pts = [np.zeros((0, 3))]
-    for geom, placement in zip(hand.visual_model.geometryObjects, vdata.oMg, strict=True):
+    for geom, placement in zip(hand.visual_model.geometryObjects, visual_placements(hand, q), strict=True):
         shape = geom.geometry
         if isinstance(shape, coal.BVHModelBase):
             local = np.asarray(shape.vertices(), float).reshape(-1, 3)
@@ -408,3 +407,39 @@ def visual_points(hand: Hand, q: np.ndarray) -> np.ndarray:
             local = lo + corners * (hi - lo)
         pts.append(local @ np.asarray(placement.rotation).T + np.asarray(placement.translation))
     return np.vstack(pts)
+
+
+def visual_placements(hand: Hand, q: np.ndarray) -> list[pin.SE3]:
+    """Placement ``oMg`` in the world frame of each visual geometry of the hand at q, in the visual model's order.
+
+    Pinocchio's ``updateGeometryPlacements`` (what its ``MeshcatVisualizer.display`` places the meshes by):
+    ``oMg = oMi[parent joint] * placement of the geometry in its joint's frame``.
+    """
+    assert hand.visual_model is not None
+    data = hand.model.createData()
+    vdata = hand.visual_model.createData()
+    pin.updateGeometryPlacements(hand.model, data, hand.visual_model, vdata, np.asarray(q, float))
+    return [pin.SE3(M) for M in vdata.oMg]
+
+
+def hand_transforms(hand: Hand, q: np.ndarray, path: str) -> dict[str, np.ndarray]:
+    """The transform (4, 4) of every node :func:`draw_hand` places under ``path``, for the posture q.
+
+    With visual geometry, ``<path>/visuals/<geometry>`` (the node Pinocchio's ``MeshcatVisualizer`` draws it
+    at) gets its placement :func:`visual_placements`, without the mesh scale: the scale set when the mesh was
+    drawn stays (a meshcat animation moves a node by its position and orientation only). Without, the
+    skeleton's rods ``<path>/skeleton/<frame>`` (y axis along the rod, at its middle) and joint balls
+    ``<path>/skeleton/<frame>_joint`` (:func:`skeleton`). World frame of the grasp [m].
+    """
+    out: dict[str, np.ndarray] = {}
+    if hand.visual_model is None:
+        for name, a, b, joint in skeleton(hand, q):
+            node = f"{path}/skeleton/{safe_name(name, set())}"
+            if float(np.linalg.norm(b - a)) > 1e-9:
+                out[node] = transform(rotation_y_to(b - a), (a + b) / 2.0)
+            if joint:
+                out[f"{node}_joint"] = transform(translation=b)
+        return out
+    for geom, M in zip(hand.visual_model.geometryObjects, visual_placements(hand, q), strict=True):
+        out[f"{path}/{VISUAL_GROUP}/{geom.name}"] = np.array(M.homogeneous)
+    return out

@@ -1,0 +1,135 @@
+"""The animated trajectory in meshcat (dexmanip.viz.trajectory_view, dexmanip trajectory --html).
+
+The pages' meshcat commands are decoded as tests/test_viz_meshcat.py does; the frames are checked against
+forward kinematics computed here with Pinocchio alone (``forwardKinematics`` and each visual's placement in
+its joint's frame), and against the waypoints' object poses.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import re
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import umsgpack
+from conftest import MODELS
+
+import dexmanip as dm
+from dexmanip import ConfigurationError
+from dexmanip.hand import load_hand
+from dexmanip.viz.trajectory_view import ANIMATION_FPS, trajectory_html
+
+PUSH_X = MODELS / "trajectories" / "push_x.yaml"
+GROUP = "/meshcat/dexmanip/paper_s1"
+
+
+def scene_commands(page: str) -> list[dict]:
+    """Every meshcat command embedded in a static page, decoded."""
+    blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", page)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def animation_of(page: str) -> dict:
+    """The page's one ``set_animation`` command."""
+    found = [c for c in scene_commands(page) if c["type"] == "set_animation"]
+    assert len(found) == 1
+    return found[0]
+
+
+def clips(page: str) -> dict[str, dict]:
+    """The animation's clip of each node path."""
+    return {a["path"]: a["clip"] for a in animation_of(page)["animations"]}
+
+
+def pose_at(clip: dict, frame: int) -> np.ndarray:
+    """The node's transform (4, 4) at ``frame``, from its position and quaternion ([x, y, z, w]) tracks."""
+    tracks = {t["name"]: {k["time"]: k["value"] for k in t["keys"]} for t in clip["tracks"]}
+    x, y, z, w = tracks[".quaternion"][frame]
+    T = np.eye(4)
+    T[:3, :3] = pin.Quaternion(w, x, y, z).matrix()
+    T[:3, 3] = tracks[".position"][frame]
+    return T
+
+
+@pytest.fixture(scope="module")
+def stopped() -> tuple[dm.trajectory.TrajectoryResult, str]:
+    """push_x as shipped: 5 waypoints ok, link 3 of f3 enters the ball at waypoint 5."""
+    result = dm.trajectory(PUSH_X)
+    return result, trajectory_html(result)[0]
+
+
+@pytest.fixture(scope="module")
+def whole() -> tuple[dm.trajectory.TrajectoryResult, str]:
+    """push_x with the collision check relaxed: all 11 waypoints ok."""
+    result = dm.trajectory(PUSH_X, penetration_tolerance=1.0)
+    return result, trajectory_html(result)[0]
+
+
+def test_one_frame_per_waypoint_of_a_completed_path(whole):
+    result, page = whole
+    assert result.completed and len(result.waypoints) == 11
+    command = animation_of(page)
+    assert command["options"] == {"play": False, "repetitions": 1}
+    by_path = clips(page)
+    assert f"{GROUP}/object" in by_path and any("/hand/visuals/" in p for p in by_path)
+    for clip in by_path.values():
+        assert clip["fps"] == ANIMATION_FPS
+        for track in clip["tracks"]:
+            assert [k["time"] for k in track["keys"]] == list(range(11))
+    assert html.escape("completed: all 11 waypoints ok") in page
+    assert "animation: 11 frames at 5 fps" in page
+
+
+def test_frames_place_the_fingertips_by_forward_kinematics_and_the_object_at_its_pose(whole):
+    result, page = whole
+    hand = load_hand("three_finger", load_visuals=True)
+    model, data, visuals = hand.model, hand.model.createData(), hand.visual_model
+    by_path = clips(page)
+    tips = [g for g in visuals.geometryObjects if g.name.startswith("f1_tip") or g.name.startswith("f3_link3")]
+    assert tips
+    for frame in (3, 8):
+        w = result.waypoints[frame]
+        assert w.index == frame and w.q is not None
+        pin.forwardKinematics(model, data, w.q)
+        for geom in tips:
+            expected = (data.oMi[geom.parentJoint] * geom.placement).homogeneous
+            got = pose_at(by_path[f"{GROUP}/hand/visuals/{geom.name}"], frame)
+            np.testing.assert_allclose(got, expected, atol=1e-9)
+        obj = pose_at(by_path[f"{GROUP}/object"], frame)
+        np.testing.assert_allclose(obj[:3, 3], w.position, atol=1e-12)
+        np.testing.assert_allclose(obj[:3, :3], w.rotation, atol=1e-9)
+        np.testing.assert_allclose(w.position, result.problem.positions[frame], atol=1e-15)
+    # the hand moves: the tip is elsewhere at the two frames (the check above is not of a static scene)
+    tip = by_path[f"{GROUP}/hand/visuals/{tips[0].name}"]
+    assert np.linalg.norm(pose_at(tip, 8)[:3, 3] - pose_at(tip, 3)[:3, 3]) > 1e-3
+
+
+def test_a_path_that_stops_early_has_frames_up_to_the_failure_and_says_why(stopped):
+    result, page = stopped
+    fail = result.first_failure
+    assert fail is not None and fail.index == 5 and str(fail.status) == "colliding"
+    for clip in clips(page).values():
+        for track in clip["tracks"]:
+            assert [k["time"] for k in track["keys"]] == list(range(fail.index))  # waypoints 0 to 4
+    line = f"stopped at waypoint 5: colliding: {fail.reason}"
+    assert "inside the object" in fail.reason
+    assert html.escape(line) in page  # the legend line, in the page
+    assert "animation: 5 frames at 5 fps" in page and "(0 to 4 of 11)" in page
+    _, drawn = trajectory_html(result, fps=10)
+    assert drawn.frames == 5 and drawn.waypoints == (0, 1, 2, 3, 4) and drawn.duration == pytest.approx(0.5)
+    assert drawn.stop == line and line in drawn.legend_lines()
+
+
+def test_bad_animation_settings_are_refused(stopped):
+    result, _ = stopped
+    for bad in (0, 121, 2.5, True):
+        with pytest.raises(ConfigurationError, match="fps"):
+            trajectory_html(result, fps=bad)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="repetitions"):
+        trajectory_html(result, repetitions=0)
+    with pytest.raises(ConfigurationError, match="TrajectoryResult"):
+        trajectory_html("push_x.yaml")  # type: ignore[arg-type]
+
