@@ -15,12 +15,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
+from click.testing import CliRunner
 from conftest import MODELS
 
 import dexmanip as dm
 from dexmanip import ConfigurationError
+from dexmanip.cli import cli
 from dexmanip.hand import load_hand
-from dexmanip.viz.trajectory_view import ANIMATION_FPS, trajectory_html
+from dexmanip.viz.trajectory_view import ANIMATION_FPS, show_trajectory, trajectory_html
 
 PUSH_X = MODELS / "trajectories" / "push_x.yaml"
 GROUP = "/meshcat/dexmanip/paper_s1"
@@ -133,3 +135,34 @@ def test_bad_animation_settings_are_refused(stopped):
     with pytest.raises(ConfigurationError, match="TrajectoryResult"):
         trajectory_html("push_x.yaml")  # type: ignore[arg-type]
 
+
+def test_cli_writes_the_animated_page(tmp_path):
+    out = tmp_path / "anim" / "push_x.html"
+    args = ["trajectory", str(PUSH_X), "--out-dir", str(tmp_path / "out"), "--no-plot", "--html", str(out)]
+    run = CliRunner().invoke(cli, [*args, "--fps", "2"])
+    assert run.exit_code == 0, run.output
+    assert f"animation: {out}" in run.output and "animation: 5 frames at 2 fps" in run.output
+    page = out.read_text()
+    assert "viewer.connect" not in page  # standalone
+    assert {c["fps"] for c in clips(page).values()} == {2}
+    assert "<title>dexmanip: trajectory push_x of paper_s1</title>" in page
+    bad = CliRunner().invoke(cli, [*args[:-1], str(tmp_path / "x.png")])
+    assert bad.exit_code == 2 and "name it .html" in bad.output
+    again = CliRunner().invoke(cli, [*args[:3], str(tmp_path / "out2"), *args[4:]])
+    assert again.exit_code == 2 and "exists" in again.output  # never over a file without --force
+
+
+def test_the_live_viewer_gets_the_same_animation(stopped):
+    result, page = stopped
+    view = show_trajectory(result, open_browser=False)
+    try:
+        live = view.static_html()
+    finally:
+        view.close()
+    assert not view.running
+    live_clips, static_clips = clips(live), clips(page)
+    assert live_clips.keys() == static_clips.keys()
+    for path, clip in live_clips.items():
+        for frame in range(5):
+            np.testing.assert_allclose(pose_at(clip, frame), pose_at(static_clips[path], frame), atol=1e-12)
+    assert html.escape(f"stopped at waypoint 5: colliding: {result.first_failure.reason}") in live

@@ -242,6 +242,44 @@ def _opt_metric(f: F) -> F:
     )(f)
 
 
+def _opt_camera(f: F) -> F:
+    return click.option(
+        "--camera",
+        type=click.Choice(["auto", "palm", "top", "front", "side"]),
+        default="auto",
+        show_default=True,
+        help="Initial view: auto = from the side the palm faces, framing hand and object.",
+    )(f)
+
+
+def _html_path(html_out: str, flag: str) -> Path:
+    """The standalone page's path (``.html`` or ``.htm``), its folder created; else a one-line error."""
+    if Path(html_out).suffix.lower() not in (".html", ".htm"):
+        from ..errors import ConfigurationError
+
+        raise ConfigurationError(f"{flag} {html_out}: the view is one standalone HTML file; name it .html")
+    return _output_path(html_out)
+
+
+def _run_viewer(viewer: Any, legend: Sequence[str]) -> None:
+    """Print the legend and the live viewer's address, and serve until Ctrl-C (or SIGTERM); then stop it."""
+    import signal
+
+    def _interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, _interrupt)
+        click.echo("\n".join(legend))
+        click.echo(f"meshcat viewer: {viewer.url}  (Ctrl-C to stop)")
+        viewer.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.close()
+    click.echo("viewer stopped")
+
+
 def _parse_xacro_args(pairs: tuple[str, ...]) -> dict[str, str]:
     out = {}
     for pair in pairs:

@@ -2,20 +2,22 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import click
 
 from .common import (
+    _html_path,
     _inputs,
     _load_analysis,
+    _opt_camera,
     _opt_contact_friction,
     _opt_coupling,
     _opt_force,
     _opt_model,
     _opt_package_dir,
     _output_path,
+    _run_viewer,
     _user_errors,
     cli,
 )
@@ -36,13 +38,7 @@ if TYPE_CHECKING:
     help="Write the scene as one standalone HTML FILE (opens in any browser, no server) and exit.",
 )
 @click.option("--no-browser", is_flag=True, help="Do not open a web browser (headless server).")
-@click.option(
-    "--camera",
-    type=click.Choice(["auto", "palm", "top", "front", "side"]),
-    default="auto",
-    show_default=True,
-    help="Initial view: auto = from the side the palm faces, framing hand and object.",
-)
+@_opt_camera
 @_opt_model
 @_opt_coupling
 @click.option(
@@ -85,8 +81,6 @@ def view(
     The server listens on 127.0.0.1 only; several GRASP_FILES are shown side by side. Ctrl-C stops it.
     With --capacity, each grasp's force (or velocity) capacity polytope is drawn too, translucent.
     """
-    import signal
-
     from ..viz import export_html, show
 
     results = [_load_analysis(path, model, coupling, package_dirs) for path in grasp_files]
@@ -105,14 +99,10 @@ def view(
                 f"{r.name}: {capacity_kind} capacity polytope from {len(p.directions)} + {len(p.test_directions)} "
                 f"LPs ({problem.model.value}, mu {friction:g}, {cone_edges} edges) in {p.seconds:.2f} s"
             )
-    if html_out is not None and Path(html_out).suffix.lower() not in (".html", ".htm"):
-        from ..errors import ConfigurationError
-
-        raise ConfigurationError(f"-o {html_out}: the view is one standalone HTML file; name it .html")
     if html_out is not None:
         info = export_html(
             results,
-            _output_path(html_out),
+            _html_path(html_out, "-o"),
             fraction=fraction,
             inputs=_inputs(*grasp_files),
             force=force,
@@ -132,20 +122,7 @@ def view(
         polytopes=polytopes,
         show_polytopes=polytopes is not None,
     )
-
-    def _interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    try:
-        signal.signal(signal.SIGTERM, _interrupt)
-        click.echo("\n".join(viewer.scene.legend_lines()))
-        click.echo(f"meshcat viewer: {viewer.url}  (Ctrl-C to stop)")
-        viewer.wait()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        viewer.close()
-    click.echo("viewer stopped")
+    _run_viewer(viewer, viewer.scene.legend_lines())
 
 
 #: Most grid points a plot may evaluate unless --max-grid-points raises it.
