@@ -137,7 +137,7 @@ def trajectory(
             click.echo(f"{kinds.get(path.suffix.lower(), 'result')}: {path}")
         if drawn is not None:
             size = "" if drawn.size_bytes is None else f", {drawn.size_bytes / 1e6:.2f} MB"
-            click.echo(f"{drawn.legend_notes()[0]} (standalone page{size})")
+            click.echo(f"{drawn.summary()} (standalone page{size})")
     if live:
         from ..viz.trajectory_view import show_trajectory
 

@@ -5,6 +5,8 @@
   in a Jupyter cell. ``camera=`` picks the view (:data:`CAMERA_PRESETS`, ``"auto"``: from the palm side).
   ``polytopes=`` adds capacity polytopes (:func:`dexmanip.capacity.capacity_polytope`; drawn by
   :mod:`dexmanip.viz.polytope`), hidden at first unless ``show_polytopes``.
+- :mod:`dexmanip.viz.trajectory_view` animates a known object trajectory (hand and object along the path,
+  one frame per ok waypoint) in a standalone page or the live viewer.
 - :func:`plot_surfaces` draws M_v, M_f and M_w over (alpha, beta) as 3-D surfaces and heat maps.
 - :func:`dexmanip.viz.browser.screenshot` renders a page in headless Chromium.
 

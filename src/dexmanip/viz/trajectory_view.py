@@ -100,17 +100,23 @@ class TrajectoryScene:
         """Play time of the animation [s]: ``frames / fps``."""
         return self.frames / self.fps
 
+    def summary(self) -> str:
+        """One line: the frames, their rate and the waypoints they show."""
+        if not self.frames:
+            return f"animation: no frame (no waypoint of {self.n_waypoints} is ok); drawn at the base grasp"
+        return (
+            f"animation: {self.frames} frames at {self.fps} fps ({self.duration:.1f} s), one per ok waypoint "
+            f"(0 to {self.waypoints[-1]} of {self.n_waypoints})"
+        )
+
     def legend_notes(self) -> tuple[str, ...]:
         """The animation's legend lines: its frames, and where the run stopped and why."""
+        head = self.summary()
         if self.frames:
-            last = self.waypoints[-1]
-            head = (
-                f"animation: {self.frames} frames at {self.fps} fps ({self.duration:.1f} s), one per ok waypoint "
-                f"(0 to {last} of {self.n_waypoints}); play it from the Animations folder of the controls. The "
-                "ellipsoids and axes follow each waypoint's analysis; the numbers above are waypoint 0's"
+            head += (
+                "; play it from the Animations folder of the controls. The ellipsoids and axes follow each "
+                "waypoint's analysis; the numbers above are waypoint 0's"
             )
-        else:
-            head = f"animation: no frame (no waypoint of {self.n_waypoints} is ok); drawn at the base grasp"
         return (head, self.stop)
 
     def legend_lines(self) -> list[str]:
