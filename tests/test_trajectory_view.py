@@ -22,6 +22,7 @@ import dexmanip as dm
 from dexmanip import ConfigurationError
 from dexmanip.cli import cli
 from dexmanip.hand import load_hand
+from dexmanip.viz.meshes import hand_transforms
 from dexmanip.viz.trajectory_view import ANIMATION_FPS, show_trajectory, trajectory_html
 
 PUSH_X = MODELS / "trajectories" / "push_x.yaml"
@@ -166,3 +167,44 @@ def test_the_live_viewer_gets_the_same_animation(stopped):
         for frame in range(5):
             np.testing.assert_allclose(pose_at(clip, frame), pose_at(static_clips[path], frame), atol=1e-12)
     assert html.escape(f"stopped at waypoint 5: colliding: {result.first_failure.reason}") in live
+
+
+def test_contacts_ride_on_the_object_and_the_reference_point_follows(whole):
+    """Each contact's marker at p_k + R_k c_i (its fixed point c_i of the object, object frame), frame by frame."""
+    result, page = whole
+    by_path = clips(page)
+    contacts = result.base.grasp.contacts
+    assert len(contacts) == 3
+    for frame in (0, 5, 10):
+        w = result.waypoints[frame]
+        for c in contacts:
+            got = pose_at(by_path[f"{GROUP}/contacts/{c.name}"], frame)[:3, 3]
+            np.testing.assert_allclose(got, w.position + w.rotation @ np.asarray(c.p_object), atol=1e-7)
+        ref = pose_at(by_path[f"{GROUP}/reference"], frame)[:3, 3]
+        np.testing.assert_allclose(ref, w.position, atol=1e-12)  # S1's reference point is the ball's centre
+
+
+def test_a_run_that_fails_at_its_first_waypoint_has_no_frame_and_says_why():
+    result = dm.trajectory(PUSH_X, min_limit_margin=3.0)  # no posture keeps 3 rad from every limit
+    fail = result.first_failure
+    assert fail is not None and fail.index == 0 and str(fail.status) == "joint_limit"
+    page, drawn = trajectory_html(result)
+    assert drawn.frames == 0 and not [c for c in scene_commands(page) if c["type"] == "set_animation"]
+    assert "animation: no frame" in page
+    assert html.escape(f"stopped at waypoint 0: joint_limit: {fail.reason}") in page
+
+
+def test_a_hand_without_meshes_moves_its_skeleton_by_its_frames():
+    """Without visual geometry the skeleton's joint balls sit at the frames' origins oMf (Pinocchio here)."""
+    hand = load_hand("three_finger")  # no visual meshes loaded: the skeleton's nodes
+    assert hand.visual_model is None
+    q = np.array([0.1, 0.4, 0.9, 2.0, 0.3, 1.2, -1.0, 0.5, 1.0])
+    nodes = hand_transforms(hand, q, "h")
+    model, data = hand.model, hand.model.createData()
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    joints = [i for i, f in enumerate(model.frames) if f.type == pin.FrameType.JOINT]
+    assert len(joints) == 9  # one ball per joint
+    for i in joints:
+        ball = nodes[f"h/skeleton/{model.frames[i].name}_joint"]
+        np.testing.assert_allclose(ball[:3, 3], data.oMf[i].translation, atol=1e-12)
