@@ -208,3 +208,20 @@ def test_a_hand_without_meshes_moves_its_skeleton_by_its_frames():
     for i in joints:
         ball = nodes[f"h/skeleton/{model.frames[i].name}_joint"]
         np.testing.assert_allclose(ball[:3, 3], data.oMf[i].translation, atol=1e-12)
+
+
+def test_the_velocity_ellipsoid_turns_and_changes_shape_with_each_waypoints_analysis(whole):
+    """Frame k: the axes are waypoint k's (up to sign), the semi-axes k's over their longest, per frame 0's."""
+    result, page = whole
+    clip = clips(page)[f"{GROUP}/ellipsoids/velocity"]
+    scales = {k["time"]: np.asarray(k["value"]) for t in clip["tracks"] if t["name"] == ".scale" for k in t["keys"]}
+    shape = [None] * 11
+    for k in (0, 6, 10):
+        e = result.waypoints[k].analysis.summary("velocity").ellipsoid
+        semi = np.asarray(e.semi_axes, float)
+        assert np.all(np.isfinite(semi) & (semi > 0))
+        shape[k] = semi / semi.max()
+        R = pose_at(clip, k)[:3, :3]
+        np.testing.assert_allclose(np.abs(np.sum(R * np.asarray(e.axes), axis=0)), 1.0, atol=1e-7)
+        np.testing.assert_allclose(scales[k], shape[k] / shape[0], rtol=1e-9)
+    assert not np.allclose(shape[6], shape[0], rtol=1e-2)  # the shape does change along the push
