@@ -336,7 +336,8 @@ def test_place_refuses_given_joints_that_break_a_coupling(tmp_path):
     out.unlink()
     ok = CliRunner().invoke(cli, [*args, "-o", str(out)])
     assert ok.exit_code == 0, ok.output
-    assert "--keyframes" in out.read_text().splitlines()[0]  # the header repeats the whole command
+    header = " ".join(line[2:] for line in out.read_text().splitlines() if line.startswith("# "))
+    assert "--keyframes" in header.split("`")[1]  # the header repeats the whole command (wrapped in comment lines)
 
 
 def test_a_sweep_with_no_ok_candidate_says_why_on_the_console(tmp_path):
