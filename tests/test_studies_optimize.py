@@ -24,7 +24,7 @@ from dexmanip.studies.optimize import (
     optimize,
     task_gradient,
 )
-from dexmanip.studies.optimize.evaluator import LocalFunctions
+from dexmanip.studies.optimize.functions import LocalFunctions
 from dexmanip.vocabulary import Status
 
 S1_FILE = MODELS / "grasps" / "paper_s1.yaml"

@@ -86,7 +86,9 @@ characteristic length L: the radius of a sphere or cylinder, half the longest ed
 
 from __future__ import annotations
 
-from .evaluator import FORCE_CLOSURE_MARGIN, metric_gradient, task_gradient, task_values
+from .constraints import FORCE_CLOSURE_MARGIN
+from .functions import LocalFunctions, task_gradient, task_values
+from .gradient import metric_gradient
 from .problem import (
     OBJECTIVES,
     STABILITY,
@@ -105,6 +107,7 @@ __all__ = [
     "STABILITY",
     "ConstraintReport",
     "Constraints",
+    "LocalFunctions",
     "OptimizationProblem",
     "OptimizationResult",
     "SearchSettings",

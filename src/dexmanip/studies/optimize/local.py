@@ -12,7 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from .evaluator import FORCE_CLOSURE_MARGIN, _Evaluator
+from . import constraints as cons
+from .constraints import FORCE_CLOSURE_MARGIN
+from .evaluator import _Evaluator
 
 __all__: list[str] = []
 
@@ -46,13 +48,13 @@ class _Local:
         kin = ev._kinematics(self._q(x))
         m, fast = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
         out: dict[str, Any] = {"kin": kin, "m": m[0], "fast": bool(fast[0])}
-        out["eq"] = ev.surface(kin)[0]
-        ineq = [ev.regions(kin)[0], ev.object_clearance(kin, gradient=False)[0]]
+        out["eq"] = cons.surface(ev, kin)[0]
+        ineq = [cons.regions(ev, kin)[0], cons.object_clearance(ev, kin, gradient=False)[0]]
         if self.fingers:
-            ineq.append(ev.finger_distances(kin, gradient=False)[0])
-        ineq.append(ev.geometry_constraints(kin, gradient=False)[0])
+            ineq.append(cons.finger_distances(ev, kin, gradient=False)[0])
+        ineq.append(cons.geometry_constraints(ev, kin, gradient=False)[0])
         if self.stable:
-            g, _, out["hull"] = ev.stability(kin, gradient=False)
+            g, _, out["hull"] = cons.stability(ev, kin, gradient=False)
             ineq.append(np.array([(g - ev.problem.constraints.min_quality - FORCE_CLOSURE_MARGIN)]))
         plain = np.concatenate(ineq) if ineq else np.zeros(0)
         violation = max(float(np.max(np.abs(out["eq"]), initial=0.0)), -float(np.min(plain, initial=0.0)))
@@ -78,13 +80,13 @@ class _Local:
         G = ev.gradient(kin, v["m"], v["fast"])  # (m_u, n)
         pad = (lambda M: np.hstack([M, np.zeros((M.shape[0], 1))])) if self.epigraph else (lambda M: M)
         out: dict[str, Any] = {"m": G}
-        out["eq"] = pad(ev.surface(kin)[1])
-        rows = [pad(ev.regions(kin)[1]), pad(ev.object_clearance(kin)[1])]
+        out["eq"] = pad(cons.surface(ev, kin)[1])
+        rows = [pad(cons.regions(ev, kin)[1]), pad(cons.object_clearance(ev, kin)[1])]
         if self.fingers:
-            rows.append(pad(ev.finger_distances(kin)[1]))
-        rows.append(pad(ev.geometry_constraints(kin)[1]))
+            rows.append(pad(cons.finger_distances(ev, kin)[1]))
+        rows.append(pad(cons.geometry_constraints(ev, kin)[1]))
         if self.stable:
-            _, g, _ = ev.stability(kin, hull=v["hull"])
+            _, g, _ = cons.stability(ev, kin, hull=v["hull"])
             rows.append(pad(g[None, :]))
         if self.epigraph:
             E = np.hstack([G / self.scale, -np.ones((G.shape[0], 1))])
@@ -143,11 +145,11 @@ def _solve_once(ev: _Evaluator, q0: np.ndarray, scale: float) -> tuple[np.ndarra
         m0 = local.values(q0)["m"]
         x0 = np.append(q0, float(np.min(m0)) / scale)
         bounds.append((None, None))
-    cons: list[dict[str, Any]] = [
+    scipy_constraints: list[dict[str, Any]] = [
         {"type": "eq", "fun": lambda x: local.values(x)["eq"], "jac": lambda x: local.gradients(x)["eq"]}
     ]
     if len(local.values(x0)["ineq"]):
-        cons.append(
+        scipy_constraints.append(
             {"type": "ineq", "fun": lambda x: local.values(x)["ineq"], "jac": lambda x: local.gradients(x)["ineq"]}
         )
     s = p.search
@@ -155,7 +157,9 @@ def _solve_once(ev: _Evaluator, q0: np.ndarray, scale: float) -> tuple[np.ndarra
         options: dict[str, Any] = {"maxiter": s.max_iterations, "ftol": s.ftol}
     else:
         options = {"maxiter": s.max_iterations, "gtol": s.ftol, "xtol": 1e-12, "verbose": 0}
-    res = minimize(local.fun, x0, jac=local.jac, bounds=bounds, constraints=cons, method=s.method, options=options)
+    res = minimize(
+        local.fun, x0, jac=local.jac, bounds=bounds, constraints=scipy_constraints, method=s.method, options=options
+    )
     q = np.clip(np.asarray(res.x[: ev.n], float), lo, hi)
     final = local.values(np.concatenate([q, res.x[ev.n :]]))
     value = final["value"] if final["violation"] <= _FEASIBLE else -math.inf

@@ -24,7 +24,9 @@ from ...ik import solve_position_ik
 from ...manipulability.assembly import assemble
 from ...quality import grasp_quality
 from ..sweep import surface_points
-from .evaluator import _Evaluator, _violation
+from . import constraints as cons
+from .constraints import _violation
+from .evaluator import _Evaluator
 from .local import _solve_local
 from .problem import OptimizationProblem
 from .results import ConstraintReport, OptimizationResult, StartResult, _angles_deg
@@ -76,7 +78,7 @@ def _report(problem: OptimizationProblem, ev: _Evaluator, placed: PlacedGrasp, i
     )
     worst = min(finger_clearances(placed.configuration, problem.obj), key=lambda fc: fc.clearance)
     kin = ev._kinematics(placed.q)
-    ff, ff_where = ev.finger_distance_report(kin)
+    ff, ff_where = cons.finger_distance_report(ev, kin)
     q = placed.q
     lo, hi = problem.hand.lower_limits, problem.hand.upper_limits
     margins = np.minimum(q - lo, hi - q)

@@ -30,7 +30,9 @@ from ..sweep import (
     surface_points,
     sweep_problem,
 )
-from .evaluator import _Evaluator, _Kin, _violation
+from . import constraints as cons
+from .constraints import _violation
+from .evaluator import _Evaluator, _Kin
 from .problem import OptimizationProblem
 
 __all__ = ["COARSE_COMBINATIONS"]
@@ -287,7 +289,7 @@ def _manifold_entries(
                 kin = _Kin(
                     Q[a], P[a], np.zeros((len(ev.fids), 6, ev.n)), X[a], np.zeros((0, 3, ev.n)), obj.normals(P[a])
                 )
-                if np.min(ev.object_clearance(kin, gradient=False, all_segments=True)[0][segs]) < -0.1:
+                if np.min(cons.object_clearance(ev, kin, gradient=False, all_segments=True)[0][segs]) < -0.1:
                     continue
             pts = obj.to_object(P[a, members])
             az = np.arctan2(pts[:, 1], pts[:, 0])

@@ -1,0 +1,276 @@
+"""The constraint functions of the local solve, each with its exact Jacobian in q, lengths divided by L.
+
+Each function takes the problem's evaluator and the kinematics of one posture and returns values (r,)
+(>= 0 when satisfied, = 0 for the surface) and their Jacobian (r, n) (see :mod:`dexmanip.studies.optimize`
+for the formulas): the surface, the regions, link segments against the object, finger segments apart,
+the collision geometry (coal, :mod:`dexmanip.geometry_collision`), stability; :func:`_violation` is the
+largest violation of all of them at a posture.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ...collision import SEGMENT_SPACING
+from ...manipulability.assembly import shift_jacobian
+from ...quality import epsilon_quality, primitive_wrenches
+from .evaluator import _Evaluator, _Kin
+from .segments import _point_segment, _segment_segment
+
+__all__ = ["FORCE_CLOSURE_MARGIN", "STABILITY_TIE"]
+
+#: The local solve asks for epsilon's surrogate >= min_quality + this margin (dimensionless), so that the
+#: final grasp is strictly force closure for both the qhull and the LP test.
+FORCE_CLOSURE_MARGIN = 1e-3
+#: Facet offsets within this of the smallest count as tied (their gradients are averaged), units of epsilon.
+STABILITY_TIE = 1e-9
+_FD_STEP_P = 1e-7  # [m], wrench derivatives with respect to a contact point
+
+
+def surface(ev: _Evaluator, kin: _Kin) -> tuple[np.ndarray, np.ndarray]:
+    """sdf(c_i) / L = 0: values (k,), Jacobian (k, n) = n_i^T J_iv / L."""
+    sd = np.asarray(ev.obj.signed_distance(kin.p)) / ev.L
+    grad = np.einsum("ki,kin->kn", kin.normals, kin.J[:, :3, :]) / ev.L
+    return sd, grad
+
+
+def regions(ev: _Evaluator, kin: _Kin) -> tuple[np.ndarray, np.ndarray]:
+    """Azimuth and elevation bounds of the restricted regions [rad] (>= 0 inside)."""
+    vals, grads = [], []
+    R = ev.obj.rotation
+    for i, kind, lo, hi in ev.region_rows:
+        d = R.T @ (kin.p[i] - ev.obj.position)
+        x, y, z = d
+        rho2 = x * x + y * y
+        rho = math.sqrt(rho2)
+        Jv = kin.J[i, :3, :]
+        if kind == 0:
+            mid, half = lo, hi
+            delta = (math.atan2(y, x) - mid + math.pi) % (2 * math.pi) - math.pi
+            g = (R @ np.array([-y, x, 0.0]) / max(rho2, 1e-30)) @ Jv
+            vals += [half - delta, half + delta]
+            grads += [-g, g]
+        else:
+            el = math.atan2(z, rho)
+            r2 = rho2 + z * z
+            g = (R @ (np.array([-x * z / max(rho, 1e-15), -y * z / max(rho, 1e-15), rho]) / r2)) @ Jv
+            vals += [el - lo, hi - el]
+            grads += [g, -g]
+    return np.array(vals), np.array(grads).reshape(-1, ev.n)
+
+
+def object_clearance(
+    ev: _Evaluator, kin: _Kin, gradient: bool = True, all_segments: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Link segments against the object (see :mod:`dexmanip.studies.optimize`), >= 0 when satisfied, lengths / L."""
+    tol = ev.problem.constraints.penetration_tolerance
+    vals, grads = [], []
+    for s in ev.object_segments:
+        a, b = ev.segments[s]
+        end = [(pt, other) for pt, other in ((a, b), (b, a)) if pt in ev.contact_at_point]
+        if not end and ev.geometry and not all_segments:
+            continue  # the link's collision geometry holds its centre line: geometry_constraints()
+        if end:
+            pt, other = end[0]
+            i = ev.contact_at_point[pt]
+            n_i = kin.normals[i]
+            d = kin.X[other] - kin.X[pt]
+            vals.append(float(n_i @ d) / ev.L)
+            if gradient:
+                dn = _normal_derivative_one(ev, kin, i)  # (3, n)
+                grads.append((d @ dn + n_i @ (kin.JX[other] - kin.JX[pt])) / ev.L)
+            continue
+        xa, xb = kin.X[a], kin.X[b]
+        if ev.obj.shape == "sphere":
+            dist, t, u = _point_segment(xa, xb, ev.obj.position)
+            vals.append((float(dist) - ev.obj.radius + tol) / ev.L)
+            if gradient:
+                grads.append(u @ ((1 - t) * kin.JX[a] + t * kin.JX[b]) / ev.L)
+        else:
+            length = float(np.linalg.norm(xb - xa))
+            ts = np.linspace(0.0, 1.0, int(max(2, math.ceil(length / SEGMENT_SPACING) + 1)))
+            samples = xa + np.outer(ts, xb - xa)
+            sd = np.asarray(ev.obj.signed_distance(samples))
+            j = int(np.argmin(sd))
+            vals.append((float(sd[j]) + tol) / ev.L)
+            if gradient:
+                nrm = ev.obj.normals(samples[j])
+                t = ts[j]
+                grads.append(nrm @ ((1 - t) * kin.JX[a] + t * kin.JX[b]) / ev.L)
+    return np.array(vals), np.array(grads).reshape(-1, ev.n)
+
+
+def _normal_derivative_one(ev: _Evaluator, kin: _Kin, i: int) -> np.ndarray:
+    Jv = kin.J[i, :3, :]
+    n_i = kin.normals[i]
+    if ev.obj.shape == "sphere":
+        d = float(np.linalg.norm(kin.p[i] - ev.obj.position))
+        return (np.eye(3) - np.outer(n_i, n_i)) @ Jv / d
+    h = 1e-6
+    steps = Jv.T * h  # (n, 3)
+    return ((ev.obj.normals(kin.p[i] + steps) - ev.obj.normals(kin.p[i] - steps)) / (2 * h)).T
+
+
+def finger_distances(
+    ev: _Evaluator, kin: _Kin, gradient: bool = True, always: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """(distance - 2 link radius) / L of every segment pair of different fingers, and its Jacobian.
+
+    Without collision geometry only, unless ``always`` (with it, :meth:`geometry_constraints` measures the
+    fingers' real shapes).
+    """
+    if not len(ev.pairs) or (ev.geometry and not always):
+        return np.zeros(0), np.zeros((0, ev.n))
+    seg = ev.segments
+    s1, s2 = ev.pairs[:, 0], ev.pairs[:, 1]
+    a1, b1 = seg[s1, 0], seg[s1, 1]
+    a2, b2 = seg[s2, 0], seg[s2, 1]
+    X = kin.X
+    dist, s, t, u = _segment_segment(X[a1], X[b1], X[a2], X[b2])
+    vals = (dist - 2.0 * ev.problem.constraints.link_radius) / ev.L
+    if not gradient:
+        return vals, np.zeros((0, ev.n))
+    JX = kin.JX
+    Jc = (
+        (1 - s)[:, None, None] * JX[a1]
+        + s[:, None, None] * JX[b1]
+        - (1 - t)[:, None, None] * JX[a2]
+        - t[:, None, None] * JX[b2]
+    )
+    return vals, np.einsum("pi,pin->pn", u, Jc) / ev.L
+
+
+def finger_distance_report(ev: _Evaluator, kin: _Kin) -> tuple[float | None, str]:
+    """Smallest centre-line distance minus 2 link radii [m] over finger pairs, and where."""
+    if not len(ev.pairs):
+        return None, ""
+    vals, _ = finger_distances(ev, kin, gradient=False, always=True)
+    j = int(np.argmin(vals))
+    s1, s2 = ev.pairs[j]
+    names = [f"{ev.point_specs[a][2]} -> {ev.point_specs[b][2]}" for a, b in (ev.segments[s1], ev.segments[s2])]
+    return float(vals[j]) * ev.L, f"segments {names[0]} and {names[1]}"
+
+
+def geometry_constraints(ev: _Evaluator, kin: _Kin, gradient: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The hand's collision geometry (coal, :mod:`dexmanip.geometry_collision`), >= 0 when satisfied, / L.
+
+    Every finger shape against the object, (d + penetration_tolerance) / L, touching pads excused, and with
+    ``finger_collisions`` every pair of shapes of different fingers, d / L; d the signed distance [m]. Its
+    gradient by the envelope theorem: n . (J_v(p_a) - J_v(p_b)) with p_a, p_b the witness points (each
+    moving with its link; the object does not move) and n = sign(d) (p_a - p_b) / |p_a - p_b| (the object's
+    normal when the shapes touch). A pair coal fails to measure (EPA can return -DBL_MAX for an overlap, or
+    NaN witness points) counts as -L (violated) with no gradient. Empty without collision geometry.
+    """
+    if not ev.geometry:
+        return np.zeros(0), np.zeros((0, ev.n))
+    c = ev.problem.constraints
+    conf = ev.hand.configuration(kin.q)
+    rep = ev.checker.report(conf, finger_pairs=None if c.finger_collisions else ())
+    pairs = list(rep.finger_object) + list(rep.finger_finger)
+    n_obj = len(rep.finger_object)
+    dist = np.array([d.distance for d in pairs])
+    pa = np.stack([d.p_world_a for d in pairs]) if pairs else np.zeros((0, 3))
+    pb = np.stack([d.p_world_b for d in pairs]) if pairs else np.zeros((0, 3))
+    # coal's EPA can return -DBL_MAX for an overlap, or NaN witness points: such a pair is not measured
+    failed = ~np.isfinite(dist) | (np.abs(dist) > 1e3) | ~np.isfinite(pa).all(axis=1) | ~np.isfinite(pb).all(axis=1)
+    pa, pb = np.where(failed[:, None], 0.0, pa), np.where(failed[:, None], 0.0, pb)
+    dist = np.where(failed, -ev.L, dist)
+    vals = (dist + np.where(np.arange(len(pairs)) < n_obj, c.penetration_tolerance, 0.0)) / ev.L
+    if not gradient or not pairs:
+        return vals, np.zeros((len(pairs), ev.n))
+    # one frame Jacobian per link, shifted to every witness point (v_p = v_o + w x (p - o))
+    names = sorted({d.link_a for d in pairs} | {d.link_b for d in pairs[n_obj:]})
+    frames = {name: (conf.jacobian(name), conf.position(name)) for name in names}
+    Ja = np.stack([frames[d.link_a][0] for d in pairs])
+    oa = np.stack([frames[d.link_a][1] for d in pairs])
+    J = shift_jacobian(Ja, pa - oa)[:, :3, :]
+    if len(pairs) > n_obj:
+        other = pairs[n_obj:]
+        Jb = np.stack([frames[d.link_b][0] for d in other])
+        ob = np.stack([frames[d.link_b][1] for d in other])
+        J[n_obj:] -= shift_jacobian(Jb, pb[n_obj:] - ob)[:, :3, :]
+    diff = pa - pb
+    norm = np.linalg.norm(diff, axis=1)
+    u = np.where(dist[:, None] < 0, -1.0, 1.0) * diff / np.where(norm > 1e-12, norm, 1.0)[:, None]
+    touching = (norm <= 1e-12) & ~failed  # shapes in contact: the object's normal, or no direction between fingers
+    if touching.any():
+        at = np.flatnonzero(touching)
+        u[at] = np.where((at < n_obj)[:, None], ev.obj.normals(pb[at]), 0.0)
+    u[failed] = 0.0  # no distance, no direction: the violation stays until another constraint moves it
+    return vals, np.einsum("pi,pin->pn", u, J) / ev.L
+
+
+# ---------------------------------------------------------------------- stability
+def wrenches(ev: _Evaluator, p: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Primitive wrenches (k m, 6) of contacts at p (k, 3) (:func:`dexmanip.quality.primitive_wrenches`)."""
+    c = ev.problem.constraints
+    return primitive_wrenches(p, normals, ev.p_ref, friction=c.friction, cone_edges=c.cone_edges, torque_length=ev.L)
+
+
+def stability(ev: _Evaluator, kin: _Kin, gradient: bool = True, hull: Any = None) -> tuple[float, np.ndarray, Any]:
+    """The smallest facet offset g of conv(W) (epsilon when positive), dg/dq (n,) and the hull (reuse).
+
+    ``hull``: the (W, ConvexHull) of this posture from an earlier call, to compute only the gradient.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    if hull is None:
+        W = wrenches(ev, kin.p, kin.normals)
+        try:
+            hull = (W, ConvexHull(W))
+        except (QhullError, ValueError):
+            hull = (W, None)
+    W, ch = hull
+    if ch is None:
+        return float(epsilon_quality(W)), np.zeros(ev.n), hull
+    d = -ch.equations[:, -1]
+    a = ch.equations[:, :-1]
+    g = float(d.min())
+    if not gradient:
+        return g, np.zeros(ev.n), hull
+    # the facet planes at the minimum (coplanar simplices of qhull's triangulation are one plane), each
+    # plane's derivative averaged over its simplices, and the tied planes averaged
+    tied = np.flatnonzero(d <= g + STABILITY_TIE)
+    planes, which = np.unique(np.round(ch.equations[tied], 9), axis=0, return_inverse=True)
+    which = which.reshape(-1)
+    per_plane = np.bincount(which, minlength=len(planes)).astype(float)
+    w = 1.0 / (per_plane[which] * len(planes))
+    simp = ch.simplices[tied]  # (F, 6)
+    V = W[simp]  # (F, 6 vertices, 6)
+    rhs = d[tied, None] * a[tied]  # (F, 6)
+    beta = (np.linalg.pinv(np.swapaxes(V, 1, 2)) @ rhs[..., None])[..., 0]  # V^T beta = d a (least squares)
+    G_W = np.zeros_like(W)
+    np.add.at(G_W, simp.reshape(-1), (w[:, None, None] * beta[..., None] * a[tied, None, :]).reshape(-1, 6))
+    # dW / dc_i by central differences of the wrench formula (one contact at a time), then times J_iv
+    k = kin.p.shape[0]
+    m = W.shape[0] // k
+    grad = np.zeros(ev.n)
+    steps = _FD_STEP_P * np.eye(3)
+    for i in range(k):
+        rows = G_W[i * m : (i + 1) * m]
+        if not np.any(rows):
+            continue
+        pts = np.concatenate([kin.p[i] + steps, kin.p[i] - steps])  # (6, 3)
+        nrm = ev.obj.normals(pts)
+        dW = [wrenches(ev, pts[j : j + 1], nrm[j : j + 1]) for j in range(6)]
+        gp = np.array([float(np.sum(rows * (dW[ax] - dW[ax + 3]))) for ax in range(3)]) / (2 * _FD_STEP_P)
+        grad += gp @ kin.J[i, :3, :]
+    return g, grad, hull
+
+
+def _violation(ev: _Evaluator, kin: _Kin) -> float:
+    """Largest constraint violation at a posture (scaled by L; stability in units of epsilon), >= 0."""
+    c = ev.problem.constraints
+    worst = float(np.max(np.abs(surface(ev, kin)[0]), initial=0.0))
+    for vals in (regions(ev, kin)[0], object_clearance(ev, kin, gradient=False)[0]):
+        worst = max(worst, -float(np.min(vals, initial=0.0)))
+    if c.finger_collisions:
+        worst = max(worst, -float(np.min(finger_distances(ev, kin, gradient=False)[0], initial=0.0)))
+    worst = max(worst, -float(np.min(geometry_constraints(ev, kin, gradient=False)[0], initial=0.0)))
+    if c.stable:
+        g, _, _ = stability(ev, kin, gradient=False)
+        worst = max(worst, c.min_quality + FORCE_CLOSURE_MARGIN - g)
+    return worst
