@@ -19,7 +19,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors", "vocabulary", "formatting", "present", "resources", "untrusted", "directions", "contacts"),
     ("objects",),
     ("hand",),
-    ("manipulability", "collision", "geometry_collision", "ik", "tangency"),
+    ("manipulability", "collision", "geometry_collision", "geometry_report", "ik", "tangency"),
     (
         "grasp",
         "analysis",

@@ -13,6 +13,7 @@ from conftest import MODELS
 
 from dexmanip.analysis import analyze, analyze_many
 from dexmanip.collision import chain_points, finger_clearances
+from dexmanip.errors import ConfigurationError
 from dexmanip.grasp import contact_offset, place
 from dexmanip.io.files import load_grasp
 from dexmanip.objects import GraspedObject
@@ -423,3 +424,72 @@ def test_records_are_the_starts_and_describe_renders_them(push_x):
     assert best["from the best [mm]"] == "0.0" and best["status"] == "ok"
     table = [line for line in push_x.describe("markdown").splitlines() if line.startswith("|")]
     assert len(table) == 2 + len(push_x.starts) and table[0].startswith("| start | origin |")
+
+
+# ---------------------------------------------------------------------- time budget, progress, rolling contacts
+def test_a_budget_of_zero_returns_the_base_grasp_checked(s1):
+    problem = optimization_problem(s1, (1.0, 0.0, 0.0), name="budget")
+    res = optimize(problem, max_seconds=0.0)
+    assert res.budget_exhausted and res.max_seconds == 0.0
+    assert [s.origin for s in res.starts] == ["base"] and res.starts[0].raw is None  # no local solve ran
+    np.testing.assert_allclose(res.best.q, place(s1).q, atol=1e-12)
+    assert res.value == pytest.approx(S1_PUSH_X, rel=1e-9) and res.is_feasible()
+    assert "time budget 0 s used up: the best feasible grasp found so far" in res.budget_line()
+    assert res.budget_line() in res.describe()
+    data = res.to_dict()
+    assert data["max_seconds"] == 0.0 and data["budget_exhausted"] is True
+    # without a budget: no budget line, the field is null and every stage runs
+    assert optimize(replace(problem, search=replace(problem.search, starts=0)), max_seconds=None).budget_line() == ""
+    with pytest.raises(ConfigurationError, match="max_seconds"):
+        optimize(problem, max_seconds=-1.0)
+
+
+def test_progress_bar_names_the_best_value_and_is_off_off_a_terminal(s1, capsys):
+    problem = optimization_problem(s1, (1.0, 0.0, 0.0), name="progress")
+    optimize(problem, max_seconds=0.0, progress=True)
+    err = capsys.readouterr().err
+    assert "local solves" in err and "best 1.0576e-05 m^2" in err
+    optimize(problem, max_seconds=0.0, progress=None)  # None: only on a terminal; pytest's stderr is not one
+    assert "local solves" not in capsys.readouterr().err
+
+
+def test_rolling_contacts_and_couplings_have_exact_jacobians():
+    """A real hand's fingertips roll (their point is the shape's closest point, coal): every constraint's
+    Jacobian, the stability one through dc/dq, against central differences of the functions themselves."""
+    from dexmanip.io.optimizations import load_optimization
+
+    problem = load_optimization(MODELS / "optimizations" / "menagerie_allegro_push_x.yaml")
+    lf = LocalFunctions(problem)
+    assert lf._ev.rolling.all() and lf.uses_geometry
+    q = place(problem.base).q + 0.01
+    h = 1e-6
+    for name in ("surface", "object", "fingers", "stability"):
+        _, J = lf.constraint(name, q)
+        fd = np.stack(
+            [(lf.constraint(name, q + h * e)[0] - lf.constraint(name, q - h * e)[0]) / (2 * h) for e in np.eye(len(q))],
+            axis=1,
+        )
+        np.testing.assert_allclose(J, fd, atol=1e-6 * max(1.0, np.abs(fd).max()), err_msg=name)
+    # the surface equation of a rolling contact is the tip shape's signed distance, as the collision check has it
+    from dexmanip.geometry_collision import CollisionChecker
+
+    report = CollisionChecker(problem.hand, problem.obj).report(problem.hand.configuration(q))
+    d = {p.link_a: p.distance for p in report.finger_object}
+    np.testing.assert_allclose(
+        lf.constraint("surface", q)[0] * lf._ev.L, [d[c.link] for c in problem.contacts], atol=1e-9
+    )
+
+
+def test_couplings_are_equations_of_the_local_solve():
+    from dexmanip.io.optimizations import load_optimization
+
+    problem = load_optimization(MODELS / "optimizations" / "shadow_push_x.yaml")
+    lf = LocalFunctions(problem)
+    q = place(problem.base).q
+    vals, J = lf.constraint("couplings", q)
+    assert vals.shape == (4,) and np.abs(vals).max() < 1e-9  # FFJ1 = FFJ2 and so on: four tendons
+    np.testing.assert_allclose(J @ J.T, np.eye(4), atol=1e-12)  # orthonormal rows
+    q2 = q.copy()
+    j1 = problem.hand.model.idx_qs[problem.hand.model.getJointId("rh_FFJ1")]
+    q2[j1] += 0.1  # break one tendon (J1 = J2) by 0.1 rad: the nearest coupled posture is 0.1 / sqrt(2) away
+    assert np.linalg.norm(lf.constraint("couplings", q2)[0]) == pytest.approx(0.1 / np.sqrt(2), rel=1e-9)

@@ -1051,6 +1051,12 @@ def sweep(
     help="Budget: the most IK restarts a file may ask for.",
 )
 @click.option("--no-progress", is_flag=True, help="No progress bar (it is shown only on a terminal anyway).")
+@click.option(
+    "--max-seconds",
+    type=click.FloatRange(min=0.0),
+    default=None,
+    help="Time budget [s]: stop there and return the best feasible grasp found so far (0: the base grasp).",
+)
 @_opt_force
 @_opt_package_dir
 @_user_errors
@@ -1066,13 +1072,15 @@ def optimize(
     max_candidates: int,
     max_ik_restarts: int,
     no_progress: bool,
+    max_seconds: float | None,
     force: bool,
     package_dirs: tuple[str, ...],
 ) -> None:
     """Problem 2: the posture and contact points maximising M along the task direction(s), under constraints.
 
     Writes best.yaml (a grasp file with explicit joints: analyze, view and compare read it) and result.json
-    (value, base value, constraint report, every start). Exit code 1 when no start satisfies the constraints.
+    (value, base value, constraint report, every start; max_seconds, budget_exhausted). Exit code 1 when no
+    start satisfies the constraints (also when --max-seconds ran out before a feasible grasp was found).
     """
     import json
 
@@ -1092,7 +1100,7 @@ def optimize(
         seed=seed,
         starts=starts,
     )
-    result = solve_optimization(problem, progress=False if no_progress else None)
+    result = solve_optimization(problem, progress=False if no_progress else None, max_seconds=max_seconds)
     out = Path(out_dir) if out_dir is not None else Path("out") / "optimizations" / safe_name(problem.name)
     paths = write_optimization(
         result, out, inputs=tuple(_inputs(*result.problem.inputs, optimization_file)), force=force

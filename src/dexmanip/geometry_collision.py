@@ -31,6 +31,8 @@ Without collision geometry (``Hand.collision_model`` is None, or holds no geomet
 report falls back to the centre-line check, :func:`dexmanip.collision.finger_clearances`, mapped into the
 same result type (``method == "centre lines"``, a ``note`` says so, no finger-finger distances).
 
+The result types (:class:`PairDistance`, :class:`CollisionReport`) are in :mod:`dexmanip.geometry_report`.
+
 Speed. :class:`CollisionChecker` builds the coal objects and the pair lists once per hand and object;
 each :meth:`CollisionChecker.report` then updates the placements at q and asks coal for the distances.
 :func:`collision_report` keeps a few checkers in a small cache. A checker holds scratch data: share one
@@ -44,7 +46,6 @@ import itertools
 import threading
 from collections import OrderedDict
 from collections.abc import Iterable
-from dataclasses import dataclass, field
 from typing import Any
 
 import coal
@@ -53,208 +54,17 @@ import pinocchio as pin
 
 from .collision import PENETRATION_TOLERANCE, finger_clearances
 from .errors import ConfigurationError, FingerNotFound
+from .geometry_report import OBJECT, CollisionReport, PairDistance
 from .hand import Hand
 from .hand.configuration import Configuration
 from .objects import GraspedObject
 
-#: Name of the object in the report's pairs.
-OBJECT = "object"
 #: Tolerance of coal's GJK and EPA iterations (pairs without a closed form: cylinders, boxes, hulls).
 GJK_TOLERANCE = 1e-9
 #: EPA's tolerance [m] for penetration depths (see :func:`_tighten`).
 EPA_TOLERANCE = 1e-7
 #: Most checkers :func:`checker_for` keeps (each holds its hand and object).
 CACHE_SIZE = 8
-
-
-@dataclass(frozen=True, slots=True)
-class PairDistance:
-    """The signed distance between two shapes: a finger's geometry and the object, or two fingers' geometry.
-
-    Attributes
-    ----------
-    a, b
-        Geometry object names (``b`` is ``"object"`` for a finger-object pair). In a centre-line report
-        ``a`` names the segment, e.g. ``"f1_joint3 -> f1_tip"``.
-    distance
-        Signed distance [m]: > 0 apart, < 0 overlapping (minus the penetration depth).
-    p_world_a, p_world_b
-        The points of ``a`` and ``b`` that realise the distance, world frame [m], shape (3,).
-    finger_a, finger_b
-        The fingers the shapes belong to (``finger_b`` is None for the object).
-    link_a, link_b
-        The links (body frames) carrying the shapes (``link_b`` is ``"object"`` for the object).
-
-    Two pair distances compare equal when their names, fingers, links and distance are (not the points).
-    """
-
-    a: str
-    b: str
-    distance: float
-    p_world_a: np.ndarray = field(repr=False, compare=False)
-    p_world_b: np.ndarray = field(repr=False, compare=False)
-    finger_a: str | None = None
-    finger_b: str | None = None
-    link_a: str = ""
-    link_b: str = ""
-
-    @property
-    def depth(self) -> float:
-        """Penetration depth [m]: max(0, -distance)."""
-        return max(0.0, -self.distance)
-
-    def penetrates(self, tolerance: float = PENETRATION_TOLERANCE) -> bool:
-        """True when the shapes overlap by more than ``tolerance`` [m]."""
-        return self.distance < -tolerance
-
-    def describe(self) -> str:
-        """One line, e.g. ``finger 'f1': link f1_link3 is 3.034 mm inside the object (geometry f1_link3_0)``."""
-        mm = abs(self.distance) * 1e3
-        if self.b == OBJECT:
-            what = f"link {self.link_a}" if self.link_a else self.a
-            detail = f"geometry {self.a}" if self.link_a else "link centre line"
-            who = "hand" if self.finger_a is None else f"finger {self.finger_a!r}"
-            if self.distance < 0:
-                return f"{who}: {what} is {mm:.3f} mm inside the object ({detail})"
-            return f"{who}: {what} is {mm:.3f} mm from the object ({detail})"
-        pair = f"fingers {self.finger_a!r} and {self.finger_b!r}: links {self.link_a} and {self.link_b}"
-        detail = f"geometry {self.a} and {self.b}"
-        if self.distance < 0:
-            return f"{pair} overlap by {mm:.3f} mm ({detail})"
-        return f"{pair} are {mm:.3f} mm apart ({detail})"
-
-
-@dataclass(frozen=True)
-class CollisionReport:
-    """Signed distances of a hand's fingers to the object and to each other at one posture.
-
-    Attributes
-    ----------
-    finger_object
-        Every geometry object of the hand (fingers and palm) against the object, in geometry order.
-    finger_finger
-        Every pair of geometry objects of different fingers, in geometry order.
-    tolerance
-        Penetration tolerance [m] used by the checks below when they are given none.
-    method
-        ``"geometry"`` (coal) or ``"centre lines"`` (the fallback without collision geometry).
-    note
-        What the reader should know about how the report was made (empty when nothing).
-    """
-
-    finger_object: tuple[PairDistance, ...]
-    finger_finger: tuple[PairDistance, ...]
-    tolerance: float = PENETRATION_TOLERANCE
-    method: str = "geometry"
-    note: str = ""
-
-    def deepest(self) -> PairDistance | None:
-        """The geometry of the hand that is deepest in the object or another finger (None: nothing checked)."""
-        return min((*self.finger_object, *self.finger_finger), key=lambda d: d.distance, default=None)
-
-    def min_finger_object(self) -> PairDistance | None:
-        """The finger-object pair of smallest signed distance (None when no finger was checked)."""
-        return min(self.finger_object, key=lambda d: d.distance, default=None)
-
-    def min_finger_finger(self) -> PairDistance | None:
-        """The finger-finger pair of smallest signed distance (None when no pair was checked)."""
-        return min(self.finger_finger, key=lambda d: d.distance, default=None)
-
-    def closest_per_finger(self) -> tuple[PairDistance, ...]:
-        """For each finger, its finger-object pair of smallest signed distance, in first-seen finger order."""
-        return tuple(d for d in self.closest_per_part() if d.finger_a is not None)
-
-    def closest_per_part(self) -> tuple[PairDistance, ...]:
-        """:meth:`closest_per_finger`, then the closest pair of the geometry of no finger (palm), if any."""
-        best: dict[str | None, PairDistance] = {}
-        for d in self.finger_object:
-            if d.finger_a not in best or d.distance < best[d.finger_a].distance:
-                best[d.finger_a] = d
-        palm = best.pop(None, None)
-        return (*best.values(), *(() if palm is None else (palm,)))
-
-    def closest_per_finger_pair(self) -> tuple[PairDistance, ...]:
-        """For each pair of fingers, its pair of shapes of smallest signed distance, in first-seen order."""
-        best: dict[tuple[str | None, str | None], PairDistance] = {}
-        for d in self.finger_finger:
-            key = (d.finger_a, d.finger_b)
-            if key not in best or d.distance < best[key].distance:
-                best[key] = d
-        return tuple(best.values())
-
-    @property
-    def depth(self) -> float:
-        """Deepest penetration of a finger into the object [m] (0: none)."""
-        worst = self.min_finger_object()
-        return 0.0 if worst is None else worst.depth
-
-    @property
-    def overlap(self) -> float:
-        """Deepest overlap between two fingers [m] (0: none)."""
-        worst = self.min_finger_finger()
-        return 0.0 if worst is None else worst.depth
-
-    def penetrating(self, tolerance: float | None = None) -> tuple[PairDistance, ...]:
-        """The finger-object pairs overlapping by more than ``tolerance`` [m] (default: the report's)."""
-        tol = self.tolerance if tolerance is None else tolerance
-        return tuple(d for d in self.finger_object if d.penetrates(tol))
-
-    def overlapping(self, tolerance: float | None = None) -> tuple[PairDistance, ...]:
-        """The finger-finger pairs overlapping by more than ``tolerance`` [m] (default: the report's)."""
-        tol = self.tolerance if tolerance is None else tolerance
-        return tuple(d for d in self.finger_finger if d.penetrates(tol))
-
-    def penetrates(self, tolerance: float | None = None) -> bool:
-        """True when a finger enters the object deeper than ``tolerance`` [m] (default: the report's)."""
-        return bool(self.penetrating(tolerance))
-
-    def overlaps(self, tolerance: float | None = None) -> bool:
-        """True when two fingers overlap by more than ``tolerance`` [m] (default: the report's)."""
-        return bool(self.overlapping(tolerance))
-
-    def collides(self, tolerance: float | None = None) -> bool:
-        """True when a finger enters the object or another finger deeper than ``tolerance`` [m]."""
-        return self.penetrates(tolerance) or self.overlaps(tolerance)
-
-    def summary(self) -> str:
-        """One line: clean or colliding at the report's tolerance, and the deepest geometry with its distance."""
-        worst = self.deepest()
-        tol = f"tolerance {self.tolerance * 1e3:.3f} mm"
-        if worst is None:
-            return f"nothing measured ({self.method})"
-        verdict = "colliding" if self.collides() else "clean"
-        return f"{verdict} ({tol}, {self.method}); deepest: {worst.describe()}"
-
-    def to_dict(self) -> dict[str, object]:
-        """JSON-able: method, tolerance [m], clean, and the deepest pair (geometry, link, finger, distance [m])."""
-        worst = self.deepest()
-        deepest = None
-        if worst is not None:
-            deepest = {
-                "geometry": worst.a,
-                "link": worst.link_a,
-                "finger": worst.finger_a,
-                "against": worst.b,
-                "distance_m": worst.distance,
-            }
-        return {
-            "method": self.method,
-            "tolerance_m": self.tolerance,
-            "clean": not self.collides(),
-            "deepest": deepest,
-        }
-
-    def describe(self) -> list[str]:
-        """Lines for a person: each finger's (then the palm's) closest shape to the object, each finger pair's.
-
-        E.g. ``finger 'f1': link f1_link3 is 3.034 mm inside the object (geometry f1_link3_0)``, then the
-        note, when there is one.
-        """
-        lines = [d.describe() for d in self.closest_per_part()]
-        lines += [d.describe() for d in self.closest_per_finger_pair()]
-        if self.note:
-            lines.append(self.note)
-        return lines
 
 
 # ---------------------------------------------------------------------- the checker
@@ -454,6 +264,53 @@ class CollisionChecker:
                     if frozenset((self._fingers[i], self._fingers[j])) in pairs:
                         finger_finger.append(self._pair(self._results[k], i, j))
         return CollisionReport(finger_object=tuple(finger_object), finger_finger=tuple(finger_finger), tolerance=tol)
+
+    @functools.cached_property
+    def pair_shapes(self) -> tuple[tuple[str, str, str, str], ...]:
+        """(shape a, shape b, link a, link b) of every pair :meth:`signed_distances` measures, in its order.
+
+        First every geometry of the hand against the object (b is ``"object"``), in geometry order, then every
+        pair of shapes of different fingers. Empty without collision geometry.
+        """
+        if not self.uses_geometry:
+            return ()
+        rows = [(self._names[i], OBJECT, self._links[i], OBJECT) for i in range(len(self._names))]
+        rows += [(self._names[i], self._names[j], self._links[i], self._links[j]) for _, i, j in self._finger_pairs]
+        return tuple(rows)
+
+    @property
+    def n_object_pairs(self) -> int:
+        """How many of :attr:`pair_shapes` are against the object (they come first)."""
+        return len(self._names) if self.uses_geometry else 0
+
+    def signed_distances(
+        self, q: np.ndarray, *, finger_pairs: bool = True
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The distances of :meth:`report` as arrays, for callers that measure many postures (optimisers).
+
+        Signed distance d [m] of every pair of :attr:`pair_shapes` at joints ``q`` (the object pairs alone
+        when ``finger_pairs`` is False), and the witness points of shape a and shape b (world frame [m]);
+        shapes (m,), (m, 3), (m, 3). The same numbers :meth:`report` gives, without building its records.
+        Without collision geometry: empty arrays.
+        """
+        if not self.uses_geometry:
+            return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        keys = list(self._object_pair)
+        if finger_pairs:
+            keys += [k for k, _, _ in self._finger_pairs]
+        with self._lock:
+            model = self.hand.model
+            pin.forwardKinematics(model, self._data, np.asarray(q, dtype=float))
+            pin.updateGeometryPlacements(model, self._data, self._gm, self._gdata)
+            pin.computeDistances(self._gm, self._gdata)
+            res = [self._results[k] for k in keys]
+            d = np.array([r.min_distance for r in res], dtype=float)
+            p_a = np.array([r.getNearestPoint1() for r in res], dtype=float).reshape(-1, 3)
+            p_b = np.array([r.getNearestPoint2() for r in res], dtype=float).reshape(-1, 3)
+            for i in self._triangles:  # the triangle rule of :meth:`_pair` (a non-convex mesh into a ball)
+                if d[i] < 0:
+                    d[i] = self._pair(res[i], i, None, self._gdata).distance
+        return d, p_a, p_b
 
     # ------------------------------------------------------------------ helpers
     def _collect(

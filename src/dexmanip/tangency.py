@@ -44,18 +44,20 @@ MAX_EVALUATIONS = 400
 
 
 @dataclass(frozen=True)
-class _Piece:
+class Piece:
+    """A convex piece of the hand's geometry on its joint: placement jMg in the joint frame and coal shape."""
+
     joint: int
     jMg: pin.SE3
     shape: coal.CollisionGeometry
     triangles: coal.CollisionGeometry | None = None  # a non-convex URDF mesh, measured by triangles to a ball
 
 
-def _piece(hand: Hand, g: pin.GeometryObject) -> _Piece:
+def _piece(hand: Hand, g: pin.GeometryObject) -> Piece:
     """A geometry object as the collision check measures it (:func:`~dexmanip.geometry_collision.collision_shapes`)."""
     hull_only = str(hand.source).lower().endswith((".xml", ".mjcf"))
     solid, triangles = collision_shapes(g.geometry, hull_only)
-    return _Piece(int(g.parentJoint), pin.SE3(g.placement), solid, triangles)
+    return Piece(int(g.parentJoint), pin.SE3(g.placement), solid, triangles)
 
 
 @dataclass(frozen=True)
@@ -82,19 +84,69 @@ class TangentSolution:
         return max(abs(t.distance) for t in self.touches)
 
 
-def _pieces(hand: Hand, finger: Finger) -> tuple[_Piece, ...]:
+def _pieces(hand: Hand, finger: Finger) -> tuple[Piece, ...]:
     """The convex pieces of a finger's touching shape as coal shapes on their joints (a mesh: its hull).
 
     A point-tip finger's piece is a ball of radius 0 at its pad (the tip frame's origin without one).
     """
-    shape = hand.touch_shape(finger.tip_frame)
+    pieces = touch_pieces(hand, finger.tip_frame)
+    if pieces:
+        return pieces
+    frame = hand.model.frames[hand.frame_id(finger.tip_frame)]
+    pad = np.zeros(3) if finger.pad_point is None else np.asarray(finger.pad_point, dtype=float)
+    return (Piece(int(frame.parentJoint), frame.placement * pin.SE3(np.eye(3), pad), coal.Sphere(0.0)),)
+
+
+def touch_pieces(hand: Hand, link: str) -> tuple[Piece, ...]:
+    """The convex pieces of a link's touching shape as coal shapes on their joints; () without a shape.
+
+    The shape is :meth:`~dexmanip.hand.model.Hand.touch_shape`'s, each piece as the collision check
+    measures it (a mesh: its hull).
+    """
+    shape = hand.touch_shape(link)
     if shape is None:
-        frame = hand.model.frames[hand.frame_id(finger.tip_frame)]
-        pad = np.zeros(3) if finger.pad_point is None else np.asarray(finger.pad_point, dtype=float)
-        return (_Piece(int(frame.parentJoint), frame.placement * pin.SE3(np.eye(3), pad), coal.Sphere(0.0)),)
+        return ()
     geometry = hand.collision_model if shape.source == "collision geometry" else hand.visual_model
     assert geometry is not None
     return tuple(_piece(hand, geometry.geometryObjects[geometry.getGeometryId(p.name)]) for p in shape.pieces)
+
+
+def distance_request() -> coal.DistanceRequest:
+    """A coal request for signed distances at the collision check's GJK and EPA tolerances."""
+    request = coal.DistanceRequest()
+    request.enable_signed_distance = True
+    request.gjk_tolerance = GJK_TOLERANCE
+    request.epa_tolerance = EPA_TOLERANCE
+    return request
+
+
+def piece_distance(
+    data: pin.Data,
+    piece: Piece,
+    obj: GraspedObject,
+    oshape: coal.ShapeBase,
+    T_obj: coal.Transform3s,
+    request: coal.DistanceRequest,
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance [m] of a piece to the object, the closest points (hand, object) and the normal n.
+
+    ``data`` holds the joint placements oMi of the posture; the piece is at oMg = oMi jMg. n is the unit
+    normal from the object to the piece (world axes): dd/dq = n^T J_p (the envelope theorem, J_p the linear
+    Jacobian of the hand's closest point fixed in its link). A non-convex mesh against a ball: the ball
+    centre's distance to its triangles minus R (exact while the centre is outside the mesh), as the
+    collision check measures it.
+    """
+    oMg = data.oMi[piece.joint] * piece.jMg
+    T = coal.Transform3s(oMg.rotation, oMg.translation)
+    res = coal.DistanceResult()
+    if piece.triangles is not None and obj.shape == "sphere":
+        centre = coal.Transform3s(np.eye(3), np.asarray(obj.position, dtype=float))
+        coal.distance(piece.triangles, T, coal.Sphere(0.0), centre, coal.DistanceRequest(), res)
+        p = np.array(res.getNearestPoint1())
+        n = (p - obj.position) / max(float(np.linalg.norm(p - obj.position)), 1e-300)
+        return float(res.min_distance) - float(obj.radius), p, obj.position + obj.radius * n, n
+    dist = float(coal.distance(piece.shape, T, oshape, T_obj, request, res))
+    return dist, np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2()), -np.asarray(res.normal)
 
 
 def _scaled(obj: GraspedObject, centre: np.ndarray, sigma: float) -> GraspedObject:
@@ -103,7 +155,7 @@ def _scaled(obj: GraspedObject, centre: np.ndarray, sigma: float) -> GraspedObje
     return GraspedObject(obj.shape, centre, obj.rotation, radius=obj.radius * k, size=size, length=obj.length * k)
 
 
-def _others(hand: Hand, touching: set[str]) -> tuple[_Piece, ...]:
+def _others(hand: Hand, touching: set[str]) -> tuple[Piece, ...]:
     """Every other collision geometry of the hand (a mesh by its hull): it must stay out of the object."""
     if hand.collision_model is None:
         return ()
@@ -120,34 +172,17 @@ class _Problem:
         self.others = _others(hand, touching)
         self.cmap = hand.coupling_map
         self.data = hand.model.createData()
-        self.request = coal.DistanceRequest()
-        self.request.enable_signed_distance = True
-        self.request.gjk_tolerance = GJK_TOLERANCE
-        self.request.epa_tolerance = EPA_TOLERANCE
+        self.request = distance_request()
         self.nz = self.cmap.n_independent
 
     def split(self, x: np.ndarray) -> tuple[np.ndarray, GraspedObject]:
         return self.cmap.q(x[: self.nz]), _scaled(self.obj0, x[self.nz : self.nz + 3], float(x[-1]))
 
     def distance(
-        self, piece: _Piece, obj: GraspedObject, oshape: coal.ShapeBase, T_obj: coal.Transform3s
+        self, piece: Piece, obj: GraspedObject, oshape: coal.ShapeBase, T_obj: coal.Transform3s
     ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        """Signed distance [m] of a piece to the object, the closest points (hand, object) and the normal n.
-
-        A non-convex mesh against a ball: the ball centre's distance to its triangles minus R (exact while
-        the centre is outside the mesh), as the collision check measures it.
-        """
-        oMg = self.data.oMi[piece.joint] * piece.jMg
-        T = coal.Transform3s(oMg.rotation, oMg.translation)
-        res = coal.DistanceResult()
-        if piece.triangles is not None and obj.shape == "sphere":
-            centre = coal.Transform3s(np.eye(3), np.asarray(obj.position, dtype=float))
-            coal.distance(piece.triangles, T, coal.Sphere(0.0), centre, coal.DistanceRequest(), res)
-            p = np.array(res.getNearestPoint1())
-            n = (p - obj.position) / max(float(np.linalg.norm(p - obj.position)), 1e-300)
-            return float(res.min_distance) - float(obj.radius), p, obj.position + obj.radius * n, n
-        dist = float(coal.distance(piece.shape, T, oshape, T_obj, self.request, res))
-        return dist, np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2()), -np.asarray(res.normal)
+        """Signed distance [m] of a piece to the object, the closest points (hand, object) and the normal n."""
+        return piece_distance(self.data, piece, obj, oshape, T_obj, self.request)
 
     def clearances(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """min(d_g, 0) for every other geometry g and its Jacobian (zero rows where g is clear)."""

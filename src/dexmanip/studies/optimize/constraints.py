@@ -31,22 +31,46 @@ _FD_STEP_P = 1e-7  # [m], wrench derivatives with respect to a contact point
 
 
 def surface(ev: _Evaluator, kin: _Kin) -> tuple[np.ndarray, np.ndarray]:
-    """sdf(c_i) / L = 0: values (k,), Jacobian (k, n) = n_i^T J_iv / L."""
-    sd = np.asarray(ev.obj.signed_distance(kin.p)) / ev.L
-    grad = np.einsum("ki,kin->kn", kin.normals, kin.J[:, :3, :]) / ev.L
-    return sd, grad
+    """Each contact on the surface, values (k,) = 0, and the Jacobian (k, n), lengths / L.
+
+    A fixed point: sdf(c_i) / L, Jacobian n_i^T J_iv / L (n_i the outward normal at c_i). A rolling contact
+    (:meth:`~dexmanip.studies.optimize.evaluator._Evaluator._touch_setup`): its touching shape's signed
+    distance d_i / L (coal), Jacobian u_i^T J_iv / L by the envelope theorem (u_i the unit normal from the
+    object to the shape, J_iv the linear Jacobian of the shape's closest point c_i fixed in its link).
+    """
+    sd = np.asarray(ev.obj.signed_distance(kin.p), dtype=float)
+    normals = kin.normals
+    if kin.d_shape is not None and kin.n_shape is not None:
+        sd = np.where(ev.rolling, kin.d_shape, sd)
+        normals = np.where(ev.rolling[:, None], kin.n_shape, normals)
+    grad = np.einsum("ki,kin->kn", normals, kin.J[:, :3, :]) / ev.L
+    return sd / ev.L, grad
 
 
-def regions(ev: _Evaluator, kin: _Kin) -> tuple[np.ndarray, np.ndarray]:
-    """Azimuth and elevation bounds of the restricted regions [rad] (>= 0 inside)."""
+def couplings(ev: _Evaluator, kin: _Kin) -> tuple[np.ndarray, np.ndarray]:
+    """The hand's couplings and locks (q = q0 + B z), values N^T r(q) = 0 [rad] and the constant Jacobian N^T.
+
+    r(q) = (q - q0) - B z(q) is :meth:`~dexmanip.hand.couplings.CouplingMap.residual`, the part of q - q0
+    outside range(B), and N (n, n - n_z) an orthonormal basis of range(B)'s complement: n - n_z independent
+    linear equations (empty for a hand without couplings).
+    """
+    N = ev.coupling_basis
+    if N is None:
+        return np.zeros(0), np.zeros((0, ev.n))
+    return N.T @ ev.hand.coupling_map.residual(kin.q), N.T
+
+
+def regions(ev: _Evaluator, kin: _Kin, gradient: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Azimuth and elevation bounds of the restricted regions [rad] (>= 0 inside), Jacobian through dc_i/dq."""
     vals, grads = [], []
     R = ev.obj.rotation
+    JC = ev.point_jacobian(kin) if gradient and ev.region_rows else np.zeros((len(ev.fids), 3, ev.n))
     for i, kind, lo, hi in ev.region_rows:
         d = R.T @ (kin.p[i] - ev.obj.position)
         x, y, z = d
         rho2 = x * x + y * y
         rho = math.sqrt(rho2)
-        Jv = kin.J[i, :3, :]
+        Jv = JC[i]
         if kind == 0:
             mid, half = lo, hi
             delta = (math.atan2(y, x) - mid + math.pi) % (2 * math.pi) - math.pi
@@ -157,7 +181,8 @@ def finger_distance_report(ev: _Evaluator, kin: _Kin) -> tuple[float | None, str
 def geometry_constraints(ev: _Evaluator, kin: _Kin, gradient: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """The hand's collision geometry (coal, :mod:`dexmanip.geometry_collision`), >= 0 when satisfied, / L.
 
-    Every finger shape against the object, (d + penetration_tolerance) / L, touching pads excused, and with
+    Every shape of the hand against the object, (d + penetration_tolerance) / L (a rolling contact's touching
+    shape is held at d = 0 by :func:`surface` instead: the same coal distance), and with
     ``finger_collisions`` every pair of shapes of different fingers, d / L; d the signed distance [m]. Its
     gradient by the envelope theorem: n . (J_v(p_a) - J_v(p_b)) with p_a, p_b the witness points (each
     moving with its link; the object does not move) and n = sign(d) (p_a - p_b) / |p_a - p_b| (the object's
@@ -167,30 +192,28 @@ def geometry_constraints(ev: _Evaluator, kin: _Kin, gradient: bool = True) -> tu
     if not ev.geometry:
         return np.zeros(0), np.zeros((0, ev.n))
     c = ev.problem.constraints
-    conf = ev.hand.configuration(kin.q)
-    rep = ev.checker.report(conf, finger_pairs=None if c.finger_collisions else ())
-    pairs = list(rep.finger_object) + list(rep.finger_finger)
-    n_obj = len(rep.finger_object)
-    dist = np.array([d.distance for d in pairs])
-    pa = np.stack([d.p_world_a for d in pairs]) if pairs else np.zeros((0, 3))
-    pb = np.stack([d.p_world_b for d in pairs]) if pairs else np.zeros((0, 3))
+    dist, pa, pb = ev.checker.signed_distances(kin.q, finger_pairs=c.finger_collisions)
+    # a rolling contact's touching shape is held on the object by its surface equation (min over its pieces = 0)
+    rows = ev.geo_object_rows if not c.finger_collisions else np.concatenate([ev.geo_object_rows, ev.geo_pair_rows])
+    dist, pa, pb = dist[rows], pa[rows], pb[rows]
+    n_obj = len(ev.geo_object_rows)
     # coal's EPA can return -DBL_MAX for an overlap, or NaN witness points: such a pair is not measured
     failed = ~np.isfinite(dist) | (np.abs(dist) > 1e3) | ~np.isfinite(pa).all(axis=1) | ~np.isfinite(pb).all(axis=1)
     pa, pb = np.where(failed[:, None], 0.0, pa), np.where(failed[:, None], 0.0, pb)
     dist = np.where(failed, -ev.L, dist)
-    vals = (dist + np.where(np.arange(len(pairs)) < n_obj, c.penetration_tolerance, 0.0)) / ev.L
-    if not gradient or not pairs:
-        return vals, np.zeros((len(pairs), ev.n))
-    # one frame Jacobian per link, shifted to every witness point (v_p = v_o + w x (p - o))
-    names = sorted({d.link_a for d in pairs} | {d.link_b for d in pairs[n_obj:]})
-    frames = {name: (conf.jacobian(name), conf.position(name)) for name in names}
-    Ja = np.stack([frames[d.link_a][0] for d in pairs])
-    oa = np.stack([frames[d.link_a][1] for d in pairs])
+    vals = (dist + np.where(np.arange(len(rows)) < n_obj, c.penetration_tolerance, 0.0)) / ev.L
+    if not gradient or not len(rows):
+        return vals, np.zeros((len(rows), ev.n))
+    # one frame Jacobian per link (LOCAL_WORLD_ALIGNED), shifted to every witness point (v_p = v_o + w x (p - o))
+    frames = ev.frame_jacobians(kin.q, ev.geo_links)
+    shapes = ev.checker.pair_shapes
+    Ja = np.stack([frames[shapes[r][2]][0] for r in rows])
+    oa = np.stack([frames[shapes[r][2]][1] for r in rows])
     J = shift_jacobian(Ja, pa - oa)[:, :3, :]
-    if len(pairs) > n_obj:
-        other = pairs[n_obj:]
-        Jb = np.stack([frames[d.link_b][0] for d in other])
-        ob = np.stack([frames[d.link_b][1] for d in other])
+    if len(rows) > n_obj:
+        other = rows[n_obj:]
+        Jb = np.stack([frames[shapes[r][3]][0] for r in other])
+        ob = np.stack([frames[shapes[r][3]][1] for r in other])
         J[n_obj:] -= shift_jacobian(Jb, pb[n_obj:] - ob)[:, :3, :]
     diff = pa - pb
     norm = np.linalg.norm(diff, axis=1)
@@ -244,20 +267,16 @@ def stability(ev: _Evaluator, kin: _Kin, gradient: bool = True, hull: Any = None
     beta = (np.linalg.pinv(np.swapaxes(V, 1, 2)) @ rhs[..., None])[..., 0]  # V^T beta = d a (least squares)
     G_W = np.zeros_like(W)
     np.add.at(G_W, simp.reshape(-1), (w[:, None, None] * beta[..., None] * a[tied, None, :]).reshape(-1, 6))
-    # dW / dc_i by central differences of the wrench formula (one contact at a time), then times J_iv
+    # dW / dc_i by central differences of the wrench formula (each contact's rows depend on its own point
+    # and normal alone: all 6 k perturbed points in one call), then times J_iv
     k = kin.p.shape[0]
     m = W.shape[0] // k
-    grad = np.zeros(ev.n)
-    steps = _FD_STEP_P * np.eye(3)
-    for i in range(k):
-        rows = G_W[i * m : (i + 1) * m]
-        if not np.any(rows):
-            continue
-        pts = np.concatenate([kin.p[i] + steps, kin.p[i] - steps])  # (6, 3)
-        nrm = ev.obj.normals(pts)
-        dW = [wrenches(ev, pts[j : j + 1], nrm[j : j + 1]) for j in range(6)]
-        gp = np.array([float(np.sum(rows * (dW[ax] - dW[ax + 3]))) for ax in range(3)]) / (2 * _FD_STEP_P)
-        grad += gp @ kin.J[i, :3, :]
+    steps = _FD_STEP_P * np.concatenate([np.eye(3), -np.eye(3)])  # (6, 3)
+    pts = (kin.p[:, None, :] + steps[None]).reshape(-1, 3)  # (6 k, 3), contact-major
+    dW = wrenches(ev, pts, ev.obj.normals(pts)).reshape(k, 6, m, 6)
+    rows = G_W.reshape(k, 1, m, 6)
+    gp = np.einsum("kamw,kamw->ka", rows, dW[:, :3] - dW[:, 3:]) / (2 * _FD_STEP_P)  # (k, 3)
+    grad = np.einsum("ka,kan->n", gp, ev.point_jacobian(kin))
     return g, grad, hull
 
 
@@ -265,7 +284,8 @@ def _violation(ev: _Evaluator, kin: _Kin) -> float:
     """Largest constraint violation at a posture (scaled by L; stability in units of epsilon), >= 0."""
     c = ev.problem.constraints
     worst = float(np.max(np.abs(surface(ev, kin)[0]), initial=0.0))
-    for vals in (regions(ev, kin)[0], object_clearance(ev, kin, gradient=False)[0]):
+    worst = max(worst, float(np.max(np.abs(couplings(ev, kin)[0]), initial=0.0)))
+    for vals in (regions(ev, kin, gradient=False)[0], object_clearance(ev, kin, gradient=False)[0]):
         worst = max(worst, -float(np.min(vals, initial=0.0)))
     if c.finger_collisions:
         worst = max(worst, -float(np.min(finger_distances(ev, kin, gradient=False)[0], initial=0.0)))

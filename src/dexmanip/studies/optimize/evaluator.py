@@ -13,12 +13,15 @@ import itertools
 import math
 from dataclasses import dataclass
 
+import coal
 import numpy as np
 import pinocchio as pin
 
+from ...geometry_collision import object_shape
 from ...grasp import contact_offset
 from ...hand import LOCAL_WORLD_ALIGNED
 from ...manipulability.assembly import assemble, skew_batch
+from ...tangency import distance_request, piece_distance, touch_pieces
 from .gradient import FD_STEP_Q, _hessian_order, metric_gradient
 from .problem import OptimizationProblem
 
@@ -35,6 +38,14 @@ class _Kin:
     X: np.ndarray  # (P, 3) chain points
     JX: np.ndarray  # (P, 3, n) their linear Jacobians
     normals: np.ndarray  # (k, 3)
+    #: (k,) signed distance [m] of each rolling contact's touching shape to the object (NaN: a fixed point)
+    d_shape: np.ndarray | None = None
+    #: (k, 3) unit normal from the object to each rolling contact's shape, world (NaN: a fixed point)
+    n_shape: np.ndarray | None = None
+    #: (k, 3, n) dc_i/dq of the contact points (rolling: central differences), once asked for
+    JC: np.ndarray | None = None
+    #: the contact kinematics (J, p, normals) at q +- FD_STEP_Q e_k, (2n, ...), once computed
+    fd: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 class _Evaluator:
@@ -81,12 +92,71 @@ class _Evaluator:
         self.checker = CollisionChecker(hand, p.obj)
         self.geometry = bool(self.checker.uses_geometry)
         self.links = [c.link for c in p.contacts]
+        self._touch_setup()
+        self._geometry_setup()
+        self.coupling_basis: np.ndarray | None = None  # N (n, n - n_z): the couplings' equations N^T r(q) = 0
+        if hand.is_coupled:
+            B = np.asarray(hand.coupling_map.B, dtype=float)
+            U, sv, _ = np.linalg.svd(B, full_matrices=True)
+            rank = int(np.sum(sv > 1e-10 * max(float(sv.max(initial=0.0)), 1.0)))
+            self.coupling_basis = U[:, rank:] if rank < self.n else None
         self._chain_setup()
         self._region_setup()
         self.evaluations = 0
         self._cache: tuple[bytes, _Kin] | None = None
 
     # ------------------------------------------------------------ set-up
+    def _touch_setup(self) -> None:
+        """Which contacts roll: a contact without ``offset`` on a link with a touching shape (hand with geometry).
+
+        Its point c_i(q) is the shape's point closest to the object (coal, as the collision check measures
+        it: :func:`dexmanip.tangency.piece_distance`), so that the shape meets the object where the contact
+        is; its surface equation is the shape's signed distance d_i(q) = 0. Other contacts are a point fixed
+        in their link (``offset``, the pad, the frame origin).
+        """
+        hand, obj = self.hand, self.obj
+        self.rolling = np.array(
+            [
+                c.offset is None and self.geometry and hand.touch_shape(c.link) is not None
+                for c in self.problem.contacts
+            ],
+            dtype=bool,
+        )
+        self.rolling_any = bool(self.rolling.any())
+        contacts = self.problem.contacts
+        self.pieces = [touch_pieces(hand, c.link) if r else () for c, r in zip(contacts, self.rolling, strict=True)]
+        shapes = [hand.touch_shape(c.link) for c, r in zip(contacts, self.rolling, strict=True) if r]
+        self.touch_names = {piece.name for shape in shapes if shape is not None for piece in shape.pieces}
+        self._oshape = object_shape(obj)
+        self._T_obj = coal.Transform3s(np.asarray(obj.rotation, dtype=float), np.asarray(obj.position, dtype=float))
+        self._request = distance_request()
+
+    def _geometry_setup(self) -> None:
+        """The rows of the checker's pairs that the geometry constraints keep, and the links they move with.
+
+        Rows of :meth:`~dexmanip.geometry_collision.CollisionChecker.signed_distances`: every shape against the
+        object but a rolling contact's touching shape (its surface equation holds it), then every pair of
+        shapes of different fingers.
+        """
+        shapes, n_obj = self.checker.pair_shapes, self.checker.n_object_pairs
+        self.geo_object_rows = np.array([i for i in range(n_obj) if shapes[i][0] not in self.touch_names], dtype=int)
+        self.geo_pair_rows = np.arange(n_obj, len(shapes), dtype=int)
+        self.geo_links = tuple(sorted({s[2] for s in shapes} | {s[3] for s in shapes[n_obj:]}))
+
+    def frame_jacobians(self, q: np.ndarray, links: tuple[str, ...]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Link -> (Jacobian (6, n) ``LOCAL_WORLD_ALIGNED`` at its frame origin, that origin (3,) [m]) at q."""
+        mdl, data, n = self.model, self.data, self.n
+        pin.computeJointJacobians(mdl, data, q)
+        pin.updateFramePlacements(mdl, data)
+        out = {}
+        for name in links:
+            fid = self.hand.frame_id(name)
+            out[name] = (
+                np.array(pin.getFrameJacobian(mdl, data, fid, LOCAL_WORLD_ALIGNED)).reshape(6, n),
+                np.array(data.oMf[fid].translation),
+            )
+        return out
+
     def _chain_setup(self) -> None:
         hand, mdl = self.hand, self.model
         specs: list[tuple[str, int, str]] = []  # (kind, id, name), unique
@@ -126,6 +196,8 @@ class _Evaluator:
         k0, k1 = self._kinematics(q0, chain=True), self._kinematics(q1, chain=True)
         self.contact_at_point: dict[int, int] = {}
         for i in range(len(self.fids)):
+            if self.rolling[i]:
+                continue  # its point moves over its shape: no chain point
             d0 = np.linalg.norm(k0.X - k0.p[i], axis=1)
             d1 = np.linalg.norm(k1.X - k1.p[i], axis=1)
             hit = np.flatnonzero((d0 < 1e-9) & (d1 < 1e-9))
@@ -175,14 +247,26 @@ class _Evaluator:
         k = len(self.fids)
         p = np.empty((k, 3))
         J = np.empty((k, 6, n))
+        o = np.empty((k, 3))
         for i, (fid, off) in enumerate(zip(self.fids, self.offsets, strict=True)):
             oMf = data.oMf[fid]
             J[i] = np.array(pin.getFrameJacobian(mdl, data, fid, LOCAL_WORLD_ALIGNED)).reshape(6, n)
-            r = oMf.rotation @ off
-            p[i] = oMf.translation + r
-        if self.has_offsets:  # J_point = [J_v - [r x] J_w; J_w] with r from the frame origin to the point
-            r = p - np.stack([data.oMf[f].translation for f in self.fids])
-            J[:, :3, :] -= skew_batch(r) @ J[:, 3:, :]
+            o[i] = oMf.translation
+            p[i] = oMf.translation + oMf.rotation @ off
+        d_shape = n_shape = None
+        if self.rolling_any:
+            d_shape, n_shape = np.full(k, np.nan), np.full((k, 3), np.nan)
+            for c in np.flatnonzero(self.rolling).tolist():
+                best = min(
+                    (
+                        piece_distance(data, pc, self.obj, self._oshape, self._T_obj, self._request)
+                        for pc in self.pieces[c]
+                    ),
+                    key=lambda t: t[0],
+                )
+                d_shape[c], p[c], n_shape[c] = best[0], best[1], best[3]
+        if self.has_offsets or self.rolling_any:  # J_point = [J_v - [r x] J_w; J_w], r from the frame origin
+            J[:, :3, :] -= skew_batch(p - o) @ J[:, 3:, :]
         if chain:
             P = len(self.point_specs)
             X = np.empty((P, 3))
@@ -197,7 +281,7 @@ class _Evaluator:
         else:
             X, JX = np.zeros((0, 3)), np.zeros((0, 3, n))
         nrm = self.obj.normals(p) if normals else np.zeros_like(p)
-        return _Kin(q=np.array(q), p=p, J=J, X=X, JX=JX, normals=nrm)
+        return _Kin(q=np.array(q), p=p, J=J, X=X, JX=JX, normals=nrm, d_shape=d_shape, n_shape=n_shape)
 
     def kin(self, q: np.ndarray) -> _Kin:
         """Kinematics at q (cached for the last q)."""
@@ -261,8 +345,13 @@ class _Evaluator:
         return values @ self.weights
 
     def gradient(self, kin: _Kin, values: np.ndarray, fast: bool) -> np.ndarray:
-        """dM_j / dq (m_u, n): exact on the fast path, central differences in one assembly otherwise."""
-        if fast:
+        """dM_j / dq (m_u, n): exact on the fast path, central differences in one assembly otherwise.
+
+        With a rolling contact the contact point moves over its shape as q changes (its Jacobian's
+        derivative is not the fixed point's kinematic Hessian): central differences, each posture with its
+        own closest points.
+        """
+        if fast and not self.rolling_any:
             H = self.hessians(kin.q)
             return metric_gradient(
                 self.metric,
@@ -277,10 +366,34 @@ class _Evaluator:
                 values,
             )
         n = self.n
-        Q = np.concatenate([kin.q + FD_STEP_Q * np.eye(n), kin.q - FD_STEP_Q * np.eye(n)])
-        J, P, N = self.contact_kinematics_many(Q)
-        v, _ = self.values_at(J, P, N)
+        v, _ = self.values_at(*self._differences(kin))
         return ((v[:n] - v[n:]) / (2 * FD_STEP_Q)).T
+
+    def _differences(self, kin: _Kin) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Contact Jacobians, points and normals at q + h e_k, then q - h e_k (2n postures), cached on ``kin``."""
+        if kin.fd is None:
+            n = self.n
+            Q = np.concatenate([kin.q + FD_STEP_Q * np.eye(n), kin.q - FD_STEP_Q * np.eye(n)])
+            kin.fd = self.contact_kinematics_many(Q)
+        return kin.fd
+
+    def point_jacobian(self, kin: _Kin) -> np.ndarray:
+        """dc_i/dq (k, 3, n) [m/rad], world axes: how each contact point moves with the joints.
+
+        A fixed point: the linear rows J_iv of its Jacobian. A rolling contact moves over its shape as well
+        (its point is the shape's closest point to the object): central differences of c_i(q), step
+        ``FD_STEP_Q`` (the postures the metric's differences use). The stability and region constraints
+        move with it; the surface equation needs only J_iv (envelope theorem).
+        """
+        if kin.JC is None:
+            JC = np.array(kin.J[:, :3, :])
+            if self.rolling_any:
+                n = self.n
+                P = self._differences(kin)[1]
+                dc = np.moveaxis((P[:n] - P[n:]) / (2 * FD_STEP_Q), 0, -1)  # (k, 3, n)
+                JC[self.rolling] = dc[self.rolling]
+            kin.JC = JC
+        return kin.JC
 
     def _normal_derivatives(self, kin: _Kin) -> np.ndarray:
         """dn_i / dq_k (n, k, 3): sphere exact, (I - n n^T) / |c - C| J_iv; other shapes by differences."""

@@ -50,7 +50,7 @@ def _expand(ev: _Evaluator, problem: OptimizationProblem, axis_values: np.ndarra
     return out
 
 
-CONSTRAINT_FUNCTIONS = ("surface", "regions", "object", "fingers", "geometry", "stability")
+CONSTRAINT_FUNCTIONS = ("surface", "couplings", "regions", "object", "fingers", "geometry", "stability")
 
 
 class LocalFunctions:
@@ -138,6 +138,8 @@ class LocalFunctions:
         kin = ev._kinematics(np.asarray(q, float))
         if name == "surface":
             return cons.surface(ev, kin)
+        if name == "couplings":
+            return cons.couplings(ev, kin)
         if name == "regions":
             return cons.regions(ev, kin)
         if name == "object":

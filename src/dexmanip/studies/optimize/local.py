@@ -1,13 +1,22 @@
 """The local, continuous stage: SLSQP (or trust-constr) over q from one start.
 
-The contact point is the link point c_i(q), held on the surface by sdf(c_i(q)) = 0; with ``objective="min"``
-over several axes the epigraph form is solved (maximise s subject to M(p_j) >= s). Each solve keeps its best
-feasible iterate, and a failed solve is run once more from its best point.
+The contact point is the link point c_i(q), held on the surface by sdf(c_i(q)) = 0 (a rolling contact: its
+shape's signed distance d_i(q) = 0); with ``objective="min"`` over several axes the epigraph form is solved
+(maximise s subject to M(p_j) >= s). Each solve keeps its best feasible iterate, and a failed solve is run
+once more from its best point.
+
+Stall. A solve stops early (``callback`` raises ``StopIteration``, scipy's documented way) after
+:data:`STALL_ITERATIONS` iterations in a row that neither raise the best feasible value F* by more than
+:data:`STALL_RELATIVE` |F*| nor visit an iterate whose F is above F* by as much (an infeasible iterate above
+F* may still lead to a better feasible one): SLSQP on the non-smooth stability constraint can circle the
+optimum until ``max_iterations`` without improving it. The best feasible iterate is what the solve returns
+either way; it also stops at a deadline (``--max-seconds``).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -19,6 +28,10 @@ from .evaluator import _Evaluator
 __all__: list[str] = []
 
 _FEASIBLE = 1e-6  # largest scaled constraint violation of an iterate counted as feasible (polished later)
+#: Iterations in a row without progress (see the module docstring) after which a local solve stops.
+STALL_ITERATIONS = 20
+#: Progress means a best feasible value, or an iterate's value, above the best by this fraction of it.
+STALL_RELATIVE = 1e-9
 
 
 class _Local:
@@ -36,6 +49,25 @@ class _Local:
         self._g: tuple[bytes, dict[str, Any]] | None = None
         self.best_value = -math.inf
         self.best_q: np.ndarray | None = None
+        self._stalled = 0
+        self._reference = -math.inf  # the best feasible value when progress was last seen
+        self.stopped = ""  # why the callback stopped the solve ("stalled", "deadline"), else ""
+
+    def callback(self, x: np.ndarray, deadline: float | None) -> None:
+        """After each iteration: stop at the deadline, or when the solve stalls (module docstring)."""
+        if deadline is not None and time.perf_counter() >= deadline:
+            self.stopped = "deadline"
+            raise StopIteration
+        value = self.values(x)["value"]
+        ref = self._reference
+        tol = STALL_RELATIVE * abs(ref) if math.isfinite(ref) else 0.0
+        if not math.isfinite(ref) or self.best_value > ref + tol or value > max(ref, self.best_value) + tol:
+            self._stalled, self._reference = 0, self.best_value
+            return
+        self._stalled += 1
+        if self._stalled >= STALL_ITERATIONS:
+            self.stopped = "stalled"
+            raise StopIteration
 
     def _q(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x[: self.n], dtype=float)
@@ -48,8 +80,8 @@ class _Local:
         kin = ev._kinematics(self._q(x))
         m, fast = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
         out: dict[str, Any] = {"kin": kin, "m": m[0], "fast": bool(fast[0])}
-        out["eq"] = cons.surface(ev, kin)[0]
-        ineq = [cons.regions(ev, kin)[0], cons.object_clearance(ev, kin, gradient=False)[0]]
+        out["eq"] = np.concatenate([cons.surface(ev, kin)[0], cons.couplings(ev, kin)[0]])
+        ineq = [cons.regions(ev, kin, gradient=False)[0], cons.object_clearance(ev, kin, gradient=False)[0]]
         if self.fingers:
             ineq.append(cons.finger_distances(ev, kin, gradient=False)[0])
         ineq.append(cons.geometry_constraints(ev, kin, gradient=False)[0])
@@ -80,7 +112,7 @@ class _Local:
         G = ev.gradient(kin, v["m"], v["fast"])  # (m_u, n)
         pad = (lambda M: np.hstack([M, np.zeros((M.shape[0], 1))])) if self.epigraph else (lambda M: M)
         out: dict[str, Any] = {"m": G}
-        out["eq"] = pad(cons.surface(ev, kin)[1])
+        out["eq"] = pad(np.vstack([cons.surface(ev, kin)[1], cons.couplings(ev, kin)[1]]))
         rows = [pad(cons.regions(ev, kin)[1]), pad(cons.object_clearance(ev, kin)[1])]
         if self.fingers:
             rows.append(pad(cons.finger_distances(ev, kin)[1]))
@@ -114,21 +146,24 @@ class _Local:
         return -(ev.weights @ G) / self.scale
 
 
-def _solve_local(ev: _Evaluator, q0: np.ndarray, scale: float) -> tuple[np.ndarray, Any]:
+def _solve_local(ev: _Evaluator, q0: np.ndarray, scale: float, deadline: float | None = None) -> tuple[np.ndarray, Any]:
     """Run the local solver from q0 (objective divided by ``scale``); return the final q and scipy's result.
 
     The best feasible iterate seen is kept when the solver ends infeasible or below it, and a solve that
-    fails (SLSQP's line search, iteration limit) is run once more from its best point, rescaled to its value.
+    fails (SLSQP's line search, iteration limit, a stall) is run once more from its best point, rescaled to its
+    value (not after the deadline, ``time.perf_counter()`` seconds, at which a solve stops).
     """
-    q, res, value = _solve_once(ev, q0, scale)
-    if not res.success and value > 0:
-        q2, res2, value2 = _solve_once(ev, q, value)
+    q, res, value = _solve_once(ev, q0, scale, deadline)
+    if not res.success and value > 0 and (deadline is None or time.perf_counter() < deadline):
+        q2, res2, value2 = _solve_once(ev, q, value, deadline)
         if value2 >= value:
             return q2, res2
     return q, res
 
 
-def _solve_once(ev: _Evaluator, q0: np.ndarray, scale: float) -> tuple[np.ndarray, Any, float]:
+def _solve_once(
+    ev: _Evaluator, q0: np.ndarray, scale: float, deadline: float | None = None
+) -> tuple[np.ndarray, Any, float]:
     from scipy.optimize import minimize
 
     p = ev.problem
@@ -158,8 +193,17 @@ def _solve_once(ev: _Evaluator, q0: np.ndarray, scale: float) -> tuple[np.ndarra
     else:
         options = {"maxiter": s.max_iterations, "gtol": s.ftol, "xtol": 1e-12, "verbose": 0}
     res = minimize(
-        local.fun, x0, jac=local.jac, bounds=bounds, constraints=scipy_constraints, method=s.method, options=options
+        local.fun,
+        x0,
+        jac=local.jac,
+        bounds=bounds,
+        constraints=scipy_constraints,
+        method=s.method,
+        options=options,
+        callback=lambda x, *_: local.callback(np.asarray(x, dtype=float), deadline),
     )
+    if local.stopped:
+        res.message = f"stopped: {local.stopped} ({res.message})"
     q = np.clip(np.asarray(res.x[: ev.n], float), lo, hi)
     final = local.values(np.concatenate([q, res.x[ev.n :]]))
     value = final["value"] if final["violation"] <= _FEASIBLE else -math.inf

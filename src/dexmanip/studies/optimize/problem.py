@@ -103,8 +103,10 @@ class Constraints:
         tol = f"{self.penetration_tolerance * 1e3:.3f} mm"
         parts = ["contacts on the surface", "joint limits"]
         if geometry:
-            parts.append(f"collision geometry at most {tol} inside the object (touching pads excused)")
-            parts.append("each last link leaving its contact outwards")
+            parts.append(
+                f"collision geometry at most {tol} inside the object (every shape; a touching tip tangent, "
+                "a point tip's last link leaving it outwards)"
+            )
             if self.finger_collisions:
                 parts.append("fingers' collision geometry apart")
         else:

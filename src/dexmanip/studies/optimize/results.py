@@ -76,7 +76,9 @@ class ConstraintReport:
         if self.ik_residual > tol or self.surface_distance > tol:
             far = max(self.ik_residual, self.surface_distance)
             out.append((Status.UNREACHABLE, f"a contact is {far:.2e} m from its point on the surface"))
-        if self.finger_object_clearance < -(constraints.penetration_tolerance + tol):
+        if self.geometry_method != "geometry" and self.finger_object_clearance < -(
+            constraints.penetration_tolerance + tol
+        ):  # with collision geometry, the geometry below is the one model of the hand's shape
             depth = -self.finger_object_clearance * 1e3
             out.append((Status.COLLIDING, f"{self.finger_object} is {depth:.3f} mm inside the object"))
         if (
@@ -229,6 +231,11 @@ class OptimizationResult:
         Total and coarse-stage time [s].
     coarse
         The coarse sweeps' results (one per IK seed).
+    max_seconds
+        The time budget [s] the run was given (``optimize(max_seconds=...)``, ``--max-seconds``), None: none.
+    budget_exhausted
+        True when the budget ran out before every stage was done: ``best`` is the best grasp found so far
+        (the starts not solved are not in ``starts``; a budget of 0 solves none and returns the base grasp).
     """
 
     problem: OptimizationProblem
@@ -244,6 +251,22 @@ class OptimizationResult:
     seconds: float
     seconds_coarse: float
     coarse: tuple[SweepResult, ...] = field(default=(), repr=False)
+    max_seconds: float | None = None
+    budget_exhausted: bool = False
+
+    def budget_line(self) -> str:
+        """One line about the time budget ('' without one), e.g. ``time budget 30 s used up: ...``."""
+        if self.max_seconds is None:
+            return ""
+        budget = f"time budget {self.max_seconds:g} s"
+        if not self.budget_exhausted:
+            return f"{budget}: every stage done in {self.seconds:.2f} s"
+        if not self.is_feasible():
+            return (
+                f"{budget} used up: no feasible grasp within the budget (the best found so far violates a constraint)"
+            )
+        solved = sum(1 for st in self.starts if st.raw is not None)
+        return f"{budget} used up: the best feasible grasp found so far is returned ({solved} local solve(s) run)"
 
     @property
     def raw(self) -> tuple[Any, ...]:
@@ -361,6 +384,8 @@ class OptimizationResult:
                 f"feasible end points: {vals.min():.4e} .. {vals.max():.4e} {units}; {near} within 0.1% of the best; "
                 f"contacts up to {max(float(dist[s.index]) for s in ok) * 1e3:.1f} mm from the best's"
             )
+        if self.max_seconds is not None:
+            lines.append(self.budget_line())
         lines += ["", render_records(self.records(), fmt), ""]
         local = self.seconds - self.seconds_coarse
         rate = self.evaluations / self.seconds if self.seconds > 0 else math.inf
@@ -429,6 +454,8 @@ class OptimizationResult:
             "evaluations": self.evaluations,
             "seconds": self.seconds,
             "seconds_coarse": self.seconds_coarse,
+            "max_seconds": json_number(self.max_seconds),
+            "budget_exhausted": self.budget_exhausted,
         }
 
 

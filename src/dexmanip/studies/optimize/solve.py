@@ -49,8 +49,17 @@ def _surface_grasp(problem: OptimizationProblem, ev: _Evaluator, q: np.ndarray, 
     before = float(np.max(np.linalg.norm(kin.p - obj.to_world(surf), axis=1)))
     q_out = np.array(q)
     if before > 0.0:
+        # a rolling contact's shape is brought tangent at its target (IK on the shape's support point)
+        normals = {c.link: obj.normals(targets[c.link]) for c, r in zip(problem.contacts, ev.rolling, strict=True) if r}
         ik = solve_position_ik(
-            hand, targets, q, points=points, tolerance=problem.base.ik_tolerance, restarts=0, raise_on_failure=False
+            hand,
+            targets,
+            q,
+            points=points,
+            normals=normals,
+            tolerance=problem.base.ik_tolerance,
+            restarts=0,
+            raise_on_failure=False,
         )
         if ik.max_residual < before:
             q_out, before = np.array(ik.q), ik.max_residual
@@ -134,7 +143,9 @@ def _objective(problem: OptimizationProblem, values: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- solving
-def optimize(problem: OptimizationProblem, *, progress: bool | None = False) -> OptimizationResult:
+def optimize(
+    problem: OptimizationProblem, *, progress: bool | None = False, max_seconds: float | None = None
+) -> OptimizationResult:
     """Solve Problem 2: coarse seeded multi-start, local constrained refinement, checked final grasps.
 
     Parameters
@@ -142,20 +153,42 @@ def optimize(problem: OptimizationProblem, *, progress: bool | None = False) -> 
     problem
         The optimisation (:func:`optimization_problem`).
     progress
-        tqdm progress bars on stderr: True, False, or None (only on a terminal).
+        tqdm progress bars on stderr: True, False, or None (only on a terminal): the coarse sweeps', then
+        one of the local solves with the best feasible value so far.
+    max_seconds
+        Time budget [s] (None: none). It is checked before the coarse stage, before every local solve and
+        at every iteration of one; when it runs out the stages left are skipped and the best feasible grasp
+        found so far is returned (``budget_exhausted``). A budget of 0 runs no stage: the result is the base
+        grasp, checked (or an error when it cannot be placed). The coarse sweeps themselves are not
+        interrupted.
 
     Returns
     -------
     OptimizationResult
         The best grasp (explicit joints), its value, the base grasp's value, every start, the constraint
-        report. Same problem and seed, same numbers.
+        report. Same problem and seed, same numbers (without a budget; a budget makes it depend on the
+        machine's speed).
+
+    Raises
+    ------
+    ConfigurationError
+        A negative budget; no start at all (the base grasp cannot be placed and the coarse stage found
+        none, or did not run within the budget).
     """
     from tqdm import tqdm
 
+    if max_seconds is not None and not (math.isfinite(max_seconds) and max_seconds >= 0):
+        raise ConfigurationError(f"max_seconds must be a number >= 0 [s], got {max_seconds!r}")
     t0 = time.perf_counter()
+    deadline = None if max_seconds is None else t0 + float(max_seconds)
+
+    def out_of_time() -> bool:
+        return deadline is not None and time.perf_counter() >= deadline
+
     p = problem
     ev = _Evaluator(p)
     disable = None if progress is None else not progress
+    exhausted = False
 
     # ---- the base grasp
     base_placed: PlacedGrasp | None
@@ -170,7 +203,12 @@ def optimize(problem: OptimizationProblem, *, progress: bool | None = False) -> 
         base_report = _report(p, ev, base_placed, res)
 
     # ---- coarse: the sweep's machinery, one sweep per IK seed
-    coarse, chosen = _coarse(p, ev, progress)
+    coarse: list[Any] = []
+    chosen: list[_Start] = []
+    if out_of_time():
+        exhausted = True
+    else:
+        coarse, chosen = _coarse(p, ev, progress)
     t1 = time.perf_counter()
     starts: list[_Start] = []
     if base_placed is not None:
@@ -179,44 +217,75 @@ def optimize(problem: OptimizationProblem, *, progress: bool | None = False) -> 
         starts.append(_Start("base", base_placed.q, float(ev.objective(v[0]))))
     starts += chosen
     if not starts:
+        budget = f" within the time budget of {max_seconds:g} s" if exhausted else ""
         raise ConfigurationError(
-            f"optimisation {p.name!r}: no start: the base grasp cannot be placed and no coarse candidate is "
-            "reachable without collision; widen the regions or raise samples_per_contact"
+            f"optimisation {p.name!r}: no start{budget}: the base grasp cannot be placed and no coarse candidate "
+            "is reachable without collision; widen the regions or raise samples_per_contact"
+            + (" or the budget" if exhausted else "")
         )
     top = max((abs(st.value) for st in starts if math.isfinite(st.value) and st.value > 0), default=1.0)
 
     # ---- local refinement: round 1 from the starts, round 2 from recombined optima
     finals: list[tuple[Grasp, float, Any, bool, int, float]] = []
     bar = tqdm(
-        total=len(starts) + p.search.recombinations, desc="optimize", unit="start", file=sys.stderr, disable=disable
+        total=len(starts) + p.search.recombinations,
+        desc="local solves",
+        unit="start",
+        file=sys.stderr,
+        disable=disable,
     )
+    best_so_far = -math.inf
 
-    def solve(st: _Start) -> None:
+    def solve(st: _Start, local: bool = True) -> None:
+        nonlocal best_so_far, exhausted
         ts = time.perf_counter()
         e0 = ev.evaluations
-        try:
-            scale = st.value if math.isfinite(st.value) and st.value > 1e-6 * top else top
-            q, raw = _solve_local(ev, st.q, scale)
-            converged = bool(raw.success)
-        except (np.linalg.LinAlgError, ValueError, DexmanipError):
-            q, raw, converged = np.array(st.q), None, False
+        q, raw, converged = np.array(st.q), None, False
+        if local:
+            try:
+                scale = st.value if math.isfinite(st.value) and st.value > 1e-6 * top else top
+                q, raw = _solve_local(ev, st.q, scale, deadline)
+                converged = bool(raw.success)
+            except (np.linalg.LinAlgError, ValueError, DexmanipError):
+                q, raw, converged = np.array(st.q), None, False
+            exhausted = exhausted or out_of_time()
         grasp, residual = _surface_grasp(p, ev, q, f"{p.name}_start{len(finals)}")
         finals.append((grasp, residual, raw, converged, ev.evaluations - e0, time.perf_counter() - ts))
+        assert grasp.q is not None
+        kin = ev._kinematics(grasp.q)
+        if _violation(ev, kin) <= 1e-4:
+            value = float(ev.objective(ev.values_at(kin.J[None], kin.p[None], kin.normals[None])[0][0]))
+            best_so_far = max(best_so_far, value)
+        shown = "none feasible yet" if not math.isfinite(best_so_far) else f"{best_so_far:.4e} {p.metric.units}"
+        bar.set_postfix_str(f"best {shown}", refresh=False)
         bar.update(1)
 
     for st in starts:
+        if out_of_time():
+            exhausted = True
+            break
         solve(st)
+    if not finals:  # a budget of 0: the first start (the base grasp) as it is, checked
+        solve(starts[0], local=False)
+    starts = starts[: len(finals)]
     optima = []
     for grasp, *_ in finals:
         assert grasp.q is not None
         kin = ev._kinematics(grasp.q)
         value = float(ev.objective(ev.values_at(kin.J[None], kin.p[None], kin.normals[None])[0][0]))
         optima.append((np.array(grasp.q), value if _violation(ev, kin) <= 1e-4 else -math.inf))
-    extra = _recombine(ev, optima, [st.q for st in starts] + [q for q, _ in optima], p.search.recombinations)
+    extra = (
+        []
+        if exhausted
+        else _recombine(ev, optima, [st.q for st in starts] + [q for q, _ in optima], p.search.recombinations)
+    )
     for st in extra:
+        if out_of_time():
+            exhausted = True
+            break
         solve(st)
     bar.close()
-    starts += extra
+    starts += extra[: len(finals) - len(starts)]
 
     # ---- final grasps: placed, checked, evaluated in one assembly
     placed = [place(g) for g, *_ in finals]
@@ -258,4 +327,6 @@ def optimize(problem: OptimizationProblem, *, progress: bool | None = False) -> 
         seconds=time.perf_counter() - t0,
         seconds_coarse=t1 - t0,
         coarse=tuple(coarse),
+        max_seconds=None if max_seconds is None else float(max_seconds),
+        budget_exhausted=exhausted,
     )

@@ -299,14 +299,22 @@ def _manifold_entries(
             surf = surface_points(obj, az, el)
             targets = {p.contacts[c].link: obj.to_world(surf[j]) for j, c in enumerate(members)}
             points = {p.contacts[c].link: ev.offsets[c] for c in members}
+            normals = {p.contacts[c].link: obj.normals(targets[p.contacts[c].link]) for c in members if ev.rolling[c]}
             ik = solve_position_ik(
-                hand, targets, Q[a], points=points, tolerance=p.base.ik_tolerance, restarts=0, raise_on_failure=False
+                hand,
+                targets,
+                Q[a],
+                points=points,
+                normals=normals,
+                tolerance=p.base.ik_tolerance,
+                restarts=0,
+                raise_on_failure=False,
             )
             if not ik.is_feasible():
                 continue
             q = np.clip(ik.q, lo, hi)
             conf = hand.configuration(q)
-            if any(fc.penetrates(tol) for fc in finger_clearances(conf, obj, fingers=fingers)):
+            if not ev.geometry and any(fc.penetrates(tol) for fc in finger_clearances(conf, obj, fingers=fingers)):
                 continue
             if ev.geometry:
                 rep = ev.checker.report(
