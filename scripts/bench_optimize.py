@@ -1,7 +1,10 @@
-"""Time and metric evaluations per second of `dexmanip optimize`, on the built-in hand and the Allegro hand.
+"""Time and metric evaluations per second of `dexmanip optimize`, on the built-in hand and three real hands.
 
-    .venv/bin/python scripts/bench_optimize.py [--repeat 1] [--unconstrained]
+    PYTHONPATH=src .venv/bin/python scripts/bench_optimize.py [--repeat 1] [--unconstrained] [--only NAME]
 
+The files: three_finger_push_x and three_finger_path (the built-in hand), allegro_push_x (example-robot-data's
+Allegro, 16 joints, four rolling fingertips), menagerie_allegro_push_x (MuJoCo Menagerie's Allegro MJCF) and
+shadow_push_x (the Menagerie Shadow hand MJCF, 24 joints with the wrist and its tendon couplings).
 For each shipped optimisation file (default settings) it prints the wall-clock time of a whole run (coarse
 sweep and manifold samples, local SLSQP solves, final checks), the split between the coarse and local
 stages, the number of metric evaluations (postures assembled: coarse candidates and combinations, local
@@ -25,7 +28,10 @@ from dexmanip.studies.optimize import OptimizationResult, optimize
 MODELS = Path(__file__).resolve().parent.parent / "models"
 FILES = [
     ("three_finger", MODELS / "optimizations" / "three_finger_push_x.yaml"),
+    ("three_finger_path", MODELS / "optimizations" / "three_finger_path.yaml"),
     ("allegro_right", MODELS / "optimizations" / "allegro_push_x.yaml"),
+    ("menagerie_allegro", MODELS / "optimizations" / "menagerie_allegro_push_x.yaml"),
+    ("shadow", MODELS / "optimizations" / "shadow_push_x.yaml"),
 ]
 
 
@@ -40,8 +46,11 @@ def _line(label: str, r: OptimizationResult) -> str:
         f"  time {r.seconds:.2f} s: coarse {r.seconds_coarse:.2f} s, local {local:.2f} s ({len(r.starts)} starts)\n"
         f"  metric evaluations: {r.evaluations} in all, {r.evaluations / r.seconds:.0f}/s (coarse combinations "
         f"batched); local solves {n_local}, {n_local / local if local > 0 else 0:.0f}/s\n"
-        f"  {p.metric.symbol} = {r.value:.4e} {p.metric.units}{ratio}, base {base}; feasible {r.is_feasible()}, "
-        f"epsilon {r.report.epsilon:.4f}; {r.n_converged}/{len(r.starts)} starts converged to a feasible grasp"
+        f"  {p.metric.symbol} = {r.value:.10e} {p.metric.units}{ratio}, base {base}; feasible {r.is_feasible()}, "
+        f"epsilon {r.report.epsilon:.4f}; {r.n_converged}/{len(r.starts)} starts converged to a feasible grasp\n"
+        f"  collision check ({r.report.geometry_method}): deepest shape "
+        f"{'n/a' if r.report.geometry_finger_object is None else f'{r.report.geometry_finger_object * 1e3:.4f} mm'} "
+        "from the object"
     )
 
 
@@ -50,11 +59,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeat", type=int, default=1, help="runs per problem (the fastest is printed)")
     parser.add_argument("--unconstrained", action="store_true", help="also the built-in hand without constraints")
+    parser.add_argument("--only", action="append", default=[], help="only this label (repeatable)")
     args = parser.parse_args()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load average {load:.2f}")
     jobs = []
     for label, path in FILES:
+        if args.only and label not in args.only:
+            continue
         jobs.append((label, load_optimization(path)))
         if args.unconstrained and label == "three_finger":
             p = jobs[-1][1]

@@ -203,3 +203,31 @@ def test_a_non_convex_mesh_is_measured_by_its_triangles(tmp_path):
     # a ball through the outer wall collides, by the triangles' depth
     wall = collision_report(conf, GraspedObject.sphere(0.004, [0.0, 0.021, 0.0]))
     assert wall.collides() and 2.9e-3 < wall.depth < 3.1e-3
+
+
+# ---------------------------------------------------------------------- the optimiser's best grasps
+def test_the_allegro_mjcf_optimisation_best_grasp_is_clean_by_mujoco():
+    """dexmanip optimize on the Menagerie Allegro (MJCF): MuJoCo's mj_geomDistance, not coal, finds every geom
+    of the best grasp within 0.5 mm of clean and each touching link within 0.5 mm of the ball.
+
+    The shipped file's search with two coarse starts (and the base) instead of six, to keep the test short.
+    """
+    from dataclasses import replace
+
+    from dexmanip.io.optimizations import load_optimization
+    from dexmanip.studies.optimize import optimize
+
+    problem = load_optimization(MODELS / "optimizations" / "menagerie_allegro_push_x.yaml")
+    assert str(problem.hand.source).endswith("wonik_allegro/right_hand.xml")
+    problem = replace(problem, search=replace(problem.search, starts=2, recombinations=0))
+    result = optimize(problem)
+    assert result.is_feasible() and result.base_value is not None
+    assert result.value > 2.0 * result.base_value  # it optimised (the base grasp: 1.0188e-3 m^2)
+    best = result.best
+    links = [c.link for c in best.contacts]
+    per_body = check_clean(best.hand, best.q, best.obj, links)
+    # the optimiser's one collision model (coal, through the checker) agrees with MuJoCo on the touching links
+    report = collision_report(best.hand.configuration(best.q), best.obj)
+    for d in report.closest_per_finger():
+        if d.link_a in links:
+            assert d.distance == pytest.approx(per_body[d.link_a], abs=1e-6)

@@ -142,3 +142,40 @@ def test_best_yaml_reproduces_value(tmp_path):
     other = tmp_path / "other"
     with pytest.raises(OutputError, match="input of this run"):
         write_optimization(result, other, inputs=(other / "best.yaml",))
+
+
+# ---------------------------------------------------------------------- --max-seconds
+def test_cli_budget_of_zero_returns_the_base_grasp_and_says_so(tmp_path):
+    """Exit code 0 with a feasible base grasp; result.json records the budget; no progress bar off a terminal."""
+    from click.testing import CliRunner
+
+    from dexmanip.cli import cli
+
+    res = CliRunner().invoke(
+        cli, ["optimize", str(OPT / "three_finger_push_x.yaml"), "--max-seconds", "0", "-o", str(tmp_path / "o")]
+    )
+    assert res.exit_code == 0, res.output
+    assert "time budget 0 s used up: the best feasible grasp found so far is returned (0 local solve(s) run)" in (
+        res.output
+    )
+    assert "local solves" not in res.output  # the progress bar: only on a terminal
+    data = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert data["max_seconds"] == 0.0 and data["budget_exhausted"] is True and data["n_starts"] == 1
+    assert data["value"] == pytest.approx(data["base_value"], rel=1e-12) and data["feasible"] is True
+
+
+def test_cli_budget_without_a_feasible_grasp_exits_1_with_one_line(tmp_path):
+    """The Allegro base grasp (index link 1.8 mm inside the ball) within a budget of 0: exit code 1, said so."""
+    from click.testing import CliRunner
+
+    from dexmanip.cli import cli
+
+    res = CliRunner().invoke(
+        cli, ["optimize", str(OPT / "allegro_push_x.yaml"), "--max-seconds", "0", "-o", str(tmp_path / "o")]
+    )
+    assert res.exit_code == 1, res.output
+    lines = [line for line in res.output.splitlines() if line.startswith("time budget")]
+    assert lines == [
+        "time budget 0 s used up: no feasible grasp within the budget (the best found so far violates a constraint)"
+    ]
+    assert json.loads((tmp_path / "o" / "result.json").read_text())["feasible"] is False

@@ -5,7 +5,7 @@
 # like every other shape). Each contact touches with its distal link's real shape (the MJCF's convex mesh),
 # rolling over it: the contact is the shape's point closest to the ball (coal), held on the ball by their
 # signed distance d = 0; force closure with mu = 0.5. The wrist moves every finger, so the three contacts are
-# one group: the coarse sweep solves IK for every triple of samples (8 per contact, 512 triples). MuJoCo's
+# one group: the coarse sweep solves IK for every triple of samples (6 per contact, 216 triples). MuJoCo's
 # mj_geomDistance checks the best grasp in tests/test_contact_truth.py.
 name: shadow_push_x
 base:                                    # shadow_sphere.yaml with three contacts (explicit joints)
@@ -53,8 +53,8 @@ constraints:
   finger_collisions: true
   penetration_tolerance: 0.0
 seed: 0
-starts: 4
-samples_per_contact: 8
-manifold_samples: 12
+starts: 3
+samples_per_contact: 6
+manifold_samples: 8
 recombinations: 0                        # one group (the wrist): nothing to recombine
 cone_edges: 8

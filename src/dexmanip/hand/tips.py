@@ -26,6 +26,7 @@ direction) pick the centre of the face, edge or cap, so rounding does not move t
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import coal
@@ -75,14 +76,19 @@ class TouchPiece:
     half_length: float = 0.0
     radii: np.ndarray | None = None
 
+    @functools.cached_property
+    def _tie_tolerance(self) -> float:
+        """Projections within this of the largest tie [m]: TIE_RELATIVE of the vertices' span (computed once)."""
+        return TIE_RELATIVE * max(_span(self.vertices), 1e-12)
+
     def support(self, u_link: np.ndarray) -> np.ndarray:
         """Support points of the piece along unit directions ``u_link`` (N, 3), link frame [m], (N, 3)."""
         u = u_link @ self.R_link_piece  # rows: R^T u
         if self.kind == "points":
             proj = u @ self.vertices.T  # (N, k)
             best = proj.max(axis=1, keepdims=True)
-            tie = np.abs(proj - best) <= TIE_RELATIVE * max(_span(self.vertices), 1e-12)
-            s = (tie[:, :, None] * self.vertices[None]).sum(axis=1) / tie.sum(axis=1, keepdims=True)
+            tie = np.abs(proj - best) <= self._tie_tolerance
+            s = (tie @ self.vertices) / tie.sum(axis=1, keepdims=True)  # the mean of the tied vertices
             s = s + self.radius * u
         elif self.kind == "cylinder":
             z = np.where(np.abs(u[:, 2]) <= TIE_RELATIVE, 0.0, np.sign(u[:, 2])) * self.half_length

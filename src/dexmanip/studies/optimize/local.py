@@ -8,9 +8,10 @@ once more from its best point.
 Stall. A solve stops early (``callback`` raises ``StopIteration``, scipy's documented way) after
 :data:`STALL_ITERATIONS` iterations in a row that neither raise the best feasible value F* by more than
 :data:`STALL_RELATIVE` |F*| nor visit an iterate whose F is above F* by as much (an infeasible iterate above
-F* may still lead to a better feasible one): SLSQP on the non-smooth stability constraint can circle the
-optimum until ``max_iterations`` without improving it. The best feasible iterate is what the solve returns
-either way; it also stops at a deadline (``--max-seconds``).
+F* may still lead to a better feasible one), or after :data:`STALL_FEASIBLE` iterations without a better
+feasible value whatever the iterates: SLSQP on the non-smooth constraints (stability, a fingertip rolling
+over its shape's edges) can circle the optimum until ``max_iterations`` without improving it. The best
+feasible iterate is what the solve returns either way; it also stops at a deadline (``--max-seconds``).
 """
 
 from __future__ import annotations
@@ -32,6 +33,9 @@ _FEASIBLE = 1e-6  # largest scaled constraint violation of an iterate counted as
 STALL_ITERATIONS = 20
 #: Progress means a best feasible value, or an iterate's value, above the best by this fraction of it.
 STALL_RELATIVE = 1e-9
+#: Iterations in a row without a better feasible value (infeasible iterates above it included) after which a
+#: local solve stops, once it has a feasible iterate.
+STALL_FEASIBLE = 3 * STALL_ITERATIONS
 
 
 class _Local:
@@ -50,6 +54,7 @@ class _Local:
         self.best_value = -math.inf
         self.best_q: np.ndarray | None = None
         self._stalled = 0
+        self._unimproved = 0  # iterations since the best feasible value last rose
         self._reference = -math.inf  # the best feasible value when progress was last seen
         self.stopped = ""  # why the callback stopped the solve ("stalled", "deadline"), else ""
 
@@ -61,11 +66,14 @@ class _Local:
         value = self.values(x)["value"]
         ref = self._reference
         tol = STALL_RELATIVE * abs(ref) if math.isfinite(ref) else 0.0
-        if not math.isfinite(ref) or self.best_value > ref + tol or value > max(ref, self.best_value) + tol:
-            self._stalled, self._reference = 0, self.best_value
-            return
-        self._stalled += 1
-        if self._stalled >= STALL_ITERATIONS:
+        improved = not math.isfinite(ref) or self.best_value > ref + tol
+        self._unimproved = 0 if improved else self._unimproved + 1
+        if improved or value > max(ref, self.best_value) + tol:
+            self._stalled = 0
+        else:
+            self._stalled += 1
+        self._reference = max(ref, self.best_value) if improved else ref
+        if self._stalled >= STALL_ITERATIONS or (math.isfinite(self.best_value) and self._unimproved >= STALL_FEASIBLE):
             self.stopped = "stalled"
             raise StopIteration
 
