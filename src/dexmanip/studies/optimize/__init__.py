@@ -7,16 +7,26 @@ world frame), find the joints q [rad] that maximise
     F(q) = min_j M(p_j; q)     (``objective="min"``: the bottleneck along a path of directions)
     F(q) = mean_j M(p_j; q)    (``objective="mean"``)
 
-where contact i is the point c_i(q) of its link (``Contact.offset`` in the link frame, else the finger's pad
-point, else the link frame's origin: :func:`dexmanip.grasp.contact_offset`), world frame, subject to
+where contact i is, world frame,
 
-- surface: sdf(c_i(q)) = 0 (the object's signed distance, > 0 outside), and c_i inside its region
-  (a patch of (azimuth, elevation) seen from the CoM, object frame; omitted: the whole surface);
-- limits: q_lower <= q <= q_upper;
-- object: no finger enters the object deeper than ``penetration_tolerance``: the hand's collision geometry
-  (:mod:`dexmanip.geometry_collision`, coal; the touching pads excused) when it has some, else the link
-  centre lines (the segments between consecutive joint origins of each finger and its tip, as in
-  :mod:`dexmanip.collision`); and a link that ends at a contact leaves it outwards;
+- on a link with a touching shape (a real hand's fingertip, :meth:`~dexmanip.hand.model.Hand.touch_shape`,
+  and no ``Contact.offset``): a *rolling* contact, the shape's point closest to the object, c_i(q), and
+  d_i(q) the shape's signed distance to the object (coal, the collision check's own shapes); the contact
+  moves over the shape as q changes, as a real fingertip's does;
+- else the point c_i(q) fixed in its link (``Contact.offset`` in the link frame, else the finger's pad point,
+  else the link frame's origin: :func:`dexmanip.grasp.contact_offset`), with d_i(q) = sdf(c_i(q)),
+
+subject to
+
+- surface: d_i(q) = 0 (the object's signed distance is > 0 outside; a rolling contact's shape is then
+  tangent to the object at c_i), and c_i inside its region (a patch of (azimuth, elevation) seen from the
+  CoM, object frame; omitted: the whole surface);
+- limits: q_lower <= q <= q_upper, and the hand's couplings and locks (q = q0 + B z) as linear equations;
+- object: no shape of the hand enters the object deeper than ``penetration_tolerance``: one collision model,
+  the hand's collision geometry (:mod:`dexmanip.geometry_collision`, coal; every shape, the touching tips
+  included, measured as the collision check measures it) when it has some, else the link centre lines (the
+  segments between consecutive joint origins of each finger and its tip, as in :mod:`dexmanip.collision`);
+  and a link that ends at a fixed-point contact leaves it outwards;
 - fingers (``finger_collisions``): the collision geometry of different fingers apart, or without geometry
   their centre-line segments at least 2 ``link_radius`` apart;
 - stability (``stability="force_closure"``): force closure with Ferrari-Canny epsilon > ``min_quality``
@@ -47,7 +57,9 @@ How it searches (build, then solve: :func:`optimization_problem`, then :func:`op
    chart singularity at the poles (where the azimuth is undefined), n instead of n + 2k variables and k
    instead of 3k equalities. The objective's gradient is exact (see :func:`metric_gradient`). With
    ``objective="min"`` over several axes the epigraph form is solved (maximise s subject to M(p_j) >= s).
-   Each solve keeps its best feasible iterate and a failed solve is run once more from its best point.
+   Each solve keeps its best feasible iterate, stops when it stalls (:mod:`~dexmanip.studies.optimize.local`)
+   and a failed solve is run once more from its best point. A rolling contact's metric gradient and dc_i/dq
+   are central differences (the contact point moves over its shape); a fixed point's are exact.
    Then ``recombinations`` second-round starts: the groups' joints recombined across the first round's
    optima (ranked in one batched assembly), which finds the combination of each finger's best basin.
 3. Final: each optimum's contact points are put exactly on the surface (the surface point along the
@@ -58,12 +70,18 @@ How it searches (build, then solve: :func:`optimization_problem`, then :func:`op
    The best grasp is the best start that passes every check; its value is evaluated with all starts' in
    one assembly, as :func:`dexmanip.analysis.analyze` evaluates it.
 
+Time budget: ``optimize(problem, max_seconds=S)`` (``dexmanip optimize --max-seconds S``) checks the time
+before the coarse stage, before every local solve and at every iteration, skips what is left when it runs
+out and returns the best feasible grasp found so far (``OptimizationResult.budget_exhausted``); S = 0 runs
+no stage and returns the base grasp, checked.
+
 Constraint functions of the local solve (each with its exact Jacobian, lengths divided by the object's
 characteristic length L: the radius of a sphere or cylinder, half the longest edge of a box):
 
 - a link segment [a, b] that ends at a contact T (its other end P): n_T . (P - T) >= 0, the segment leaves
   the contact into the outer half-space of the tangent plane, which keeps it out of a convex object;
-- collision geometry: every finger shape against the object, (d + penetration_tolerance) / L >= 0, and every
+- collision geometry: every shape against the object (a rolling contact's touching shape has its surface
+  equation instead), (d + penetration_tolerance) / L >= 0, and every
   pair of shapes of different fingers, d / L >= 0, d the signed distance from coal; gradient by the envelope
   theorem, n . (J_v(p_a) - J_v(p_b)) at the witness points, n = sign(d) (p_a - p_b) / |p_a - p_b|;
 - without collision geometry, every other finger segment: its distance to the object >= -penetration_tolerance

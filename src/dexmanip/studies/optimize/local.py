@@ -30,7 +30,7 @@ __all__: list[str] = []
 
 _FEASIBLE = 1e-6  # largest scaled constraint violation of an iterate counted as feasible (polished later)
 #: Iterations in a row without progress (see the module docstring) after which a local solve stops.
-STALL_ITERATIONS = 20
+STALL_ITERATIONS = 10
 #: Progress means a best feasible value, or an iterate's value, above the best by this fraction of it.
 STALL_RELATIVE = 1e-9
 #: Iterations in a row without a better feasible value (infeasible iterates above it included) after which a

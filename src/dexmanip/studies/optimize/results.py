@@ -34,7 +34,8 @@ class ConstraintReport:
         :func:`dexmanip.quality.grasp_quality`.
     finger_object_clearance
         Smallest signed distance [m] of a link centre line to the object (< 0: inside), and ``finger_object``
-        the finger and segment where it occurs (:func:`dexmanip.collision.finger_clearances`).
+        the finger and segment where it occurs (:func:`dexmanip.collision.finger_clearances`); a constraint
+        only for a hand without collision geometry (the geometry is then the one model checked).
     finger_finger_distance
         Smallest distance [m] between the centre lines of two fingers minus 2 link radii (< 0: they
         overlap), and ``finger_finger`` the two segments; None for a hand of one finger.
@@ -48,7 +49,7 @@ class ConstraintReport:
         Largest angle [deg] by which a contact lies outside its region (0: inside).
     geometry_method, geometry_finger_object, geometry_finger_finger
         The placed grasp's collision report (:mod:`dexmanip.geometry_collision`: the hand's collision
-        geometry through coal, touching pads excused, or link centre lines without geometry): the smallest
+        geometry through coal, every shape, or link centre lines without geometry): the smallest
         finger-object and finger-finger signed distances [m] and where (None when not measured). Checked as
         ``compare`` checks them, at ``penetration_tolerance`` (finger-finger only with ``finger_collisions``).
     """
@@ -351,9 +352,10 @@ class OptimizationResult:
             lines.append(f"base grasp: {self.base_value:.4e} {units}; improvement {gain}{base_ok}")
         r = self.report
         ff = "n/a" if r.finger_finger_distance is None else f"{r.finger_finger_distance * 1e3:.3f} mm"
+        role = "not a constraint: the geometry is" if r.geometry_method == "geometry" else "the constraint"
         lines.append(
             f"at the best: epsilon {r.epsilon:.4f} ({'force closure' if r.force_closure else 'not force closure'}), "
-            f"centre-line clearance (the smooth constraint) {r.finger_object_clearance * 1e3:.4f} mm, "
+            f"centre-line clearance ({role}) {r.finger_object_clearance * 1e3:.4f} mm, "
             f"finger-finger {ff}, "
             f"IK residual {r.ik_residual:.1e} m, joint-limit margin {r.joint_limit_margin:.3f} rad"
         )
