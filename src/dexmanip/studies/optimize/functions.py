@@ -9,7 +9,15 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import ConfigurationError
-from . import constraints as cons
+from .constraints import (
+    couplings,
+    finger_distances,
+    geometry_constraints,
+    object_clearance,
+    regions,
+    stability,
+    surface,
+)
 from .evaluator import _Evaluator
 from .problem import OptimizationProblem
 
@@ -137,18 +145,18 @@ class LocalFunctions:
         ev = self._ev
         kin = ev._kinematics(np.asarray(q, float))
         if name == "surface":
-            return cons.surface(ev, kin)
+            return surface(ev, kin)
         if name == "couplings":
-            return cons.couplings(ev, kin)
+            return couplings(ev, kin)
         if name == "regions":
-            return cons.regions(ev, kin)
+            return regions(ev, kin)
         if name == "object":
-            return cons.object_clearance(ev, kin, all_segments=True)
+            return object_clearance(ev, kin, all_segments=True)
         if name == "fingers":
-            return cons.finger_distances(ev, kin, always=True)
+            return finger_distances(ev, kin, always=True)
         if name == "geometry":
-            return cons.geometry_constraints(ev, kin)
+            return geometry_constraints(ev, kin)
         if name == "stability":
-            g, grad, _ = cons.stability(ev, kin)
+            g, grad, _ = stability(ev, kin)
             return np.array([g]), grad[None, :]
         raise ConfigurationError(f"constraint {name!r} unknown; expected one of {', '.join(CONSTRAINT_FUNCTIONS)}")

@@ -22,8 +22,16 @@ from typing import Any
 
 import numpy as np
 
-from . import constraints as cons
-from .constraints import FORCE_CLOSURE_MARGIN
+from .constraints import (
+    FORCE_CLOSURE_MARGIN,
+    couplings,
+    finger_distances,
+    geometry_constraints,
+    object_clearance,
+    regions,
+    stability,
+    surface,
+)
 from .evaluator import _Evaluator
 
 __all__: list[str] = []
@@ -88,13 +96,13 @@ class _Local:
         kin = ev._kinematics(self._q(x))
         m, fast = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
         out: dict[str, Any] = {"kin": kin, "m": m[0], "fast": bool(fast[0])}
-        out["eq"] = np.concatenate([cons.surface(ev, kin)[0], cons.couplings(ev, kin)[0]])
-        ineq = [cons.regions(ev, kin, gradient=False)[0], cons.object_clearance(ev, kin, gradient=False)[0]]
+        out["eq"] = np.concatenate([surface(ev, kin)[0], couplings(ev, kin)[0]])
+        ineq = [regions(ev, kin, gradient=False)[0], object_clearance(ev, kin, gradient=False)[0]]
         if self.fingers:
-            ineq.append(cons.finger_distances(ev, kin, gradient=False)[0])
-        ineq.append(cons.geometry_constraints(ev, kin, gradient=False)[0])
+            ineq.append(finger_distances(ev, kin, gradient=False)[0])
+        ineq.append(geometry_constraints(ev, kin, gradient=False)[0])
         if self.stable:
-            g, _, out["hull"] = cons.stability(ev, kin, gradient=False)
+            g, _, out["hull"] = stability(ev, kin, gradient=False)
             ineq.append(np.array([(g - ev.problem.constraints.min_quality - FORCE_CLOSURE_MARGIN)]))
         plain = np.concatenate(ineq) if ineq else np.zeros(0)
         violation = max(float(np.max(np.abs(out["eq"]), initial=0.0)), -float(np.min(plain, initial=0.0)))
@@ -120,13 +128,13 @@ class _Local:
         G = ev.gradient(kin, v["m"], v["fast"])  # (m_u, n)
         pad = (lambda M: np.hstack([M, np.zeros((M.shape[0], 1))])) if self.epigraph else (lambda M: M)
         out: dict[str, Any] = {"m": G}
-        out["eq"] = pad(np.vstack([cons.surface(ev, kin)[1], cons.couplings(ev, kin)[1]]))
-        rows = [pad(cons.regions(ev, kin)[1]), pad(cons.object_clearance(ev, kin)[1])]
+        out["eq"] = pad(np.vstack([surface(ev, kin)[1], couplings(ev, kin)[1]]))
+        rows = [pad(regions(ev, kin)[1]), pad(object_clearance(ev, kin)[1])]
         if self.fingers:
-            rows.append(pad(cons.finger_distances(ev, kin)[1]))
-        rows.append(pad(cons.geometry_constraints(ev, kin)[1]))
+            rows.append(pad(finger_distances(ev, kin)[1]))
+        rows.append(pad(geometry_constraints(ev, kin)[1]))
         if self.stable:
-            _, g, _ = cons.stability(ev, kin, hull=v["hull"])
+            _, g, _ = stability(ev, kin, hull=v["hull"])
             rows.append(pad(g[None, :]))
         if self.epigraph:
             E = np.hstack([G / self.scale, -np.ones((G.shape[0], 1))])

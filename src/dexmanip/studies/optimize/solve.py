@@ -24,8 +24,7 @@ from ...ik import solve_position_ik
 from ...manipulability.assembly import assemble
 from ...quality import grasp_quality
 from ..sweep import surface_points
-from . import constraints as cons
-from .constraints import _violation
+from .constraints import _violation, finger_distance_report
 from .evaluator import _Evaluator
 from .local import _solve_local
 from .problem import OptimizationProblem
@@ -87,7 +86,7 @@ def _report(problem: OptimizationProblem, ev: _Evaluator, placed: PlacedGrasp, i
     )
     worst = min(finger_clearances(placed.configuration, problem.obj), key=lambda fc: fc.clearance)
     kin = ev._kinematics(placed.q)
-    ff, ff_where = cons.finger_distance_report(ev, kin)
+    ff, ff_where = finger_distance_report(ev, kin)
     q = placed.q
     lo, hi = problem.hand.lower_limits, problem.hand.upper_limits
     margins = np.minimum(q - lo, hi - q)

@@ -30,8 +30,7 @@ from ..sweep import (
     surface_points,
     sweep_problem,
 )
-from . import constraints as cons
-from .constraints import _violation
+from .constraints import _violation, object_clearance
 from .evaluator import _Evaluator, _Kin
 from .problem import OptimizationProblem
 
@@ -289,7 +288,7 @@ def _manifold_entries(
                 kin = _Kin(
                     Q[a], P[a], np.zeros((len(ev.fids), 6, ev.n)), X[a], np.zeros((0, 3, ev.n)), obj.normals(P[a])
                 )
-                if np.min(cons.object_clearance(ev, kin, gradient=False, all_segments=True)[0][segs]) < -0.1:
+                if np.min(object_clearance(ev, kin, gradient=False, all_segments=True)[0][segs]) < -0.1:
                     continue
             pts = obj.to_object(P[a, members])
             az = np.arctan2(pts[:, 1], pts[:, 0])
