@@ -565,3 +565,30 @@ def test_checkers_are_cached_and_inputs_checked():
     with pytest.raises(FingerNotFound, match="f4"):
         checker.report(conf, fingers=["f4"])
     assert "19 geometry objects, 75 finger-finger pairs" in repr(checker)
+
+
+def test_signed_distances_are_the_reports_numbers(rng):
+    """The arrays an optimiser reads (CollisionChecker.signed_distances) are the report's pairs, in order.
+
+    Equal to coal's tolerance: GJK starts from its previous answer, so a repeated query moves by ~1e-9 m, and
+    the witness points of two parallel faces are any pair of facing points.
+    """
+    hand = dexmanip.load_hand(str(MODELS / "hands" / "wonik_allegro" / "right_hand.xml"))
+    obj = GraspedObject.sphere(0.03, [0.03, -0.02, 0.09])
+    checker = CollisionChecker(hand, obj)
+    lo, hi = hand.lower_limits, hand.upper_limits
+    for _ in range(5):
+        q = rng.uniform(lo, hi)
+        report = checker.report(hand.configuration(q))
+        d, p_a, p_b = checker.signed_distances(q)
+        pairs = (*report.finger_object, *report.finger_finger)
+        assert [(s[0], s[1], s[2], s[3]) for s in checker.pair_shapes] == [
+            (x.a, x.b, x.link_a, x.link_b) for x in pairs
+        ]
+        assert checker.n_object_pairs == len(report.finger_object)
+        np.testing.assert_allclose(d, [x.distance for x in pairs], rtol=0, atol=1e-8)
+        # witness points (not unique between parallel faces): they realise the distance when the shapes are apart
+        apart = d > 1e-9
+        np.testing.assert_allclose(np.linalg.norm(p_a - p_b, axis=1)[apart], d[apart], rtol=0, atol=1e-8)
+        d_obj, _, _ = checker.signed_distances(q, finger_pairs=False)
+        np.testing.assert_allclose(d_obj, d[: checker.n_object_pairs], rtol=0, atol=1e-8)
