@@ -30,7 +30,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ),
     ("objects",),
     ("hand",),
-    ("manipulability", "collision", "geometry_shapes", "geometry_collision", "ik", "tangency"),
+    ("manipulability", "collision", "geometry_shapes", "geometry_report", "geometry_collision", "ik", "tangency"),
     (
         "grasp",
         "analysis",

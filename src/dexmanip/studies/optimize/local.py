@@ -1,22 +1,49 @@
 """The local, continuous stage: SLSQP (or trust-constr) over q from one start.
 
-The contact point is the link point c_i(q), held on the surface by sdf(c_i(q)) = 0; with ``objective="min"``
-over several axes the epigraph form is solved (maximise s subject to M(p_j) >= s). Each solve keeps its best
-feasible iterate, and a failed solve is run once more from its best point.
+The contact point is the link point c_i(q), held on the surface by sdf(c_i(q)) = 0 (a rolling contact: its
+shape's signed distance d_i(q) = 0); with ``objective="min"`` over several axes the epigraph form is solved
+(maximise s subject to M(p_j) >= s). Each solve keeps its best feasible iterate, and a failed solve is run
+once more from its best point.
+
+Stall. A solve stops early (``callback`` raises ``StopIteration``, scipy's documented way) after
+:data:`STALL_ITERATIONS` iterations in a row that neither raise the best feasible value F* by more than
+:data:`STALL_RELATIVE` |F*| nor visit an iterate whose F is above F* by as much (an infeasible iterate above
+F* may still lead to a better feasible one), or after :data:`STALL_FEASIBLE` iterations without a better
+feasible value whatever the iterates: SLSQP on the non-smooth constraints (stability, a fingertip rolling
+over its shape's edges) can circle the optimum until ``max_iterations`` without improving it. The best
+feasible iterate is what the solve returns either way; it also stops at a deadline (``--max-seconds``).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
 
-from .evaluator import FORCE_CLOSURE_MARGIN, _Evaluator
+from .constraints import (
+    FORCE_CLOSURE_MARGIN,
+    couplings,
+    finger_distances,
+    geometry_constraints,
+    object_clearance,
+    regions,
+    stability,
+    surface,
+)
+from .evaluator import _Evaluator
 
 __all__: list[str] = []
 
 _FEASIBLE = 1e-6  # largest scaled constraint violation of an iterate counted as feasible (polished later)
+#: Iterations in a row without progress (see the module docstring) after which a local solve stops.
+STALL_ITERATIONS = 10
+#: Progress means a best feasible value, or an iterate's value, above the best by this fraction of it.
+STALL_RELATIVE = 1e-9
+#: Iterations in a row without a better feasible value (infeasible iterates above it included) after which a
+#: local solve stops, once it has a feasible iterate.
+STALL_FEASIBLE = 3 * STALL_ITERATIONS
 
 
 class _Local:
@@ -34,6 +61,29 @@ class _Local:
         self._g: tuple[bytes, dict[str, Any]] | None = None
         self.best_value = -math.inf
         self.best_q: np.ndarray | None = None
+        self._stalled = 0
+        self._unimproved = 0  # iterations since the best feasible value last rose
+        self._reference = -math.inf  # the best feasible value when progress was last seen
+        self.stopped = ""  # why the callback stopped the solve ("stalled", "deadline"), else ""
+
+    def callback(self, x: np.ndarray, deadline: float | None) -> None:
+        """After each iteration: stop at the deadline, or when the solve stalls (module docstring)."""
+        if deadline is not None and time.perf_counter() >= deadline:
+            self.stopped = "deadline"
+            raise StopIteration
+        value = self.values(x)["value"]
+        ref = self._reference
+        tol = STALL_RELATIVE * abs(ref) if math.isfinite(ref) else 0.0
+        improved = not math.isfinite(ref) or self.best_value > ref + tol
+        self._unimproved = 0 if improved else self._unimproved + 1
+        if improved or value > max(ref, self.best_value) + tol:
+            self._stalled = 0
+        else:
+            self._stalled += 1
+        self._reference = max(ref, self.best_value) if improved else ref
+        if self._stalled >= STALL_ITERATIONS or (math.isfinite(self.best_value) and self._unimproved >= STALL_FEASIBLE):
+            self.stopped = "stalled"
+            raise StopIteration
 
     def _q(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x[: self.n], dtype=float)
@@ -46,13 +96,13 @@ class _Local:
         kin = ev._kinematics(self._q(x))
         m, fast = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
         out: dict[str, Any] = {"kin": kin, "m": m[0], "fast": bool(fast[0])}
-        out["eq"] = ev.surface(kin)[0]
-        ineq = [ev.regions(kin)[0], ev.object_clearance(kin, gradient=False)[0]]
+        out["eq"] = np.concatenate([surface(ev, kin)[0], couplings(ev, kin)[0]])
+        ineq = [regions(ev, kin, gradient=False)[0], object_clearance(ev, kin, gradient=False)[0]]
         if self.fingers:
-            ineq.append(ev.finger_distances(kin, gradient=False)[0])
-        ineq.append(ev.geometry_constraints(kin, gradient=False)[0])
+            ineq.append(finger_distances(ev, kin, gradient=False)[0])
+        ineq.append(geometry_constraints(ev, kin, gradient=False)[0])
         if self.stable:
-            g, _, out["hull"] = ev.stability(kin, gradient=False)
+            g, _, out["hull"] = stability(ev, kin, gradient=False)
             ineq.append(np.array([(g - ev.problem.constraints.min_quality - FORCE_CLOSURE_MARGIN)]))
         plain = np.concatenate(ineq) if ineq else np.zeros(0)
         violation = max(float(np.max(np.abs(out["eq"]), initial=0.0)), -float(np.min(plain, initial=0.0)))
@@ -78,13 +128,13 @@ class _Local:
         G = ev.gradient(kin, v["m"], v["fast"])  # (m_u, n)
         pad = (lambda M: np.hstack([M, np.zeros((M.shape[0], 1))])) if self.epigraph else (lambda M: M)
         out: dict[str, Any] = {"m": G}
-        out["eq"] = pad(ev.surface(kin)[1])
-        rows = [pad(ev.regions(kin)[1]), pad(ev.object_clearance(kin)[1])]
+        out["eq"] = pad(np.vstack([surface(ev, kin)[1], couplings(ev, kin)[1]]))
+        rows = [pad(regions(ev, kin)[1]), pad(object_clearance(ev, kin)[1])]
         if self.fingers:
-            rows.append(pad(ev.finger_distances(kin)[1]))
-        rows.append(pad(ev.geometry_constraints(kin)[1]))
+            rows.append(pad(finger_distances(ev, kin)[1]))
+        rows.append(pad(geometry_constraints(ev, kin)[1]))
         if self.stable:
-            _, g, _ = ev.stability(kin, hull=v["hull"])
+            _, g, _ = stability(ev, kin, hull=v["hull"])
             rows.append(pad(g[None, :]))
         if self.epigraph:
             E = np.hstack([G / self.scale, -np.ones((G.shape[0], 1))])
@@ -112,21 +162,24 @@ class _Local:
         return -(ev.weights @ G) / self.scale
 
 
-def _solve_local(ev: _Evaluator, q0: np.ndarray, scale: float) -> tuple[np.ndarray, Any]:
+def _solve_local(ev: _Evaluator, q0: np.ndarray, scale: float, deadline: float | None = None) -> tuple[np.ndarray, Any]:
     """Run the local solver from q0 (objective divided by ``scale``); return the final q and scipy's result.
 
     The best feasible iterate seen is kept when the solver ends infeasible or below it, and a solve that
-    fails (SLSQP's line search, iteration limit) is run once more from its best point, rescaled to its value.
+    fails (SLSQP's line search, iteration limit, a stall) is run once more from its best point, rescaled to its
+    value (not after the deadline, ``time.perf_counter()`` seconds, at which a solve stops).
     """
-    q, res, value = _solve_once(ev, q0, scale)
-    if not res.success and value > 0:
-        q2, res2, value2 = _solve_once(ev, q, value)
+    q, res, value = _solve_once(ev, q0, scale, deadline)
+    if not res.success and value > 0 and (deadline is None or time.perf_counter() < deadline):
+        q2, res2, value2 = _solve_once(ev, q, value, deadline)
         if value2 >= value:
             return q2, res2
     return q, res
 
 
-def _solve_once(ev: _Evaluator, q0: np.ndarray, scale: float) -> tuple[np.ndarray, Any, float]:
+def _solve_once(
+    ev: _Evaluator, q0: np.ndarray, scale: float, deadline: float | None = None
+) -> tuple[np.ndarray, Any, float]:
     from scipy.optimize import minimize
 
     p = ev.problem
@@ -143,11 +196,11 @@ def _solve_once(ev: _Evaluator, q0: np.ndarray, scale: float) -> tuple[np.ndarra
         m0 = local.values(q0)["m"]
         x0 = np.append(q0, float(np.min(m0)) / scale)
         bounds.append((None, None))
-    cons: list[dict[str, Any]] = [
+    scipy_constraints: list[dict[str, Any]] = [
         {"type": "eq", "fun": lambda x: local.values(x)["eq"], "jac": lambda x: local.gradients(x)["eq"]}
     ]
     if len(local.values(x0)["ineq"]):
-        cons.append(
+        scipy_constraints.append(
             {"type": "ineq", "fun": lambda x: local.values(x)["ineq"], "jac": lambda x: local.gradients(x)["ineq"]}
         )
     s = p.search
@@ -155,7 +208,18 @@ def _solve_once(ev: _Evaluator, q0: np.ndarray, scale: float) -> tuple[np.ndarra
         options: dict[str, Any] = {"maxiter": s.max_iterations, "ftol": s.ftol}
     else:
         options = {"maxiter": s.max_iterations, "gtol": s.ftol, "xtol": 1e-12, "verbose": 0}
-    res = minimize(local.fun, x0, jac=local.jac, bounds=bounds, constraints=cons, method=s.method, options=options)
+    res = minimize(
+        local.fun,
+        x0,
+        jac=local.jac,
+        bounds=bounds,
+        constraints=scipy_constraints,
+        method=s.method,
+        options=options,
+        callback=lambda x, *_: local.callback(np.asarray(x, dtype=float), deadline),
+    )
+    if local.stopped:
+        res.message = f"stopped: {local.stopped} ({res.message})"
     q = np.clip(np.asarray(res.x[: ev.n], float), lo, hi)
     final = local.values(np.concatenate([q, res.x[ev.n :]]))
     value = final["value"] if final["violation"] <= _FEASIBLE else -math.inf

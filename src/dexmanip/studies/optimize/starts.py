@@ -30,7 +30,8 @@ from ..sweep import (
     surface_points,
     sweep_problem,
 )
-from .evaluator import _Evaluator, _Kin, _violation
+from .constraints import _violation, object_clearance
+from .evaluator import _Evaluator, _Kin
 from .problem import OptimizationProblem
 
 __all__ = ["COARSE_COMBINATIONS"]
@@ -287,7 +288,7 @@ def _manifold_entries(
                 kin = _Kin(
                     Q[a], P[a], np.zeros((len(ev.fids), 6, ev.n)), X[a], np.zeros((0, 3, ev.n)), obj.normals(P[a])
                 )
-                if np.min(ev.object_clearance(kin, gradient=False, all_segments=True)[0][segs]) < -0.1:
+                if np.min(object_clearance(ev, kin, gradient=False, all_segments=True)[0][segs]) < -0.1:
                     continue
             pts = obj.to_object(P[a, members])
             az = np.arctan2(pts[:, 1], pts[:, 0])
@@ -297,14 +298,22 @@ def _manifold_entries(
             surf = surface_points(obj, az, el)
             targets = {p.contacts[c].link: obj.to_world(surf[j]) for j, c in enumerate(members)}
             points = {p.contacts[c].link: ev.offsets[c] for c in members}
+            normals = {p.contacts[c].link: obj.normals(targets[p.contacts[c].link]) for c in members if ev.rolling[c]}
             ik = solve_position_ik(
-                hand, targets, Q[a], points=points, tolerance=p.base.ik_tolerance, restarts=0, raise_on_failure=False
+                hand,
+                targets,
+                Q[a],
+                points=points,
+                normals=normals,
+                tolerance=p.base.ik_tolerance,
+                restarts=0,
+                raise_on_failure=False,
             )
             if not ik.is_feasible():
                 continue
             q = np.clip(ik.q, lo, hi)
             conf = hand.configuration(q)
-            if any(fc.penetrates(tol) for fc in finger_clearances(conf, obj, fingers=fingers)):
+            if not ev.geometry and any(fc.penetrates(tol) for fc in finger_clearances(conf, obj, fingers=fingers)):
                 continue
             if ev.geometry:
                 rep = ev.checker.report(
