@@ -244,6 +244,12 @@ def sweep(
 @_opt_budget("--max-ik-restarts", MAX_IK_RESTARTS, "the most IK restarts a file may ask for.", minimum=0)
 @_opt_budget("--max-work", MAX_WORK, "the run's work estimate (see the README's budgets).")
 @_opt_no_progress
+@click.option(
+    "--max-seconds",
+    type=click.FloatRange(min=0.0),
+    default=None,
+    help="Time budget [s]: stop there and return the best feasible grasp found so far (0: the base grasp).",
+)
 @_opt_force
 @_opt_package_dir
 @_user_errors
@@ -260,13 +266,15 @@ def optimize(
     max_ik_restarts: int,
     max_work: int,
     no_progress: bool,
+    max_seconds: float | None,
     force: bool,
     package_dirs: tuple[str, ...],
 ) -> None:
     """Problem 2: the posture and contact points maximising M along the task direction(s), under constraints.
 
     Writes best.yaml (a grasp file with explicit joints: analyze, view and compare read it) and result.json
-    (value, base value, constraint report, every start). Exit code 1 when no start satisfies the constraints.
+    (value, base value, constraint report, every start; max_seconds, budget_exhausted). Exit code 1 when no
+    start satisfies the constraints (also when --max-seconds ran out before a feasible grasp was found).
     """
     import json
 
@@ -287,7 +295,7 @@ def optimize(
         seed=seed,
         starts=starts,
     )
-    result = solve_optimization(problem, progress=False if no_progress else None)
+    result = solve_optimization(problem, progress=False if no_progress else None, max_seconds=max_seconds)
     out = Path(out_dir) if out_dir is not None else Path("out") / "optimizations" / safe_name(problem.name)
     paths = write_optimization(
         result, out, inputs=tuple(_inputs(*result.problem.inputs, optimization_file)), force=force
