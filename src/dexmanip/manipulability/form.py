@@ -60,12 +60,17 @@ def _orth_complement(B: np.ndarray, d: int) -> np.ndarray:
     return u[:, B.shape[1] :]
 
 
-def _null_space(M: np.ndarray, scale: float, rtol: float = RANK_RTOL) -> np.ndarray:
-    """Orthonormal basis of the null space of M (rows x d), singular values at or below rtol * scale."""
+def _null_space(M: np.ndarray, scale: float | None, rtol: float = RANK_RTOL) -> np.ndarray:
+    """Orthonormal basis of the null space of M (rows x d), singular values at or below rtol * scale.
+
+    ``scale`` None: M's own largest singular value (its 2-norm), from the same SVD.
+    """
     d = M.shape[1]
     if M.shape[0] == 0:
         return np.eye(d)
     _, s, vt = np.linalg.svd(M, full_matrices=M.shape[0] < d)  # vt is (d, d) either way
+    if scale is None:
+        scale = float(s[0]) if s.size else 0.0
     rank = int(np.count_nonzero(s > rtol * max(scale, 1e-300)))
     return vt[rank:].T.copy()
 
@@ -99,7 +104,7 @@ def unconstrained_directions(A: np.ndarray, S: np.ndarray) -> np.ndarray:
     cols = np.sqrt(np.sum(Sr * Sr, axis=0))
     cols = np.where(cols > 0, cols, 1.0)
     Sh = Sr / cols
-    Y = _null_space(Sh, float(np.linalg.norm(Sh, 2)), NULL_RTOL)  # null(Sh) in y = diag(cols) u
+    Y = _null_space(Sh, None, NULL_RTOL)  # null(Sh) in y = diag(cols) u, relative to its 2-norm
     if Y.shape[1] == 0:
         return Y
     return np.linalg.qr(Y / cols[:, None])[0]  # back to u, orthonormal
