@@ -187,7 +187,7 @@ def test_allegro_sweep_top_k_reproduce_and_compare_in_order(tmp_path):
     result = solve_sweep(load_sweep(allegro_sweep(tmp_path, penetration_tolerance=tol)))
     assert result.summary.ik_solves == 3 + 3 + 3 + 2
     assert result.summary.ok >= 3 and result.summary.colliding > 0
-    # the statuses against the boxes' closed form (the fingertip spheres are the pads, excused)
+    # the statuses against the boxes' closed form (the fingertip spheres touch the ball tangentially: 0 deep)
     p = result.problem
     for i in range(len(result)):
         if result.status[i] == "unreachable":

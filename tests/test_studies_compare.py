@@ -37,7 +37,7 @@ TOL = 3.1e-3
 
 
 def geometry_depth(analysis) -> float:
-    """Deepest finger shape of the built-in hand inside the sphere [m], pads excused: closed forms of conftest."""
+    """Deepest finger shape of the built-in hand inside the sphere [m] (its tips are points): closed forms."""
     shapes = three_finger_shapes(analysis.grasp.hand, analysis.q)
     obj = analysis.grasp.obj
     inside = [

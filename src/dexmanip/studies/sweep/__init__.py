@@ -21,7 +21,8 @@ joint motion.
 
 Statuses: ``ok``; ``unreachable`` (a contact's IK residual exceeds the base grasp's ``ik_tolerance``
 after ``ik_restarts`` seeded restarts); ``colliding`` (a finger's collision geometry is deeper than
-``penetration_tolerance`` inside the object, its touching pad excused, or two fingers overlap by more:
+``penetration_tolerance`` inside the object (the touching tips too: IK puts them tangent at their
+contacts), or two fingers overlap by more:
 :mod:`dexmanip.geometry_collision`). Fingers of one contact group are checked with every candidate of the
 group; fingers of different groups meet only in a combination, so their overlaps are checked down the
 ranking, best first, until ``top_k`` candidates are free of them (candidates further down are not checked
