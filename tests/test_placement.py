@@ -163,7 +163,6 @@ def test_place_a_cylinder_on_the_built_in_hand_puts_every_tip_on_its_surface(sha
     np.testing.assert_allclose(g.obj.to_world(np.stack([c.p_object for c in g.contacts])), tips, atol=1e-6)
 
 
-@pytest.mark.skipif(not INSPIRE.is_file(), reason="Inspire hand not in ../shared/hands")
 def _mesh_distances(hand: dexmanip.Hand, q: np.ndarray, centre: np.ndarray, radius: float) -> dict[str, float]:
     """Signed distance [m] of every collision mesh of ``hand`` at q to a ball: exact triangle distances (numpy,
     Ericson's closest point) from the centre minus the radius (the centre lies outside every mesh here)."""
@@ -186,6 +185,7 @@ def _mesh_distances(hand: dexmanip.Hand, q: np.ndarray, centre: np.ndarray, radi
     return out
 
 
+@pytest.mark.skipif(not INSPIRE.is_file(), reason="Inspire hand not in ../shared/hands")
 def test_place_object_on_a_hand_with_mimic_joints_fits_where_the_coupled_pads_can_touch():
     """The Inspire hand's fingers are 1-DoF (mimic) and their tips are bare frames on the intermediate
     phalanges' meshes: the placement brings each phalanx tangent to one sphere, within 1 um by exact triangle
