@@ -200,3 +200,23 @@ def test_the_shared_friction_options_default_to_the_librarys():
         params = {p.name: p.default for p in cli.commands[name].params}
         assert params["friction"] == DEFAULT_FRICTION and params["cone_edges"] == DEFAULT_CONE_EDGES
         assert params["torsional_friction"] == DEFAULT_TORSIONAL_FRICTION
+
+
+def test_one_finger_velocity_polytope_matches_pycapacity(s1):
+    """pycapacity's velocity polytope (hyper-plane shifting, another program) of the finger's J_v and its
+    joint-speed limits: the same vertices as dexmanip's exact polytope, and the same volume to 1e-9."""
+    pycapacity_robot = pytest.importorskip("pycapacity.robot")
+    grasp = s1.grasp
+    one = dm.place(dm.Grasp(hand=grasp.hand, obj=grasp.obj, contacts=grasp.contacts[:1], q=s1.q, name="one"))
+    Jv = one.contact_jacobians()[0, :3, :]
+    columns = np.flatnonzero(np.any(Jv != 0, axis=0))
+    theirs = pycapacity_robot.velocity_polytope(Jv[:, columns], np.full(3, SPEED), np.full(3, -SPEED))
+    vertices = np.asarray(theirs.vertices, dtype=float).T  # (k, 3)
+    hull = ConvexHull(vertices)
+    ours = capacity_polytope(
+        build_capacity(one), "velocity", directions=np.vstack([fibonacci_directions(50), vertices])
+    )
+    assert len(hull.vertices) == 8  # a parallelepiped: the image of the 3-D joint-speed box
+    for v in vertices[hull.vertices]:
+        assert np.min(np.linalg.norm(ours.vertices - v, axis=1)) <= 1e-9 * np.linalg.norm(v)
+    assert ConvexHull(ours.vertices).volume == pytest.approx(hull.volume, rel=1e-9)
