@@ -14,18 +14,15 @@ world frame [m]) are known. :func:`fit_object` fits a sphere, box or cylinder th
   little spread (coplanar or nearly coplanar points: half an edge under a quarter of the smaller other) the
   box is a slab a quarter of its smaller other edge thick (at least 1 mm), the points inside its thickness.
 
-:func:`place_object` fits the object through the pads first, then (``TOUCH_REFITS`` times) through each
-fingertip's point nearest the fitted object (:func:`_touching_points`: the point of the tip's touching shape,
-:meth:`~dexmanip.hand.model.Hand.touch_shape`, farthest towards the object), puts each contact at the
-surface point nearest that point, and lets inverse kinematics (starting from q) bring each tip's shape
-tangent to the object there (:mod:`dexmanip.ik`, ``normals``): no fingertip sinks into the object. It returns
-the grasp with its explicit joints: a grasp file of it reads back with ``dexmanip analyze``. A hand with
-coupled fingers (mimic joints, tendons) may not
-put every pad on the first fit: the pads then move as close as they get, the object is fitted again through
-them, and so on, until IK reaches every contact. The rounds run IK from the last posture without restarts,
-at most ``FIT_ROUNDS`` of them; after ``FIT_PATIENCE`` rounds in a row that bring the worst pad less than 5 %
-closer, IK tries its seeded restarts on that fit, and the rounds end when those do no better. The final fit
-is placed with :func:`~dexmanip.grasp.place`. So the object is where the coupled pads can all touch it.
+:func:`place_object` fits the object through the pads first, then solves the object (its centre and a
+scale) and the hand's independent coordinates together so that every chosen fingertip's shape is tangent
+to it, the rest of the hand outside it (:func:`dexmanip.tangency.solve_tangent`: coal signed distances,
+exact Jacobians, scipy's trust-region least squares within each coordinate's effective range). Each contact
+is the closest-point pair of its tip and the object. A hand with coupled fingers (mimic joints, tendons)
+moves its coupled joints together in that solve, so the object goes where the coupled tips can all touch
+it. When the tips can touch only with part of the hand inside the object,
+:class:`~dexmanip.errors.CollidingGrasp` says which geometry and how deep. It returns the grasp with its
+explicit joints: a grasp file of it reads back with ``dexmanip analyze``.
 """
 
 from __future__ import annotations

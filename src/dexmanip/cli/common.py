@@ -388,13 +388,7 @@ def _posture_with_joints(hand: Hand, q: np.ndarray, joint_values: Sequence[str])
     is_flag=True,
     help="Let model files read outside their folder and package folders (xacro $(env), load_yaml, ../ meshes).",
 )
-@click.option(
-    "--max-joints",
-    type=click.IntRange(min=1),
-    default=200,
-    show_default=True,
-    help="Budget: the most joints a hand model may have.",
-)
+@_opt_budget("--max-joints", 200, "the most joints a hand model may have.")
 @click.option(
     "--max-xacro-seconds",
     type=click.FloatRange(min=0.1),

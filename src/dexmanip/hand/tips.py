@@ -135,12 +135,6 @@ class TouchShape:
         out = cands[best, np.arange(len(u))]
         return out[0] if single else out
 
-    def support_world(self, oMlink: pin.SE3, n_world: np.ndarray) -> np.ndarray:
-        """The point of the shape farthest along -n (towards the object), world frame [m], (3,)."""
-        R = np.asarray(oMlink.rotation)
-        s = self.support(-(R.T @ np.asarray(n_world, dtype=float)))
-        return np.asarray(oMlink.act(s), dtype=float)
-
 
 def _span(vertices: np.ndarray) -> float:
     return float(np.ptp(vertices, axis=0).max()) if len(vertices) > 1 else 0.0
