@@ -485,23 +485,6 @@ def test_place_refuses_bad_joints_in_one_line(runner, tmp_path, joints, words):
     assert not (tmp_path / "g.yaml").exists()
 
 
-INSPIRE = Path(__file__).resolve().parent.parent.parent / "shared" / "hands" / "dex-urdf" / "inspire_hand"
-
-
-@pytest.mark.skipif(not INSPIRE.is_dir(), reason="Inspire hand not in ../shared/hands")
-def test_place_joints_of_one_finger_of_a_mimic_hand(runner, tmp_path):
-    """The neutral posture breaks the Inspire's mimic offsets (intermediate = -0.04545 + 1.064 proximal):
-    it is projected first, so values for one finger that hold its own mimic (to 6 digits) are accepted."""
-    out = tmp_path / "g.yaml"
-    args = ["place", str(INSPIRE / "inspire_hand_right.urdf"), "--posture", "neutral", "-o", str(out)]
-    res = runner.invoke(cli, [*args, "--joints", "index=0.5,0.486545"])
-    assert res.exit_code == 0, res.output
-    g = load_grasp(out)
-    assert np.abs(g.hand.coupling_map.residual(g.q)).max() < 1e-9
-    bad = runner.invoke(cli, [*args, "--joints", "index=0.5,0.2", "--force"])
-    assert bad.exit_code == 2 and "break the hand's couplings by" in bad.output
-
-
 def test_analyze_prints_csv_and_markdown(runner):
     """--format csv: one row per metric at full precision (the JSON's numbers); markdown: a table of them."""
     data = json.loads(runner.invoke(cli, ["analyze", str(S2_FILE), "--format", "json"]).output)

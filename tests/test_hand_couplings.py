@@ -18,11 +18,8 @@ from dexmanip.hand.mimic import urdf_couplings
 ROOT = Path(__file__).resolve().parent.parent
 COUPLED = ROOT / "tests" / "data" / "coupled_three_finger.urdf"
 XACRO = ROOT / "models" / "three_finger_hand.urdf.xacro"
-INSPIRE = ROOT.parent / "shared" / "hands" / "dex-urdf" / "inspire_hand" / "inspire_hand_right.urdf"
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 OFFSET = math.pi / 3  # q3 = q2 + pi/3 in the coupled three-finger hand
-
-needs_inspire = pytest.mark.skipif(not INSPIRE.is_file(), reason="Inspire hand not in ../shared/hands")
 
 
 # ---------------------------------------------------------------------- helpers
@@ -69,9 +66,9 @@ def tip_position(model: pin.Model, data: pin.Data, q: np.ndarray, fid: int) -> n
     return np.array(data.oMf[fid].translation)
 
 
+#: The in-project hands; tests/test_inspire_hand.py runs the same checks on the Inspire hand.
 HANDS = [
     pytest.param(COUPLED, 9, 6, id="coupled_three_finger"),
-    pytest.param(INSPIRE, 12, 6, id="inspire", marks=needs_inspire),
 ]
 
 
@@ -143,18 +140,6 @@ def test_fingertip_finite_differences_in_z_equal_J_B(path, n_joints, n_independe
                     2 * h
                 )
             np.testing.assert_allclose(fd, J_z, atol=1e-6, rtol=0)
-
-
-@needs_inspire
-def test_inspire_couplings_are_read_as_written():
-    cs = {c.follower: c for c in urdf_couplings(ET.parse(INSPIRE).getroot(), "inspire")}
-    assert len(cs) == 6
-    assert cs["thumb_intermediate_joint"] == JointCoupling(
-        "thumb_intermediate_joint", "thumb_proximal_pitch_joint", 1.334, 0.0, "URDF mimic"
-    )
-    assert cs["thumb_distal_joint"].multiplier == 0.667
-    assert cs["index_intermediate_joint"].leader == "index_proximal_joint"
-    assert cs["index_intermediate_joint"].offset == -0.04545
 
 
 # ---------------------------------------------------------------------- the shipped coupled hand

@@ -26,9 +26,6 @@ from dexmanip.hand.pads import (
 
 ROOT = Path(__file__).resolve().parent.parent
 COUPLED = ROOT / "tests" / "data" / "coupled_three_finger.urdf"
-INSPIRE_DIR = ROOT.parent / "shared" / "hands" / "dex-urdf" / "inspire_hand"
-INSPIRE = INSPIRE_DIR / "inspire_hand_right.urdf"
-needs_inspire = pytest.mark.skipif(not INSPIRE.is_file(), reason="Inspire hand not in ../shared/hands")
 
 # The hand-made finger: j1 about z at P_J1, j2 at P_J1 + D_TIP with the distal frame rotated by TIP_RPY.
 P_J1 = np.array([0.01, 0.02, 0.0])
@@ -358,28 +355,6 @@ def test_declared_pad_frame_wins_over_geometry_and_sites_count():
 
 
 # ---------------------------------------------------------------------- the Inspire hand
-@needs_inspire
-def test_inspire_pads_lie_beyond_the_distal_joint():
-    model = pin.buildModelFromUrdf(str(INSPIRE))
-    geom = pin.buildGeomFromUrdf(model, str(INSPIRE), pin.GeometryType.COLLISION, package_dirs=[str(INSPIRE_DIR)])
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, pin.neutral(model))
-    tips = ["thumb_tip", "index_tip", "middle_tip", "ring_tip", "pinky_tip"]
-    for tip in tips:
-        fid = model.getFrameId(tip)
-        base = np.asarray(data.oMi[finger_base_joint(model, tip)].translation)
-        distal_joint = np.asarray(data.oMi[model.frames[fid].parentJoint].translation)
-        p_world_pad = data.oMf[fid].act(pad_point(model, geom, tip))
-        dist = np.linalg.norm(p_world_pad - base)
-        assert dist > np.linalg.norm(distal_joint - base) + 0.01, tip  # beyond the distal joint
-        assert dist > np.linalg.norm(data.oMf[fid].translation - base), tip  # and beyond the tip frame
-        # the distal link (tip frame -> its fixed joint frame -> the distal link) declares the fingertip
-        distal_link = model.frames[model.frames[model.frames[fid].parentFrame].parentFrame].name
-        assert distal_link.endswith(("_intermediate", "_distal"))
-        assert declared_pad_frame(model, distal_link) == tip
-        pad = find_pad(model, geom, distal_link)
-        assert pad is not None and pad.source == f"frame {tip!r}"
-        assert declared_pad_frame(model, tip) is None
 
 
 # ---------------------------------------------------------------------- properties

@@ -14,7 +14,6 @@ from dexmanip.errors import CollidingGrasp, ConfigurationError
 from dexmanip.placement import Placement, fit_object, named_posture, nearest_surface_point, place_object
 
 ROOT = Path(__file__).resolve().parent.parent
-INSPIRE = ROOT.parent / "shared" / "hands" / "dex-urdf" / "inspire_hand" / "inspire_hand_right.urdf"
 
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:
@@ -183,32 +182,6 @@ def _mesh_distances(hand: dexmanip.Hand, q: np.ndarray, centre: np.ndarray, radi
         near = np.linalg.norm(tris - centre, axis=2).min(axis=1) <= np.linalg.norm(tris - centre, axis=2).min() + 0.05
         out[str(g.name)] = min(point_triangle_distance(centre, *t) for t in tris[near]) - radius
     return out
-
-
-@pytest.mark.skipif(not INSPIRE.is_file(), reason="Inspire hand not in ../shared/hands")
-def test_place_object_on_a_hand_with_mimic_joints_fits_where_the_coupled_pads_can_touch():
-    """The Inspire hand's fingers are 1-DoF (mimic) and their tips are bare frames on the intermediate
-    phalanges' meshes: the placement brings each phalanx tangent to one sphere, within 1 um by exact triangle
-    distances (numpy, not coal), no other mesh enters it, and the joints keep the couplings."""
-    hand = dexmanip.load_hand(INSPIRE)
-    assert hand.n_independent == 6
-    q = named_posture(hand, "mid")
-    result = place_object(hand, q)
-    g = result.grasp
-    touching = {f"{f}_intermediate_0" for f in ("index", "middle", "ring", "pinky")} | {"thumb_distal_0"}
-    assert {p.name for c in g.contacts for p in hand.touch_shape(c.link).pieces} == touching
-    dist = _mesh_distances(hand, g.q, g.obj.position, g.obj.radius)
-    assert max(abs(dist[n]) for n in touching) <= 1e-6
-    assert min(dist.values()) >= -2e-4  # nothing of the hand sinks into the ball
-    # each contact point is on the sphere and on its phalanx's mesh
-    for c in g.contacts:
-        p = g.obj.to_world(c.p_object)
-        assert abs(np.linalg.norm(p - g.obj.position) - g.obj.radius) < 1e-9
-    assert not result.placed.collisions.collides()
-    # q - q0 lies in the range of B: the mimic joints follow their leaders
-    cm = hand.coupling_map
-    z, *_ = np.linalg.lstsq(cm.B, g.q - cm.q0, rcond=None)
-    np.testing.assert_allclose(cm.B @ z + cm.q0, g.q, atol=1e-9)
 
 
 def test_a_fit_far_larger_than_the_pads_spread_is_a_warning():

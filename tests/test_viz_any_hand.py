@@ -284,9 +284,7 @@ def test_huge_mesh_is_simplified_under_the_budget(tmp_path):
     assert cmd["object"]["materials"][0]["color"] == 0xCC1A1A
 
 
-#: A real hand with a mesh over the budget: the Inspire hand's base (26,570 triangles in the GLB file).
-#: Its licence grants no rights to copy it, so it is read from ../shared/hands beside the repository.
-INSPIRE = ROOT.parent / "shared" / "hands" / "dex-urdf" / "inspire_hand" / "inspire_hand_right.urdf"
+#: (tests/test_inspire_hand.py views a real hand with a mesh over the budget: the Inspire hand's base.)
 #: "A few MB": the meshcat viewer's script is ~0.9 MB and a drawn triangle ~25 bytes (3 uint32 indices and
 #: ~half a float32 vertex, 18 B, in base64), so a page within TOTAL_FACE_BUDGET stays under
 #: 0.9 MB + 120,000 x 25 B = 3.9 MB. (This hand's page: 2.75 MB for 75,922 triangles.)
@@ -303,80 +301,6 @@ def hand_meshes(page: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
             f = np.frombuffer(data["index"]["array"].data, np.uint32).reshape(-1, 3)
             out[c["path"].rsplit("/", 1)[1]] = (v, f)
     return out
-
-
-def test_real_hand_view_is_decimated_and_a_few_mb(tmp_path):
-    import os
-    import time
-    import xml.etree.ElementTree as ET
-
-    import trimesh
-    import yaml
-    from click.testing import CliRunner
-
-    from dexmanip.cli import cli
-
-    if not INSPIRE.is_file():
-        pytest.skip("the Inspire hand is not in ../shared/hands (its licence forbids a copy in the repository)")
-    # the original meshes, read by trimesh from the model's files: visual name (link_0) -> mesh
-    originals = {}
-    for link in ET.parse(INSPIRE).getroot().iter("link"):
-        mesh = link.find("visual/geometry/mesh")
-        if mesh is not None:
-            originals[f"{link.get('name')}_0"] = trimesh.load(
-                INSPIRE.parent / mesh.get("filename"), force="mesh", process=False
-            )
-    budget, total_budget = meshes.MESH_FACE_BUDGET, meshes.TOTAL_FACE_BUDGET
-    faces = {name: len(m.faces) for name, m in originals.items()}
-    assert sum(faces.values()) <= total_budget  # so each mesh's cap is the per-mesh budget
-    over = {name for name, n in faces.items() if n > budget}
-    assert over == {"hand_base_link_0"} and faces["hand_base_link_0"] == 26_570
-
-    # a grasp at mid-range joints (the couplings hold), the object through the five fingertips
-    hand = dexmanip.load_hand(INSPIRE)
-    lead = [hand.joint_q_index(j) for j in hand.coupling_map.independent]
-    q = hand.coupling_map.q((hand.lower_limits[lead] + hand.upper_limits[lead]) / 2)
-    tips = hand.fingertip_positions(q)
-    centre = np.mean(list(tips.values()), axis=0)
-    grasp = {
-        "name": "inspire",
-        "hand": os.path.relpath(INSPIRE, tmp_path),
-        "object": {"shape": "sphere", "position": centre.tolist(), "radius": 0.027},
-        "contacts": [
-            {"name": k, "link": hand.finger(k).tip_frame, "point": (p - centre).tolist()} for k, p in tips.items()
-        ],
-        "joints": {f.name: [float(q[i]) for i in f.idx_q] for f in hand.fingers},
-        "surface_tolerance": 0.05,
-    }
-    (tmp_path / "inspire.yaml").write_text(yaml.safe_dump(grasp))
-
-    start = time.perf_counter()
-    res = CliRunner().invoke(cli, ["view", str(tmp_path / "inspire.yaml"), "-o", str(tmp_path / "inspire.html")])
-    seconds = time.perf_counter() - start
-    assert res.exit_code == 0, res.output
-    assert seconds < 20.0
-    size = (tmp_path / "inspire.html").stat().st_size
-    (printed,) = re.findall(r"standalone: open it in any browser, (\d+\.\d\d) MB\)", res.output)
-    assert abs(float(printed) - size / 1e6) <= 0.005  # the printed size is the file's, to its two decimals
-    assert 1_000_000 < size < FEW_MB
-
-    drawn = hand_meshes((tmp_path / "inspire.html").read_text())
-    assert drawn.keys() == originals.keys()
-    assert sum(len(f) for _, f in drawn.values()) <= total_budget
-    for name, (v, f) in drawn.items():
-        n = len(f)
-        assert n <= budget and f.max() < len(v)
-        if name not in over:  # drawn as they are (assimp drops a few degenerate triangles)
-            assert faces[name] - 40 <= n <= faces[name], name
-            continue
-        assert budget // 4 < n < faces[name]  # decimated, not wiped out
-        # the decimated base still spans the original's box: each side within 1 % of the longest edge
-        # (vertex clustering draws each cluster at its vertices' mean: a side moves inward by less than one
-        # cell of the grid, 1/100 of that edge on the first pass; quadric decimation keeps the silhouette)
-        lo, hi = originals[name].bounds
-        tol = 0.01 * float(np.max(hi - lo))
-        np.testing.assert_allclose(v.min(axis=0), lo, atol=tol)
-        np.testing.assert_allclose(v.max(axis=0), hi, atol=tol)
 
 
 def test_simplify_mesh_keeps_the_shape():
