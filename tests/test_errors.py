@@ -11,7 +11,7 @@ import pytest
 from conftest import H_CENTRE, MODELS, R_OBJECT, S1_CONTACTS_OBJECT, S1_JOINTS
 
 import dexmanip
-from dexmanip import ConfigurationError, FingerNotFound, FrameNotFound, ModelLoadError
+from dexmanip import ConfigurationError, FingerNotFound, FrameNotFound, ModelLoadError, NotWithinJointLimits
 
 
 def test_missing_file():
@@ -120,11 +120,21 @@ def test_nan_in_q(three_finger):
         three_finger.configuration(q)
 
 
-def test_joint_outside_limits(three_finger):
+def test_joint_outside_limits_carries_the_joints_values_and_limits(three_finger):
     q = three_finger.neutral()
-    q[1] = 2.0  # f1_joint2 is limited to [-pi/2, pi/2]
-    with pytest.raises(ConfigurationError, match=r"f1_joint2 = 2 not in \[-1.5708, 1.5708\]"):
+    q[1], q[7] = 2.0, -1.7  # f1_joint2 and f3_joint2 are limited to [-pi/2, pi/2] (the xacro's limits)
+    with pytest.raises(NotWithinJointLimits) as info:
         three_finger.check_q(q, enforce_limits=True)
+    err = info.value
+    assert isinstance(err, ConfigurationError)  # callers catching the broad class still catch it
+    assert err.joints == ("f1_joint2", "f3_joint2")
+    np.testing.assert_array_equal(err.values, [2.0, -1.7])
+    np.testing.assert_allclose(err.lower, [-np.pi / 2] * 2, rtol=1e-15)
+    np.testing.assert_allclose(err.upper, [np.pi / 2] * 2, rtol=1e-15)
+    assert (
+        str(err)
+        == "joint outside its limits: f1_joint2 = 2 not in [-1.5708, 1.5708]; f3_joint2 = -1.7 not in [-1.5708, 1.5708]"
+    )
     np.testing.assert_array_equal(three_finger.check_q(q), q)  # not enforced: accepted
 
 

@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 from conftest import S1_JOINTS
 
-from dexmanip.errors import ConfigurationError, FrameNotFound, ModelLoadError
+from dexmanip.errors import ConfigurationError, FrameNotFound, ModelLoadError, NotWithinJointLimits
 from dexmanip.hand.couplings import CouplingMap, JointCoupling
 from dexmanip.hand.mimic import urdf_couplings
 
@@ -415,6 +415,18 @@ def test_locking_a_leader_fixes_its_followers(rng):
         pin.framesForwardKinematics(mimic, dm, mimic_q(mimic, cmap, z_full))
         for i in range(plain.nframes):
             np.testing.assert_allclose(d.oMf[i].homogeneous, dm.oMf[i].homogeneous, atol=1e-12)
+
+
+def test_locking_a_leader_past_its_followers_limit_names_the_follower():
+    """f1_joint3 = f1_joint2 + pi/3: locking f1_joint2 at 1.5 rad (within +-pi/2) puts f1_joint3 at
+    1.5 + pi/3 = 2.547 rad, past its 3 pi/4 limit; the error carries the joint, its value and limits."""
+    _, _, cmap = mimic_pair(COUPLED)
+    with pytest.raises(NotWithinJointLimits) as info:
+        cmap.locked({"f1_joint2": 1.5})
+    err = info.value
+    assert err.joints == ("f1_joint3",) and err.context == "locking f1_joint2 puts joints outside their limits"
+    np.testing.assert_allclose(err.values, [1.5 + OFFSET], rtol=1e-15)
+    np.testing.assert_allclose([err.lower[0], err.upper[0]], [-3 * math.pi / 4, 3 * math.pi / 4], rtol=1e-15)
 
 
 def test_locking_a_follower_fixes_its_leader():

@@ -61,6 +61,33 @@ class ConfigurationError(DexmanipError):
     """A joint configuration (or other numeric input) of the wrong shape, non-finite, or out of limits."""
 
 
+class NotWithinJointLimits(ConfigurationError):
+    """Joints outside their position limits, each with its value and limits (as pink's NotWithinConfigurationLimits).
+
+    Attributes: ``joints`` (names), ``values``, ``lower``, ``upper`` (arrays, one entry per joint) [rad for
+    revolute, m for prismatic joints]; ``context`` what put them there.
+    """
+
+    def __init__(
+        self,
+        joints: Sequence[str],
+        values: Sequence[float] | np.ndarray,
+        lower: Sequence[float] | np.ndarray,
+        upper: Sequence[float] | np.ndarray,
+        context: str = "joint outside its limits",
+    ) -> None:
+        self.joints = tuple(joints)
+        self.values = np.asarray(values, dtype=float).reshape(-1)
+        self.lower = np.asarray(lower, dtype=float).reshape(-1)
+        self.upper = np.asarray(upper, dtype=float).reshape(-1)
+        self.context = context
+        parts = [
+            f"{j} = {v:.6g} not in [{lo:.6g}, {hi:.6g}]"
+            for j, v, lo, hi in zip(self.joints, self.values, self.lower, self.upper, strict=True)
+        ]
+        super().__init__(f"{context}: " + "; ".join(parts))
+
+
 class InvalidDirection(DexmanipError):
     """A direction vector of zero length, wrong shape, or with non-finite entries."""
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ConfigurationError, DexmanipError, FrameNotFound, check_finite
+from ..errors import ConfigurationError, DexmanipError, FrameNotFound, NotWithinJointLimits, check_finite
 
 
 @dataclass(frozen=True)
@@ -518,15 +518,17 @@ class CouplingMap:
         """Raise if a joint the map fixes (a zero row of B) lies outside its position limits."""
         model = self.model
         lo, hi = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
-        bad = []
+        bad: list[tuple[str, int]] = []
         for j in range(1, model.njoints):
             if model.nqs[j] != 1 or model.nvs[j] != 1 or np.any(B[model.idx_vs[j]] != 0.0):
                 continue
             iq = int(model.idx_qs[j])
             if q0[iq] < lo[iq] - 1e-9 or q0[iq] > hi[iq] + 1e-9:
-                bad.append(f"{model.names[j]} = {q0[iq]:.6g} not in [{lo[iq]:.6g}, {hi[iq]:.6g}]")
+                bad.append((str(model.names[j]), iq))
         if bad:
-            raise ConfigurationError(f"locking {', '.join(locked)} puts joints outside their limits: " + "; ".join(bad))
+            names, idx = [n for n, _ in bad], [i for _, i in bad]
+            context = f"locking {', '.join(locked)} puts joints outside their limits"
+            raise NotWithinJointLimits(names, q0[idx], lo[idx], hi[idx], context=context)
 
     def __repr__(self) -> str:
         parts = [

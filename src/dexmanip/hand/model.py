@@ -23,6 +23,7 @@ from ..errors import (
     FrameNotFound,
     ModelLoadError,
     NoFingerFound,
+    NotWithinJointLimits,
     check_finite,
 )
 from ..formatting import resolved_path, shown_path
@@ -310,7 +311,8 @@ class Hand:
         Raises
         ------
         ConfigurationError
-            Naming the wrong length, the non-finite entries, or each joint outside its limits.
+            Naming the wrong length or the non-finite entries; :class:`~dexmanip.errors.NotWithinJointLimits`
+            (a ConfigurationError) naming each joint outside its limits, with its value and limits.
         """
         arr = check_finite("q", q).reshape(-1) if np.ndim(q) <= 1 else None
         if arr is None:
@@ -325,8 +327,7 @@ class Hand:
             bad = np.flatnonzero((arr < lo - eps) | (arr > hi + eps))
             if bad.size:
                 names = self._q_index_names()
-                parts = [f"{names[i]} = {arr[i]:.6g} not in [{lo[i]:.6g}, {hi[i]:.6g}]" for i in bad]
-                raise ConfigurationError("joint outside its limits: " + "; ".join(parts))
+                raise NotWithinJointLimits([names[i] for i in bad], arr[bad], lo[bad], hi[bad])
         return arr
 
     def _q_index_names(self) -> list[str]:
