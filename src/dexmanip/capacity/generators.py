@@ -76,15 +76,7 @@ class ContactBlocks:
     def take(self, index: Sequence[int] | np.ndarray) -> ContactBlocks:
         """The blocks of the contacts ``index``."""
         i = np.asarray(index, dtype=int)
-        return replace(
-            self,
-            forces=self.forces[i],
-            moments=self.moments[i],
-            couples=self.couples[i],
-            torques=self.torques[i],
-            A=self.A[i],
-            S=self.S[i],
-        )
+        return replace(self, **{a: getattr(self, a)[i] for a in ("forces", "moments", "couples", "torques", "A", "S")})
 
 
 def contact_blocks(

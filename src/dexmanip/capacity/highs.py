@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import OptimizeResult, linprog
+from scipy.sparse import csc_array
 
 __all__ = ["solve_lp"]
 
@@ -54,55 +55,29 @@ def solve_lp(
     A_eq, b_eq, A_ub, b_ub = (np.asarray(a, dtype=float) for a in (A_eq, b_eq, A_ub, b_ub))
     if core is None:
         core = _CORE
-    if core and _CORE:
-        return _solve_core(c, A_eq, b_eq, A_ub, b_ub, lower, upper)
-    bounds = [
-        (float(lo) if np.isfinite(lo) else None, float(hi) if np.isfinite(hi) else None)
-        for lo, hi in zip(lower, upper, strict=True)
-    ]
-    res = linprog(
-        c,
-        A_ub=A_ub if len(b_ub) else None,
-        b_ub=b_ub if len(b_ub) else None,
-        A_eq=A_eq,
-        b_eq=b_eq,
-        bounds=bounds,
-        method="highs",
-        options={"presolve": False},
-    )
-    res.solver = "linprog"
-    return res
-
-
-def _solve_core(
-    c: np.ndarray,
-    A_eq: np.ndarray,
-    b_eq: np.ndarray,
-    A_ub: np.ndarray,
-    b_ub: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-) -> OptimizeResult:
-    A = np.vstack([A_eq, A_ub])
+    if not (core and _CORE):
+        res = linprog(
+            c,
+            A_ub=A_ub if len(b_ub) else None,
+            b_ub=b_ub if len(b_ub) else None,
+            A_eq=A_eq,
+            b_eq=b_eq,
+            bounds=np.column_stack([lower, upper]),
+            method="highs",
+            options={"presolve": False},
+        )
+        res.solver = "linprog"
+        return res
+    A = csc_array(np.vstack([A_eq, A_ub]))  # HiGHS's column-wise format: start_, index_, value_
     n_eq = len(b_eq)
-    rows, cols = A.shape
-    mask = A != 0.0
-    counts = mask.sum(axis=0)
-    start = np.zeros(cols + 1, dtype=np.int32)
-    np.cumsum(counts, out=start[1:])
-    index = np.nonzero(mask.T)  # column-major order: (column, row) pairs
     lp = _hc.HighsLp()
-    lp.num_col_, lp.num_row_ = cols, rows
-    lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = cols, rows
+    lp.num_row_, lp.num_col_ = A.shape
+    lp.a_matrix_.num_row_, lp.a_matrix_.num_col_ = A.shape
     lp.a_matrix_.format_ = _hc.MatrixFormat.kColwise
-    lp.col_cost_ = np.asarray(c, dtype=float)
-    lp.col_lower_ = np.asarray(lower, dtype=float)
-    lp.col_upper_ = np.asarray(upper, dtype=float)
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = A.indptr, A.indices, A.data
+    lp.col_cost_, lp.col_lower_, lp.col_upper_ = c, lower, upper
     lp.row_lower_ = np.concatenate([b_eq, np.full(len(b_ub), -np.inf)])
     lp.row_upper_ = np.concatenate([b_eq, b_ub])
-    lp.a_matrix_.start_ = start
-    lp.a_matrix_.index_ = index[1].astype(np.int32)
-    lp.a_matrix_.value_ = A.T[mask.T]
     highs = _hc._Highs()
     highs.setOptionValue("output_flag", False)
     highs.setOptionValue("presolve", "off")

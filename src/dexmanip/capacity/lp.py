@@ -43,6 +43,7 @@ from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.linalg import block_diag
 from scipy.optimize import OptimizeResult
 
 from ..directions import normalize_directions
@@ -308,34 +309,19 @@ class CapacityProblem:
 
 def _solve_blocks(blocks: list, bounds: list[np.ndarray]) -> OptimizeResult:
     """One LP of independent blocks (block-diagonal rows), maximising the sum of their last variables."""
-    widths = [b[0].shape[1] for b in blocks]
-    n = sum(widths)
-    n_eq, n_ub = sum(b[0].shape[0] for b in blocks), sum(b[2].shape[0] for b in blocks)
-    A_eq, A_ub = np.zeros((n_eq, n)), np.zeros((n_ub, n))
-    b_eq, b_ub = np.zeros(n_eq), np.zeros(n_ub)
-    c = np.zeros(n)
-    col = r_eq = r_ub = 0
-    for (eq, beq, ub, bub, _), w in zip(blocks, widths, strict=True):
-        A_eq[r_eq : r_eq + eq.shape[0], col : col + w] = eq
-        b_eq[r_eq : r_eq + eq.shape[0]] = beq
-        A_ub[r_ub : r_ub + ub.shape[0], col : col + w] = ub
-        b_ub[r_ub : r_ub + ub.shape[0]] = bub
-        c[col + w - 1] = -1.0
-        col, r_eq, r_ub = col + w, r_eq + eq.shape[0], r_ub + ub.shape[0]
+    eqs, b_eqs, ubs, b_ubs, _ = zip(*blocks, strict=True)
+    ends = np.cumsum([eq.shape[1] for eq in eqs])
+    c = np.zeros(ends[-1])
+    c[ends - 1] = -1.0
     lower, upper = np.concatenate(bounds, axis=1)
-    return solve_lp(c, A_eq, b_eq, A_ub, b_ub, lower, upper)
+    return solve_lp(c, block_diag(*eqs), np.concatenate(b_eqs), block_diag(*ubs), np.concatenate(b_ubs), lower, upper)
 
 
 def _split(res: OptimizeResult, blocks: list) -> list[tuple[np.ndarray, np.ndarray]]:
     """Each block's variables and the dual values of its inequality rows."""
-    out = []
-    col = row = 0
     duals = np.asarray(res.ineqlin.marginals) if res.ineqlin is not None else np.zeros(0)
-    for eq, _, ub, _, _ in blocks:
-        w, m = eq.shape[1], ub.shape[0]
-        out.append((np.asarray(res.x[col : col + w]), duals[row : row + m]))
-        col, row = col + w, row + m
-    return out
+    xs = np.split(np.asarray(res.x), np.cumsum([b[0].shape[1] for b in blocks])[:-1])
+    return list(zip(xs, np.split(duals, np.cumsum([b[2].shape[0] for b in blocks])[:-1]), strict=True))
 
 
 @dataclass(frozen=True)
