@@ -62,6 +62,7 @@ from .scene import (
     CAMERA_PRESETS,
     COLORS,
     CONTACT_COLOR,
+    CUBE_SIGNS,
     ELLIPSOID_FRACTION,
     METRIC_KINDS,
     OBJECT_COLOR,
@@ -270,9 +271,10 @@ def _draw_grasp(
     paths |= {f"capacity/{k}": pd.path for k, pd in drawn_polytopes.items()}
 
     geometry = np.vstack([hand_outline(hand, result.q), object_corners(obj)])
-    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
     shown = [geometry]
-    shown += [p_ref + (signs * e.display_semi_axes) @ np.asarray(e.axes).T for e in ellipsoids.values() if e.visible]
+    shown += [
+        p_ref + (CUBE_SIGNS * e.display_semi_axes) @ np.asarray(e.axes).T for e in ellipsoids.values() if e.visible
+    ]
     shown += [p_ref + np.outer([-1.0, 1.0], a.direction) * a.half_length for a in axes.values() if a.visible]
     shown += [p_ref + pd.display_vertices for pd in drawn_polytopes.values() if pd.visible]
     return GraspLayer(

@@ -29,7 +29,7 @@ from ..analysis import GraspAnalysis
 from ..errors import VisualizationError
 from ..hand import Hand
 from ..hand.mjcf import mesh_files
-from .scene import CONTACT_COLOR, SKELETON_COLOR, object_size, rotation_y_to, safe_name, transform
+from .scene import CONTACT_COLOR, CUBE_SIGNS, SKELETON_COLOR, object_size, rotation_y_to, safe_name, transform
 
 #: Largest number of triangles of one embedded hand mesh; bigger meshes are simplified.
 MESH_FACE_BUDGET = 20_000
@@ -395,7 +395,6 @@ def visual_points(hand: Hand, q: np.ndarray) -> np.ndarray:
     import coal
 
     assert hand.visual_model is not None
-    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
     pts = [np.zeros((0, 3))]
     for geom, placement in zip(hand.visual_model.geometryObjects, visual_placements(hand, q), strict=True):
         shape = geom.geometry
@@ -404,7 +403,7 @@ def visual_points(hand: Hand, q: np.ndarray) -> np.ndarray:
         else:
             shape.computeLocalAABB()
             lo, hi = np.asarray(shape.aabb_local.min_, float), np.asarray(shape.aabb_local.max_, float)
-            local = lo + corners * (hi - lo)
+            local = lo + (CUBE_SIGNS + 1.0) / 2.0 * (hi - lo)
         pts.append(local @ np.asarray(placement.rotation).T + np.asarray(placement.translation))
     return np.vstack(pts)
 

@@ -15,6 +15,7 @@ canvas directly, with no GUI backend.
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import textwrap
@@ -39,7 +40,8 @@ LABELS = {
     "force": ("M_f", "m\u207b\u00b2", "force"),
     "angular": ("M_\u03c9", "", "angular velocity"),
 }
-_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+#: Superscript digits and minus sign, for powers of ten in labels.
+SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
 #: Colour of the optimum markers (RGB hex); the colour map (viridis) never reaches it.
 MARKER_COLOR = "#ff1f1f"
 #: Colour map of the surfaces and heat maps.
@@ -109,7 +111,7 @@ def _reachable_curve(basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _unit_label(unit: str, exponent: int) -> str:
     """``[10^e m^2]`` style label for values divided by 10^e."""
-    power = f"10{str(exponent).translate(_SUPERSCRIPT)}" if exponent else ""
+    power = f"10{str(exponent).translate(SUPERSCRIPT)}" if exponent else ""
     inner = " ".join(x for x in (power, unit) if x)
     return f"[{inner}]" if inner else "[dimensionless]"
 
@@ -240,14 +242,9 @@ def plot_surfaces(
             linewidths=0.6,
             zorder=10,
         )
-        ax3.set_xlabel("\u03b2 [deg]")
-        ax3.set_ylabel("\u03b1 [deg]")
+        ax3.set(xlabel="\u03b2 [deg]", ylabel="\u03b1 [deg]", xlim=(0, 360), ylim=(-90, 90))
+        ax3.set(xticks=[0, 90, 180, 270, 360], yticks=[-90, -45, 0, 45, 90], zlim=(0, vmax / factor * 1.02))
         ax3.set_zlabel(label, labelpad=6)
-        ax3.set_xticks([0, 90, 180, 270, 360])
-        ax3.set_yticks([-90, -45, 0, 45, 90])
-        ax3.set_xlim(0, 360)
-        ax3.set_ylim(-90, 90)
-        ax3.set_zlim(0, vmax / factor * 1.02)
         ax3.set_title(f"{title} {symbol}(\u03b1, \u03b2)", fontsize=12)
         ax3.view_init(elev=28, azim=-58)
 
@@ -273,12 +270,8 @@ def plot_surfaces(
             clip_on=False,
             zorder=10,
         )
-        ax.set_xlim(0, 360)
-        ax.set_ylim(-90, 90)
-        ax.set_xticks(range(0, 361, 60))
-        ax.set_yticks(range(-90, 91, 30))
-        ax.set_xlabel("\u03b2 [deg]")
-        ax.set_ylabel("\u03b1 [deg]")
+        ax.set(xlabel="\u03b2 [deg]", ylabel="\u03b1 [deg]", xlim=(0, 360), ylim=(-90, 90))
+        ax.set(xticks=range(0, 361, 60), yticks=range(-90, 91, 30))
         ax.set_title(f"{symbol}(\u03b1, \u03b2), heat map", fontsize=11)
         lines = [
             f"max {symbol} = {fmt_value(ex.max, '.4g')}{' ' + unit if unit else ''} at (\u03b1, \u03b2) = "
@@ -296,24 +289,28 @@ def plot_surfaces(
             color="#202020" if not notes else "#8a0000",
         )
         info.axes[kind] = {"surface": ax3, "heatmap": ax}
-    out = Path(path)
-    try:
-        import io as _io
-
-        from ..io.outputs import atomic_write
-
-        buf = _io.BytesIO()
-        fig.savefig(buf, dpi=dpi, format=out.suffix.lstrip(".").lower() or "png")
-        atomic_write(out, buf.getvalue(), inputs=inputs, force=force)
-    except OSError as exc:
-        raise VisualizationError(f"cannot write {out}: {exc.strerror or exc}") from exc
-    except ValueError as exc:  # matplotlib: unknown file extension
-        raise VisualizationError(f"cannot write {out}: {exc}") from exc
+    save_figure(fig, Path(path), dpi, inputs, force)
     for kind in kinds:
-        ax = info.axes[kind]["heatmap"]
-        px = []
-        for a, b in info.markers_deg[kind]:
-            x, y = ax.transData.transform((b, a))
-            px.append((float(x), float(px_h - y)))
-        info.markers_px[kind] = px
+        xy = info.axes[kind]["heatmap"].transData.transform([(b, a) for a, b in info.markers_deg[kind]])
+        info.markers_px[kind] = [(float(x), float(px_h - y)) for x, y in xy]
     return info
+
+
+def save_figure(fig: Figure, path: Path, dpi: int, inputs: Sequence[str | os.PathLike[str]], force: bool) -> None:
+    """Write ``fig`` to ``path`` atomically (never over one of ``inputs``), in the format its suffix names.
+
+    Raises
+    ------
+    VisualizationError
+        The file cannot be written, or matplotlib knows no such format.
+    """
+    from ..io.outputs import atomic_write
+
+    try:
+        buf = io.BytesIO()
+        fig.savefig(buf, dpi=dpi, format=path.suffix.lstrip(".").lower() or "png")
+        atomic_write(path, buf.getvalue(), inputs=inputs, force=force)
+    except OSError as exc:
+        raise VisualizationError(f"cannot write {path}: {exc.strerror or exc}") from exc
+    except ValueError as exc:  # matplotlib: unknown file extension
+        raise VisualizationError(f"cannot write {path}: {exc}") from exc

@@ -24,6 +24,7 @@ from __future__ import annotations
 import itertools
 import math
 import re
+from collections import Counter
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
@@ -97,6 +98,8 @@ _METRIC_UNITS = {"velocity": "m^2", "force": "m^-2", "angular": ""}
 # Axis arrows: half-length as a multiple of the drawn longest semi-axis, shaft radius in object sizes.
 ARROW_LENGTH = {"velocity": 1.38, "force": 1.26, "angular": 1.14}
 ARROW_RADIUS = {"velocity": 0.035, "force": 0.05, "angular": 0.065}
+#: The corners (8, 3) of the cube [-1, 1]^3, x slowest.
+CUBE_SIGNS = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
 
 
 # ---------------------------------------------------------------------------- scene description
@@ -302,18 +305,8 @@ def ellipsoid_display(
         R[:, 2] = -R[:, 2]
     finite = np.isfinite(semi) & (semi > 0)
     scale = target / float(semi[finite].max()) if finite.any() else float("nan")
-    longest = target
-    shown = np.empty(3)
-    flat, clipped = [], []
-    for i, s in enumerate(semi):
-        if s == 0:
-            shown[i] = FLAT_FRACTION * longest
-            flat.append(i)
-        elif math.isinf(s):
-            shown[i] = CLIP_FACTOR * longest
-            clipped.append(i)
-        else:
-            shown[i] = s * scale
+    flat, clipped = np.flatnonzero(semi == 0), np.flatnonzero(np.isinf(semi))
+    shown = np.where(semi == 0, FLAT_FRACTION * target, np.where(np.isinf(semi), CLIP_FACTOR * target, semi * scale))
     return EllipsoidDisplay(
         kind=kind,
         path=path,
@@ -321,8 +314,8 @@ def ellipsoid_display(
         semi_axes=semi,
         scale=scale,
         display_semi_axes=shown,
-        flat=tuple(flat),
-        clipped=tuple(clipped),
+        flat=tuple(flat.tolist()),
+        clipped=tuple(clipped.tolist()),
         visible=visible,
         opacity=float(OPACITY[kind]),
     )
@@ -392,8 +385,7 @@ def object_corners(obj: GraspedObject) -> np.ndarray:
         half = obj.size / 2.0
     else:
         half = np.array([obj.radius, obj.radius, obj.length / 2.0])
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
-    return obj.to_world(signs * half)
+    return obj.to_world(CUBE_SIGNS * half)
 
 
 def screen_right(direction: np.ndarray | None = None) -> np.ndarray:
@@ -424,10 +416,7 @@ def palm_to_object(result: GraspAnalysis) -> np.ndarray:
     model, data = hand.model, hand.model.createData()
     pin.forwardKinematics(model, data, result.q)
     pin.updateFramePlacements(model, data)
-    counts: dict[str, int] = {}
-    for f in hand.fingers:
-        for j in f.joint_names:
-            counts[j] = counts.get(j, 0) + 1
+    counts = Counter(j for f in hand.fingers for j in f.joint_names)
     knuckles = []
     for f in hand.fingers:
         own = [j for j in f.joint_names if counts[j] == 1] or list(f.joint_names)
@@ -504,7 +493,7 @@ def fit_camera(
 def box_corners(box: np.ndarray) -> np.ndarray:
     """The 8 corners (8, 3) of an axis-aligned box given by its lower and upper corners (2, 3)."""
     lo, hi = np.asarray(box, float)
-    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    return lo + (CUBE_SIGNS + 1.0) / 2.0 * (hi - lo)
 
 
 def bounding_box(points: np.ndarray) -> np.ndarray:

@@ -9,7 +9,6 @@ canvas directly, with no GUI backend, and are written atomically.
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -23,15 +22,13 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from ..errors import VisualizationError
+from .plots import COLORMAP, MARKER_COLOR, SUPERSCRIPT, save_figure
 
-#: Colour of the best design's marker (as the direction plots' optimum).
-MARKER_COLOR = "#ff1f1f"
-#: Colour map of the objective; designs without an ok result are drawn in FAILED_COLOR.
-COLORMAP = "viridis"
+#: Colour of designs without an ok result (the others: :data:`~dexmanip.viz.plots.COLORMAP`, the best marked
+#: in :data:`~dexmanip.viz.plots.MARKER_COLOR`, as the direction plots' optimum).
 FAILED_COLOR = "#c8c8c8"
 #: Heat maps with at most this many cells print each cell's value.
 ANNOTATE_MAX_CELLS = 144
-_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
 
 
 @dataclass
@@ -81,7 +78,7 @@ def _units_text(units: str) -> str:
     """``m^2`` -> ``m²``; ``1`` -> ``""``."""
     if units in ("", "1"):
         return ""
-    return units.replace("^", "").translate(_SUPERSCRIPT) if "^" in units else units
+    return units.replace("^", "").translate(SUPERSCRIPT) if "^" in units else units
 
 
 def _label(name: str, units: str) -> str:
@@ -194,7 +191,7 @@ def plot_study(
     symbol = str(info.get("metric_symbol", "M"))
     dirs = info.get("task_directions")
     along = "" if not dirs else " along " + ", ".join("[" + " ".join(f"{c:g}" for c in d) + "]" for d in dirs)
-    unit_scale = (f"10{str(exponent).translate(_SUPERSCRIPT)} " if exponent else "") + units
+    unit_scale = (f"10{str(exponent).translate(SUPERSCRIPT)} " if exponent else "") + units
     cbar_label = f"objective: best {symbol}{along} [{unit_scale.strip() or 'dimensionless'}]"
 
     fig = Figure(figsize=(7.6, 6.0), dpi=dpi)
@@ -232,10 +229,7 @@ def plot_study(
             ax.set_xticks(ux, [_fmt(v) for v in ux], rotation=45 if len(ux) > 6 else 0)
             ax.set_yticks(uy, [_fmt(v) for v in uy])
             if grid.size <= ANNOTATE_MAX_CELLS:
-                lo, hi = (
-                    np.nanmin(grid) if np.isfinite(grid).any() else 0,
-                    np.nanmax(grid) if np.isfinite(grid).any() else 1,
-                )
+                lo, hi = (np.nanmin(grid), np.nanmax(grid)) if np.isfinite(grid).any() else (0, 1)
                 for r, ky in enumerate(uy):
                     for c, kx in enumerate(ux):
                         v = grid[r, c]
@@ -297,18 +291,8 @@ def plot_study(
         title += "\n(" + "; ".join(notes) + ")"
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    out = Path(path_png)
-    try:
-        from ..io.outputs import atomic_write
-
-        buf = io.BytesIO()
-        fig.savefig(buf, dpi=dpi, format=out.suffix.lstrip(".").lower() or "png")
-        study_files = [f for f in Path(out_dir).rglob("*") if f.is_file()]  # the study's table, summary, grasps
-        atomic_write(out, buf.getvalue(), inputs=[*inputs, *study_files], force=force)
-    except OSError as exc:
-        raise VisualizationError(f"cannot write {out}: {exc.strerror or exc}") from exc
-    except ValueError as exc:  # matplotlib: unknown file extension
-        raise VisualizationError(f"cannot write {out}: {exc}") from exc
+    study_files = [f for f in Path(out_dir).rglob("*") if f.is_file()]  # the study's table, summary, grasps
+    save_figure(fig, Path(path_png), dpi, [*inputs, *study_files], force)
     if best_i is not None:
         height = fig.get_size_inches()[1] * dpi
         bx_px, by_px = ax.transData.transform((mark_x, mark_y))
