@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from benchlib import best_of
 
-from dexmanip.distributed import DaskCluster, DaskSweep, sweep_digest, sweep_recipe, task_sizes
+from dexmanip.distributed import DaskCluster, SweepRecipe, sweep_digest, sweep_recipe, task_sizes
 from dexmanip.io.sweeps import load_sweep
 from dexmanip.studies.sweep import SweepResult, solve_sweep
 
@@ -55,11 +55,11 @@ def main() -> None:
             for label, file in sweeps:
                 problem = load_sweep(file)
                 t_serial, serial = best_of(lambda p=problem: solve_sweep(p), args.repeat)
-                executor = DaskSweep(cluster, sweep_recipe(file), sweep_digest(problem))
+                source = SweepRecipe(sweep_recipe(file), sweep_digest(problem))
                 group_task_size, chunk_size = task_sizes(problem, args.workers)
                 t_dask, dask = best_of(
-                    lambda p=problem, e=executor, g=group_task_size, c=chunk_size: solve_sweep(
-                        p, executor=e, group_task_size=g, chunk_size=c
+                    lambda p=problem, s=source, g=group_task_size, c=chunk_size: solve_sweep(
+                        p, executor=cluster, source=s, group_task_size=g, chunk_size=c
                     ),
                     args.repeat,
                 )

@@ -230,7 +230,7 @@ def write_sweep_file(tmp_path):
 def test_a_sweep_on_the_cluster_equals_the_serial_run(scheduler_address, tmp_path):
     """Both stages on two worker processes (IK tasks of 4 tuples, metric chunks of 1024): the serial table."""
     from dexmanip.api import sweep
-    from dexmanip.distributed import DaskCluster, DaskSweep, sweep_digest, sweep_recipe
+    from dexmanip.distributed import DaskCluster, SweepRecipe, sweep_digest, sweep_recipe
     from dexmanip.io.sweeps import load_sweep
     from dexmanip.studies.sweep import solve_sweep
 
@@ -243,7 +243,8 @@ def test_a_sweep_on_the_cluster_equals_the_serial_run(scheduler_address, tmp_pat
     with DaskCluster(address, None) as cluster:
         result = solve_sweep(
             problem,
-            executor=DaskSweep(cluster, sweep_recipe(file), sweep_digest(problem)),
+            executor=cluster,
+            source=SweepRecipe(sweep_recipe(file), sweep_digest(problem)),
             group_task_size=4,
             chunk_size=128,
         )

@@ -15,7 +15,7 @@ process, without Dask: the reference the cluster's results equal exactly (tests/
 are written as Parquet partitions as they arrive, a rerun resumes, a failing design gets a row, Ctrl-C leaves
 a consistent table (see :mod:`dexmanip.studies.study`).
 
-Sweeps (:func:`solve_sweep_on`, :class:`DaskSweep`): the sweep's two stages run as tasks, the IK of point
+Sweeps (:func:`solve_sweep_on`, :class:`SweepRecipe`): the sweep's two stages run as tasks, the IK of point
 tuples of each contact group (each worker rebuilds the sweep from its file, checked against the client's
 by a digest of its candidates) and the metric of chunks of candidates (pure arrays); the client ranks.
 The table is the serial run's, bit for bit (tests/test_study_cluster.py).
@@ -67,7 +67,6 @@ __all__ = [
     "CONNECT_TIMEOUT",
     "MAX_LOCAL_WORKERS_PER_CPU",
     "DaskCluster",
-    "DaskSweep",
     "SweepRecipe",
     "evaluate_design",
     "run_study",
@@ -129,7 +128,11 @@ def _probe(address: str) -> None:
         if isinstance(who, dict) and who.get("type") == "Scheduler":
             return
         why = f"the peer there is not a Dask scheduler ({who.get('type') if isinstance(who, dict) else who!r})"
-    raise ConfigurationError(
+    raise _cannot_connect(address, why)
+
+
+def _cannot_connect(address: str, why: object) -> ConfigurationError:
+    return ConfigurationError(
         f"cannot connect to the Dask scheduler at {address}: {why}; start one (`dask scheduler`, `dask worker "
         "ADDRESS`) or run on this machine with --workers N"
     )
@@ -184,10 +187,7 @@ class DaskCluster:
                 try:
                     self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
                 except (OSError, TimeoutError, ValueError) as exc:
-                    raise ConfigurationError(
-                        f"cannot connect to the Dask scheduler at {self.scheduler}: {exc}; start one "
-                        "(`dask scheduler`, `dask worker ADDRESS`) or run on this machine with --workers N"
-                    ) from None
+                    raise _cannot_connect(self.scheduler, exc) from None
                 try:
                     self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
                 except TimeoutError:
@@ -233,11 +233,15 @@ class DaskCluster:
     ) -> None:
         self._close()
 
-    def _close(self) -> None:
+    def _cancel(self) -> None:
+        """Cancel the tasks still running."""
         if self.client is not None and self._futures:
             with contextlib.suppress(Exception):
                 self.client.cancel(list(self._futures.values()), force=True)
         self._futures = {}
+
+    def _close(self) -> None:
+        self._cancel()
         for thing in (self.client, self.cluster):
             if thing is not None:
                 with contextlib.suppress(Exception):
@@ -302,10 +306,15 @@ class DaskCluster:
                 fut.release()
                 yield i, result
         finally:
-            if self._futures:
-                with contextlib.suppress(Exception):
-                    self.client.cancel(list(self._futures.values()), force=True)
-                self._futures = {}
+            self._cancel()
+
+
+def _check_where(scheduler: str | None, workers: int | None, least: int, what: str) -> None:
+    """A scheduler address or a number of local workers (at least ``least``), not both."""
+    if workers is not None and workers < least:
+        raise ConfigurationError(f"workers must be >= {least} {what}, got {workers}")
+    if scheduler is not None and workers is not None:
+        raise ConfigurationError("give a scheduler address or a number of local workers, not both")
 
 
 # ---------------------------------------------------------------------- running a study
@@ -334,10 +343,7 @@ def run_study(
         Worker processes of the local cluster (one thread each); None: one per CPU; 0: no Dask, the
         designs run one after another in this process.
     """
-    if workers is not None and workers < 0:
-        raise ConfigurationError(f"workers must be >= 0 (0: in this process), got {workers}")
-    if scheduler is not None and workers is not None:
-        raise ConfigurationError("give a scheduler address or a number of local workers, not both")
+    _check_where(scheduler, workers, 0, "(0: in this process)")
     in_process = scheduler is None and workers == 0
     executor: Executor = InProcess() if in_process else DaskCluster(scheduler, workers)
     return run_study_on(
@@ -433,40 +439,6 @@ class SweepRecipe:
         return _group_task, (self.recipe, self.digest)
 
 
-class DaskSweep:
-    """A Dask cluster running a sweep: the cluster's executor, with the recipe its workers rebuild the sweep from.
-
-    Parameters
-    ----------
-    cluster
-        An entered :class:`DaskCluster` (it runs the tasks: :meth:`map_unordered` is its).
-    recipe
-        :func:`sweep_recipe` of the sweep's file, from which each worker rebuilds the sweep.
-    digest
-        :func:`sweep_digest` of the client's problem: a worker whose rebuilt sweep differs refuses to work.
-    """
-
-    def __init__(self, cluster: DaskCluster, recipe: str, digest: str) -> None:
-        self.cluster = cluster
-        self.source = SweepRecipe(recipe, digest)
-        self.address = cluster.address
-        self.map_unordered = cluster.map_unordered
-        self.describe = cluster.describe
-
-    def __enter__(self) -> DaskSweep:
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        return None  # the cluster's owner closes it
-
-    @property
-    def n_workers(self) -> int:
-        """The cluster's workers."""
-        return self.cluster.n_workers
-
-
 def solve_sweep_on(
     problem: SweepProblem,
     recipe: str,
@@ -488,10 +460,7 @@ def solve_sweep_on(
     progress
         tqdm bars on stderr (True, False, or None: only on a terminal); the cluster's address is printed.
     """
-    if workers is not None and workers < 1:
-        raise ConfigurationError(f"workers must be >= 1 on Dask, got {workers}")
-    if scheduler is not None and workers is not None:
-        raise ConfigurationError("give a scheduler address or a number of local workers, not both")
+    _check_where(scheduler, workers, 1, "on Dask")
     with DaskCluster(scheduler, workers) as cluster:
         if progress or (progress is None and sys.stderr.isatty()):
             print(f"sweep {problem.name!r} {cluster.describe()}", file=sys.stderr, flush=True)
@@ -499,7 +468,8 @@ def solve_sweep_on(
         return solve_sweep(
             problem,
             progress=progress,
-            executor=DaskSweep(cluster, recipe, sweep_digest(problem)),
+            executor=cluster,
+            source=SweepRecipe(recipe, sweep_digest(problem)),
             group_task_size=group_task_size,
             chunk_size=chunk_size,
         )

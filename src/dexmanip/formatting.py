@@ -23,6 +23,14 @@ def fmt_value(x: float | None, spec: str = ".4e") -> str:
     return f"{x:{spec}}"
 
 
+def axis_text(v: np.ndarray | None) -> str:
+    """A unit vector as ``[+x.xxx +y.yyy +z.zzz]`` (no ``-0.000``); None is the empty cell."""
+    if v is None:
+        return ""
+    vals = np.where(np.abs(np.asarray(v, float)) < 5e-4, 0.0, np.asarray(v, float))
+    return "[" + " ".join(f"{x:+.3f}" for x in vals) + "]"
+
+
 def json_number(x: float | None) -> float | str | None:
     """A float for JSON: ``"inf"`` / ``"-inf"`` for infinities, None stays None."""
     if x is None:

@@ -50,7 +50,7 @@ from ..analysis import GraspAnalysis, analyze
 from ..collision import PENETRATION_TOLERANCE
 from ..directions import axis_angles, normalize_directions
 from ..errors import ConfigurationError, DexmanipError, UnreachableContact
-from ..formatting import csv_number, fmt_value, json_number, json_vector
+from ..formatting import axis_text, csv_number, fmt_value, json_number, json_vector
 from ..grasp import Grasp, PlacedGrasp
 from ..present import markdown_table, text_cell, text_table
 from ..vocabulary import Coupling, Metric, OutputFormat, Status
@@ -254,7 +254,7 @@ class ComparisonResult:
         res = r.ik_residual
         cells += [
             fmt_value(r.maximum),
-            _fmt_axis(r.max_axis),
+            axis_text(r.max_axis),
             ab,
             fmt_value(r.minimum),
             "" if r.isotropy is None else f"{r.isotropy:.4f}",
@@ -268,7 +268,7 @@ class ComparisonResult:
         sym = self.metric.symbol
         head = [f"Comparison {self.name!r}: metric {sym} ({self.metric}) [{self.metric.units}]"]
         if self.task_direction is not None:
-            head.append(f"task direction p_task (world) = {_fmt_axis(self.task_direction)}; ranked by {sym}(p_task)")
+            head.append(f"task direction p_task (world) = {axis_text(self.task_direction)}; ranked by {sym}(p_task)")
         else:
             head.append("no task direction: rows in file order")
         notes: list[str] = []
@@ -489,11 +489,3 @@ def rank_rows(rows: Sequence[ComparisonRow], by_task: bool) -> list[ComparisonRo
     rest = [r for r in rows if r not in feasible]
     feasible.sort(key=lambda r: -float(r.task_value))  # type: ignore[arg-type]
     return [replace(r, rank=i) for i, r in enumerate(feasible, 1)] + rest
-
-
-# ---------------------------------------------------------------------- small formatters
-def _fmt_axis(v: np.ndarray | None) -> str:
-    if v is None:
-        return ""
-    vals = np.where(np.abs(np.asarray(v, float)) < 5e-4, 0.0, np.asarray(v, float))
-    return "[" + " ".join(f"{x:+.3f}" for x in vals) + "]"

@@ -73,18 +73,15 @@ def evaluate_design(common: Mapping[str, Any], design: Mapping[str, Any]) -> dic
     index = int(design["index"])
     values = dict(design["variables"])
     row = _blank_row(common, index, values, worker=worker_address())
+    stage = "building"
     try:
         problem = design_sweep(common, values)
-    except DexmanipError as exc:
-        return _finish(row, Status.INVALID, one_line(str(exc)), t0)
-    except Exception as exc:
-        return _finish(row, Status.FAILED, one_line(f"while building: {type(exc).__name__}: {exc}"), t0)
-    try:
+        stage = "solving"
         result = solve_sweep(problem, progress=False)
     except DexmanipError as exc:
         return _finish(row, Status.INVALID, one_line(str(exc)), t0)
     except Exception as exc:
-        return _finish(row, Status.FAILED, one_line(f"while solving: {type(exc).__name__}: {exc}"), t0)
+        return _finish(row, Status.FAILED, one_line(f"while {stage}: {type(exc).__name__}: {exc}"), t0)
     summary = result.summary
     row["candidates"], row["ok_candidates"] = int(summary.evaluated), int(summary.ok)
     if summary.best_index is None or summary.best_score is None:
@@ -365,7 +362,7 @@ def run_study_on(
 
         parts = [out.path(n) for n in out.written if n.startswith("designs/part-")]
         tables = [read_partition(p, problem.fingerprint) for p in parts]
-        table = pa.concat_tables(tables).sort_by("design") if tables else _empty(problem)
+        table = pa.concat_tables(tables).sort_by("design") if tables else rows_table(problem, [])
         files = write_top_designs(out, problem, table)
         seconds = time.perf_counter() - t0
         summary = study_summary(
@@ -390,7 +387,3 @@ def run_study_on(
         files=tuple(files),
         summary=summary,
     )
-
-
-def _empty(problem: StudyProblem) -> Any:
-    return rows_table(problem, [])

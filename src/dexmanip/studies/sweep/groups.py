@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.sparse.csgraph import connected_components
 
 from ...errors import ConfigurationError
 from ...geometry_collision import checker_for
@@ -55,20 +56,9 @@ def moving_joints(hand: Hand, link: str) -> set[int]:
 def contact_groups(hand: Hand, contacts: Sequence) -> list[list[int]]:
     """Contacts grouped by shared joints (connected components), in contact order."""
     joint_sets = [moving_joints(hand, c.link) for c in contacts]
-    parent = list(range(len(contacts)))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            i = parent[i]
-        return i
-
-    for i, j in itertools.combinations(range(len(contacts)), 2):
-        if joint_sets[i] & joint_sets[j]:
-            parent[find(j)] = find(i)
-    groups: dict[int, list[int]] = {}
-    for i in range(len(contacts)):
-        groups.setdefault(find(i), []).append(i)
-    return list(groups.values())
+    shares = np.array([[bool(a & b) for b in joint_sets] for a in joint_sets]).reshape(len(contacts), len(contacts))
+    n, label = connected_components(shares, directed=False)  # labelled in order of their first contact
+    return [np.flatnonzero(label == g).tolist() for g in range(n)]
 
 
 @dataclass(frozen=True)
@@ -200,15 +190,9 @@ def fill_table(table: GroupTable, rows: Sequence[GroupRows]) -> None:
     rows = sorted(rows, key=lambda r: r.start)
     if [r.start for r in rows] != [0, *(r.stop for r in rows[:-1])] or rows[-1].stop != len(table.tuples):
         raise RuntimeError(f"the solved rows of group {rows[0].group} do not cover its {len(table.tuples)} tuples")
-    table.code = np.concatenate([r.code for r in rows])
+    for name in ("code", "residual", "depth", "q", "A", "S", "Q", "fast"):
+        setattr(table, name, np.concatenate([getattr(r, name) for r in rows]))
     table.reason = [x for r in rows for x in r.reason]
-    table.residual = np.concatenate([r.residual for r in rows])
-    table.depth = np.concatenate([r.depth for r in rows])
-    table.q = np.concatenate([r.q for r in rows])
-    table.A = np.concatenate([r.A for r in rows])
-    table.S = np.concatenate([r.S for r in rows])
-    table.Q = np.concatenate([r.Q for r in rows])
-    table.fast = np.concatenate([r.fast for r in rows])
 
 
 def plan_groups(p: SweepProblem) -> tuple[list[GroupTable], str]:

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...formatting import axis_text
 from ...grasp import Grasp
 from ...present import render_records
 from ...vocabulary import Metric, OutputFormat, Status
@@ -33,6 +34,12 @@ class SweepSummary:
     exact_path: int
     metric: Metric = Metric.VELOCITY
 
+    def best_text(self) -> str:
+        """The best score and its candidate, or ``none``."""
+        if self.best_score is None:
+            return "none"
+        return f"{self.best_score:.4e} {self.metric.units} (candidate {self.best_index})"
+
     @property
     def seconds(self) -> float:
         """Total solve time [s]."""
@@ -45,16 +52,11 @@ class SweepSummary:
 
     def describe(self) -> str:
         """A few lines for the terminal."""
-        best = (
-            "none"
-            if self.best_score is None
-            else f"{self.best_score:.4e} {self.metric.units} (candidate {self.best_index})"
-        )
         return "\n".join(
             [
                 f"evaluated {self.evaluated} candidates: {self.ok} ok, {self.unreachable} unreachable, "
                 f"{self.colliding} colliding",
-                f"best score: {best}",
+                f"best score: {self.best_text()}",
                 f"{self.ik_solves} IK solves (one per group and point tuple) in {self.seconds_ik:.2f} s; metrics in "
                 f"{self.seconds_metrics:.3f} s ({self.exact_path} on the exact path); "
                 f"{self.candidates_per_second:.0f} candidates/s",
@@ -112,10 +114,9 @@ class SweepResult:
 
     def __repr__(self) -> str:
         s = self.summary
-        best = "none" if s.best_score is None else f"{s.best_score:.4e} {s.metric.units} (candidate {s.best_index})"
         return (
             f"SweepResult({self.problem.name!r}, {s.evaluated} candidates: {s.ok} ok, {s.unreachable} unreachable, "
-            f"{s.colliding} colliding; best {best})"
+            f"{s.colliding} colliding; best {s.best_text()})"
         )
 
     @property
@@ -190,9 +191,8 @@ class SweepResult:
         cols = self.record_columns()
         rows = []
         for i in self.top(k):
-            ax = " ".join(f"{x:+.3f}" for x in np.where(np.abs(self.max_axis[i]) < 5e-4, 0.0, self.max_axis[i]))
-            cells = [str(int(self.rank[i])), str(int(i)), f"{self.score[i]:.4e}", f"{self.maximum[i]:.4e}", f"[{ax}]"]
-            cells.append(f"{self.isotropy[i]:.4f}")
+            cells = [str(int(self.rank[i])), str(int(i)), f"{self.score[i]:.4e}", f"{self.maximum[i]:.4e}"]
+            cells += [axis_text(self.max_axis[i]), f"{self.isotropy[i]:.4f}"]
             for c in range(len(p.contacts)):
                 az, el = p.angles_deg[c][int(self.point_indices[i, c])]
                 cells.append("fixed" if np.isnan(az) else f"{az:.1f}, {el:.1f}")

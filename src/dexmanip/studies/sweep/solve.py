@@ -109,8 +109,8 @@ def solve_sweep(
         Where the two stages run, entered (:class:`~dexmanip.run.executor.InProcess` by default; a
         :class:`~dexmanip.distributed.DaskCluster` runs them on Dask). The result does not depend on it.
     source
-        How the first stage's tasks get the sweep: by default the executor's ``source`` when it carries one
-        (:class:`~dexmanip.distributed.DaskSweep`), else the problem itself (:class:`Planned`).
+        How the first stage's tasks get the sweep: the problem itself by default (:class:`Planned`); on a
+        cluster the recipe the workers rebuild it from (:class:`~dexmanip.distributed.SweepRecipe`).
     group_task_size, chunk_size
         Point tuples per first-stage task, candidates per metric chunk.
 
@@ -126,8 +126,7 @@ def solve_sweep(
     executor = InProcess() if executor is None else executor
     contacts = p.contacts
     tables, static_reason = plan_groups(p)
-    if source is None:
-        source = getattr(executor, "source", None) or Planned(p, tables)
+    source = Planned(p, tables) if source is None else source
 
     # ---- per-group IK, kinematics, blocks, collisions (once per group and point tuple)
     t0 = time.perf_counter()
