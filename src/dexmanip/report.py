@@ -140,9 +140,7 @@ def metric_values(result: GraspAnalysis, direction: np.ndarray) -> list[dict[str
                 "units": kind.units,
                 "best": json_number(best),
                 "fraction_of_best": None if not np.isfinite(best) or best == 0 else m / best,
-                "direction_x": float(p[0]),
-                "direction_y": float(p[1]),
-                "direction_z": float(p[2]),
+                **{f"direction_{c}": float(x) for c, x in zip("xyz", p, strict=True)},
             }
         )
     return rows

@@ -285,21 +285,11 @@ def reproduce_paper(grasp_dir: str | Path | None = None) -> Reproduction:
         )
     )
     # what the printed formulas would give
-    for key, label, kwargs, err in (
-        (
-            "S1_Mv_max_printed_jacobian",
-            "max M_Cv with the printed Jacobian",
-            {"printed_jacobian": True},
-            "E1",
-        ),
-        ("S1_Mv_max_printed_sign", "max M_Cv with the printed G_i sign", {"printed_sign": True}, "E2"),
+    for key, label, jacobian, sign, err in (
+        ("S1_Mv_max_printed_jacobian", "max M_Cv with the printed Jacobian", True, False, "E1"),
+        ("S1_Mv_max_printed_sign", "max M_Cv with the printed G_i sign", False, True, "E2"),
     ):
-        form = _velocity_form_variant(
-            s1,
-            printed_jacobian=kwargs.get("printed_jacobian", False),
-            printed_sign=kwargs.get("printed_sign", False),
-        )
-        ex = extrema(form)
+        ex = extrema(_velocity_form_variant(s1, printed_jacobian=jacobian, printed_sign=sign))
         nums[key] = ex.max
         rows.append(
             Row(

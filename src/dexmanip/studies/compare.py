@@ -404,17 +404,14 @@ def compare(
             continue
         try:
             analysis = g if isinstance(g, GraspAnalysis) else analyze(g, coupling=coupling)
-        except UnreachableContact as exc:
-            rows.append(ComparisonRow(row_name, Status.UNREACHABLE, reason=str(exc), metric=kind))
-            continue
         except DexmanipError as exc:
-            rows.append(ComparisonRow(row_name, Status.INVALID, reason=str(exc), metric=kind))
-            continue
+            status = Status.UNREACHABLE if isinstance(exc, UnreachableContact) else Status.INVALID
+            rows.append(ComparisonRow(row_name, status, reason=str(exc), metric=kind))
         except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:  # never abort the other sets
             reason = f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
             rows.append(ComparisonRow(row_name, Status.FAILED, reason=reason, metric=kind))
-            continue
-        rows.append(row_from_analysis(analysis, kind, p_task, penetration_tolerance, name=row_name))
+        else:
+            rows.append(row_from_analysis(analysis, kind, p_task, penetration_tolerance, name=row_name))
     return ComparisonResult(
         name=name,
         metric=kind,

@@ -40,17 +40,9 @@ CHROMIUM_FLAGS = (
 
 def find_chromium() -> str | None:
     """Path of a Chromium executable: ``$DEXMANIP_CHROMIUM``, /usr/bin/chromium, or one on PATH."""
-    env = os.environ.get("DEXMANIP_CHROMIUM")
-    candidates = [env] if env else []
-    candidates += [DEFAULT_CHROMIUM]
-    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
-        found = shutil.which(name)
-        if found:
-            candidates.append(found)
-    for c in candidates:
-        if c and os.path.isfile(c) and os.access(c, os.X_OK):
-            return c
-    return None
+    candidates = [os.environ.get("DEXMANIP_CHROMIUM"), DEFAULT_CHROMIUM]
+    candidates += [shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")]
+    return next((c for c in candidates if c and os.path.isfile(c) and os.access(c, os.X_OK)), None)
 
 
 def screenshot(
@@ -97,8 +89,7 @@ def screenshot(
     url = text if text.startswith(("http://", "https://", "file://")) else Path(text).resolve().as_uri()
     out = Path(out_png).resolve()
     out.parent.mkdir(parents=True, exist_ok=True)
-    if out.exists():
-        out.unlink()
+    out.unlink(missing_ok=True)
     profile = tempfile.mkdtemp(prefix="dexmanip-chromium-")
     cmd = [
         exe,

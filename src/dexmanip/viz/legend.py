@@ -52,14 +52,7 @@ def overlay_html(
         '<span style="display:inline-block;width:0.85em;height:0.85em;margin-right:0.3em;'
         'vertical-align:-0.08em;border:1px solid #444;background:#{:06x}"></span>'
     )
-    names = {
-        "object": "object",
-        "velocity": "velocity",
-        "force": "force (wire)",
-        "angular": "angular",
-        "contacts": "contacts",
-        "reference": "reference point",
-    }
+    names = {k: k for k in COLORS} | {"force": "force (wire)", "reference": "reference point"}
     keys = "".join(f"<span style='margin-right:0.7em'>{sw.format(c)}{names[k]}</span>" for k, c in COLORS.items())
     rows = [
         f"<div>{keys}</div>",

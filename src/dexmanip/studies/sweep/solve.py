@@ -163,29 +163,24 @@ def solve_sweep(
         for t in tables:
             t.reason = [r or f"a finger without contact collides: {static_reason}" for r in t.reason]
     n_dir = 0 if p.task_directions is None else p.task_directions.shape[0]
-    task_values = np.full((N, n_dir), np.nan)
-    maximum, minimum, isotropy = np.full(N, np.nan), np.full(N, np.nan), np.full(N, np.nan)
-    max_axis, min_axis = np.full((N, 3), np.nan), np.full((N, 3), np.nan)
-    reachable = np.zeros(N, dtype=np.int8)
+    metrics = {"task_values": np.full((N, n_dir), np.nan), "reachable_dim": np.zeros(N, dtype=np.int8)}
+    metrics |= {name: np.full(N, np.nan) for name in ("maximum", "minimum", "isotropy")}
+    metrics |= {name: np.full((N, 3), np.nan) for name in ("max_axis", "min_axis")}
     ok_idx = np.flatnonzero(code == 0)
     n_exact = 0
     bar = tqdm(total=len(ok_idx), desc="metrics", unit="cand", file=sys.stderr, disable=_disable(progress))
     chunks = [ok_idx[a : a + chunk_size] for a in range(0, len(ok_idx), max(1, chunk_size))]
     for _, chunk in executor.map_unordered(metric_chunk, metric_inputs(p, tables), chunks, name="sweep-metrics"):
         part: ChunkMetrics = _task_result(chunk)
-        idx = part.index
-        maximum[idx], minimum[idx], isotropy[idx] = part.maximum, part.minimum, part.isotropy
-        max_axis[idx], min_axis[idx] = part.max_axis, part.min_axis
-        reachable[idx] = part.reachable_dim
-        if n_dir:
-            task_values[idx] = part.task_values
+        for name, values in metrics.items():
+            values[part.index] = getattr(part, name)
         n_exact += part.n_exact
-        bar.update(len(idx))
+        bar.update(len(part.index))
     bar.close()
     t2 = time.perf_counter()
 
     score = np.full(N, np.nan)
-    score[ok_idx] = task_values[ok_idx].min(axis=1) if n_dir else minimum[ok_idx]
+    score[ok_idx] = metrics["task_values"][ok_idx].min(axis=1) if n_dir else metrics["minimum"][ok_idx]
     order = ok_idx[np.lexsort((ok_idx, -score[ok_idx]))] if len(ok_idx) else ok_idx
     # fingers of different groups meet only in a combination: check them down the ranking, best first, until
     # top_k candidates are free of finger-finger overlaps (the candidates further down are not checked)
@@ -234,19 +229,13 @@ def solve_sweep(
         status_code=code,
         ik_residual=residual,
         penetration=depth,
-        task_values=task_values,
         score=score,
-        maximum=maximum,
-        max_axis=max_axis,
-        minimum=minimum,
-        min_axis=min_axis,
-        isotropy=isotropy,
-        reachable_dim=reachable,
         rank=rank,
         summary=summary,
         groups=tuple(tables),
         group_index=gidx,
         overlaps=overlap_reason,
+        **metrics,
     )
 
 
