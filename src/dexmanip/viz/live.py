@@ -19,7 +19,7 @@ import warnings
 import webbrowser
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated zmq.eventloop.ioloop
     warnings.simplefilter("ignore", DeprecationWarning)
@@ -27,11 +27,12 @@ with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated zmq.eventl
 
 from ..analysis import GraspAnalysis
 from ..errors import VisualizationError
-from .meshcat_view import SceneInfo, as_list, build_scene, with_legend
-from .polytope import Polytopes
-from .scene import ELLIPSOID_FRACTION
+from .meshcat_view import SceneInfo, SceneOptions, as_list, build_scene, with_legend
 from .server import OVERLAY_COMMAND
 from .window import LiveWindow
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 
 class MeshcatView:
@@ -189,14 +190,7 @@ def _start_server(timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str, 
 
 
 def show(
-    results: GraspAnalysis | Sequence[GraspAnalysis],
-    *,
-    open_browser: bool = True,
-    fraction: float = ELLIPSOID_FRACTION,
-    trust_model: bool = False,
-    camera: str = "auto",
-    polytopes: Polytopes = None,
-    show_polytopes: bool = False,
+    results: GraspAnalysis | Sequence[GraspAnalysis], *, open_browser: bool = True, **options: Unpack[SceneOptions]
 ) -> MeshcatView:
     """Start a meshcat server on 127.0.0.1, draw the grasps, and return the live view.
 
@@ -224,19 +218,7 @@ def show(
         ``.url``, ``.scene``; ``.wait()`` blocks until Ctrl-C, ``.close()`` stops the server.
     """
     items = as_list(results)
-
-    def draw(vis: meshcat.Visualizer) -> SceneInfo:
-        return build_scene(
-            vis,
-            items,
-            fraction=fraction,
-            trust_model=trust_model,
-            camera=camera,
-            polytopes=polytopes,
-            show_polytopes=show_polytopes,
-        )
-
-    return serve(draw, open_browser=open_browser)
+    return serve(lambda vis: build_scene(vis, items, **options), open_browser=open_browser)
 
 
 def serve(draw: Callable[[meshcat.Visualizer], SceneInfo], *, open_browser: bool = True) -> MeshcatView:

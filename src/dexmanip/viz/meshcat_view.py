@@ -29,6 +29,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
@@ -90,6 +91,9 @@ from .scene import (
     transform,
 )
 from .window import RecordingWindow
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 
 @dataclass(frozen=True)
@@ -469,30 +473,30 @@ def with_legend(info: SceneInfo, page: str) -> str:
 
 
 # ---------------------------------------------------------------------------- public API
+class SceneOptions(TypedDict, total=False):
+    """How the scene is drawn: the keyword arguments of :func:`build_scene` that the functions below pass on.
+
+    ``fraction`` (the display scale), ``trust_model``, ``camera`` (a preset), ``polytopes`` and
+    ``show_polytopes``; each defaults as in :func:`build_scene`.
+    """
+
+    fraction: float
+    trust_model: bool
+    camera: str
+    polytopes: Polytopes
+    show_polytopes: bool
+
+
 def scene_html(
-    results: GraspAnalysis | Sequence[GraspAnalysis],
-    *,
-    fraction: float = ELLIPSOID_FRACTION,
-    trust_model: bool = False,
-    camera: str = "auto",
-    polytopes: Polytopes = None,
-    show_polytopes: bool = False,
+    results: GraspAnalysis | Sequence[GraspAnalysis], **options: Unpack[SceneOptions]
 ) -> tuple[str, SceneInfo]:
     """The standalone HTML page of the scene (no server needed to view it) and what it shows.
 
-    ``trust_model``, ``camera``, ``polytopes``, ``show_polytopes``: see :func:`build_scene`.
+    ``options`` (``fraction``, ``trust_model``, ``camera``, ``polytopes``, ``show_polytopes``): see
+    :func:`build_scene`.
     """
-    window = RecordingWindow()
-    vis = meshcat.Visualizer(window=window)
-    info = build_scene(
-        vis,
-        results,
-        fraction=fraction,
-        trust_model=trust_model,
-        camera=camera,
-        polytopes=polytopes,
-        show_polytopes=show_polytopes,
-    )
+    vis = meshcat.Visualizer(window=RecordingWindow())
+    info = build_scene(vis, results, **options)
     page = with_legend(info, vis.static_html())
     return page, replace(info, size_bytes=len(page.encode("utf-8")))
 
@@ -525,42 +529,23 @@ class StaticScene:
 
 
 def notebook(
-    results: GraspAnalysis | Sequence[GraspAnalysis],
-    *,
-    fraction: float = ELLIPSOID_FRACTION,
-    trust_model: bool = False,
-    camera: str = "auto",
-    height_px: int = 520,
-    polytopes: Polytopes = None,
-    show_polytopes: bool = False,
+    results: GraspAnalysis | Sequence[GraspAnalysis], *, height_px: int = 520, **options: Unpack[SceneOptions]
 ) -> StaticScene:
     """The scene for a Jupyter cell: the standalone page of :func:`scene_html`, shown inline (no server).
 
-    Put it last in a cell (or pass it to ``IPython.display.display``). ``polytopes``, ``show_polytopes``:
-    see :func:`build_scene`.
+    Put it last in a cell (or pass it to ``IPython.display.display``). ``options`` (``fraction``,
+    ``trust_model``, ``camera``, ``polytopes``, ``show_polytopes``): see :func:`build_scene`.
     """
-    page, info = scene_html(
-        results,
-        fraction=fraction,
-        trust_model=trust_model,
-        camera=camera,
-        polytopes=polytopes,
-        show_polytopes=show_polytopes,
-    )
-    return StaticScene(page, info, height_px)
+    return StaticScene(*scene_html(results, **options), height_px)
 
 
 def export_html(
     results: GraspAnalysis | Sequence[GraspAnalysis],
     path: str | os.PathLike[str],
     *,
-    fraction: float = ELLIPSOID_FRACTION,
     inputs: Sequence[str | os.PathLike[str]] = (),
     force: bool = False,
-    trust_model: bool = False,
-    camera: str = "auto",
-    polytopes: Polytopes = None,
-    show_polytopes: bool = False,
+    **options: Unpack[SceneOptions],
 ) -> SceneInfo:
     """Write the scene as one standalone HTML file that any browser opens with no server.
 
@@ -588,13 +573,6 @@ def export_html(
     """
     from ..io.outputs import atomic_write
 
-    page, info = scene_html(
-        results,
-        fraction=fraction,
-        trust_model=trust_model,
-        camera=camera,
-        polytopes=polytopes,
-        show_polytopes=show_polytopes,
-    )
+    page, info = scene_html(results, **options)
     atomic_write(Path(path), page, inputs=inputs, force=force)
     return info

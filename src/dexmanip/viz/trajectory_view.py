@@ -28,6 +28,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
@@ -44,6 +45,9 @@ from .meshcat_view import SceneInfo, build_scene, object_geometry, with_legend
 from .meshes import hand_transforms, with_visuals
 from .scene import ELLIPSOID_FRACTION, METRIC_KINDS, ellipsoid_display, rotation_y_to, safe_name, transform
 from .window import RecordingWindow
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 __all__ = [
     "ANIMATION_FPS",
@@ -245,34 +249,32 @@ def build_trajectory_scene(
     return replace(drawn, scene=replace(info, notes=drawn.legend_notes()))
 
 
-def trajectory_html(
-    result: TrajectoryResult,
-    *,
-    fps: int = ANIMATION_FPS,
-    repetitions: int = REPETITIONS,
-    fraction: float = ELLIPSOID_FRACTION,
-    trust_model: bool = False,
-    camera: str = "auto",
-) -> tuple[str, TrajectoryScene]:
+class TrajectoryOptions(TypedDict, total=False):
+    """How the animation is drawn: the keyword arguments of :func:`build_trajectory_scene` passed on below.
+
+    ``fps``, ``repetitions``, ``fraction``, ``trust_model`` and ``camera``; each defaults as there.
+    """
+
+    fps: int
+    repetitions: int
+    fraction: float
+    trust_model: bool
+    camera: str
+
+
+def trajectory_html(result: TrajectoryResult, **options: Unpack[TrajectoryOptions]) -> tuple[str, TrajectoryScene]:
     """The standalone HTML page of the animated trajectory (no server needed) and what it shows.
 
     Meshcat's own ``static_html()`` of the scene (:class:`~dexmanip.viz.window.RecordingWindow`), the
-    animation in it, with the legend (:func:`~dexmanip.viz.meshcat_view.with_legend`). Parameters: see
+    animation in it, with the legend (:func:`~dexmanip.viz.meshcat_view.with_legend`). ``options``: see
     :func:`build_trajectory_scene`.
     """
     vis = meshcat.Visualizer(window=RecordingWindow())
-    drawn = build_trajectory_scene(  # build_scene gives every geometry a random id; frames add no geometry
-        vis, result, fps=fps, repetitions=repetitions, fraction=fraction, trust_model=trust_model, camera=camera
-    )
+    drawn = build_trajectory_scene(vis, result, **options)  # random ids from build_scene; frames add no geometry
     page = with_legend(drawn.scene, vis.static_html())
     title = f"dexmanip: trajectory {result.problem.name} of {result.problem.base.name}"
-    page = _retitle(page, title)
+    page = re.sub(r"<title>.*?</title>", lambda _: f"<title>{html.escape(title)}</title>", page, count=1)
     return page, replace(drawn, scene=replace(drawn.scene, size_bytes=len(page.encode("utf-8"))))
-
-
-def _retitle(page: str, title: str) -> str:
-    """The page with ``title`` as its ``<title>``."""
-    return re.sub(r"<title>.*?</title>", lambda _: f"<title>{html.escape(title)}</title>", page, count=1)
 
 
 def export_trajectory_html(
@@ -281,15 +283,12 @@ def export_trajectory_html(
     *,
     inputs: Sequence[str | os.PathLike[str]] = (),
     force: bool = False,
-    fps: int = ANIMATION_FPS,
-    repetitions: int = REPETITIONS,
-    fraction: float = ELLIPSOID_FRACTION,
-    trust_model: bool = False,
-    camera: str = "auto",
+    **options: Unpack[TrajectoryOptions],
 ) -> TrajectoryScene:
     """Write the animated trajectory as one standalone HTML file (:func:`trajectory_html`).
 
     Written atomically; never over one of ``inputs`` nor over an existing file unless ``force``.
+    ``options``: see :func:`build_trajectory_scene`.
 
     Returns
     -------
@@ -298,33 +297,18 @@ def export_trajectory_html(
     """
     from ..io.outputs import atomic_write
 
-    page, drawn = trajectory_html(
-        result, fps=fps, repetitions=repetitions, fraction=fraction, trust_model=trust_model, camera=camera
-    )
+    page, drawn = trajectory_html(result, **options)
     atomic_write(Path(path), page, inputs=inputs, force=force)
     return drawn
 
 
 def show_trajectory(
-    result: TrajectoryResult,
-    *,
-    open_browser: bool = True,
-    fps: int = ANIMATION_FPS,
-    repetitions: int = REPETITIONS,
-    fraction: float = ELLIPSOID_FRACTION,
-    trust_model: bool = False,
-    camera: str = "auto",
+    result: TrajectoryResult, *, open_browser: bool = True, **options: Unpack[TrajectoryOptions]
 ) -> MeshcatView:
     """Start the live viewer (:func:`~dexmanip.viz.live.serve`) on the animated trajectory and return it.
 
-    Parameters: see :func:`build_trajectory_scene`; ``open_browser`` as for :func:`~dexmanip.viz.live.show`.
+    ``options``: see :func:`build_trajectory_scene`; ``open_browser`` as for :func:`~dexmanip.viz.live.show`.
     """
     if not isinstance(result, TrajectoryResult):  # before a server starts
         raise ConfigurationError(f"expected a TrajectoryResult (from dexmanip.trajectory), got {type(result).__name__}")
-
-    def draw(vis: meshcat.Visualizer) -> SceneInfo:
-        return build_trajectory_scene(
-            vis, result, fps=fps, repetitions=repetitions, fraction=fraction, trust_model=trust_model, camera=camera
-        ).scene
-
-    return serve(draw, open_browser=open_browser)
+    return serve(lambda vis: build_trajectory_scene(vis, result, **options).scene, open_browser=open_browser)
