@@ -17,7 +17,6 @@ from .vocabulary import OutputFormat
 __all__ = ["markdown_cell", "markdown_table", "render_records", "text_cell", "text_table"]
 
 
-_VISIBLE = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
 _MARKDOWN = {"\\": "\\\\", "|": "\\|", "<": "\\<", ">": "\\>"}
 
 
@@ -36,18 +35,11 @@ def text_cell(value: object) -> str:
     if value is None:
         return ""
     text = str(value)
-    if text.isprintable():
-        return text
-    out = []
-    for c in text:
-        if c.isprintable():
-            out.append(c)
-        elif c in _VISIBLE:
-            out.append(_VISIBLE[c])
-        else:
-            code = ord(c)
-            out.append(f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}" if code < 0x10000 else f"\\U{code:08x}")
-    return "".join(out)
+    return text if text.isprintable() else "".join(c if c.isprintable() else _escaped(c) for c in text)
+
+
+def _escaped(c: str) -> str:
+    return c.encode("unicode_escape").decode("ascii")  # \n \r \t, \xNN, \uNNNN, \UNNNNNNNN
 
 
 def markdown_cell(value: object) -> str:

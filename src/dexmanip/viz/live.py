@@ -203,14 +203,9 @@ def show(
         One analysis or a list of them (drawn side by side).
     open_browser
         Open the viewer in the default web browser (False: headless server).
-    fraction
-        Display scale (see :func:`build_scene`).
-    trust_model
-        Embed mesh files from anywhere the model names (see :func:`build_scene`).
-    camera
-        Camera preset (see :func:`build_scene`).
-    polytopes, show_polytopes
-        Capacity polytopes to draw, and whether they are shown at first (see :func:`build_scene`).
+    **options
+        ``fraction`` (display scale), ``trust_model``, ``camera`` (preset), ``polytopes`` and ``show_polytopes``
+        (:class:`~dexmanip.viz.meshcat_view.SceneOptions`): as for :func:`build_scene`.
 
     Returns
     -------

@@ -557,14 +557,9 @@ def export_html(
         One analysis or a list of them (drawn side by side).
     path
         Output file (``.html``).
-    fraction
-        Display scale (see :func:`build_scene`).
-    trust_model
-        Embed mesh files from anywhere the model names (see :func:`build_scene`).
-    camera
-        Camera preset (see :func:`build_scene`).
-    polytopes, show_polytopes
-        Capacity polytopes to draw, and whether they are shown at first (see :func:`build_scene`).
+    **options
+        ``fraction`` (display scale), ``trust_model``, ``camera`` (preset), ``polytopes`` and ``show_polytopes``
+        (:class:`SceneOptions`): as for :func:`build_scene`.
 
     Returns
     -------
