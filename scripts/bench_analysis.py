@@ -10,16 +10,12 @@ import os
 from pathlib import Path
 
 import numpy as np
-from benchlib import best_of
+from benchlib import best_time
 
 from dexmanip import analyze, load_grasp, place
 from dexmanip.directions import direction_grid
 
 GRASPS = Path(__file__).resolve().parent.parent / "models" / "grasps"
-
-
-def best_time(fn, repeat: int) -> float:
-    return best_of(fn, repeat)[0]
 
 
 def main() -> None:

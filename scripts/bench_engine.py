@@ -15,16 +15,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-from benchlib import best_of, wall
+from benchlib import best_time, million_sweep, wall
 
 ROOT = Path(__file__).resolve().parent.parent
 GRASPS = ROOT / "models" / "grasps"
 DEXMANIP = [sys.executable, "-m", "dexmanip.cli"]
 QUIET = {"check": True, "capture_output": True, "text": True}
-
-
-def best_time(fn, repeat: int) -> float:
-    return best_of(fn, repeat)[0]
 
 
 def main() -> None:
@@ -120,14 +116,7 @@ def main() -> None:
     if args.skip_sweep:
         return
     with tempfile.TemporaryDirectory() as tmp:
-        sweep = Path(tmp) / "million.yaml"
-        sweep.write_text(
-            f"name: million\nbase: {GRASPS / 'paper_s1.yaml'}\nmetric: velocity\ntask_direction: [1, 0, 0]\n"
-            "top_k: 5\nik_restarts: 0\nregions:\n"
-            "  c1: {azimuth_deg: [150, 210], elevation_deg: [-30, 30], grid: [10, 10]}\n"
-            "  c2: {azimuth_deg: [270, 330], elevation_deg: [-30, 30], grid: [10, 10]}\n"
-            "  c3: {azimuth_deg: [30, 90], elevation_deg: [-30, 30], grid: [10, 10]}\n"
-        )
+        sweep = million_sweep(Path(tmp))
         for table in ("parquet", "csv"):
             out = Path(tmp) / f"out_{table}"
             t0 = time.perf_counter()

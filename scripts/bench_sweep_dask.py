@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from benchlib import best_of
+from benchlib import best_of, million_sweep
 
 from dexmanip.distributed import DaskCluster, SweepRecipe, sweep_digest, sweep_recipe, task_sizes
 from dexmanip.io.sweeps import load_sweep
@@ -39,14 +39,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"cores: {os.cpu_count()}; local cluster of {args.workers} worker processes, one thread each")
     with tempfile.TemporaryDirectory() as tmp:
-        million = Path(tmp) / "million.yaml"
-        million.write_text(
-            f"name: million\nbase: {ROOT / 'models' / 'grasps' / 'paper_s1.yaml'}\nmetric: velocity\n"
-            "task_direction: [1, 0, 0]\ntop_k: 5\nik_restarts: 0\nregions:\n"
-            "  c1: {azimuth_deg: [150, 210], elevation_deg: [-30, 30], grid: [10, 10]}\n"
-            "  c2: {azimuth_deg: [270, 330], elevation_deg: [-30, 30], grid: [10, 10]}\n"
-            "  c3: {azimuth_deg: [30, 90], elevation_deg: [-30, 30], grid: [10, 10]}\n"
-        )
+        million = million_sweep(Path(tmp))
         sweeps = [("shadow_sphere (729, IK-bound)", ROOT / "models" / "sweeps" / "shadow_sphere.yaml"),
                   ("three-finger 1,000,000 (metric-bound)", million)]  # fmt: skip
         t0 = time.perf_counter()
