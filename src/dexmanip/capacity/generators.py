@@ -19,8 +19,7 @@ candidate (:meth:`~dexmanip.capacity.lp.CapacityProblem.from_blocks`).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -72,11 +71,6 @@ class ContactBlocks:
     torques: np.ndarray = field(repr=False)
     A: np.ndarray = field(repr=False)
     S: np.ndarray = field(repr=False)
-
-    def take(self, index: Sequence[int] | np.ndarray) -> ContactBlocks:
-        """The blocks of the contacts ``index``."""
-        i = np.asarray(index, dtype=int)
-        return replace(self, **{a: getattr(self, a)[i] for a in ("forces", "moments", "couples", "torques", "A", "S")})
 
 
 def contact_blocks(
