@@ -93,11 +93,7 @@ class Reproduction:
 
     def to_dict(self) -> dict[str, object]:
         """Plain JSON-able data."""
-        return {
-            "rows": [asdict(r) for r in self.rows],
-            "numbers": self.numbers,
-            "errata": ERRATA,
-        }
+        return {"rows": [asdict(r) for r in self.rows], "numbers": self.numbers, "errata": ERRATA}
 
     def write_json(self, path: str | Path) -> None:
         """Write :meth:`to_dict` as JSON (creating the folder), atomically, over an earlier regular file.

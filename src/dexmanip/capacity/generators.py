@@ -28,13 +28,7 @@ from ..manipulability.assembly import metric_constraints, skew_batch
 from ..quality import primitive_wrenches
 from ..vocabulary import ContactModel, Metric
 
-__all__ = [
-    "DEFAULT_CONE_EDGES",
-    "DEFAULT_FRICTION",
-    "DEFAULT_TORSIONAL_FRICTION",
-    "ContactBlocks",
-    "contact_blocks",
-]
+__all__ = ["DEFAULT_CONE_EDGES", "DEFAULT_FRICTION", "DEFAULT_TORSIONAL_FRICTION", "ContactBlocks", "contact_blocks"]
 
 DEFAULT_FRICTION = 0.5
 """Coulomb friction mu of the capacities unless told (the grasp-quality default)."""

@@ -49,13 +49,7 @@ from scipy.optimize import OptimizeResult
 from ..directions import normalize_directions
 from ..errors import ConfigurationError
 from ..vocabulary import Capacity, ContactModel
-from .generators import (
-    DEFAULT_CONE_EDGES,
-    DEFAULT_FRICTION,
-    DEFAULT_TORSIONAL_FRICTION,
-    ContactBlocks,
-    contact_blocks,
-)
+from .generators import DEFAULT_CONE_EDGES, DEFAULT_FRICTION, DEFAULT_TORSIONAL_FRICTION, ContactBlocks, contact_blocks
 from .highs import solve_lp
 from .limits import JointLimits, joint_limits
 

@@ -366,13 +366,7 @@ def run_study_on(
         files = write_top_designs(out, problem, table)
         seconds = time.perf_counter() - t0
         summary = study_summary(
-            problem,
-            table,
-            ran=len(todo),
-            resumed=len(done),
-            seconds=seconds,
-            scheduler=address,
-            workers=n_workers,
+            problem, table, ran=len(todo), resumed=len(done), seconds=seconds, scheduler=address, workers=n_workers
         )
         files.append(write_study_json(out, "summary.json", summary))
     return StudyResult(

@@ -103,11 +103,7 @@ def screenshot(
     try:
         try:
             proc = subprocess.Popen(
-                cmd,
-                stdout=subprocess.PIPE,
-                stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL,
-                start_new_session=True,
+                cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
             )
         except OSError as exc:
             raise VisualizationError(f"cannot run Chromium {exe!r}: {exc.strerror or exc}") from exc

@@ -19,10 +19,7 @@ LEGEND_CORNERS = ("top-left", "bottom-left", "bottom-right")
 
 
 def overlay_html(
-    layers: Sequence[GraspLayer],
-    fraction: float,
-    box: tuple[float, float, float, float],
-    notes: Sequence[str] = (),
+    layers: Sequence[GraspLayer], fraction: float, box: tuple[float, float, float, float], notes: Sequence[str] = ()
 ) -> str:
     """The legend as an HTML block for the viewer page (fixed in a corner of the window, the top left at first).
 

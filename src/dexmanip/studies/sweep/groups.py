@@ -91,12 +91,7 @@ class GroupRows:
 
 
 def solve_group_rows(
-    p: SweepProblem,
-    table: GroupTable,
-    group: int,
-    start: int,
-    stop: int,
-    progress: Callable[[], None] | None = None,
+    p: SweepProblem, table: GroupTable, group: int, start: int, stop: int, progress: Callable[[], None] | None = None
 ) -> GroupRows:
     """IK of one group at its point tuples ``[start, stop)``, then their Jacobian blocks, costs and collisions.
 
@@ -155,11 +150,7 @@ def solve_group_rows(
             J[t, i] = conf.point_jacobian(c.link, conf.point_in_frame(c.link, pw))
             r[t, i] = pw - p_ref
             normals[t, i] = obj.normal(pw)
-        report = checker.report(
-            conf,
-            fingers=table.fingers,
-            closest_only=True,
-        )
+        report = checker.report(conf, fingers=table.fingers, closest_only=True)
         bad = [d for d in (*report.closest_per_part(), *report.closest_per_finger_pair()) if d.penetrates(tol)]
         depth[t] = max(report.depth, report.overlap)
         if bad:

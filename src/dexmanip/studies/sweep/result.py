@@ -172,11 +172,7 @@ class SweepResult:
         pts = self.points_object(i)
         contacts = [dc_replace(c, p_object=np.array(pt)) for c, pt in zip(base.contacts, pts, strict=True)]
         return dc_replace(
-            base,
-            contacts=contacts,
-            q=self.q(i),
-            ik_start=None,
-            name=name or f"{self.problem.name}_candidate{i}",
+            base, contacts=contacts, q=self.q(i), ik_start=None, name=name or f"{self.problem.name}_candidate{i}"
         )
 
     def record_columns(self) -> list[str]:
