@@ -22,6 +22,7 @@ import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -211,37 +212,20 @@ def plot_surfaces(
         info.clipped[kind] = int(infinite.sum())
         info.notes[kind] = notes
 
+        colours: dict[str, Any] = {"cmap": COLORMAP, "vmin": 0.0, "vmax": vmax / factor}
+        # the optimum's markers, at (beta, alpha)
+        star: dict[str, Any] = {"color": MARKER_COLOR, "marker": "*", "zorder": 10}
+        star_xy = ([m[1] for m in markers], [m[0] for m in markers])
+
         # 3-D surface, as in the paper
         ax3 = fig.add_subplot(gs[0, col], projection="3d")
         closed = np.hstack([values, values[:, :1]]) / factor
         if ex.reachable_dim == 3:
-            ax3.plot_surface(
-                Bc,
-                Ac,
-                closed,
-                cmap=COLORMAP,
-                vmin=0.0,
-                vmax=vmax / factor,
-                rstride=1,
-                cstride=2,
-                linewidth=0,
-                antialiased=False,
-            )
+            ax3.plot_surface(Bc, Ac, closed, **colours, rstride=1, cstride=2, linewidth=0, antialiased=False)
         else:  # a wireframe, so that walls at the reachable directions do not hide the zero floor
             ax3.plot_wireframe(Bc, Ac, closed, rstride=3, cstride=6, color="#3b528b", linewidth=0.5)
         m_opt = (min(ex.max, vmax) if math.isfinite(ex.max) else vmax) / factor
-        ax3.scatter(
-            [m[1] for m in markers],
-            [m[0] for m in markers],
-            [m_opt, m_opt],
-            color=MARKER_COLOR,
-            marker="*",
-            s=140,
-            depthshade=False,
-            edgecolors="white",
-            linewidths=0.6,
-            zorder=10,
-        )
+        ax3.scatter(*star_xy, [m_opt, m_opt], s=140, depthshade=False, edgecolors="white", linewidths=0.6, **star)
         ax3.set(xlabel="\u03b2 [deg]", ylabel="\u03b1 [deg]", xlim=(0, 360), ylim=(-90, 90))
         ax3.set(xticks=[0, 90, 180, 270, 360], yticks=[-90, -45, 0, 45, 90], zlim=(0, vmax / factor * 1.02))
         ax3.set_zlabel(label, labelpad=6)
@@ -250,26 +234,13 @@ def plot_surfaces(
 
         # heat map with the exact optimum
         ax = fig.add_subplot(gs[1, col])
-        mesh = ax.pcolormesh(
-            B, A, values / factor, cmap=COLORMAP, vmin=0.0, vmax=vmax / factor, shading="nearest", rasterized=True
-        )
+        mesh = ax.pcolormesh(B, A, values / factor, **colours, shading="nearest", rasterized=True)
         cbar = fig.colorbar(mesh, ax=ax, fraction=0.06, pad=0.03)
         cbar.set_label(label)
         if ex.reachable_dim == 2:
             ca, cb = _reachable_curve(summary.form.basis)
             ax.plot(cb, ca, color="white", linestyle="--", linewidth=1.2)
-        ax.plot(
-            [m[1] for m in markers],
-            [m[0] for m in markers],
-            linestyle="none",
-            marker="*",
-            markersize=16,
-            color=MARKER_COLOR,
-            markeredgecolor="white",
-            markeredgewidth=0.8,
-            clip_on=False,
-            zorder=10,
-        )
+        ax.plot(*star_xy, linestyle="none", markersize=16, mec="white", mew=0.8, clip_on=False, **star)
         ax.set(xlabel="\u03b2 [deg]", ylabel="\u03b1 [deg]", xlim=(0, 360), ylim=(-90, 90))
         ax.set(xticks=range(0, 361, 60), yticks=range(-90, 91, 30))
         ax.set_title(f"{symbol}(\u03b1, \u03b2), heat map", fontsize=11)
@@ -278,16 +249,8 @@ def plot_surfaces(
             f"({a_opt:.1f}\u00b0, {b_opt:.1f}\u00b0) \u2261 ({markers[1][0]:.1f}\u00b0, {markers[1][1]:.1f}\u00b0)"
         ]
         lines += [textwrap.fill(n, 62) for n in notes]
-        ax.text(
-            0.5,
-            -0.2,
-            "\n".join(lines),
-            transform=ax.transAxes,
-            ha="center",
-            va="top",
-            fontsize=9,
-            color="#202020" if not notes else "#8a0000",
-        )
+        ink = "#8a0000" if notes else "#202020"
+        ax.text(0.5, -0.2, "\n".join(lines), transform=ax.transAxes, ha="center", va="top", fontsize=9, color=ink)
         info.axes[kind] = {"surface": ax3, "heatmap": ax}
     save_figure(fig, Path(path), dpi, inputs, force)
     for kind in kinds:
