@@ -119,6 +119,13 @@ def _axis_text(axis: np.ndarray, span: np.ndarray | None = None) -> str:
     return fmt_axis(axis) if span is None else fmt_span(span, axis)
 
 
+def _measured(grasp: str, quantity: str, paper: float, ours: float, erratum: str) -> Row:
+    """A printed value beside dexmanip's: both to 5 digits, their ratio, and whether np.isclose (rtol 1e-3) holds."""
+    return Row(
+        grasp, quantity, f"{paper:.4e}", f"{ours:.4e}", ours / paper, bool(np.isclose(ours, paper, rtol=1e-3)), erratum
+    )
+
+
 def _is_vertical(axis: np.ndarray) -> bool:
     return bool(abs(abs(axis[2]) - 1.0) < 1e-9)
 
@@ -168,18 +175,9 @@ def reproduce_paper(grasp_dir: str | Path | None = None) -> Reproduction:
         nums[f"{label}_Mf_max"] = f.max
         nums[f"{label}_Mv_min"] = v.min
         nums[f"{label}_Mf_min"] = f.min
-        rows.append(
-            Row(
-                label,
-                "max M_Cv [m^2]",
-                f"{paper_v:.4e}",
-                f"{v.max:.4e}",
-                v.max / paper_v,
-                bool(np.isclose(v.max, paper_v, rtol=1e-3)),
-                "E7" if label == "S1" else "E7, S2",
-            )
-        )
-        rows.append(
+        same_axis = _is_vertical(f.max_axis) and _is_vertical(v.max_axis)
+        rows += [
+            _measured(label, "max M_Cv [m^2]", paper_v, v.max, "E7" if label == "S1" else "E7, S2"),
             Row(
                 label,
                 "best velocity axis",
@@ -189,9 +187,7 @@ def reproduce_paper(grasp_dir: str | Path | None = None) -> Reproduction:
                 _is_vertical(v.max_axis),
                 "" if _is_vertical(v.max_axis) else "E7",
                 "same axis" if _is_vertical(v.max_axis) else "",
-            )
-        )
-        rows.append(
+            ),
             Row(
                 label,
                 "worst velocity direction",
@@ -200,21 +196,8 @@ def reproduce_paper(grasp_dir: str | Path | None = None) -> Reproduction:
                 None,
                 False,
                 "E3",
-            )
-        )
-        rows.append(
-            Row(
-                label,
-                "max M_Cf [m^-2]",
-                f"{paper_f:.4e}",
-                f"{f.max:.4e}",
-                f.max / paper_f,
-                bool(np.isclose(f.max, paper_f, rtol=1e-3)),
-                "E5",
-            )
-        )
-        same_axis = _is_vertical(f.max_axis) and _is_vertical(v.max_axis)
-        rows.append(
+            ),
+            _measured(label, "max M_Cf [m^-2]", paper_f, f.max, "E5"),
             Row(
                 label,
                 "best force axis",
@@ -224,8 +207,8 @@ def reproduce_paper(grasp_dir: str | Path | None = None) -> Reproduction:
                 False,
                 "E3",
                 "no up/down trade-off" if same_axis else "",
-            )
-        )
+            ),
+        ]
 
     # angular metric of S1 on the y-z plane
     ang = s1.angular
