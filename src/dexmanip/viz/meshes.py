@@ -303,17 +303,11 @@ def draw_hand_meshes(
     class _Visualizer(MeshcatVisualizer):  # type: ignore[misc]
         def loadViewerGeometryObject(self, geometry_object: Any, geometry_type: Any, color: Any = None) -> None:
             mesh = simplified.get(geometry_object.name)
-            if geometry_type != pin.GeometryType.VISUAL:
+            if geometry_type != pin.GeometryType.VISUAL or mesh is None:
                 return super().loadViewerGeometryObject(geometry_object, geometry_type, color)
             node = self.viewer[self.getViewerNodeName(geometry_object, geometry_type)]
-            if mesh is not None:
-                v, f = mesh
-                node.set_object(
-                    mg.TriangularMeshGeometry(v.astype(np.float32), f.astype(np.uint32)),
-                    _hand_material(geometry_object),
-                )
-                return None
-            super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+            geometry = mg.TriangularMeshGeometry(mesh[0].astype(np.float32), mesh[1].astype(np.uint32))
+            node.set_object(geometry, _hand_material(geometry_object))
             return None
 
     viz = _Visualizer(hand.model, None, hand.visual_model)

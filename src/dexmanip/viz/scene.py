@@ -446,12 +446,9 @@ def camera_direction(preset: str, palm_direction: np.ndarray) -> np.ndarray:
     d0 = np.asarray(palm_direction, float)
     d0 = d0 / np.linalg.norm(d0)
     horizontal = float(np.hypot(d0[0], d0[1]))
-    if preset == "top":
-        return unit_vector(80.0, -90.0)
-    if preset == "front":
-        return unit_vector(15.0, -90.0)
-    if preset == "side":
-        return unit_vector(15.0, 0.0)
+    fixed = {"top": (80.0, -90.0), "front": (15.0, -90.0), "side": (15.0, 0.0)}  # (elevation, azimuth) [deg]
+    if preset in fixed:
+        return unit_vector(*fixed[preset])
     if preset == "palm":
         if horizontal < 0.3:
             el = 73.0 if d0[2] > 0 else -73.0
