@@ -135,8 +135,6 @@ class CapacityProblem:
         c_g [N m], (n_g, 3).
     torques
         tau_z of each generator, (n_z, n_g) [N m].
-    generator_contact
-        Contact index of each generator, (n_g,).
     A, S
         Velocity constraint A z_dot = S u of the contact model, (m, n_z) and (m, 6).
     """
@@ -153,7 +151,6 @@ class CapacityProblem:
     moments: np.ndarray = field(repr=False)
     couples: np.ndarray = field(repr=False)
     torques: np.ndarray = field(repr=False)
-    generator_contact: np.ndarray = field(repr=False)
     A: np.ndarray = field(repr=False)
     S: np.ndarray = field(repr=False)
 
@@ -184,7 +181,6 @@ class CapacityProblem:
             moments=np.concatenate([b.moments for b in blocks]).reshape(k * g, 3),
             couples=np.concatenate([b.couples for b in blocks]).reshape(k * g, 3),
             torques=np.concatenate([b.torques for b in blocks]).transpose(1, 0, 2).reshape(-1, k * g),
-            generator_contact=np.repeat(np.arange(k), g),
             A=np.concatenate([b.A for b in blocks]).reshape(-1, first.A.shape[2]),
             S=np.concatenate([b.S for b in blocks]).reshape(-1, 6),
         )
