@@ -124,11 +124,8 @@ def check_mesh_files(hand: Hand) -> None:
     if not o.is_builtin and source.suffix.lower() in (".xml", ".mjcf"):
         for f in mesh_files(source):  # MJCF visuals keep no meshPath: ask the file what MuJoCo read
             if not _inside(f, roots):
-                raise VisualizationError(
-                    f"{o.source}: mesh file {f} (an MJCF <mesh file>, with its <compiler meshdir/assetdir>) is "
-                    f"outside the model's folder and the declared package folders ({', '.join(map(str, roots))}), "
-                    "and its vertices would be embedded in the page; move it inside, or pass --trust-model "
-                    "(trust_model=True) if you trust the model"
+                raise _outside(
+                    o.source, f"mesh file {f} (an MJCF <mesh file>, with its <compiler meshdir/assetdir>)", roots
                 )
     for geom in hand.visual_model.geometryObjects:
         # primitives carry a marker ("BOX", "CYLINDER") as meshPath, and are drawn without reading a file
@@ -142,12 +139,15 @@ def check_mesh_files(hand: Hand) -> None:
         for f in files:
             if not _inside(f, roots):
                 what = "mesh file" if f == mesh else f"texture (named by {mesh.name})"
-                raise VisualizationError(
-                    f"{hand.origin.source}: {what} {f} of visual {geom.name!r} is outside the model's folder and "
-                    f"the declared package folders ({', '.join(str(r) for r in roots)}), and would be embedded "
-                    "in the page; move it inside, declare its folder with --package-dir, or pass --trust-model "
-                    "(trust_model=True) if you trust the model"
-                )
+                raise _outside(o.source, f"{what} {f} of visual {geom.name!r}", roots)
+
+
+def _outside(source: str, what: str, roots: Sequence[Path]) -> VisualizationError:
+    return VisualizationError(
+        f"{source}: {what} is outside the model's folder and the declared package folders "
+        f"({', '.join(map(str, roots))}), and would be embedded in the page; move it inside, declare its folder "
+        "with --package-dir, or pass --trust-model (trust_model=True) if you trust the model"
+    )
 
 
 @contextlib.contextmanager

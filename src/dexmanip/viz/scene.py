@@ -275,14 +275,19 @@ class Camera:
 
 
 # ---------------------------------------------------------------------------- geometry helpers
+def half_extents(obj: GraspedObject) -> np.ndarray:
+    """Half the edges (3,) [m] of the object's bounding box in its own axes: (r, r, r), size / 2 or (r, r, L / 2)."""
+    if obj.shape == "sphere":
+        return np.full(3, float(obj.radius))
+    if obj.shape == "box":
+        assert obj.size is not None
+        return np.asarray(obj.size, float) / 2.0
+    return np.array([obj.radius, obj.radius, obj.length / 2.0])
+
+
 def object_size(obj: GraspedObject) -> float:
     """Characteristic size of an object [m]: sphere/cylinder radius (or half length), half longest box edge."""
-    if obj.shape == "sphere":
-        return float(obj.radius)
-    if obj.shape == "cylinder":
-        return float(max(obj.radius, obj.length / 2.0))
-    assert obj.size is not None
-    return float(np.max(obj.size) / 2.0)
+    return float(np.max(half_extents(obj)))
 
 
 def tint(color: int, amount: float) -> int:
@@ -378,14 +383,7 @@ def keep_object_visible(el: EllipsoidDisplay, centre: np.ndarray, obj: GraspedOb
 
 def object_corners(obj: GraspedObject) -> np.ndarray:
     """The 8 corners (8, 3) of the object's bounding box (its own axes) in the grasp's world frame [m]."""
-    if obj.shape == "sphere":
-        half = np.full(3, obj.radius)
-    elif obj.shape == "box":
-        assert obj.size is not None
-        half = obj.size / 2.0
-    else:
-        half = np.array([obj.radius, obj.radius, obj.length / 2.0])
-    return obj.to_world(CUBE_SIGNS * half)
+    return obj.to_world(CUBE_SIGNS * half_extents(obj))
 
 
 def screen_right(direction: np.ndarray | None = None) -> np.ndarray:

@@ -129,6 +129,7 @@ def plot_study(
         The folder holds no study results.
     """
     from ..io.studies import read_designs, read_study_info
+    from ..studies.study import ranked_rows
 
     info = read_study_info(out_dir)
     table = read_designs(out_dir)
@@ -179,10 +180,8 @@ def plot_study(
     failed = sum(1 for v, _ in points.values() if v == -math.inf)
     if failed:
         notes.append(f"{failed} point(s) without an ok design (grey)")
-    best_i = None
-    if ok.any():
-        cand = np.flatnonzero(ok)
-        best_i = int(cand[np.lexsort((design[cand], -objective[cand]))][0])
+    ranked = ranked_rows(table)  # the ok designs, best first (ties: the smaller design)
+    best_i = ranked[0] if ranked else None
     finite = np.array([v for v, _ in points.values() if v > -math.inf])
     peak = float(np.max(np.abs(finite))) if finite.size else 1.0
     exponent = math.floor(math.log10(peak)) if peak > 0 else 0
