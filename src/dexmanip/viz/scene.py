@@ -32,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..analysis import GraspAnalysis
-from ..directions import axis_angles
+from ..directions import axis_angles, direction
 from ..errors import ConfigurationError
 from ..formatting import fmt_value
 from ..objects import GraspedObject
@@ -400,8 +400,7 @@ def screen_right(direction: np.ndarray | None = None) -> np.ndarray:
 
 def unit_vector(elevation_deg: float, azimuth_deg: float) -> np.ndarray:
     """The unit vector (cos el cos az, cos el sin az, sin el) of an elevation and azimuth [deg]."""
-    el, az = np.radians(elevation_deg), np.radians(azimuth_deg)
-    return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    return direction(np.radians(elevation_deg), np.radians(azimuth_deg))  # p(alpha = el, beta = az)
 
 
 def palm_to_object(result: GraspAnalysis) -> np.ndarray:

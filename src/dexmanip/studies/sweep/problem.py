@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...collision import PENETRATION_TOLERANCE
+from ...directions import direction
 from ...errors import ConfigurationError
 from ...grasp import Grasp
 from ...hand import Hand
@@ -53,7 +54,7 @@ def surface_points(obj: GraspedObject, azimuth: np.ndarray, elevation: np.ndarra
     first face hit, t = min_i (size_i / 2) / |d_i|; cylinder (axis z): t = min(R / |d_xy|, (L / 2) / |d_z|).
     """
     az, el = np.broadcast_arrays(np.asarray(azimuth, float), np.asarray(elevation, float))
-    d = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    d = direction(el, az)  # p(alpha = el, beta = az)
     with np.errstate(divide="ignore"):
         if obj.shape == "sphere":
             t = np.full(az.shape, obj.radius)
