@@ -323,7 +323,6 @@ def run_study_on(
         common = problem.task_data(root)
         runner: Executor = executor if todo else InProcess()  # nothing to run: no cluster to start
         n_workers, address = 1, runner.address
-        bar = None
         try:
             with runner:
                 n_workers, address = runner.n_workers, runner.address
@@ -343,20 +342,18 @@ def run_study_on(
                     disable=not progress,
                     dynamic_ncols=True,
                 )
-                tasks = [d.task() for d in todo]
-                for i, result in runner.map_unordered(evaluate_design, dict(common), tasks, name="design"):
-                    row = _failed_row(common, todo[i], result) if isinstance(result, BaseException) else result
-                    writer.add(row)
-                    bar.update(1)
-                    if on_design is not None:
-                        on_design(row)
+                with bar:
+                    tasks = [d.task() for d in todo]
+                    for i, result in runner.map_unordered(evaluate_design, dict(common), tasks, name="design"):
+                        row = _failed_row(common, todo[i], result) if isinstance(result, BaseException) else result
+                        writer.add(row)
+                        bar.update(1)
+                        if on_design is not None:
+                            on_design(row)
         except BaseException:
             with contextlib.suppress(Exception):  # keep the complete rows; a second Ctrl-C still stops us
                 writer.flush()
             raise
-        finally:
-            if bar is not None:
-                bar.close()
         writer.flush()
         import pyarrow as pa
 
@@ -364,20 +361,8 @@ def run_study_on(
         tables = [read_partition(p, problem.fingerprint) for p in parts]
         table = pa.concat_tables(tables).sort_by("design") if tables else rows_table(problem, [])
         files = write_top_designs(out, problem, table)
-        seconds = time.perf_counter() - t0
-        summary = study_summary(
-            problem, table, ran=len(todo), resumed=len(done), seconds=seconds, scheduler=address, workers=n_workers
-        )
+        facts: dict[str, Any] = {"ran": len(todo), "resumed": len(done), "seconds": time.perf_counter() - t0}
+        facts |= {"scheduler": address, "workers": n_workers}
+        summary = study_summary(problem, table, **facts)
         files.append(write_study_json(out, "summary.json", summary))
-    return StudyResult(
-        problem=problem,
-        table=table,
-        out_dir=root,
-        ran=len(todo),
-        resumed=len(done),
-        seconds=seconds,
-        scheduler=address,
-        workers=n_workers,
-        files=tuple(files),
-        summary=summary,
-    )
+    return StudyResult(problem=problem, table=table, out_dir=root, files=tuple(files), summary=summary, **facts)
