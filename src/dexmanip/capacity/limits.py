@@ -173,15 +173,14 @@ class JointLimits:
         """These limits with a grasp file's values in their place (names checked by the caller)."""
         if overrides is None:
             return self
-        lo, hi, src = self.effort_lower.copy(), self.effort_upper.copy(), list(self.effort_sources)
+        lo, hi, src = self.effort_lower.copy(), self.effort_upper.copy(), np.array(self.effort_sources, object)
         for name, a, b in overrides.effort:
-            idx = range(len(lo)) if name == "*" else [self.coordinates.index(name)]
-            for i in idx:
-                lo[i], hi[i], src[i] = a, b, "grasp file"
-        vel, vsrc = self.velocity.copy(), list(self.velocity_sources)
+            i = slice(None) if name == "*" else self.coordinates.index(name)
+            lo[i], hi[i], src[i] = a, b, "grasp file"
+        vel, vsrc = self.velocity.copy(), np.array(self.velocity_sources, object)
         for name, v in overrides.velocity:
-            for i in range(len(vel)) if name == "*" else [self.joints.index(name)]:
-                vel[i], vsrc[i] = v, "grasp file"
+            i = slice(None) if name == "*" else self.joints.index(name)
+            vel[i], vsrc[i] = v, "grasp file"
         return JointLimits(
             self.coordinates, _ro(lo), _ro(hi), tuple(src), self.joints, _ro(vel), tuple(vsrc), self.B, self.notes
         )

@@ -134,12 +134,9 @@ class SceneInfo:
         for g in self.layers:
             off = ", ".join(f"{round(float(x) * 1e3)}" for x in g.offset)
             lines.append(f"{g.name} (model {g.model}; {g.object_description}; group offset [{off}] mm):")
-            for kind in METRIC_KINDS:
-                lines.append("  " + g.ellipsoids[kind].describe())
-            for key in ("velocity_max", "force_max", "angular_max"):
-                lines.append("  " + g.axes[key].describe())
-            for pd in g.polytopes.values():
-                lines.append("  " + pd.describe())
+            shown: list[EllipsoidDisplay | AxisDisplay | PolytopeDisplay] = [g.ellipsoids[k] for k in METRIC_KINDS]
+            shown += [g.axes[f"{k}_max"] for k in METRIC_KINDS] + list(g.polytopes.values())
+            lines += ["  " + d.describe() for d in shown]
         return lines + list(self.notes)
 
     def screen_box(self) -> tuple[float, float, float, float]:
