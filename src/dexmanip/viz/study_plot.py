@@ -232,19 +232,12 @@ def plot_study(
                 for r, ky in enumerate(uy):
                     for c, kx in enumerate(ux):
                         v = grid[r, c]
-                        if np.isfinite(v):
-                            light = hi > lo and (v - lo) / (hi - lo) > 0.6
-                            ax.text(
-                                kx,
-                                ky,
-                                f"{v:.3g}",
-                                ha="center",
-                                va="center",
-                                fontsize=7,
-                                color="black" if light else "white",
-                            )
+                        if np.isfinite(v):  # dark text on the light end of the colour map
+                            dark = hi > lo and (v - lo) / (hi - lo) > 0.6
+                            text, size, ink = f"{v:.3g}", 7, "black" if dark else "white"
                         else:
-                            ax.text(kx, ky, "\u00d7", ha="center", va="center", fontsize=11, color="#606060")
+                            text, size, ink = "\u00d7", 11, "#606060"
+                        ax.text(kx, ky, text, ha="center", va="center", fontsize=size, color=ink)
         else:
             kind = "scatter"
             keys = list(points)
