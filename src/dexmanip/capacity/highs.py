@@ -104,6 +104,6 @@ def solve_lp(
         and bool(np.all(b_eq == 0) and np.all(b_ub >= 0) and np.all(lower <= 0) and np.all(upper >= 0))
     ):
         out |= {"status": 3, "x": None}
-    else:  # HiGHS could not tell, or failed outright: linprog (with presolve) decides, in its words
+    else:  # HiGHS could not tell, or failed outright: linprog decides, in its words
         return solve_lp(c, A_eq, b_eq, A_ub, b_ub, lower, upper, core=False)
     return OptimizeResult(out)
