@@ -262,9 +262,7 @@ class DaskCluster:
             services = self.client.scheduler_info().get("services", {})
         except Exception:
             return None
-        if "dashboard" not in services:
-            return None
-        if self.cluster is not None and importlib.util.find_spec("bokeh") is None:
+        if "dashboard" not in services or (self.cluster is not None and importlib.util.find_spec("bokeh") is None):
             return None
         return str(self.client.dashboard_link)
 

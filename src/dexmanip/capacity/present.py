@@ -28,20 +28,17 @@ def _value(v: CapacityValue) -> float | str | None:
 
 def capacity_records(result: GraspCapacity) -> list[dict[str, object]]:
     """One record per capacity: value, units, direction (world), status, limiting joints."""
-    rows: list[dict[str, object]] = []
-    for kind, v in result.values.items():
-        rows.append(
-            {
-                "capacity": kind.value,
-                "value": fmt_value(v.value, ".4g") if not math.isnan(v.value) else "infeasible",
-                "units": kind.units,
-                "direction": " ".join(f"{x:+.3f}" for x in v.direction),
-                "status": v.status,
-                "limiting": ", ".join(f"{n} ({s:.3g})" for n, s in zip(v.limiting, v.sensitivities, strict=True))
-                or "-",
-            }
-        )
-    return rows
+    return [
+        {
+            "capacity": kind.value,
+            "value": fmt_value(v.value, ".4g") if not math.isnan(v.value) else "infeasible",
+            "units": kind.units,
+            "direction": " ".join(f"{x:+.3f}" for x in v.direction),
+            "status": v.status,
+            "limiting": ", ".join(f"{n} ({s:.3g})" for n, s in zip(v.limiting, v.sensitivities, strict=True)) or "-",
+        }
+        for kind, v in result.values.items()
+    ]
 
 
 def capacity_dict(result: GraspCapacity) -> dict[str, Any]:

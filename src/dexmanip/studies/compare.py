@@ -37,8 +37,6 @@ tests/test_allegro.py checks this by finite differences of Pinocchio's forward k
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 from collections.abc import Iterable, Sequence
@@ -52,7 +50,7 @@ from ..directions import axis_angles, normalize_directions
 from ..errors import ConfigurationError, DexmanipError, UnreachableContact
 from ..formatting import axis_text, csv_number, fmt_value, json_number, json_vector
 from ..grasp import Grasp, PlacedGrasp
-from ..present import markdown_table, text_cell, text_table
+from ..present import markdown_table, render_records, text_cell, text_table
 from ..vocabulary import Coupling, Metric, OutputFormat, Status
 
 
@@ -293,60 +291,56 @@ class ComparisonResult:
         return "\n".join(lines)
 
     def _csv(self) -> str:
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(
-            [
-                "rank",
-                "name",
-                "status",
-                "metric",
-                "units",
-                "task_value",
-                "max",
-                "max_axis_x",
-                "max_axis_y",
-                "max_axis_z",
-                "min",
-                "min_axis_x",
-                "min_axis_y",
-                "min_axis_z",
-                "isotropy",
-                "reachable_dim",
-                "ik_residual_max_m",
-                "penetration_m",
-                "force_closure",
-                "epsilon",
-                "reason",
-                "warnings",
-            ]
-        )
+        columns = [
+            "rank",
+            "name",
+            "status",
+            "metric",
+            "units",
+            "task_value",
+            "max",
+            "max_axis_x",
+            "max_axis_y",
+            "max_axis_z",
+            "min",
+            "min_axis_x",
+            "min_axis_y",
+            "min_axis_z",
+            "isotropy",
+            "reachable_dim",
+            "ik_residual_max_m",
+            "penetration_m",
+            "force_closure",
+            "epsilon",
+            "reason",
+            "warnings",
+        ]
+        rows = []
         for r in self.rows:
             ax = [] if r.max_axis is None else list(r.max_axis)
             mx = [] if r.min_axis is None else list(r.min_axis)
-            w.writerow(
-                [
-                    r.rank if r.rank is not None else "",
-                    r.name,
-                    str(r.status),
-                    str(r.metric),
-                    r.metric.units,
-                    csv_number(r.task_value),
-                    csv_number(r.maximum),
-                    *(csv_number(x) for x in (ax or [None] * 3)),
-                    csv_number(r.minimum),
-                    *(csv_number(x) for x in (mx or [None] * 3)),
-                    csv_number(r.isotropy),
-                    "" if r.reachable_dim is None else r.reachable_dim,
-                    csv_number(r.ik_residual),
-                    csv_number(r.penetration),
-                    "" if r.force_closure is None else str(r.force_closure).lower(),
-                    csv_number(r.epsilon),
-                    r.reason,
-                    " | ".join(r.warnings),
-                ]
-            )
-        return buf.getvalue().rstrip("\n")  # the printer ends the line (as for every format)
+            cells = [
+                r.rank,
+                r.name,
+                str(r.status),
+                str(r.metric),
+                r.metric.units,
+                csv_number(r.task_value),
+                csv_number(r.maximum),
+                *(csv_number(x) for x in (ax or [None] * 3)),
+                csv_number(r.minimum),
+                *(csv_number(x) for x in (mx or [None] * 3)),
+                csv_number(r.isotropy),
+                r.reachable_dim,
+                csv_number(r.ik_residual),
+                csv_number(r.penetration),
+                None if r.force_closure is None else str(r.force_closure).lower(),
+                csv_number(r.epsilon),
+                r.reason,
+                " | ".join(r.warnings),
+            ]
+            rows.append(dict(zip(columns, cells, strict=True)))
+        return render_records(rows, OutputFormat.CSV, columns=columns)
 
 
 # ---------------------------------------------------------------------- solving

@@ -196,12 +196,7 @@ def sweep_problem(
         ang = sample_region(region, rng)
         candidates.append(surface_points(base.obj, np.radians(ang[:, 0]), np.radians(ang[:, 1])))
         angles.append(ang)
-    if base.ik_start is not None:
-        q_start = np.array(base.ik_start)
-    elif base.q is not None:
-        q_start = np.array(base.q)
-    else:
-        q_start = base.hand.neutral()
+    q_start = np.array(next(q for q in (base.ik_start, base.q, base.hand.neutral()) if q is not None))
     dirs = None if task_directions is None else np.atleast_2d(np.asarray(task_directions, dtype=float))
     return SweepProblem(
         name=name,
