@@ -256,15 +256,11 @@ class StudyResult:
 
         Rank, design, each variable (its units in the column name), the objective.
         """
-        p = self.problem
-        cols = self.record_columns()
-        rows = []
-        for rank, d in enumerate(self.top(k), start=1):
-            i = int(np.flatnonzero(self.design == d)[0])
-            cells = [str(rank), str(int(d))]
-            cells += [_shown(self.table.column(v.name)[i].as_py()) for v in p.variables]
-            cells.append(f"{self.objective[i]:.4e}")
-            rows.append(dict(zip(cols, cells, strict=True)))
+        cols, rows = self.record_columns(), []
+        for rank, i in enumerate(ranked_rows(self.table)[: self.problem.top_k if k is None else k], start=1):
+            cells = [str(rank), str(int(self.design[i]))]
+            cells += [_shown(self.table.column(v.name)[i].as_py()) for v in self.problem.variables]
+            rows.append(dict(zip(cols, [*cells, f"{self.objective[i]:.4e}"], strict=True)))
         return rows
 
     def record_columns(self) -> list[str]:
