@@ -93,11 +93,7 @@ class Reproduction:
 
     def to_dict(self) -> dict[str, object]:
         """Plain JSON-able data."""
-        return {
-            "rows": [asdict(r) for r in self.rows],
-            "numbers": self.numbers,
-            "errata": ERRATA,
-        }
+        return {"rows": [asdict(r) for r in self.rows], "numbers": self.numbers, "errata": ERRATA}
 
     def write_json(self, path: str | Path) -> None:
         """Write :meth:`to_dict` as JSON (creating the folder), atomically, over an earlier regular file.
@@ -121,6 +117,13 @@ class Reproduction:
 
 def _axis_text(axis: np.ndarray, span: np.ndarray | None = None) -> str:
     return fmt_axis(axis) if span is None else fmt_span(span, axis)
+
+
+def _measured(grasp: str, quantity: str, paper: float, ours: float, erratum: str) -> Row:
+    """A printed value beside dexmanip's: both to 5 digits, their ratio, and whether np.isclose (rtol 1e-3) holds."""
+    return Row(
+        grasp, quantity, f"{paper:.4e}", f"{ours:.4e}", ours / paper, bool(np.isclose(ours, paper, rtol=1e-3)), erratum
+    )
 
 
 def _is_vertical(axis: np.ndarray) -> bool:
@@ -172,18 +175,9 @@ def reproduce_paper(grasp_dir: str | Path | None = None) -> Reproduction:
         nums[f"{label}_Mf_max"] = f.max
         nums[f"{label}_Mv_min"] = v.min
         nums[f"{label}_Mf_min"] = f.min
-        rows.append(
-            Row(
-                label,
-                "max M_Cv [m^2]",
-                f"{paper_v:.4e}",
-                f"{v.max:.4e}",
-                v.max / paper_v,
-                bool(np.isclose(v.max, paper_v, rtol=1e-3)),
-                "E7" if label == "S1" else "E7, S2",
-            )
-        )
-        rows.append(
+        same_axis = _is_vertical(f.max_axis) and _is_vertical(v.max_axis)
+        rows += [
+            _measured(label, "max M_Cv [m^2]", paper_v, v.max, "E7" if label == "S1" else "E7, S2"),
             Row(
                 label,
                 "best velocity axis",
@@ -193,9 +187,7 @@ def reproduce_paper(grasp_dir: str | Path | None = None) -> Reproduction:
                 _is_vertical(v.max_axis),
                 "" if _is_vertical(v.max_axis) else "E7",
                 "same axis" if _is_vertical(v.max_axis) else "",
-            )
-        )
-        rows.append(
+            ),
             Row(
                 label,
                 "worst velocity direction",
@@ -204,21 +196,8 @@ def reproduce_paper(grasp_dir: str | Path | None = None) -> Reproduction:
                 None,
                 False,
                 "E3",
-            )
-        )
-        rows.append(
-            Row(
-                label,
-                "max M_Cf [m^-2]",
-                f"{paper_f:.4e}",
-                f"{f.max:.4e}",
-                f.max / paper_f,
-                bool(np.isclose(f.max, paper_f, rtol=1e-3)),
-                "E5",
-            )
-        )
-        same_axis = _is_vertical(f.max_axis) and _is_vertical(v.max_axis)
-        rows.append(
+            ),
+            _measured(label, "max M_Cf [m^-2]", paper_f, f.max, "E5"),
             Row(
                 label,
                 "best force axis",
@@ -228,8 +207,8 @@ def reproduce_paper(grasp_dir: str | Path | None = None) -> Reproduction:
                 False,
                 "E3",
                 "no up/down trade-off" if same_axis else "",
-            )
-        )
+            ),
+        ]
 
     # angular metric of S1 on the y-z plane
     ang = s1.angular
@@ -285,21 +264,11 @@ def reproduce_paper(grasp_dir: str | Path | None = None) -> Reproduction:
         )
     )
     # what the printed formulas would give
-    for key, label, kwargs, err in (
-        (
-            "S1_Mv_max_printed_jacobian",
-            "max M_Cv with the printed Jacobian",
-            {"printed_jacobian": True},
-            "E1",
-        ),
-        ("S1_Mv_max_printed_sign", "max M_Cv with the printed G_i sign", {"printed_sign": True}, "E2"),
+    for key, label, jacobian, sign, err in (
+        ("S1_Mv_max_printed_jacobian", "max M_Cv with the printed Jacobian", True, False, "E1"),
+        ("S1_Mv_max_printed_sign", "max M_Cv with the printed G_i sign", False, True, "E2"),
     ):
-        form = _velocity_form_variant(
-            s1,
-            printed_jacobian=kwargs.get("printed_jacobian", False),
-            printed_sign=kwargs.get("printed_sign", False),
-        )
-        ex = extrema(form)
+        ex = extrema(_velocity_form_variant(s1, printed_jacobian=jacobian, printed_sign=sign))
         nums[key] = ex.max
         rows.append(
             Row(

@@ -19,8 +19,7 @@ candidate (:meth:`~dexmanip.capacity.lp.CapacityProblem.from_blocks`).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -29,13 +28,7 @@ from ..manipulability.assembly import metric_constraints, skew_batch
 from ..quality import primitive_wrenches
 from ..vocabulary import ContactModel, Metric
 
-__all__ = [
-    "DEFAULT_CONE_EDGES",
-    "DEFAULT_FRICTION",
-    "DEFAULT_TORSIONAL_FRICTION",
-    "ContactBlocks",
-    "contact_blocks",
-]
+__all__ = ["DEFAULT_CONE_EDGES", "DEFAULT_FRICTION", "DEFAULT_TORSIONAL_FRICTION", "ContactBlocks", "contact_blocks"]
 
 DEFAULT_FRICTION = 0.5
 """Coulomb friction mu of the capacities unless told (the grasp-quality default)."""
@@ -72,19 +65,6 @@ class ContactBlocks:
     torques: np.ndarray = field(repr=False)
     A: np.ndarray = field(repr=False)
     S: np.ndarray = field(repr=False)
-
-    def take(self, index: Sequence[int] | np.ndarray) -> ContactBlocks:
-        """The blocks of the contacts ``index``."""
-        i = np.asarray(index, dtype=int)
-        return replace(
-            self,
-            forces=self.forces[i],
-            moments=self.moments[i],
-            couples=self.couples[i],
-            torques=self.torques[i],
-            A=self.A[i],
-            S=self.S[i],
-        )
 
 
 def contact_blocks(

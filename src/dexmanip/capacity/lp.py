@@ -43,18 +43,13 @@ from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.linalg import block_diag
 from scipy.optimize import OptimizeResult
 
 from ..directions import normalize_directions
 from ..errors import ConfigurationError
 from ..vocabulary import Capacity, ContactModel
-from .generators import (
-    DEFAULT_CONE_EDGES,
-    DEFAULT_FRICTION,
-    DEFAULT_TORSIONAL_FRICTION,
-    ContactBlocks,
-    contact_blocks,
-)
+from .generators import DEFAULT_CONE_EDGES, DEFAULT_FRICTION, DEFAULT_TORSIONAL_FRICTION, ContactBlocks, contact_blocks
 from .highs import solve_lp
 from .limits import JointLimits, joint_limits
 
@@ -140,8 +135,6 @@ class CapacityProblem:
         c_g [N m], (n_g, 3).
     torques
         tau_z of each generator, (n_z, n_g) [N m].
-    generator_contact
-        Contact index of each generator, (n_g,).
     A, S
         Velocity constraint A z_dot = S u of the contact model, (m, n_z) and (m, 6).
     """
@@ -158,7 +151,6 @@ class CapacityProblem:
     moments: np.ndarray = field(repr=False)
     couples: np.ndarray = field(repr=False)
     torques: np.ndarray = field(repr=False)
-    generator_contact: np.ndarray = field(repr=False)
     A: np.ndarray = field(repr=False)
     S: np.ndarray = field(repr=False)
 
@@ -189,7 +181,6 @@ class CapacityProblem:
             moments=np.concatenate([b.moments for b in blocks]).reshape(k * g, 3),
             couples=np.concatenate([b.couples for b in blocks]).reshape(k * g, 3),
             torques=np.concatenate([b.torques for b in blocks]).transpose(1, 0, 2).reshape(-1, k * g),
-            generator_contact=np.repeat(np.arange(k), g),
             A=np.concatenate([b.A for b in blocks]).reshape(-1, first.A.shape[2]),
             S=np.concatenate([b.S for b in blocks]).reshape(-1, 6),
         )
@@ -308,34 +299,19 @@ class CapacityProblem:
 
 def _solve_blocks(blocks: list, bounds: list[np.ndarray]) -> OptimizeResult:
     """One LP of independent blocks (block-diagonal rows), maximising the sum of their last variables."""
-    widths = [b[0].shape[1] for b in blocks]
-    n = sum(widths)
-    n_eq, n_ub = sum(b[0].shape[0] for b in blocks), sum(b[2].shape[0] for b in blocks)
-    A_eq, A_ub = np.zeros((n_eq, n)), np.zeros((n_ub, n))
-    b_eq, b_ub = np.zeros(n_eq), np.zeros(n_ub)
-    c = np.zeros(n)
-    col = r_eq = r_ub = 0
-    for (eq, beq, ub, bub, _), w in zip(blocks, widths, strict=True):
-        A_eq[r_eq : r_eq + eq.shape[0], col : col + w] = eq
-        b_eq[r_eq : r_eq + eq.shape[0]] = beq
-        A_ub[r_ub : r_ub + ub.shape[0], col : col + w] = ub
-        b_ub[r_ub : r_ub + ub.shape[0]] = bub
-        c[col + w - 1] = -1.0
-        col, r_eq, r_ub = col + w, r_eq + eq.shape[0], r_ub + ub.shape[0]
+    eqs, b_eqs, ubs, b_ubs, _ = zip(*blocks, strict=True)
+    ends = np.cumsum([eq.shape[1] for eq in eqs])
+    c = np.zeros(ends[-1])
+    c[ends - 1] = -1.0
     lower, upper = np.concatenate(bounds, axis=1)
-    return solve_lp(c, A_eq, b_eq, A_ub, b_ub, lower, upper)
+    return solve_lp(c, block_diag(*eqs), np.concatenate(b_eqs), block_diag(*ubs), np.concatenate(b_ubs), lower, upper)
 
 
 def _split(res: OptimizeResult, blocks: list) -> list[tuple[np.ndarray, np.ndarray]]:
     """Each block's variables and the dual values of its inequality rows."""
-    out = []
-    col = row = 0
     duals = np.asarray(res.ineqlin.marginals) if res.ineqlin is not None else np.zeros(0)
-    for eq, _, ub, _, _ in blocks:
-        w, m = eq.shape[1], ub.shape[0]
-        out.append((np.asarray(res.x[col : col + w]), duals[row : row + m]))
-        col, row = col + w, row + m
-    return out
+    xs = np.split(np.asarray(res.x), np.cumsum([b[0].shape[1] for b in blocks])[:-1])
+    return list(zip(xs, np.split(duals, np.cumsum([b[2].shape[0] for b in blocks])[:-1]), strict=True))
 
 
 @dataclass(frozen=True)

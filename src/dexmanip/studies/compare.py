@@ -37,8 +37,6 @@ tests/test_allegro.py checks this by finite differences of Pinocchio's forward k
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 from collections.abc import Iterable, Sequence
@@ -50,9 +48,9 @@ from ..analysis import GraspAnalysis, analyze
 from ..collision import PENETRATION_TOLERANCE
 from ..directions import axis_angles, normalize_directions
 from ..errors import ConfigurationError, DexmanipError, UnreachableContact
-from ..formatting import csv_number, fmt_value, json_number, json_vector
+from ..formatting import axis_text, csv_number, fmt_value, json_number, json_vector
 from ..grasp import Grasp, PlacedGrasp
-from ..present import markdown_table, text_cell, text_table
+from ..present import markdown_table, render_records, text_cell, text_table
 from ..vocabulary import Coupling, Metric, OutputFormat, Status
 
 
@@ -254,7 +252,7 @@ class ComparisonResult:
         res = r.ik_residual
         cells += [
             fmt_value(r.maximum),
-            _fmt_axis(r.max_axis),
+            axis_text(r.max_axis),
             ab,
             fmt_value(r.minimum),
             "" if r.isotropy is None else f"{r.isotropy:.4f}",
@@ -268,7 +266,7 @@ class ComparisonResult:
         sym = self.metric.symbol
         head = [f"Comparison {self.name!r}: metric {sym} ({self.metric}) [{self.metric.units}]"]
         if self.task_direction is not None:
-            head.append(f"task direction p_task (world) = {_fmt_axis(self.task_direction)}; ranked by {sym}(p_task)")
+            head.append(f"task direction p_task (world) = {axis_text(self.task_direction)}; ranked by {sym}(p_task)")
         else:
             head.append("no task direction: rows in file order")
         notes: list[str] = []
@@ -293,60 +291,56 @@ class ComparisonResult:
         return "\n".join(lines)
 
     def _csv(self) -> str:
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(
-            [
-                "rank",
-                "name",
-                "status",
-                "metric",
-                "units",
-                "task_value",
-                "max",
-                "max_axis_x",
-                "max_axis_y",
-                "max_axis_z",
-                "min",
-                "min_axis_x",
-                "min_axis_y",
-                "min_axis_z",
-                "isotropy",
-                "reachable_dim",
-                "ik_residual_max_m",
-                "penetration_m",
-                "force_closure",
-                "epsilon",
-                "reason",
-                "warnings",
-            ]
-        )
+        columns = [
+            "rank",
+            "name",
+            "status",
+            "metric",
+            "units",
+            "task_value",
+            "max",
+            "max_axis_x",
+            "max_axis_y",
+            "max_axis_z",
+            "min",
+            "min_axis_x",
+            "min_axis_y",
+            "min_axis_z",
+            "isotropy",
+            "reachable_dim",
+            "ik_residual_max_m",
+            "penetration_m",
+            "force_closure",
+            "epsilon",
+            "reason",
+            "warnings",
+        ]
+        rows = []
         for r in self.rows:
             ax = [] if r.max_axis is None else list(r.max_axis)
             mx = [] if r.min_axis is None else list(r.min_axis)
-            w.writerow(
-                [
-                    r.rank if r.rank is not None else "",
-                    r.name,
-                    str(r.status),
-                    str(r.metric),
-                    r.metric.units,
-                    csv_number(r.task_value),
-                    csv_number(r.maximum),
-                    *(csv_number(x) for x in (ax or [None] * 3)),
-                    csv_number(r.minimum),
-                    *(csv_number(x) for x in (mx or [None] * 3)),
-                    csv_number(r.isotropy),
-                    "" if r.reachable_dim is None else r.reachable_dim,
-                    csv_number(r.ik_residual),
-                    csv_number(r.penetration),
-                    "" if r.force_closure is None else str(r.force_closure).lower(),
-                    csv_number(r.epsilon),
-                    r.reason,
-                    " | ".join(r.warnings),
-                ]
-            )
-        return buf.getvalue().rstrip("\n")  # the printer ends the line (as for every format)
+            cells = [
+                r.rank,
+                r.name,
+                str(r.status),
+                str(r.metric),
+                r.metric.units,
+                csv_number(r.task_value),
+                csv_number(r.maximum),
+                *(csv_number(x) for x in (ax or [None] * 3)),
+                csv_number(r.minimum),
+                *(csv_number(x) for x in (mx or [None] * 3)),
+                csv_number(r.isotropy),
+                r.reachable_dim,
+                csv_number(r.ik_residual),
+                csv_number(r.penetration),
+                None if r.force_closure is None else str(r.force_closure).lower(),
+                csv_number(r.epsilon),
+                r.reason,
+                " | ".join(r.warnings),
+            ]
+            rows.append(dict(zip(columns, cells, strict=True)))
+        return render_records(rows, OutputFormat.CSV, columns=columns)
 
 
 # ---------------------------------------------------------------------- solving
@@ -404,17 +398,14 @@ def compare(
             continue
         try:
             analysis = g if isinstance(g, GraspAnalysis) else analyze(g, coupling=coupling)
-        except UnreachableContact as exc:
-            rows.append(ComparisonRow(row_name, Status.UNREACHABLE, reason=str(exc), metric=kind))
-            continue
         except DexmanipError as exc:
-            rows.append(ComparisonRow(row_name, Status.INVALID, reason=str(exc), metric=kind))
-            continue
+            status = Status.UNREACHABLE if isinstance(exc, UnreachableContact) else Status.INVALID
+            rows.append(ComparisonRow(row_name, status, reason=str(exc), metric=kind))
         except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:  # never abort the other sets
             reason = f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
             rows.append(ComparisonRow(row_name, Status.FAILED, reason=reason, metric=kind))
-            continue
-        rows.append(row_from_analysis(analysis, kind, p_task, penetration_tolerance, name=row_name))
+        else:
+            rows.append(row_from_analysis(analysis, kind, p_task, penetration_tolerance, name=row_name))
     return ComparisonResult(
         name=name,
         metric=kind,
@@ -489,11 +480,3 @@ def rank_rows(rows: Sequence[ComparisonRow], by_task: bool) -> list[ComparisonRo
     rest = [r for r in rows if r not in feasible]
     feasible.sort(key=lambda r: -float(r.task_value))  # type: ignore[arg-type]
     return [replace(r, rank=i) for i, r in enumerate(feasible, 1)] + rest
-
-
-# ---------------------------------------------------------------------- small formatters
-def _fmt_axis(v: np.ndarray | None) -> str:
-    if v is None:
-        return ""
-    vals = np.where(np.abs(np.asarray(v, float)) < 5e-4, 0.0, np.asarray(v, float))
-    return "[" + " ".join(f"{x:+.3f}" for x in vals) + "]"

@@ -73,18 +73,15 @@ def evaluate_design(common: Mapping[str, Any], design: Mapping[str, Any]) -> dic
     index = int(design["index"])
     values = dict(design["variables"])
     row = _blank_row(common, index, values, worker=worker_address())
+    stage = "building"
     try:
         problem = design_sweep(common, values)
-    except DexmanipError as exc:
-        return _finish(row, Status.INVALID, one_line(str(exc)), t0)
-    except Exception as exc:
-        return _finish(row, Status.FAILED, one_line(f"while building: {type(exc).__name__}: {exc}"), t0)
-    try:
+        stage = "solving"
         result = solve_sweep(problem, progress=False)
     except DexmanipError as exc:
         return _finish(row, Status.INVALID, one_line(str(exc)), t0)
     except Exception as exc:
-        return _finish(row, Status.FAILED, one_line(f"while solving: {type(exc).__name__}: {exc}"), t0)
+        return _finish(row, Status.FAILED, one_line(f"while {stage}: {type(exc).__name__}: {exc}"), t0)
     summary = result.summary
     row["candidates"], row["ok_candidates"] = int(summary.evaluated), int(summary.ok)
     if summary.best_index is None or summary.best_score is None:
@@ -326,7 +323,6 @@ def run_study_on(
         common = problem.task_data(root)
         runner: Executor = executor if todo else InProcess()  # nothing to run: no cluster to start
         n_workers, address = 1, runner.address
-        bar = None
         try:
             with runner:
                 n_workers, address = runner.n_workers, runner.address
@@ -346,51 +342,27 @@ def run_study_on(
                     disable=not progress,
                     dynamic_ncols=True,
                 )
-                tasks = [d.task() for d in todo]
-                for i, result in runner.map_unordered(evaluate_design, dict(common), tasks, name="design"):
-                    row = _failed_row(common, todo[i], result) if isinstance(result, BaseException) else result
-                    writer.add(row)
-                    bar.update(1)
-                    if on_design is not None:
-                        on_design(row)
+                with bar:
+                    tasks = [d.task() for d in todo]
+                    for i, result in runner.map_unordered(evaluate_design, dict(common), tasks, name="design"):
+                        row = _failed_row(common, todo[i], result) if isinstance(result, BaseException) else result
+                        writer.add(row)
+                        bar.update(1)
+                        if on_design is not None:
+                            on_design(row)
         except BaseException:
             with contextlib.suppress(Exception):  # keep the complete rows; a second Ctrl-C still stops us
                 writer.flush()
             raise
-        finally:
-            if bar is not None:
-                bar.close()
         writer.flush()
         import pyarrow as pa
 
         parts = [out.path(n) for n in out.written if n.startswith("designs/part-")]
         tables = [read_partition(p, problem.fingerprint) for p in parts]
-        table = pa.concat_tables(tables).sort_by("design") if tables else _empty(problem)
+        table = pa.concat_tables(tables).sort_by("design") if tables else rows_table(problem, [])
         files = write_top_designs(out, problem, table)
-        seconds = time.perf_counter() - t0
-        summary = study_summary(
-            problem,
-            table,
-            ran=len(todo),
-            resumed=len(done),
-            seconds=seconds,
-            scheduler=address,
-            workers=n_workers,
-        )
+        facts: dict[str, Any] = {"ran": len(todo), "resumed": len(done), "seconds": time.perf_counter() - t0}
+        facts |= {"scheduler": address, "workers": n_workers}
+        summary = study_summary(problem, table, **facts)
         files.append(write_study_json(out, "summary.json", summary))
-    return StudyResult(
-        problem=problem,
-        table=table,
-        out_dir=root,
-        ran=len(todo),
-        resumed=len(done),
-        seconds=seconds,
-        scheduler=address,
-        workers=n_workers,
-        files=tuple(files),
-        summary=summary,
-    )
-
-
-def _empty(problem: StudyProblem) -> Any:
-    return rows_table(problem, [])
+    return StudyResult(problem=problem, table=table, out_dir=root, files=tuple(files), summary=summary, **facts)

@@ -29,6 +29,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
@@ -62,6 +63,7 @@ from .scene import (
     CAMERA_PRESETS,
     COLORS,
     CONTACT_COLOR,
+    CUBE_SIGNS,
     ELLIPSOID_FRACTION,
     METRIC_KINDS,
     OBJECT_COLOR,
@@ -89,6 +91,9 @@ from .scene import (
     transform,
 )
 from .window import RecordingWindow
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 
 @dataclass(frozen=True)
@@ -129,12 +134,9 @@ class SceneInfo:
         for g in self.layers:
             off = ", ".join(f"{round(float(x) * 1e3)}" for x in g.offset)
             lines.append(f"{g.name} (model {g.model}; {g.object_description}; group offset [{off}] mm):")
-            for kind in METRIC_KINDS:
-                lines.append("  " + g.ellipsoids[kind].describe())
-            for key in ("velocity_max", "force_max", "angular_max"):
-                lines.append("  " + g.axes[key].describe())
-            for pd in g.polytopes.values():
-                lines.append("  " + pd.describe())
+            shown: list[EllipsoidDisplay | AxisDisplay | PolytopeDisplay] = [g.ellipsoids[k] for k in METRIC_KINDS]
+            shown += [g.axes[f"{k}_max"] for k in METRIC_KINDS] + list(g.polytopes.values())
+            lines += ["  " + d.describe() for d in shown]
         return lines + list(self.notes)
 
     def screen_box(self) -> tuple[float, float, float, float]:
@@ -270,9 +272,10 @@ def _draw_grasp(
     paths |= {f"capacity/{k}": pd.path for k, pd in drawn_polytopes.items()}
 
     geometry = np.vstack([hand_outline(hand, result.q), object_corners(obj)])
-    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
     shown = [geometry]
-    shown += [p_ref + (signs * e.display_semi_axes) @ np.asarray(e.axes).T for e in ellipsoids.values() if e.visible]
+    shown += [
+        p_ref + (CUBE_SIGNS * e.display_semi_axes) @ np.asarray(e.axes).T for e in ellipsoids.values() if e.visible
+    ]
     shown += [p_ref + np.outer([-1.0, 1.0], a.direction) * a.half_length for a in axes.values() if a.visible]
     shown += [p_ref + pd.display_vertices for pd in drawn_polytopes.values() if pd.visible]
     return GraspLayer(
@@ -467,30 +470,30 @@ def with_legend(info: SceneInfo, page: str) -> str:
 
 
 # ---------------------------------------------------------------------------- public API
+class SceneOptions(TypedDict, total=False):
+    """How the scene is drawn: the keyword arguments of :func:`build_scene` that the functions below pass on.
+
+    ``fraction`` (the display scale), ``trust_model``, ``camera`` (a preset), ``polytopes`` and
+    ``show_polytopes``; each defaults as in :func:`build_scene`.
+    """
+
+    fraction: float
+    trust_model: bool
+    camera: str
+    polytopes: Polytopes
+    show_polytopes: bool
+
+
 def scene_html(
-    results: GraspAnalysis | Sequence[GraspAnalysis],
-    *,
-    fraction: float = ELLIPSOID_FRACTION,
-    trust_model: bool = False,
-    camera: str = "auto",
-    polytopes: Polytopes = None,
-    show_polytopes: bool = False,
+    results: GraspAnalysis | Sequence[GraspAnalysis], **options: Unpack[SceneOptions]
 ) -> tuple[str, SceneInfo]:
     """The standalone HTML page of the scene (no server needed to view it) and what it shows.
 
-    ``trust_model``, ``camera``, ``polytopes``, ``show_polytopes``: see :func:`build_scene`.
+    ``options`` (``fraction``, ``trust_model``, ``camera``, ``polytopes``, ``show_polytopes``): see
+    :func:`build_scene`.
     """
-    window = RecordingWindow()
-    vis = meshcat.Visualizer(window=window)
-    info = build_scene(
-        vis,
-        results,
-        fraction=fraction,
-        trust_model=trust_model,
-        camera=camera,
-        polytopes=polytopes,
-        show_polytopes=show_polytopes,
-    )
+    vis = meshcat.Visualizer(window=RecordingWindow())
+    info = build_scene(vis, results, **options)
     page = with_legend(info, vis.static_html())
     return page, replace(info, size_bytes=len(page.encode("utf-8")))
 
@@ -523,42 +526,23 @@ class StaticScene:
 
 
 def notebook(
-    results: GraspAnalysis | Sequence[GraspAnalysis],
-    *,
-    fraction: float = ELLIPSOID_FRACTION,
-    trust_model: bool = False,
-    camera: str = "auto",
-    height_px: int = 520,
-    polytopes: Polytopes = None,
-    show_polytopes: bool = False,
+    results: GraspAnalysis | Sequence[GraspAnalysis], *, height_px: int = 520, **options: Unpack[SceneOptions]
 ) -> StaticScene:
     """The scene for a Jupyter cell: the standalone page of :func:`scene_html`, shown inline (no server).
 
-    Put it last in a cell (or pass it to ``IPython.display.display``). ``polytopes``, ``show_polytopes``:
-    see :func:`build_scene`.
+    Put it last in a cell (or pass it to ``IPython.display.display``). ``options`` (``fraction``,
+    ``trust_model``, ``camera``, ``polytopes``, ``show_polytopes``): see :func:`build_scene`.
     """
-    page, info = scene_html(
-        results,
-        fraction=fraction,
-        trust_model=trust_model,
-        camera=camera,
-        polytopes=polytopes,
-        show_polytopes=show_polytopes,
-    )
-    return StaticScene(page, info, height_px)
+    return StaticScene(*scene_html(results, **options), height_px)
 
 
 def export_html(
     results: GraspAnalysis | Sequence[GraspAnalysis],
     path: str | os.PathLike[str],
     *,
-    fraction: float = ELLIPSOID_FRACTION,
     inputs: Sequence[str | os.PathLike[str]] = (),
     force: bool = False,
-    trust_model: bool = False,
-    camera: str = "auto",
-    polytopes: Polytopes = None,
-    show_polytopes: bool = False,
+    **options: Unpack[SceneOptions],
 ) -> SceneInfo:
     """Write the scene as one standalone HTML file that any browser opens with no server.
 
@@ -570,14 +554,9 @@ def export_html(
         One analysis or a list of them (drawn side by side).
     path
         Output file (``.html``).
-    fraction
-        Display scale (see :func:`build_scene`).
-    trust_model
-        Embed mesh files from anywhere the model names (see :func:`build_scene`).
-    camera
-        Camera preset (see :func:`build_scene`).
-    polytopes, show_polytopes
-        Capacity polytopes to draw, and whether they are shown at first (see :func:`build_scene`).
+    **options
+        ``fraction`` (display scale), ``trust_model``, ``camera`` (preset), ``polytopes`` and ``show_polytopes``
+        (:class:`SceneOptions`): as for :func:`build_scene`.
 
     Returns
     -------
@@ -586,13 +565,6 @@ def export_html(
     """
     from ..io.outputs import atomic_write
 
-    page, info = scene_html(
-        results,
-        fraction=fraction,
-        trust_model=trust_model,
-        camera=camera,
-        polytopes=polytopes,
-        show_polytopes=show_polytopes,
-    )
+    page, info = scene_html(results, **options)
     atomic_write(Path(path), page, inputs=inputs, force=force)
     return info

@@ -29,7 +29,7 @@ from ..analysis import GraspAnalysis
 from ..errors import VisualizationError
 from ..hand import Hand
 from ..hand.mjcf import mesh_files
-from .scene import CONTACT_COLOR, SKELETON_COLOR, object_size, rotation_y_to, safe_name, transform
+from .scene import CONTACT_COLOR, CUBE_SIGNS, SKELETON_COLOR, object_size, rotation_y_to, safe_name, transform
 
 #: Largest number of triangles of one embedded hand mesh; bigger meshes are simplified.
 MESH_FACE_BUDGET = 20_000
@@ -124,11 +124,8 @@ def check_mesh_files(hand: Hand) -> None:
     if not o.is_builtin and source.suffix.lower() in (".xml", ".mjcf"):
         for f in mesh_files(source):  # MJCF visuals keep no meshPath: ask the file what MuJoCo read
             if not _inside(f, roots):
-                raise VisualizationError(
-                    f"{o.source}: mesh file {f} (an MJCF <mesh file>, with its <compiler meshdir/assetdir>) is "
-                    f"outside the model's folder and the declared package folders ({', '.join(map(str, roots))}), "
-                    "and its vertices would be embedded in the page; move it inside, or pass --trust-model "
-                    "(trust_model=True) if you trust the model"
+                raise _outside(
+                    o.source, f"mesh file {f} (an MJCF <mesh file>, with its <compiler meshdir/assetdir>)", roots
                 )
     for geom in hand.visual_model.geometryObjects:
         # primitives carry a marker ("BOX", "CYLINDER") as meshPath, and are drawn without reading a file
@@ -142,12 +139,15 @@ def check_mesh_files(hand: Hand) -> None:
         for f in files:
             if not _inside(f, roots):
                 what = "mesh file" if f == mesh else f"texture (named by {mesh.name})"
-                raise VisualizationError(
-                    f"{hand.origin.source}: {what} {f} of visual {geom.name!r} is outside the model's folder and "
-                    f"the declared package folders ({', '.join(str(r) for r in roots)}), and would be embedded "
-                    "in the page; move it inside, declare its folder with --package-dir, or pass --trust-model "
-                    "(trust_model=True) if you trust the model"
-                )
+                raise _outside(o.source, f"{what} {f} of visual {geom.name!r}", roots)
+
+
+def _outside(source: str, what: str, roots: Sequence[Path]) -> VisualizationError:
+    return VisualizationError(
+        f"{source}: {what} is outside the model's folder and the declared package folders "
+        f"({', '.join(map(str, roots))}), and would be embedded in the page; move it inside, declare its folder "
+        "with --package-dir, or pass --trust-model (trust_model=True) if you trust the model"
+    )
 
 
 @contextlib.contextmanager
@@ -303,17 +303,11 @@ def draw_hand_meshes(
     class _Visualizer(MeshcatVisualizer):  # type: ignore[misc]
         def loadViewerGeometryObject(self, geometry_object: Any, geometry_type: Any, color: Any = None) -> None:
             mesh = simplified.get(geometry_object.name)
-            if geometry_type != pin.GeometryType.VISUAL:
+            if geometry_type != pin.GeometryType.VISUAL or mesh is None:
                 return super().loadViewerGeometryObject(geometry_object, geometry_type, color)
             node = self.viewer[self.getViewerNodeName(geometry_object, geometry_type)]
-            if mesh is not None:
-                v, f = mesh
-                node.set_object(
-                    mg.TriangularMeshGeometry(v.astype(np.float32), f.astype(np.uint32)),
-                    _hand_material(geometry_object),
-                )
-                return None
-            super().loadViewerGeometryObject(geometry_object, geometry_type, color)
+            geometry = mg.TriangularMeshGeometry(mesh[0].astype(np.float32), mesh[1].astype(np.uint32))
+            node.set_object(geometry, _hand_material(geometry_object))
             return None
 
     viz = _Visualizer(hand.model, None, hand.visual_model)
@@ -395,7 +389,6 @@ def visual_points(hand: Hand, q: np.ndarray) -> np.ndarray:
     import coal
 
     assert hand.visual_model is not None
-    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
     pts = [np.zeros((0, 3))]
     for geom, placement in zip(hand.visual_model.geometryObjects, visual_placements(hand, q), strict=True):
         shape = geom.geometry
@@ -404,7 +397,7 @@ def visual_points(hand: Hand, q: np.ndarray) -> np.ndarray:
         else:
             shape.computeLocalAABB()
             lo, hi = np.asarray(shape.aabb_local.min_, float), np.asarray(shape.aabb_local.max_, float)
-            local = lo + corners * (hi - lo)
+            local = lo + (CUBE_SIGNS + 1.0) / 2.0 * (hi - lo)
         pts.append(local @ np.asarray(placement.rotation).T + np.asarray(placement.translation))
     return np.vstack(pts)
 

@@ -15,12 +15,14 @@ canvas directly, with no GUI backend.
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -39,7 +41,8 @@ LABELS = {
     "force": ("M_f", "m\u207b\u00b2", "force"),
     "angular": ("M_\u03c9", "", "angular velocity"),
 }
-_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+#: Superscript digits and minus sign, for powers of ten in labels.
+SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
 #: Colour of the optimum markers (RGB hex); the colour map (viridis) never reaches it.
 MARKER_COLOR = "#ff1f1f"
 #: Colour map of the surfaces and heat maps.
@@ -109,7 +112,7 @@ def _reachable_curve(basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _unit_label(unit: str, exponent: int) -> str:
     """``[10^e m^2]`` style label for values divided by 10^e."""
-    power = f"10{str(exponent).translate(_SUPERSCRIPT)}" if exponent else ""
+    power = f"10{str(exponent).translate(SUPERSCRIPT)}" if exponent else ""
     inner = " ".join(x for x in (power, unit) if x)
     return f"[{inner}]" if inner else "[dimensionless]"
 
@@ -209,111 +212,68 @@ def plot_surfaces(
         info.clipped[kind] = int(infinite.sum())
         info.notes[kind] = notes
 
+        colours: dict[str, Any] = {"cmap": COLORMAP, "vmin": 0.0, "vmax": vmax / factor}
+        # the optimum's markers, at (beta, alpha)
+        star: dict[str, Any] = {"color": MARKER_COLOR, "marker": "*", "zorder": 10}
+        star_xy = ([m[1] for m in markers], [m[0] for m in markers])
+
         # 3-D surface, as in the paper
         ax3 = fig.add_subplot(gs[0, col], projection="3d")
         closed = np.hstack([values, values[:, :1]]) / factor
         if ex.reachable_dim == 3:
-            ax3.plot_surface(
-                Bc,
-                Ac,
-                closed,
-                cmap=COLORMAP,
-                vmin=0.0,
-                vmax=vmax / factor,
-                rstride=1,
-                cstride=2,
-                linewidth=0,
-                antialiased=False,
-            )
+            ax3.plot_surface(Bc, Ac, closed, **colours, rstride=1, cstride=2, linewidth=0, antialiased=False)
         else:  # a wireframe, so that walls at the reachable directions do not hide the zero floor
             ax3.plot_wireframe(Bc, Ac, closed, rstride=3, cstride=6, color="#3b528b", linewidth=0.5)
         m_opt = (min(ex.max, vmax) if math.isfinite(ex.max) else vmax) / factor
-        ax3.scatter(
-            [m[1] for m in markers],
-            [m[0] for m in markers],
-            [m_opt, m_opt],
-            color=MARKER_COLOR,
-            marker="*",
-            s=140,
-            depthshade=False,
-            edgecolors="white",
-            linewidths=0.6,
-            zorder=10,
-        )
-        ax3.set_xlabel("\u03b2 [deg]")
-        ax3.set_ylabel("\u03b1 [deg]")
+        ax3.scatter(*star_xy, [m_opt, m_opt], s=140, depthshade=False, edgecolors="white", linewidths=0.6, **star)
+        ax3.set(xlabel="\u03b2 [deg]", ylabel="\u03b1 [deg]", xlim=(0, 360), ylim=(-90, 90))
+        ax3.set(xticks=[0, 90, 180, 270, 360], yticks=[-90, -45, 0, 45, 90], zlim=(0, vmax / factor * 1.02))
         ax3.set_zlabel(label, labelpad=6)
-        ax3.set_xticks([0, 90, 180, 270, 360])
-        ax3.set_yticks([-90, -45, 0, 45, 90])
-        ax3.set_xlim(0, 360)
-        ax3.set_ylim(-90, 90)
-        ax3.set_zlim(0, vmax / factor * 1.02)
         ax3.set_title(f"{title} {symbol}(\u03b1, \u03b2)", fontsize=12)
         ax3.view_init(elev=28, azim=-58)
 
         # heat map with the exact optimum
         ax = fig.add_subplot(gs[1, col])
-        mesh = ax.pcolormesh(
-            B, A, values / factor, cmap=COLORMAP, vmin=0.0, vmax=vmax / factor, shading="nearest", rasterized=True
-        )
+        mesh = ax.pcolormesh(B, A, values / factor, **colours, shading="nearest", rasterized=True)
         cbar = fig.colorbar(mesh, ax=ax, fraction=0.06, pad=0.03)
         cbar.set_label(label)
         if ex.reachable_dim == 2:
             ca, cb = _reachable_curve(summary.form.basis)
             ax.plot(cb, ca, color="white", linestyle="--", linewidth=1.2)
-        ax.plot(
-            [m[1] for m in markers],
-            [m[0] for m in markers],
-            linestyle="none",
-            marker="*",
-            markersize=16,
-            color=MARKER_COLOR,
-            markeredgecolor="white",
-            markeredgewidth=0.8,
-            clip_on=False,
-            zorder=10,
-        )
-        ax.set_xlim(0, 360)
-        ax.set_ylim(-90, 90)
-        ax.set_xticks(range(0, 361, 60))
-        ax.set_yticks(range(-90, 91, 30))
-        ax.set_xlabel("\u03b2 [deg]")
-        ax.set_ylabel("\u03b1 [deg]")
+        ax.plot(*star_xy, linestyle="none", markersize=16, mec="white", mew=0.8, clip_on=False, **star)
+        ax.set(xlabel="\u03b2 [deg]", ylabel="\u03b1 [deg]", xlim=(0, 360), ylim=(-90, 90))
+        ax.set(xticks=range(0, 361, 60), yticks=range(-90, 91, 30))
         ax.set_title(f"{symbol}(\u03b1, \u03b2), heat map", fontsize=11)
         lines = [
             f"max {symbol} = {fmt_value(ex.max, '.4g')}{' ' + unit if unit else ''} at (\u03b1, \u03b2) = "
             f"({a_opt:.1f}\u00b0, {b_opt:.1f}\u00b0) \u2261 ({markers[1][0]:.1f}\u00b0, {markers[1][1]:.1f}\u00b0)"
         ]
         lines += [textwrap.fill(n, 62) for n in notes]
-        ax.text(
-            0.5,
-            -0.2,
-            "\n".join(lines),
-            transform=ax.transAxes,
-            ha="center",
-            va="top",
-            fontsize=9,
-            color="#202020" if not notes else "#8a0000",
-        )
+        ink = "#8a0000" if notes else "#202020"
+        ax.text(0.5, -0.2, "\n".join(lines), transform=ax.transAxes, ha="center", va="top", fontsize=9, color=ink)
         info.axes[kind] = {"surface": ax3, "heatmap": ax}
-    out = Path(path)
-    try:
-        import io as _io
-
-        from ..io.outputs import atomic_write
-
-        buf = _io.BytesIO()
-        fig.savefig(buf, dpi=dpi, format=out.suffix.lstrip(".").lower() or "png")
-        atomic_write(out, buf.getvalue(), inputs=inputs, force=force)
-    except OSError as exc:
-        raise VisualizationError(f"cannot write {out}: {exc.strerror or exc}") from exc
-    except ValueError as exc:  # matplotlib: unknown file extension
-        raise VisualizationError(f"cannot write {out}: {exc}") from exc
+    save_figure(fig, Path(path), dpi, inputs, force)
     for kind in kinds:
-        ax = info.axes[kind]["heatmap"]
-        px = []
-        for a, b in info.markers_deg[kind]:
-            x, y = ax.transData.transform((b, a))
-            px.append((float(x), float(px_h - y)))
-        info.markers_px[kind] = px
+        xy = info.axes[kind]["heatmap"].transData.transform([(b, a) for a, b in info.markers_deg[kind]])
+        info.markers_px[kind] = [(float(x), float(px_h - y)) for x, y in xy]
     return info
+
+
+def save_figure(fig: Figure, path: Path, dpi: int, inputs: Sequence[str | os.PathLike[str]], force: bool) -> None:
+    """Write ``fig`` to ``path`` atomically (never over one of ``inputs``), in the format its suffix names.
+
+    Raises
+    ------
+    VisualizationError
+        The file cannot be written, or matplotlib knows no such format.
+    """
+    from ..io.outputs import atomic_write
+
+    try:
+        buf = io.BytesIO()
+        fig.savefig(buf, dpi=dpi, format=path.suffix.lstrip(".").lower() or "png")
+        atomic_write(path, buf.getvalue(), inputs=inputs, force=force)
+    except OSError as exc:
+        raise VisualizationError(f"cannot write {path}: {exc.strerror or exc}") from exc
+    except ValueError as exc:  # matplotlib: unknown file extension
+        raise VisualizationError(f"cannot write {path}: {exc}") from exc

@@ -24,6 +24,7 @@ from __future__ import annotations
 import itertools
 import math
 import re
+from collections import Counter
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
@@ -31,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..analysis import GraspAnalysis
-from ..directions import axis_angles
+from ..directions import axis_angles, direction
 from ..errors import ConfigurationError
 from ..formatting import fmt_value
 from ..objects import GraspedObject
@@ -97,6 +98,8 @@ _METRIC_UNITS = {"velocity": "m^2", "force": "m^-2", "angular": ""}
 # Axis arrows: half-length as a multiple of the drawn longest semi-axis, shaft radius in object sizes.
 ARROW_LENGTH = {"velocity": 1.38, "force": 1.26, "angular": 1.14}
 ARROW_RADIUS = {"velocity": 0.035, "force": 0.05, "angular": 0.065}
+#: The corners (8, 3) of the cube [-1, 1]^3, x slowest.
+CUBE_SIGNS = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
 
 
 # ---------------------------------------------------------------------------- scene description
@@ -272,14 +275,19 @@ class Camera:
 
 
 # ---------------------------------------------------------------------------- geometry helpers
+def half_extents(obj: GraspedObject) -> np.ndarray:
+    """Half the edges (3,) [m] of the object's bounding box in its own axes: (r, r, r), size / 2 or (r, r, L / 2)."""
+    if obj.shape == "sphere":
+        return np.full(3, float(obj.radius))
+    if obj.shape == "box":
+        assert obj.size is not None
+        return np.asarray(obj.size, float) / 2.0
+    return np.array([obj.radius, obj.radius, obj.length / 2.0])
+
+
 def object_size(obj: GraspedObject) -> float:
     """Characteristic size of an object [m]: sphere/cylinder radius (or half length), half longest box edge."""
-    if obj.shape == "sphere":
-        return float(obj.radius)
-    if obj.shape == "cylinder":
-        return float(max(obj.radius, obj.length / 2.0))
-    assert obj.size is not None
-    return float(np.max(obj.size) / 2.0)
+    return float(np.max(half_extents(obj)))
 
 
 def tint(color: int, amount: float) -> int:
@@ -302,18 +310,8 @@ def ellipsoid_display(
         R[:, 2] = -R[:, 2]
     finite = np.isfinite(semi) & (semi > 0)
     scale = target / float(semi[finite].max()) if finite.any() else float("nan")
-    longest = target
-    shown = np.empty(3)
-    flat, clipped = [], []
-    for i, s in enumerate(semi):
-        if s == 0:
-            shown[i] = FLAT_FRACTION * longest
-            flat.append(i)
-        elif math.isinf(s):
-            shown[i] = CLIP_FACTOR * longest
-            clipped.append(i)
-        else:
-            shown[i] = s * scale
+    flat, clipped = np.flatnonzero(semi == 0), np.flatnonzero(np.isinf(semi))
+    shown = np.where(semi == 0, FLAT_FRACTION * target, np.where(np.isinf(semi), CLIP_FACTOR * target, semi * scale))
     return EllipsoidDisplay(
         kind=kind,
         path=path,
@@ -321,8 +319,8 @@ def ellipsoid_display(
         semi_axes=semi,
         scale=scale,
         display_semi_axes=shown,
-        flat=tuple(flat),
-        clipped=tuple(clipped),
+        flat=tuple(flat.tolist()),
+        clipped=tuple(clipped.tolist()),
         visible=visible,
         opacity=float(OPACITY[kind]),
     )
@@ -385,15 +383,7 @@ def keep_object_visible(el: EllipsoidDisplay, centre: np.ndarray, obj: GraspedOb
 
 def object_corners(obj: GraspedObject) -> np.ndarray:
     """The 8 corners (8, 3) of the object's bounding box (its own axes) in the grasp's world frame [m]."""
-    if obj.shape == "sphere":
-        half = np.full(3, obj.radius)
-    elif obj.shape == "box":
-        assert obj.size is not None
-        half = obj.size / 2.0
-    else:
-        half = np.array([obj.radius, obj.radius, obj.length / 2.0])
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
-    return obj.to_world(signs * half)
+    return obj.to_world(CUBE_SIGNS * half_extents(obj))
 
 
 def screen_right(direction: np.ndarray | None = None) -> np.ndarray:
@@ -410,8 +400,7 @@ def screen_right(direction: np.ndarray | None = None) -> np.ndarray:
 
 def unit_vector(elevation_deg: float, azimuth_deg: float) -> np.ndarray:
     """The unit vector (cos el cos az, cos el sin az, sin el) of an elevation and azimuth [deg]."""
-    el, az = np.radians(elevation_deg), np.radians(azimuth_deg)
-    return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    return direction(np.radians(elevation_deg), np.radians(azimuth_deg))  # p(alpha = el, beta = az)
 
 
 def palm_to_object(result: GraspAnalysis) -> np.ndarray:
@@ -424,10 +413,7 @@ def palm_to_object(result: GraspAnalysis) -> np.ndarray:
     model, data = hand.model, hand.model.createData()
     pin.forwardKinematics(model, data, result.q)
     pin.updateFramePlacements(model, data)
-    counts: dict[str, int] = {}
-    for f in hand.fingers:
-        for j in f.joint_names:
-            counts[j] = counts.get(j, 0) + 1
+    counts = Counter(j for f in hand.fingers for j in f.joint_names)
     knuckles = []
     for f in hand.fingers:
         own = [j for j in f.joint_names if counts[j] == 1] or list(f.joint_names)
@@ -457,12 +443,9 @@ def camera_direction(preset: str, palm_direction: np.ndarray) -> np.ndarray:
     d0 = np.asarray(palm_direction, float)
     d0 = d0 / np.linalg.norm(d0)
     horizontal = float(np.hypot(d0[0], d0[1]))
-    if preset == "top":
-        return unit_vector(80.0, -90.0)
-    if preset == "front":
-        return unit_vector(15.0, -90.0)
-    if preset == "side":
-        return unit_vector(15.0, 0.0)
+    fixed = {"top": (80.0, -90.0), "front": (15.0, -90.0), "side": (15.0, 0.0)}  # (elevation, azimuth) [deg]
+    if preset in fixed:
+        return unit_vector(*fixed[preset])
     if preset == "palm":
         if horizontal < 0.3:
             el = 73.0 if d0[2] > 0 else -73.0
@@ -504,7 +487,7 @@ def fit_camera(
 def box_corners(box: np.ndarray) -> np.ndarray:
     """The 8 corners (8, 3) of an axis-aligned box given by its lower and upper corners (2, 3)."""
     lo, hi = np.asarray(box, float)
-    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    return lo + (CUBE_SIGNS + 1.0) / 2.0 * (hi - lo)
 
 
 def bounding_box(points: np.ndarray) -> np.ndarray:

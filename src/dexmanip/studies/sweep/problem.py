@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...collision import PENETRATION_TOLERANCE
+from ...directions import direction
 from ...errors import ConfigurationError
 from ...grasp import Grasp
 from ...hand import Hand
@@ -53,7 +54,7 @@ def surface_points(obj: GraspedObject, azimuth: np.ndarray, elevation: np.ndarra
     first face hit, t = min_i (size_i / 2) / |d_i|; cylinder (axis z): t = min(R / |d_xy|, (L / 2) / |d_z|).
     """
     az, el = np.broadcast_arrays(np.asarray(azimuth, float), np.asarray(elevation, float))
-    d = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    d = direction(el, az)  # p(alpha = el, beta = az)
     with np.errstate(divide="ignore"):
         if obj.shape == "sphere":
             t = np.full(az.shape, obj.radius)
@@ -195,12 +196,7 @@ def sweep_problem(
         ang = sample_region(region, rng)
         candidates.append(surface_points(base.obj, np.radians(ang[:, 0]), np.radians(ang[:, 1])))
         angles.append(ang)
-    if base.ik_start is not None:
-        q_start = np.array(base.ik_start)
-    elif base.q is not None:
-        q_start = np.array(base.q)
-    else:
-        q_start = base.hand.neutral()
+    q_start = np.array(next(q for q in (base.ik_start, base.q, base.hand.neutral()) if q is not None))
     dirs = None if task_directions is None else np.atleast_2d(np.asarray(task_directions, dtype=float))
     return SweepProblem(
         name=name,
