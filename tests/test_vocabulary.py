@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
-from dexmanip import ConfigurationError
+from dexmanip import ConfigurationError, GraspedObject, UnknownChoice
 from dexmanip.vocabulary import ContactModel, Coupling, Metric, OutputFormat, Shape, Status
 
 
@@ -31,6 +32,17 @@ def test_parse_accepts_members_and_spellings_and_names_the_choices():
         Shape.parse("cone")
     with pytest.raises(ConfigurationError):
         Metric.parse(None, "metric")
+
+
+def test_an_unknown_word_carries_the_option_the_value_and_the_choices():
+    with pytest.raises(UnknownChoice) as info:
+        ContactModel.parse("soft", "--contact-model")
+    err = info.value
+    assert isinstance(err, ConfigurationError)
+    assert (err.what, err.value, err.choices) == ("--contact-model", "soft", tuple(ContactModel.choices()))
+    with pytest.raises(UnknownChoice) as info:
+        GraspedObject("cone", np.zeros(3))  # the object's shape goes through the same error
+    assert (info.value.what, info.value.value, info.value.choices) == ("object shape", "cone", tuple(Shape.choices()))
 
 
 def test_metric_words_and_units():

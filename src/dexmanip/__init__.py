@@ -62,6 +62,7 @@ _EXPORTS = {
     "NotWithinJointLimits": "dexmanip.errors",
     "OutputError": "dexmanip.errors",
     "InputFileError": "dexmanip.errors",
+    "UnknownChoice": "dexmanip.errors",
     "UnreachableContact": "dexmanip.errors",
     "VisualizationError": "dexmanip.errors",
 }
@@ -94,6 +95,7 @@ __all__ = [
     "PlacedGrasp",
     "Shape",
     "Status",
+    "UnknownChoice",
     "UnreachableContact",
     "VisualizationError",
     "__version__",
@@ -142,6 +144,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
         ModelLoadError,
         NotWithinJointLimits,
         OutputError,
+        UnknownChoice,
         UnreachableContact,
         VisualizationError,
     )

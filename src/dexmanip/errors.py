@@ -88,6 +88,20 @@ class NotWithinJointLimits(ConfigurationError):
         super().__init__(f"{context}: " + "; ".join(parts))
 
 
+class UnknownChoice(ConfigurationError):
+    """A word outside a finite vocabulary (a metric, a contact model, a format, a status, ...).
+
+    Attributes: ``what`` the option or field it was given for, ``value`` what was given, ``choices`` every
+    valid spelling, in order.
+    """
+
+    def __init__(self, what: str, value: object, choices: Sequence[str]) -> None:
+        self.what = what
+        self.value = value
+        self.choices = tuple(choices)
+        super().__init__(f"{what} {value!r} unknown; expected one of {', '.join(self.choices)}")
+
+
 class InvalidDirection(DexmanipError):
     """A direction vector of zero length, wrong shape, or with non-finite entries."""
 

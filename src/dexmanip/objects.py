@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .errors import ConfigurationError, check_finite
+from .errors import ConfigurationError, UnknownChoice, check_finite
 
 SHAPES = ("sphere", "box", "cylinder")
 
@@ -45,7 +45,7 @@ class GraspedObject:
 
     def __post_init__(self) -> None:
         if self.shape not in SHAPES:
-            raise ConfigurationError(f"object shape {self.shape!r} unknown; expected one of {SHAPES}")
+            raise UnknownChoice("object shape", self.shape, SHAPES)
         pos = check_finite("object position", self.position).reshape(-1)
         rot = check_finite("object rotation", self.rotation)
         if pos.shape != (3,) or rot.shape != (3, 3):

@@ -21,17 +21,15 @@ class _Word(str, Enum):
 
     @classmethod
     def parse(cls: type[W], value: object, what: str | None = None) -> W:
-        """The member spelled ``value``; raises ``ConfigurationError`` listing the valid spellings."""
+        """The member spelled ``value``; else :class:`~dexmanip.errors.UnknownChoice` with the valid spellings."""
         if isinstance(value, cls):
             return value
         try:
             return cls(value)
         except ValueError:
-            from .errors import ConfigurationError
+            from .errors import UnknownChoice
 
-            raise ConfigurationError(
-                f"{what or cls.__name__} {value!r} unknown; expected one of {', '.join(cls.choices())}"
-            ) from None
+            raise UnknownChoice(what or cls.__name__, value, cls.choices()) from None
 
     @classmethod
     def choices(cls) -> list[str]:
