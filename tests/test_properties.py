@@ -23,7 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import HealthCheck, assume, event, example, given, settings
 from hypothesis import strategies as st
 
 import dexmanip
@@ -157,7 +157,17 @@ def test_metric_is_even(t, a, n, model, coupling, seed):
 
 
 # ---------------------------------------------------------------------------- world rotation
+#: Found by Hypothesis: every joint at its lower limit, axis-aligned normals, soft finger. Finger 1 cannot
+#: turn about its normal (its torsion row of A is 0 here, ~1e-17 once rotated); the rotated copy read a
+#: free direction that S does not have and M_v max off by up to 1.8 % (fixed in unconstrained_directions).
+LOWER_LIMITS_SOFT = dict(
+    t=np.zeros(9), a=np.zeros(3), n=np.array([[1.0, 0, 0], [0, 0, 1], [0, 1, 0]]),
+    model=ContactModel.SOFT_FINGER, coupling=Coupling.PURE, v=np.array([0.0, 0.0, 1.0]), seed=0,
+)  # fmt: skip
+
+
 @SETTINGS
+@example(**LOWER_LIMITS_SOFT)
 @given(t=postures, a=points, n=normals, model=models, coupling=couplings, v=vectors, seed=st.integers(0, 2**16))
 def test_extrema_invariant_under_a_world_rotation(t, a, n, model, coupling, v, seed):
     assume(np.all(np.linalg.norm(n, axis=1) > 0.1))
@@ -181,6 +191,30 @@ def test_extrema_invariant_under_a_world_rotation(t, a, n, model, coupling, v, s
             if ev[1] - ev[0] > 1e-6 * max(ev[-1], 1e-300) and np.all(np.isfinite(w)):
                 event("best axis compared")
                 assert abs(abs(float(m.max_axis[0] @ (R @ b.max_axis[0]))) - 1.0) < 1e-6, metric
+
+
+@pytest.mark.parametrize("angle_axis", [(0.0, (0, 0, 1)), (0.5, (0, 0, 1)), (3.0, (0, 0, 1)), (1e-9, (3, 5, 8))])
+def test_a_row_no_joint_moves_is_not_a_free_direction(angle_axis):
+    """The Hypothesis case above against numpy: the reachable translations are null((I - P_A) S E) (one line
+    here), and M_v along it is 1 / (v^T E^T S^T (A A^T)^+ S E v), the same in every rotated world."""
+    angle, axis = angle_axis
+    c = LOWER_LIMITS_SOFT
+    J, r, nrm = setup(c["t"], c["a"], c["n"])
+    R = rotation(angle * np.asarray(axis, float) / np.linalg.norm(axis))
+    J, r, nrm = np.concatenate([R @ J[:, :3], R @ J[:, 3:]], axis=1), r @ R.T, nrm @ R.T
+    H = constraint_rows(ContactModel.SOFT_FINGER, nrm)
+    A = (H @ J).reshape(12, 9)
+    SE = (H @ contact_twist_maps(r)).reshape(12, 6)[:, :3]
+    U, s, _ = np.linalg.svd(A, full_matrices=False)
+    Ur = U[:, s > 1e-9 * s[0]]
+    _, sv, Vt = np.linalg.svd(SE - Ur @ (Ur.T @ SE))
+    assert sv[1] > 0.5 and sv[2] < 1e-12  # one reachable line of translations
+    v = Vt[-1]
+    expected = 1.0 / (v @ SE.T @ np.linalg.pinv(A @ A.T, rcond=1e-9, hermitian=True) @ SE @ v)
+    got = assemble(J, r, nrm, model=ContactModel.SOFT_FINGER, coupling=Coupling.PURE)[Metric.VELOCITY]
+    assert got.reachable_dim[0] == 1
+    assert got.maximum[0] == pytest.approx(expected, rel=1e-9)
+    assert abs(abs(float(got.max_axis[0] @ v)) - 1.0) < 1e-9
 
 
 # ---------------------------------------------------------------------------- duality

@@ -50,6 +50,11 @@ TIE_RTOL = 1e-8
 #: max(m, d) eps ~ 1e-14 there; a genuine direction at 1e-9 would have M 1e18 times that of the others, a value
 #: no contact placement (IK and surface tolerances of 1e-9 m and more on grasps of a few mm and more) resolves.
 NULL_RTOL = 1e-9
+#: A row of A at or below this fraction of A's largest row norm is a row no joint moves (rounding): the
+#: unit-free copy of :func:`unconstrained_directions` scales it by its S row instead of by its A row. Rows
+#: of A mix units (m for a contact point's velocity, 1 for a rotation row), so this stays far below any
+#: real ratio (a 1 um hand: 1e-6) and far above rounding (~1e-16).
+ZERO_ROW_RTOL = 1e-12
 
 
 def _orth_complement(B: np.ndarray, d: int) -> np.ndarray:
@@ -99,7 +104,11 @@ def unconstrained_directions(A: np.ndarray, S: np.ndarray) -> np.ndarray:
         return np.eye(d)
     a_rows = np.sqrt(np.sum(A * A, axis=1))
     s_rows = np.sqrt(np.sum(S * S, axis=1))
-    rows = np.where(a_rows > 0, a_rows, np.where(s_rows > 0, s_rows, 1.0))
+    # A row that no joint moves is zero to rounding (a soft finger's torsion row n^T J_w of a finger that
+    # cannot turn about n reads ~1e-17 in a rotated world, 0 in an axis-aligned one): dividing by it would
+    # blow the row up by 1e16 and the rank test would find a null direction that S does not have.
+    moved = a_rows > ZERO_ROW_RTOL * (float(a_rows.max()) if a_rows.size else 0.0)
+    rows = np.where(moved, a_rows, np.where(s_rows > 0, s_rows, 1.0))
     Sr = S / rows[:, None]
     cols = np.sqrt(np.sum(Sr * Sr, axis=0))
     cols = np.where(cols > 0, cols, 1.0)
