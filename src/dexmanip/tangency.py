@@ -28,7 +28,6 @@ from dataclasses import dataclass
 import coal
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import least_squares
 
 from .geometry_shapes import EPA_TOLERANCE, GJK_TOLERANCE, collision_shapes, object_shape
 from .hand import Finger, Hand
@@ -260,6 +259,8 @@ def solve_tangent(
     def jacobian(x: np.ndarray, pull: bool) -> np.ndarray:
         parts = [problem.evaluate(x)[1], problem.clearances(x)[1] if clear else np.zeros((0, x.size))]
         return np.vstack([*parts, np.diag(weights)] if pull else parts)
+
+    from scipy.optimize import least_squares  # lazily: its import is ~0.2 s of start-up
 
     x = x0
     for pull, tol in ((True, 1e-8), (False, 1e-15)):

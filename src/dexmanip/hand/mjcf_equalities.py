@@ -51,7 +51,6 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import linprog
 
 from ..errors import ConfigurationError, ModelLoadError
 from .closures import LinearConstraint, constrained_map
@@ -437,6 +436,8 @@ class MjcfEqualities:
         f = P.T @ (B.T @ tau)
         if not stops or P.shape[1] == 0 or np.linalg.norm(f) == 0.0:
             return ()
+        from scipy.optimize import linprog  # lazily: its import is ~0.2 s of start-up
+
         res = linprog(-f, A_ub=np.array([g for g, *_ in stops]), b_ub=np.zeros(len(stops)), bounds=(-1.0, 1.0))
         if res.status != 0:
             return ()

@@ -19,7 +19,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 from .couplings import CouplingMap
 
@@ -110,6 +109,8 @@ def _polytope(name: str, k: int, B: np.ndarray, rows: list[tuple[str, int, float
             b.append(q0 - lo)
             who.append(joint)
     ends: list[tuple[float, str]] = []
+    from scipy.optimize import linprog  # lazily: its import is ~0.2 s of start-up
+
     for sign in (1.0, -1.0):
         c = np.zeros(n_z)
         c[k] = sign
