@@ -8,6 +8,7 @@ of Pinocchio's forward kinematics, and writers of small comparison and sweep fil
 from __future__ import annotations
 
 import itertools
+import os
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,10 @@ import pytest
 import yaml
 
 import dexmanip
+
+# the expansion cache (dexmanip.hand.cache.ExpansionCache) off: every test expands its models itself, and
+# nothing is written to the user's cache folder; tests/test_cache_expansions.py turns it on in a tmp folder
+os.environ["DEXMANIP_CACHE_DIR"] = ""
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 L1, L2, L3 = 0.020, 0.030, 0.020

@@ -23,7 +23,6 @@ from __future__ import annotations
 import contextlib
 import os
 import re
-import threading
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -36,15 +35,13 @@ from ..errors import (
     ModelLoadError,
 )
 from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
-from ..sandbox import check_urdf, expand_xacro
 from ..untrusted import note_reads, parse_xml, read_text, recording_reads
 from .cache import HAND_CACHE
+from .expansions import check_urdf_text, compile_mjcf_file, expand_builtin, expand_model
 from .fingers import finger_name_from_tip
 from .mimic import urdf_couplings
 from .model import Hand, HandOrigin
 from .policy import MAX_LENGTH, allowed_roots, check_asset_file, check_confined, model_policy
-
-_XACRO_LOCK = threading.Lock()  # xacro keeps its state in module globals (the built-in hands' expansion)
 
 
 def load_hand(
@@ -87,7 +84,9 @@ def load_hand(
         it, and the joints above it are locked (at their neutral value unless ``locked_joints`` says).
     cache
         Reuse a hand loaded before with the same source file (same size and modification time) and the
-        same arguments. Hands are immutable, so sharing one is safe.
+        same arguments. Hands are immutable, so sharing one is safe. Also reuse, from an earlier process,
+        the expansion (xacro, URDF check, MJCF compile) of the same file and arguments whose inputs are
+        unchanged (:class:`~dexmanip.hand.cache.ExpansionCache`), which saves starting the sandbox.
 
     Raises
     ------
@@ -149,6 +148,7 @@ def load_hand(
             xacro_args=args,
             locked_joints=dict(locks),
             root=root,
+            cache=cache,
         )
         note_reads(_mesh_paths(hand))  # the meshes Pinocchio read (MuJoCo's: mjcf.py notes them)
     hand.origin = origin
@@ -177,8 +177,9 @@ def _load_hand_uncached(
     xacro_args: Mapping[str, object],
     locked_joints: Mapping[str, float],
     root: str | None = None,
+    cache: bool = False,
 ) -> Hand:
-    """load_hand without the cache."""
+    """load_hand without the hand cache (``cache``: use the expansion cache)."""
     name = str(source)
     builtin = name in BUILTIN_HANDS
     # the built-in hand of the seed paper has point fingertips at its fN_tip frames
@@ -206,11 +207,11 @@ def _load_hand_uncached(
     if suffix.endswith(".xacro") or suffix.endswith(".urdf"):
         native: tuple[str, ...] = ()  # what Pinocchio's parser prints for the text (the built-in hands: nothing)
         if suffix.endswith(".xacro"):
-            xml, native = _process_xacro(path, label, xacro_args, package_dirs, builtin)
+            xml, native = _process_xacro(path, label, xacro_args, package_dirs, builtin, cache)
         else:
             xml = read_text(path, what="URDF", kind="model")
             if not builtin:
-                native = check_urdf(xml, label=label, seconds=model_policy().xacro_seconds)
+                native = check_urdf_text(xml, label, seconds=model_policy().xacro_seconds, cache=cache)
 
         def build(visuals: bool) -> Hand:
             return _hand_from_urdf_string(xml, path, label, fingers, package_dirs, visuals, opts, native)
@@ -218,7 +219,7 @@ def _load_hand_uncached(
     elif suffix.endswith(".xml") or suffix.endswith(".mjcf"):
 
         def build(visuals: bool) -> Hand:
-            return _hand_from_mjcf(path, label, fingers, visuals, opts)
+            return _hand_from_mjcf(path, label, fingers, visuals, opts, cache)
 
     else:
         raise ModelLoadError(f"{label}: unknown model type; expected .urdf, .xacro / .urdf.xacro or an MJCF .xml")
@@ -234,13 +235,19 @@ def _load_hand_uncached(
 
 
 def _process_xacro(
-    path: Path, label: str, args: Mapping[str, object], package_dirs: Sequence[str | Path], builtin: bool
+    path: Path,
+    label: str,
+    args: Mapping[str, object],
+    package_dirs: Sequence[str | Path],
+    builtin: bool,
+    cache: bool = False,
 ) -> tuple[str, tuple[str, ...]]:
     """The URDF a xacro file expands to, and what Pinocchio's parser printed for it (see :func:`load_hand`).
 
     A model file is expanded in a child process (:func:`dexmanip.sandbox.expand_xacro`), confined to the
     model's folder, its parent and the package folders unless the policy trusts it, within the policy's time
-    budget and :data:`dexmanip.sandbox.MEMORY_BYTES`. A built-in hand is expanded here.
+    budget and :data:`dexmanip.sandbox.MEMORY_BYTES`. A built-in hand is expanded here. Either comes from
+    the expansion cache when ``cache`` and its inputs are unchanged (:mod:`dexmanip.hand.expansions`).
     """
     mappings = {str(k): str(v) for k, v in args.items()}
     text = read_text(path, what="xacro file", kind="model")
@@ -252,27 +259,14 @@ def _process_xacro(
             f"{label}: unknown xacro arg(s) {unknown}; the file declares: {', '.join(sorted(declared))}"
         )
     if builtin:
-        return _expand_builtin(path, label, mappings), ()
-    policy = model_policy()
-    roots = allowed_roots(path, package_search_dirs(package_dirs))
-    expanded = expand_xacro(
-        path, mappings, label=label, roots=roots, trusted=policy.trust_model, seconds=policy.xacro_seconds
-    )
-    note_reads(expanded.reads)  # inputs, never outputs
-    return expanded.text, expanded.native
-
-
-def _expand_builtin(path: Path, label: str, mappings: Mapping[str, str]) -> str:
-    """Expand one of dexmanip's own xacro files in this process (xacro's globals under a lock)."""
-    import xacro
-
-    with _XACRO_LOCK:
         try:
-            doc = xacro.process_file(str(path), mappings=dict(mappings))
+            return expand_builtin(path, mappings, cache=cache), ()
         except Exception as exc:  # xacro raises many exception types (XacroException, ParseError, ...)
             raise ModelLoadError(f"{label}: xacro failed: {_first_line(exc)[:300]}") from exc
-        note_reads([str(Path(f).resolve()) for f in xacro.all_includes])
-    return str(doc.toxml())
+    policy = model_policy()
+    roots = allowed_roots(path, package_search_dirs(package_dirs))
+    trusted, seconds = policy.trust_model, policy.xacro_seconds
+    return expand_model(path, label, mappings, roots, trusted=trusted, seconds=seconds, cache=cache)
 
 
 def package_search_dirs(package_dirs: Sequence[str | Path] = ()) -> list[Path]:
@@ -489,10 +483,14 @@ def _hand_from_mjcf(
     fingers: Mapping[str, str] | Sequence[str] | None,
     load_visuals: bool,
     opts: Mapping[str, Any],
+    cache: bool = False,
 ) -> Hand:
+    seconds = model_policy().xacro_seconds
+    # compiled before mjcf.py is imported: the sandbox starts while this process imports MuJoCo
+    compiled = compile_mjcf_file(path, label, load_visuals=load_visuals, seconds=seconds, cache=cache)
     from .mjcf import build_from_mjcf
 
-    built = build_from_mjcf(path, label=label, load_visuals=load_visuals)
+    built = build_from_mjcf(path, label=label, load_visuals=load_visuals, compiled=compiled)
     budget = model_policy().max_joints
     if built.model.nv > budget:
         raise ModelLoadError(f"{label}: {built.model.nv} joints exceed the budget of {budget}; raise --max-joints")

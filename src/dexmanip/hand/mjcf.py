@@ -82,13 +82,13 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelLoadError
-from ..sandbox import compile_mjcf, mesh_files
+from ..sandbox import Compiled, mesh_files
 from ..untrusted import note_reads
 from .closures import LinearConstraint
 from .couplings import JointCoupling
+from .expansions import compile_mjcf_file
 from .mjcf_contacts import never_colliding
 from .mjcf_equalities import MjcfEqualities
-from .mjcf_text import check_mjcf_text
 from .policy import MAX_LENGTH, model_policy
 
 __all__ = ["MjcfHand", "build_from_mjcf", "mesh_files"]
@@ -157,6 +157,7 @@ def build_from_mjcf(
     *,
     label: str | None = None,
     load_visuals: bool = False,
+    compiled: Compiled | None = None,
 ) -> MjcfHand:
     """Compile an MJCF file with MuJoCo and build the Pinocchio model, geometry and couplings from it.
 
@@ -169,6 +170,9 @@ def build_from_mjcf(
         Name of the model in error messages (default: ``str(path)``).
     load_visuals
         Also build the visual geometry model (the geoms that do not collide).
+    compiled
+        The file as :func:`dexmanip.hand.expansions.compile_mjcf_file` checked and compiled it, when the
+        caller has done that (with the same ``load_visuals``); else it is done here.
 
     Returns
     -------
@@ -187,8 +191,9 @@ def build_from_mjcf(
     label = str(path) if label is None else label
     if not path.is_file():
         raise ModelLoadError(f"{label}: MJCF file not found: {path}")
-    check_mjcf_text(path, label)
-    compiled = compile_mjcf(path, label=label, load_visuals=load_visuals, seconds=model_policy().xacro_seconds)
+    if compiled is None:
+        seconds = model_policy().xacro_seconds
+        compiled = compile_mjcf_file(path, label, load_visuals=load_visuals, seconds=seconds, cache=False)
     note_reads(list(compiled.reads))  # inputs of the command (never an output)
     return _Builder(compiled.model, label).build(load_visuals)
 

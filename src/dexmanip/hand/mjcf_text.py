@@ -47,17 +47,27 @@ _DECIMAL = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 MAX_INCLUDE_DEPTH = 32
 
 
-def check_mjcf_text(main: Path, label: str) -> None:
-    """Refuse numeric attributes that are not plain decimals, in ``main`` and every file it includes."""
+def check_mjcf_text(main: Path, label: str) -> list[str] | None:
+    """Refuse numeric attributes that are not plain decimals, in ``main`` and every file it includes.
+
+    Returns the files MuJoCo will read for the model, resolved: ``main``, its includes and every file an
+    asset names (mesh, texture, height field, skin); None when some file the text names is not found where
+    this check looks (MuJoCo may look elsewhere, or fail), or an element names one by an attribute it does
+    not know. (The expansion cache, :class:`~dexmanip.hand.cache.ExpansionCache`, stores no compile then.)
+    """
     seen: set[Path] = set()
+    files: list[str] = []
+    complete = True
     roots = allowed_roots(main, [])
     folders: dict[str, Path] = {}  # <compiler meshdir/texturedir/assetdir>, where MuJoCo reads assets from
 
     def scan(file: Path, depth: int) -> None:
+        nonlocal complete
         resolved = file.resolve()
         if resolved in seen or depth > MAX_INCLUDE_DEPTH:
             return
         seen.add(resolved)
+        files.append(str(resolved))
         where = "" if depth == 0 else f"included file {file.name}: "
         # bounded size, strict UTF-8, depth and element limits, no entities (dexmanip.untrusted)
         root = parse_xml_file(file, what="MJCF" if depth == 0 else "included MJCF")
@@ -75,6 +85,12 @@ def check_mjcf_text(main: Path, label: str) -> None:
                 folder = folders.get(kind, folders.get("assetdir", main.parent))
                 check_confined(folder / el.attrib["file"], roots, label, f"<{el.tag} file=...>")
                 check_asset_file(folder / el.attrib["file"], label, el.tag)  # before MuJoCo opens it
+                files.append(str((folder / el.attrib["file"]).resolve()))
+            named = [a for a in el.attrib if a.startswith("file")]
+            if el.tag not in ("include", "mesh", "texture", "hfield", "skin") and named:
+                complete = False
+            elif any(a != "file" for a in named):  # a cube texture's fileright, ...: left to MuJoCo
+                complete = False
         for inc in root.iter("include"):
             name = inc.attrib.get("file", "")
             if name:
@@ -84,8 +100,11 @@ def check_mjcf_text(main: Path, label: str) -> None:
                 if name and candidate.is_file():
                     scan(candidate, depth + 1)
                     break  # a missing include is left to MuJoCo, which names it
+            else:
+                complete = False
 
     scan(main, 0)
+    return files if complete and all(Path(f).is_file() for f in files) else None
 
 
 def _scan_element(el: ET.Element, named_parent: str | None, label: str, where: str) -> None:

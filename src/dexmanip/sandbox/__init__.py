@@ -67,6 +67,7 @@ __all__ = [
     "compile_mjcf",
     "expand_xacro",
     "mesh_files",
+    "prestart",
 ]
 
 MEMORY_BYTES = 2 * 2**30
@@ -89,11 +90,20 @@ class Expanded:
         Files the expansion read (the xacro file, its includes and YAML files), resolved.
     native
         Lines Pinocchio's URDF parser printed while building the model from the text (``()`` unchecked).
+    warnings
+        xacro's own warnings (already passed on to ``sys.stderr``).
+    opened, listed, finds
+        What a confined expansion depended on (empty for a trusted one): every file it opened and folder it
+        listed (resolved), and its ``$(find)`` lookups as (package, allowed folders, folder found).
     """
 
     text: str
     reads: tuple[str, ...]
     native: tuple[str, ...]
+    warnings: tuple[str, ...] = ()
+    opened: tuple[str, ...] = ()
+    listed: tuple[str, ...] = ()
+    finds: tuple[tuple[str, tuple[str, ...], str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -106,10 +116,13 @@ class Compiled:
         The ``mujoco.MjModel``, as MuJoCo's compiler made it.
     reads
         The mesh files MuJoCo read for it (resolved as MuJoCo resolves them).
+    payload
+        The model as MuJoCo saved it (``mj_saveModel``: an MJB), from which ``model`` was loaded.
     """
 
     model: Any
     reads: tuple[str, ...]
+    payload: bytes = b""
 
 
 # ---------------------------------------------------------------------------- the parent's side
@@ -156,7 +169,16 @@ def expand_xacro(
         "check": check,
     }
     header, _ = _run(request, label=label, seconds=seconds, what="xacro expansion")
-    return Expanded(header["text"], tuple(header["reads"]), tuple(header["native"]))
+    finds = tuple((str(p), tuple(str(r) for r in roots), str(f)) for p, roots, f in header.get("finds", []))
+    return Expanded(
+        header["text"],
+        tuple(header["reads"]),
+        tuple(header["native"]),
+        warnings=tuple(header["warnings"]),
+        opened=tuple(header.get("opened", [])),
+        listed=tuple(header.get("listed", [])),
+        finds=finds,
+    )
 
 
 def check_urdf(text: str, *, label: str, seconds: float) -> tuple[str, ...]:
@@ -177,12 +199,29 @@ def compile_mjcf(path: Path, *, label: str, load_visuals: bool, seconds: float) 
     ModelLoadError
         MuJoCo's compile error on one line, or a budget exceeded.
     """
+    prestart("mjcf")  # the child starts (and imports MuJoCo) while this process imports MuJoCo too
     import mujoco
 
     request = {"kind": "mjcf", "path": str(path), "load_visuals": load_visuals, "trusted": False, "roots": []}
     header, payload = _run(request, label=label, seconds=seconds, what="MJCF compile")
     model = mujoco.MjModel.from_binary_path("model.mjb", {"model.mjb": payload})
-    return Compiled(model, tuple(header["reads"]))
+    return Compiled(model, tuple(header["reads"]), payload)
+
+
+def prestart(*kinds: str) -> None:
+    """Start the sandbox's child now, without waiting for it, if it is not running yet.
+
+    It then imports what requests of ``kinds`` (``"xacro"``, ``"urdf"``, ``"mjcf"``) need while this
+    process goes on with its own work; the next request waits for it to be ready. Nothing else changes:
+    the child is the one the next request would have started (see the module docstring).
+    """
+    if not hasattr(os, "fork"):
+        return
+    with _ZYGOTE.lock:
+        if not _ZYGOTE.alive():
+            _ZYGOTE.stop()
+            with contextlib.suppress(OSError):  # the next request names the failure
+                _ZYGOTE.launch(kinds)
 
 
 def _run(request: dict[str, Any], *, label: str, seconds: float, what: str) -> tuple[dict[str, Any], bytes]:
@@ -220,9 +259,9 @@ def _run(request: dict[str, Any], *, label: str, seconds: float, what: str) -> t
             gib = MEMORY_BYTES / 2**30
             _fail(f"{label}: {what} needed more than {gib:g} GiB of memory (the budget){message}")
         _fail(f"{label}: {message}")
-    for line in warnings.splitlines()[:20]:  # xacro's own warnings: the caller's to see (the error says enough)
-        if line.strip():
-            print(line, file=sys.stderr)
+    header["warnings"] = [line for line in warnings.splitlines()[:20] if line.strip()]
+    for line in header["warnings"]:  # xacro's own warnings: the caller's to see (the error says enough)
+        print(line, file=sys.stderr)
     header["native"] = [ln.strip() for ln in native.splitlines() if ln.strip()]
     return header, payload
 
@@ -246,12 +285,18 @@ class _Zygote:
         """The process group of the zygote and its workers."""
         self.inode = (0, 0)
         """The socket's (device, inode): whether its descriptor still is the socket."""
+        self.launcher: subprocess.Popen[bytes] | None = None
+        """The launcher of a zygote launched but not yet waited for (:meth:`launch`)."""
 
-    def _start(self, label: str, what: str) -> socket.socket:
-        if not hasattr(os, "fork"):
-            _fail(f"{label}: {what} needs os.fork (a POSIX system) for its sandbox process")
+    def launch(self, preload: Sequence[str] = ()) -> None:
+        """Start the launcher of a zygote that first imports what requests of the kinds ``preload`` need.
+
+        Does not wait: :meth:`_start` (at the next request) waits for the zygote's first line. A launch that
+        fails (OSError) leaves nothing behind.
+        """
         paths = [p for p in sys.path if p]
-        boot = f"import sys; sys.path[:0] = {paths!r}; from dexmanip.sandbox.child import serve; serve()"
+        serve = f"from dexmanip.sandbox.child import serve; serve({list(preload)!r})"
+        boot = f"import sys; sys.path[:0] = {paths!r}; {serve}"
         env = {k: os.environ[k] for k in _ENV_KEPT if k in os.environ}
         env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")  # a single-threaded zygote forks safely
         ours, theirs = socket.socketpair()
@@ -259,7 +304,7 @@ class _Zygote:
         self.inode = (stat.st_dev, stat.st_ino)
         try:
             with theirs:
-                launcher = subprocess.Popen(
+                self.launcher = subprocess.Popen(
                     [sys.executable, "-I", "-c", boot],
                     stdin=theirs.fileno(),
                     stdout=theirs.fileno(),
@@ -268,12 +313,27 @@ class _Zygote:
                     close_fds=True,
                     start_new_session=True,  # no terminal signals (Ctrl-C) to the zygote and its workers
                 )
+        except BaseException:  # an interrupt too: no socket is left behind
+            ours.close()
+            self.launcher = None
+            raise
+        self.sock, self.group = ours, self.launcher.pid
+
+    def _start(self, label: str, what: str) -> socket.socket:
+        """The socket of a zygote that is ready: the one launched (:meth:`launch`), or a new one."""
+        if not hasattr(os, "fork"):
+            _fail(f"{label}: {what} needs os.fork (a POSIX system) for its sandbox process")
+        try:
+            if self.launcher is None:
+                self.launch()
+            launcher, ours = self.launcher, self.sock
+            if launcher is None or ours is None:
+                raise EOFError
             launcher.wait()  # it forks the zygote and exits at once
-            self.sock, self.group = ours, launcher.pid
+            self.launcher = None
             hello = json.loads(_Reader(ours, time.monotonic() + STARTUP_SECONDS).line())
             self.pid = int(hello["pid"])
         except BaseException as exc:  # an interrupt too: no socket or zygote is left behind
-            self.sock = self.sock or ours
             self.stop(kill=True)
             if not isinstance(exc, (OSError, ValueError, KeyError, EOFError)):
                 raise
@@ -286,8 +346,13 @@ class _Zygote:
             _fail(f"{label}: {what} needs a child Python process, which could not start: {why}")
         return ours
 
-    def _alive(self) -> bool:
-        """Whether the zygote of this process is there and waiting (a dead one's socket reads as ended)."""
+    def alive(self) -> bool:
+        """Whether the zygote of this process is there and waiting (a dead one's socket reads as ended).
+
+        A zygote launched and not yet ready counts as alive (:meth:`_start` finds out).
+        """
+        if self.sock is not None and self.launcher is not None:
+            return True
         if self.sock is None or self.pid == 0:
             return False
         if not self._owned(self.sock):  # the caller closed it (os.closerange)
@@ -313,6 +378,7 @@ class _Zygote:
     def stop(self, kill: bool = False) -> None:
         """Close the socket (the zygote ends at that); ``kill`` a live zygote and its worker at once."""
         sock, group, self.sock, self.pid, self.group = self.sock, self.group, None, 0, 0
+        self.launcher = None  # never waited for here: Popen reaps it (it exits at once)
         if sock is not None:
             self._drop(sock)
         if kill and group:
@@ -322,15 +388,15 @@ class _Zygote:
     def forget(self) -> None:
         """In a process just forked from this one: drop the copy of the socket (the zygote is the parent's)."""
         self.lock = threading.Lock()  # another thread may have held it at the fork
-        sock, self.sock, self.pid, self.group = self.sock, None, 0, 0
+        sock, self.sock, self.pid, self.group, self.launcher = self.sock, None, 0, 0, None
         if sock is not None:
             self._drop(sock)  # this copy only: the parent's link stays open
 
     def ask(self, request: dict[str, Any], *, label: str, what: str, seconds: float) -> tuple[bytes, bytes, bool, int]:
         """One worker's (stdout, stderr, timed out, exit code) for ``request``."""
-        if not self._alive():
+        if not self.alive():
             self.stop()
-        sock = self.sock or self._start(label, what)
+        sock = self.sock if self.sock is not None and self.launcher is None else self._start(label, what)
         done, alive = False, True
         try:
             sock.sendall(json.dumps(request).encode() + b"\n")

@@ -20,7 +20,17 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-__all__ = ["NATIVE_MARK", "READY_LINE", "STARTUP_SECONDS", "Refused", "collect", "mesh_files", "serve"]
+__all__ = [
+    "NATIVE_MARK",
+    "READY_LINE",
+    "RECORD",
+    "STARTUP_SECONDS",
+    "Refused",
+    "collect",
+    "find_package",
+    "mesh_files",
+    "serve",
+]
 
 NATIVE_MARK = "\x1fdexmanip-native\x1f"
 """Written to stderr before Pinocchio's parser runs: what follows it is the parser's output."""
@@ -34,7 +44,7 @@ class Refused(Exception):
     """A read, environment access or operation an untrusted model may not make (raised in the child)."""
 
 
-def serve() -> None:
+def serve(preload: Sequence[str] = ()) -> None:
     """The zygote's main: fork a worker for each request line on fd 0 and answer one frame on fd 1.
 
     Started by the parent with fd 0 and fd 1 on one socket (its only link to the parent) and stderr on
@@ -45,13 +55,18 @@ def serve() -> None:
     starts in milliseconds. A frame is a JSON line ``{"out": n, "err": m, "late": bool, "code": int}``
     followed by the worker's n bytes of stdout (after its ready line) and m bytes of stderr, or a JSON line
     ``{"error": "..."}`` when no worker could run. The zygote times the worker (``seconds`` from its ready
-    line) and kills it past that; the worker has its own ``SIGALRM`` as a backstop.
+    line) and kills it past that; the worker has its own ``SIGALRM`` as a backstop. ``preload``: kinds of
+    request (``"xacro"``, ``"urdf"``, ``"mjcf"``) whose libraries are imported at once, before the first
+    request comes (see :func:`dexmanip.sandbox.prestart`).
     """
     if os.fork():
         os._exit(0)
     stdin = os.fdopen(0, "rb")
     try:
         _write_all(1, json.dumps({"pid": os.getpid()}).encode() + b"\n")
+        for kind in preload:
+            with contextlib.suppress(Exception):  # a request of that kind will say what is missing
+                _preload(kind, True)
         for line in stdin:
             try:
                 frame, data = _serve_one(json.loads(line))
@@ -295,10 +310,13 @@ def _audit_hook(roots: Sequence[str]) -> Any:
                 raise Refused(f"writing {str(path)[:200]!r} is not allowed while an untrusted model loads")
             if not _inside(path, roots):
                 _refuse("reading", path)
+            RECORD["opened"].append(os.path.realpath(os.fsdecode(path)))
         elif event in ("os.listdir", "os.scandir", "glob.glob", "glob.glob/2"):
             path = args[0] if args and args[0] is not None else "."
             if not isinstance(path, int) and not _inside(path, roots):
                 _refuse("listing", path)
+            if event in ("os.listdir", "os.scandir") and not isinstance(path, int):
+                RECORD["listed"].append(os.path.realpath(os.fsdecode(path)))
         elif event.startswith(_FORBIDDEN_EVENTS):
             raise Refused(f"{event} is not allowed while an untrusted model loads; pass --trust-model to allow it")
 
@@ -354,10 +372,10 @@ def _confine_xacro(roots: Sequence[str]) -> None:
 
     def find(package: object) -> str:
         pkg = str(package)
-        for root in roots:
-            for candidate in (root, os.path.join(root, pkg)):
-                if os.path.basename(candidate) == pkg and os.path.isdir(candidate):
-                    return candidate
+        found = find_package(pkg, roots)
+        if found is not None:
+            RECORD["finds"].append([pkg, list(roots), found])
+            return found
         raise Refused(
             f"$(find {pkg[:40]!r}) names no folder among the model's folder and the package folders "
             "(--package-dir); pass --trust-model if you trust this xacro file"
@@ -395,6 +413,23 @@ def _confine_xacro(roots: Sequence[str]) -> None:
 _BUILTINS = ("list", "dict", "map", "str", "float", "int")
 
 
+def find_package(package: str, roots: Sequence[str]) -> str | None:
+    """The folder ``$(find package)`` gives an untrusted xacro file (None: none).
+
+    The first, in order, of a root named ``package`` or a folder ``package`` inside a root.
+    """
+    for root in roots:
+        for candidate in (root, os.path.join(root, package)):
+            if os.path.basename(candidate) == package and os.path.isdir(candidate):
+                return candidate
+    return None
+
+
+#: What a confined expansion depended on besides its result (the files it opened, the folders it listed and
+#: its ``$(find)`` lookups), for :class:`dexmanip.hand.cache.ExpansionCache`. Filled in the worker only.
+RECORD: dict[str, list[Any]] = {"opened": [], "listed": [], "finds": []}
+
+
 def _child_xacro(request: dict[str, Any]) -> tuple[dict[str, Any], bytes]:
     import xacro
 
@@ -404,7 +439,7 @@ def _child_xacro(request: dict[str, Any]) -> tuple[dict[str, Any], bytes]:
     reads = list(dict.fromkeys(os.path.realpath(f) for f in [path, *xacro.all_includes]))
     if request.get("check"):
         _native_check(text)
-    return {"ok": True, "text": text, "reads": reads}, b""
+    return {"ok": True, "text": text, "reads": reads, **RECORD}, b""
 
 
 def _native_check(text: str) -> None:
