@@ -97,6 +97,11 @@ def unconstrained_directions(A: np.ndarray, S: np.ndarray) -> np.ndarray:
     d = S.shape[1]
     if S.shape[0] == 0:
         return np.eye(d)
+    nonzero = S != 0.0
+    if nonzero.sum(axis=1).max() <= 1 and nonzero.any(axis=0).all():
+        # no row touches two columns (the paper model's S = [I; ...; I]): the unit-free copy's columns are
+        # orthonormal, all its singular values 1, so null(S) = {0} with no SVD to decide it
+        return np.zeros((d, 0))
     a_rows = np.sqrt(np.sum(A * A, axis=1))
     s_rows = np.sqrt(np.sum(S * S, axis=1))
     rows = np.where(a_rows > 0, a_rows, np.where(s_rows > 0, s_rows, 1.0))
