@@ -79,21 +79,36 @@ def main() -> None:
         "(target <= 10x)"
     )
 
-    # ---- start-up and the analyze command, wall clock
+    # ---- start-up and the analyze command, wall clock. The expansion cache (dexmanip.hand.cache) in a folder of
+    # this run's own: "warm" after one run has filled it, "off" (DEXMANIP_CACHE_DIR="") as a first run ever
+    cache_dir = tempfile.TemporaryDirectory()
+    warm = {"env": {**os.environ, "DEXMANIP_CACHE_DIR": cache_dir.name}}
+    off = {"env": {**os.environ, "DEXMANIP_CACHE_DIR": ""}}
     t = wall([sys.executable, "-m", "dexmanip.cli", "--help"], args.repeat)
     print(f"dexmanip --help:                     {t:8.3f} s wall   (target <= 0.15 s)")
-    t = wall([*DEXMANIP, "analyze", str(GRASPS / "paper_s1.yaml")], args.repeat)
-    print(f"dexmanip analyze paper_s1.yaml:      {t:8.3f} s wall   (target <= 0.5 s)")
+    s1_cmd = [*DEXMANIP, "analyze", str(GRASPS / "paper_s1.yaml")]
+    wall(s1_cmd, 1, **warm)
+    t = wall(s1_cmd, args.repeat, **warm)
+    print(f"dexmanip analyze paper_s1.yaml:      {t:8.3f} s wall   (target <= 0.5 s; expansion cache warm)")
+    t_off = wall(s1_cmd, args.repeat, **off)
     # the floor: importing the command's dependencies alone, measured in this run (issue 18's ratio)
     floor = wall([sys.executable, "-c", "import numpy, pinocchio, scipy.spatial, pydantic, click, xacro"], args.repeat)
     print(
         f"  import floor (numpy, pinocchio, scipy.spatial, pydantic, click, xacro): {floor:.3f} s; "
-        f"analyze / floor = {t / floor:.2f}x   (target <= 1.25x)"
+        f"analyze / floor = {t / floor:.2f}x   (target <= 1.25x); expansion cache off: {t_off:.3f} s, "
+        f"{t_off / floor:.2f}x"
     )
 
     for name in ("shadow_sphere", "menagerie_allegro_sphere"):  # real hands (MJCF), meshes not loaded
-        t = wall([*DEXMANIP, "analyze", str(GRASPS / f"{name}.yaml")], args.repeat)
-        print(f"dexmanip analyze {name + '.yaml:':<30} {t:8.3f} s wall, cold process   (issue 8 target < 1 s)")
+        cmd = [*DEXMANIP, "analyze", str(GRASPS / f"{name}.yaml")]
+        t_off = wall(cmd, args.repeat, **off)
+        wall(cmd, 1, **warm)
+        t = wall(cmd, args.repeat, **warm)
+        print(
+            f"dexmanip analyze {name + '.yaml:':<30} {t:8.3f} s wall, cold process, expansion cache warm; "
+            f"{t_off:.3f} s with it off (the sandbox starts)   (issue 8 target < 1 s)"
+        )
+    cache_dir.cleanup()
 
     # ---- loading the Allegro grasp (the old Grasp.from_file): cached, and cold in a fresh process
     allegro = GRASPS / "allegro_sphere.yaml"

@@ -2,14 +2,15 @@
 
 Prints, each measured in this one run: the first load of a process (it starts the sandbox), the sandbox's
 round trip alone (a one-joint URDF check: a worker started, the text parsed, the answer back), an uncached
-xacro hand and an MJCF hand through ``load_hand``, and the same xacro expansion run in this process
-without a sandbox (what the sandbox adds is the difference). Usage: python scripts/bench_sandbox.py
-[--repeat N]
+xacro hand and an MJCF hand through ``load_hand`` (and from the expansion cache, which starts no sandbox),
+and the same xacro expansion run in this process without a sandbox (what the sandbox adds is the
+difference). Usage: python scripts/bench_sandbox.py [--repeat N]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import tempfile
 import time
@@ -34,6 +35,7 @@ def main() -> None:
 
     import dexmanip as dm
     from dexmanip import sandbox
+    from dexmanip.hand.cache import HAND_CACHE
 
     with tempfile.TemporaryDirectory() as tmp:
         hand = Path(tmp) / "hand.urdf.xacro"  # a model file, not the built-in hand: expanded in the sandbox
@@ -54,6 +56,18 @@ def main() -> None:
         print(f"load_hand, xacro hand, uncached:                               {t * 1e3:7.1f} ms")
         t_mjcf, _ = best_of(lambda: dm.load_hand(mjcf, cache=False), args.repeat)
         print(f"load_hand, MJCF Allegro hand, uncached:                        {t_mjcf * 1e3:7.1f} ms")
+        os.environ["DEXMANIP_CACHE_DIR"] = str(Path(tmp) / "cache")  # this process's own: the user's stays alone
+
+        def from_disk(source: Path) -> float:
+            dm.load_hand(source)  # the expansion stored (or found)
+            HAND_CACHE.clear()  # as a new process finds it: no hand in memory, the expansion on disk
+            return best_of(lambda: (HAND_CACHE.clear(), dm.load_hand(source)), args.repeat)[0]
+
+        t_xacro, t_mjcf = from_disk(hand), from_disk(mjcf)
+        print(
+            f"load_hand from the expansion cache (no sandbox): xacro hand {t_xacro * 1e3:.1f} ms, MJCF Allegro "
+            f"hand {t_mjcf * 1e3:.1f} ms"
+        )
 
         def expand() -> None:
             sandbox.expand_xacro(hand, {}, label="bench", roots=[hand.parent], trusted=False, seconds=30, check=False)
