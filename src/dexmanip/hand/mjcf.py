@@ -531,8 +531,7 @@ class _Builder:
                 if hull is not None:
                     return hull.clone()
                 points = coal.StdVec_Vec3s()
-                for v in self._mesh(mesh_id)[0]:
-                    points.append(v)
+                points.extend(list(self._mesh(mesh_id)[0]))  # one call: the same points, in order
                 hull = coal.Convex.convexHull(points, True, "Qt")
                 self._hulls[mesh_id] = hull
                 return hull
