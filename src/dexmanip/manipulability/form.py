@@ -171,9 +171,10 @@ class Form:
         smax = float(s[0]) if s.size else 0.0
         r = int(np.count_nonzero(s > RANK_RTOL * max(smax, 1e-300)))
         Ur = u[:, :r]
-        off_range = S - Ur @ (Ur.T @ S)  # component of S u outside range(A)
+        UtS = Ur.T @ S
+        off_range = S - Ur @ UtS  # component of S u outside range(A)
         B = _null_space(off_range, float(np.sqrt(np.sum(S * S))))  # Frobenius norm: the scale of S
-        W = (Ur.T @ S @ B) / s[:r, None]
+        W = (UtS @ B) / s[:r, None]
         cost = W.T @ W
         F = unconstrained_directions(A, S)  # S F = 0: inside R (0 is in range(A))
         if F.shape[1] and B.shape[1]:
