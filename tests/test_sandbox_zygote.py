@@ -275,3 +275,19 @@ def test_a_socket_the_caller_closed_is_replaced_and_its_number_left_alone(xacro_
         assert (tmp_path / "callers.txt").read_bytes() == b""  # nothing was sent to it
     finally:
         os.close(number)
+
+
+def test_a_prestarted_zygote_serves_the_next_load_and_leaves_no_child(xacro_hand):
+    sandbox._ZYGOTE.stop()
+    sandbox.prestart("xacro")
+    sandbox.prestart("xacro")  # a second call finds it launched: still one zygote
+    launched = sandbox._ZYGOTE.group
+    assert launched and sandbox._ZYGOTE.pid == 0  # launched, not yet waited for
+    assert dexmanip.load_hand(xacro_hand, cache=False).model.nq == 9
+    assert sandbox._ZYGOTE.group == launched and sandbox._ZYGOTE.pid > 0  # the same one served the load
+    assert _no_children()
+    sandbox._ZYGOTE.stop()
+    sandbox.prestart("mjcf")
+    sandbox._ZYGOTE.stop()  # launched and never used: its launcher is reaped, the zygote ends
+    assert _no_children()
+    assert dexmanip.load_hand(xacro_hand, cache=False).model.nq == 9  # a new one at the next load

@@ -3,7 +3,7 @@
 Expanding a xacro file, checking a URDF with Pinocchio's parser and compiling an MJCF file with MuJoCo run
 untrusted code paths (xacro's ``${...}`` expressions, native parsers) that may loop, allocate without end or
 print to file descriptor 2. Each runs in a *worker*: a fresh ``fork`` of a *zygote*, one long-lived child
-Python (``python -I`` with the parent's ``sys.path``, started on first use; see
+Python (``python -I`` with the parent's ``sys.path``, started on first use or by :func:`prestart`; see
 :mod:`dexmanip.sandbox.child`) that has imported xacro, Pinocchio and MuJoCo once, so a worker starts in
 milliseconds. The budgets are the worker's own:
 
@@ -379,16 +379,21 @@ class _Zygote:
     def stop(self, kill: bool = False) -> None:
         """Close the socket (the zygote ends at that); ``kill`` a live zygote and its worker at once."""
         sock, group, self.sock, self.pid, self.group = self.sock, self.group, None, 0, 0
-        self.launcher = None  # never waited for here: Popen reaps it (it exits at once)
+        launcher, self.launcher = self.launcher, None
         if sock is not None:
             self._drop(sock)
         if kill and group:
             with contextlib.suppress(OSError):
                 os.killpg(group, signal.SIGKILL)
+        if launcher is not None:  # launched, never waited for: reaped here (it exits once it has forked)
+            with contextlib.suppress(OSError, subprocess.TimeoutExpired):
+                launcher.wait(timeout=STARTUP_SECONDS)
 
     def forget(self) -> None:
         """In a process just forked from this one: drop the copy of the socket (the zygote is the parent's)."""
         self.lock = threading.Lock()  # another thread may have held it at the fork
+        if self.launcher is not None:  # the parent's child, not this process's to wait for
+            self.launcher.returncode = 0
         sock, self.sock, self.pid, self.group, self.launcher = self.sock, None, 0, 0, None
         if sock is not None:
             self._drop(sock)  # this copy only: the parent's link stays open
