@@ -27,6 +27,17 @@ def best_time(fn, repeat: int) -> float:
     return best_of(fn, repeat)[0]
 
 
+def walls(commands: dict[str, tuple[list[str], dict]], repeat: int) -> dict[str, float]:
+    """The best wall time [s] of each command (``name -> (argv, subprocess.run keywords)``), run in turns."""
+    best = dict.fromkeys(commands, float("inf"))
+    for _ in range(max(1, repeat)):
+        for name, (cmd, kw) in commands.items():
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True, **kw)
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return best
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
@@ -80,33 +91,33 @@ def main() -> None:
     )
 
     # ---- start-up and the analyze command, wall clock. The expansion cache (dexmanip.hand.cache) in a folder of
-    # this run's own: "warm" after one run has filled it, "off" (DEXMANIP_CACHE_DIR="") as a first run ever
+    # this run's own: "warm" after one run has filled it, "off" (DEXMANIP_CACHE_DIR="") as a first run ever. The
+    # commands take turns, round after round (best of each), so that a shared machine's load weighs on all alike
     cache_dir = tempfile.TemporaryDirectory()
     warm = {"env": {**os.environ, "DEXMANIP_CACHE_DIR": cache_dir.name}}
     off = {"env": {**os.environ, "DEXMANIP_CACHE_DIR": ""}}
-    t = wall([sys.executable, "-m", "dexmanip.cli", "--help"], args.repeat)
-    print(f"dexmanip --help:                     {t:8.3f} s wall   (target <= 0.15 s)")
-    s1_cmd = [*DEXMANIP, "analyze", str(GRASPS / "paper_s1.yaml")]
-    wall(s1_cmd, 1, **warm)
-    t = wall(s1_cmd, args.repeat, **warm)
-    print(f"dexmanip analyze paper_s1.yaml:      {t:8.3f} s wall   (target <= 0.5 s; expansion cache warm)")
-    t_off = wall(s1_cmd, args.repeat, **off)
+    floor_cmd = [sys.executable, "-c", "import numpy, pinocchio, scipy.spatial, pydantic, click, xacro"]
+    commands: dict[str, tuple[list[str], dict]] = {"help": ([*DEXMANIP, "--help"], {}), "floor": (floor_cmd, {})}
+    for name in ("paper_s1", "shadow_sphere", "menagerie_allegro_sphere"):  # real hands: MJCF, meshes not loaded
+        cmd = [*DEXMANIP, "analyze", str(GRASPS / f"{name}.yaml")]
+        wall(cmd, 1, **warm)  # fills the cache
+        commands[f"{name} warm"] = (cmd, warm)
+        commands[f"{name} off"] = (cmd, off)
+    t = walls(commands, args.repeat)
+    floor = t["floor"]
+    print(f"dexmanip --help:                     {t['help']:8.3f} s wall   (target <= 0.15 s)")
+    s1, s1_off = t["paper_s1 warm"], t["paper_s1 off"]
+    print(f"dexmanip analyze paper_s1.yaml:      {s1:8.3f} s wall   (target <= 0.5 s; expansion cache warm)")
     # the floor: importing the command's dependencies alone, measured in this run (issue 18's ratio)
-    floor = wall([sys.executable, "-c", "import numpy, pinocchio, scipy.spatial, pydantic, click, xacro"], args.repeat)
     print(
         f"  import floor (numpy, pinocchio, scipy.spatial, pydantic, click, xacro): {floor:.3f} s; "
-        f"analyze / floor = {t / floor:.2f}x   (target <= 1.25x); expansion cache off: {t_off:.3f} s, "
-        f"{t_off / floor:.2f}x"
+        f"analyze / floor = {s1 / floor:.2f}x   (target <= 1.25x); expansion cache off: {s1_off:.3f} s, "
+        f"{s1_off / floor:.2f}x"
     )
-
-    for name in ("shadow_sphere", "menagerie_allegro_sphere"):  # real hands (MJCF), meshes not loaded
-        cmd = [*DEXMANIP, "analyze", str(GRASPS / f"{name}.yaml")]
-        t_off = wall(cmd, args.repeat, **off)
-        wall(cmd, 1, **warm)
-        t = wall(cmd, args.repeat, **warm)
+    for name in ("shadow_sphere", "menagerie_allegro_sphere"):
         print(
-            f"dexmanip analyze {name + '.yaml:':<30} {t:8.3f} s wall, cold process, expansion cache warm; "
-            f"{t_off:.3f} s with it off (the sandbox starts)   (issue 8 target < 1 s)"
+            f"dexmanip analyze {name + '.yaml:':<30} {t[name + ' warm']:8.3f} s wall, cold process, expansion "
+            f"cache warm; {t[name + ' off']:.3f} s with it off (the sandbox starts)   (issue 8 target < 1 s)"
         )
     cache_dir.cleanup()
 
