@@ -233,3 +233,14 @@ def test_the_built_in_hand_expands_from_the_cache(cache_dir, monkeypatch):
     assert cached.model.nq == fresh.model.nq == 9
     q = 0.5 * (fresh.lower_limits + fresh.upper_limits)
     assert _tips(cached, q) == _tips(fresh, q)
+
+
+def test_a_fifo_in_place_of_an_input_is_a_miss_not_a_hang(cache_dir, tmp_path):
+    cache, request, source = _stored(tmp_path)
+    source.unlink()
+    os.mkfifo(source)  # opening it to read would wait for a writer
+    assert cache.get(request) is None
+    (entry,) = cache_dir.glob("*.entry")
+    entry.unlink()
+    os.mkfifo(entry, 0o600)  # an entry that is a FIFO: not waited on either
+    assert cache.get(request) is None

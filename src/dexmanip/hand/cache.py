@@ -88,6 +88,7 @@ MAX_ENTRIES = 256
 """Most entries :data:`EXPANSION_CACHE` keeps on disk (the least recently written go first)."""
 _FORMAT = 1
 _MAX_ENTRY_BYTES = 256 * 2**20 + 2**24  # the sandbox's output budget and room for the header
+_MAX_INPUT_BYTES = 2**30  # an input file larger than this is not digested: its expansion is not stored
 
 
 @dataclass(frozen=True)
@@ -233,7 +234,7 @@ EXPANSION_CACHE = ExpansionCache()
 def _read_private(path: Path) -> bytes | None:
     """The bytes of ``path`` if it is a regular file of this user's that no one else may read or write."""
     try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
     except OSError:
         return None
     try:
@@ -255,9 +256,13 @@ def _read_private(path: Path) -> bytes | None:
 def _fact(kind: str, arg: Any) -> str | None:
     """The current value of a fact (see :class:`ExpansionCache`); None when it cannot be established."""
     try:
-        if kind == "file":
-            h = hashlib.sha256()
-            with open(arg, "rb") as fh:
+        if kind == "file":  # a FIFO or device in its place is never opened to wait on, nor a huge file read
+            fd = os.open(arg, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+            with os.fdopen(fd, "rb") as fh:
+                st = os.fstat(fh.fileno())
+                if not stat.S_ISREG(st.st_mode) or st.st_size > _MAX_INPUT_BYTES:
+                    return None
+                h = hashlib.sha256()
                 while chunk := fh.read(1 << 20):
                     h.update(chunk)
             return h.hexdigest()
