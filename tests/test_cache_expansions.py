@@ -23,6 +23,7 @@ import dexmanip
 from dexmanip import sandbox
 from dexmanip.errors import ModelLoadError
 from dexmanip.hand import ModelPolicy, using_policy
+from dexmanip.hand import cache as cache_module
 from dexmanip.hand.cache import EXPANSION_CACHE, HAND_CACHE, ExpansionCache
 
 ALLEGRO_MJCF = MODELS / "hands" / "wonik_allegro" / "right_hand.xml"
@@ -46,6 +47,7 @@ PARTS = '<robot xmlns:xacro="http://www.ros.org/wiki/xacro"><xacro:property name
 def cache_dir(tmp_path, monkeypatch):
     folder = tmp_path / "cache"
     monkeypatch.setenv("DEXMANIP_CACHE_DIR", str(folder))
+    monkeypatch.setattr(cache_module, "SETTLE_SECONDS", 0.0)  # the files a test writes count as settled at once
     HAND_CACHE.clear()
     yield folder
     HAND_CACHE.clear()
@@ -137,6 +139,15 @@ def test_an_mjcf_compile_is_reused_and_a_changed_mesh_compiles_again(cache_dir, 
     mesh.write_bytes(b"changed" + data[7:])  # a binary STL's 80-byte header: same shape, other bytes
     _reload(path)
     assert runs == ["mjcf", "mjcf"]
+
+
+def test_an_expansion_of_files_just_written_is_not_stored(cache_dir, runs, tmp_path, monkeypatch):
+    monkeypatch.setattr(cache_module, "SETTLE_SECONDS", 2.0)
+    path = _xacro_hand(tmp_path / "m")  # written less than 2 s ago: they may have changed as they were read
+    _reload(path)
+    assert not list(cache_dir.glob("*.entry"))
+    _reload(path)
+    assert runs == ["xacro", "xacro"]
 
 
 def test_nothing_is_cached_without_the_cache(cache_dir, runs, tmp_path, monkeypatch):

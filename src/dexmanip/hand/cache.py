@@ -89,6 +89,9 @@ MAX_ENTRIES = 256
 _FORMAT = 1
 _MAX_ENTRY_BYTES = 256 * 2**20 + 2**24  # the sandbox's output budget and room for the header
 _MAX_INPUT_BYTES = 2**30  # an input file larger than this is not digested: its expansion is not stored
+SETTLE_SECONDS = 2.0
+"""An input changed less than this before an expansion started [s] keeps it from being stored (file systems
+keep modification times to a second or two)."""
 
 
 @dataclass(frozen=True)
@@ -114,7 +117,9 @@ class ExpansionCache:
 
     The key is a digest of the request (its kind, file, arguments, allowed folders and budgets), dexmanip's
     version, the sandbox's own code and the versions of the libraries that did the work (the callers add
-    them). A failed expansion is never stored: its error is raised again, by a child, each time.
+    them). A failed expansion is never stored: its error is raised again, by a child, each time; nor is one
+    whose inputs changed while it ran or just before (:data:`SETTLE_SECONDS`), whose digests might not be
+    those of what it read.
 
     Where and how long: the folder is ``$DEXMANIP_CACHE_DIR``, else ``$XDG_CACHE_HOME/dexmanip/expansions``,
     else ``~/.cache/dexmanip/expansions``; ``DEXMANIP_CACHE_DIR=""`` turns the cache off. The folder is
@@ -182,12 +187,16 @@ class ExpansionCache:
         folders: Sequence[str] = (),
         finds: Sequence[tuple[str, Sequence[str], str]] = (),
         payload: bytes = b"",
+        since: float | None = None,
     ) -> None:
         """Store the expansion of ``request``: ``result``, ``payload`` and the facts it depended on.
 
         ``files`` it read, ``folders`` it listed and the ``$(find)`` lookups it made as (package, roots,
-        folder found). Nothing is stored when the cache is off or a fact cannot be established (a file
-        gone since); errors writing the entry are ignored (the cache only saves time).
+        folder found). ``since``: when the expansion started (``time.time()``); a file or folder changed
+        after that, or within :data:`SETTLE_SECONDS` before it, may have been read half old, half new, and
+        its digest might not be the one of what was read: nothing is stored (the next expansion stores).
+        Nothing is stored either when the cache is off or a fact cannot be established (a file gone since);
+        errors writing the entry are ignored (the cache only saves time).
         """
         folder = self.folder()
         if folder is None:
@@ -196,7 +205,7 @@ class ExpansionCache:
         for kind, args in (("file", list(dict.fromkeys(files))), ("dir", list(dict.fromkeys(folders)))):
             for arg in args:
                 value = _fact(kind, arg)
-                if value is None:
+                if value is None or (since is not None and not _settled(arg, since)):
                     return
                 facts.append([kind, arg, value])
         facts.extend(["find", [pkg, list(roots)], found] for pkg, roots, found in finds)
@@ -276,6 +285,15 @@ def _fact(kind: str, arg: Any) -> str | None:
     except (OSError, ValueError, TypeError):
         return None
     return None
+
+
+def _settled(path: str, since: float) -> bool:
+    """Whether ``path`` was last changed (modified, or its inode changed) before ``since - SETTLE_SECONDS``."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return False
+    return max(st.st_mtime, st.st_ctime) < since - SETTLE_SECONDS
 
 
 def _prune(folder: Path) -> None:

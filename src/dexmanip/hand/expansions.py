@@ -19,6 +19,7 @@ import importlib.util
 import os
 import sys
 import threading
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -42,13 +43,15 @@ def expand_builtin(path: Path, mappings: Mapping[str, str], *, cache: bool) -> s
         return str(hit.result["text"])
     import xacro
 
+    since = time.time()
     with _XACRO_LOCK:  # xacro's own exceptions pass (the caller words them)
         doc = xacro.process_file(str(path), mappings=dict(mappings))
         reads = [str(Path(f).resolve()) for f in xacro.all_includes]
     note_reads(reads)
     text = str(doc.toxml())
     if cache:
-        EXPANSION_CACHE.put(request, {"text": text, "reads": reads}, files=[str(path.resolve()), *reads])
+        files = [str(path.resolve()), *reads]
+        EXPANSION_CACHE.put(request, {"text": text, "reads": reads}, files=files, since=since)
     return text
 
 
@@ -82,6 +85,7 @@ def expand_model(
             print(line, file=sys.stderr)
         note_reads(hit.result["reads"])
         return str(hit.result["text"]), tuple(hit.result["native"])
+    since = time.time()
     expanded = expand_xacro(path, dict(mappings), label=label, roots=roots, trusted=trusted, seconds=seconds)
     note_reads(expanded.reads)  # inputs, never outputs
     if cache:
@@ -92,7 +96,8 @@ def expand_model(
             "warnings": list(expanded.warnings),
         }
         files = [*expanded.opened, *expanded.reads]
-        EXPANSION_CACHE.put(request, result, files=files, folders=expanded.listed, finds=expanded.finds)
+        folders, finds = expanded.listed, expanded.finds
+        EXPANSION_CACHE.put(request, result, files=files, folders=folders, finds=finds, since=since)
     return expanded.text, expanded.native
 
 
@@ -123,10 +128,12 @@ def compile_mjcf_file(path: Path, label: str, *, load_visuals: bool, seconds: fl
 
         model = mujoco.MjModel.from_binary_path("model.mjb", {"model.mjb": hit.payload})
         return Compiled(model, tuple(hit.result["reads"]), hit.payload)
+    since = time.time()
     compiled = compile_mjcf(path, label=label, load_visuals=load_visuals, seconds=seconds)
     if cache and files is not None:
         reads = list(compiled.reads)
-        EXPANSION_CACHE.put(request, {"reads": reads}, files=[*files, *reads], payload=compiled.payload)
+        files = [*files, *reads]
+        EXPANSION_CACHE.put(request, {"reads": reads}, files=files, payload=compiled.payload, since=since)
     return compiled
 
 
