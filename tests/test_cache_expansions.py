@@ -255,3 +255,19 @@ def test_a_fifo_in_place_of_an_input_is_a_miss_not_a_hang(cache_dir, tmp_path):
     entry.unlink()
     os.mkfifo(entry, 0o600)  # an entry that is a FIFO: not waited on either
     assert cache.get(request) is None
+
+
+def test_the_mjcf_text_check_names_every_file_or_none(tmp_path):
+    from dexmanip.hand.mjcf_text import check_mjcf_text
+
+    files = check_mjcf_text(ALLEGRO_MJCF, "allegro")
+    assert files is not None and files[0] == str(ALLEGRO_MJCF.resolve())
+    meshes = {p.name for p in (ALLEGRO_MJCF.parent / "assets").glob("*.stl")}
+    named = {Path(f).name for f in files[1:]}
+    assert named and named <= meshes  # the meshes the file names, each resolved to an existing file
+    cube = tmp_path / "cube.xml"  # a cube texture's six files: not accounted for, so never cached
+    cube.write_text(
+        '<mujoco><asset><texture name="t" type="cube" fileright="r.png"/></asset>'
+        '<worldbody><body name="b"><geom size="0.1"/></body></worldbody></mujoco>'
+    )
+    assert check_mjcf_text(cube, "cube") is None
