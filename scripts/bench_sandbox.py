@@ -35,7 +35,7 @@ def main() -> None:
 
     import dexmanip as dm
     from dexmanip import sandbox
-    from dexmanip.hand.cache import HAND_CACHE
+    from dexmanip.hand.cache import HAND_CACHE, SETTLE_SECONDS
 
     with tempfile.TemporaryDirectory() as tmp:
         hand = Path(tmp) / "hand.urdf.xacro"  # a model file, not the built-in hand: expanded in the sandbox
@@ -57,6 +57,7 @@ def main() -> None:
         t_mjcf, _ = best_of(lambda: dm.load_hand(mjcf, cache=False), args.repeat)
         print(f"load_hand, MJCF Allegro hand, uncached:                        {t_mjcf * 1e3:7.1f} ms")
         os.environ["DEXMANIP_CACHE_DIR"] = str(Path(tmp) / "cache")  # this process's own: the user's stays alone
+        time.sleep(SETTLE_SECONDS)  # the copied hand has settled: its expansion may be stored
 
         def from_disk(source: Path) -> float:
             dm.load_hand(source)  # the expansion stored (or found)
