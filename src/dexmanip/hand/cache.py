@@ -115,7 +115,7 @@ class ExpansionCache:
     - ``("find", [package, roots])``: the folder ``$(find package)`` gives
       (:func:`dexmanip.sandbox.child.find_package`).
 
-    The key is a digest of the request (its kind, file, arguments, allowed folders and budgets), dexmanip's
+    The key is a digest of the request (its kind, file, arguments and allowed folders), dexmanip's
     version, the sandbox's own code and the versions of the libraries that did the work (the callers add
     them). A failed expansion is never stored: its error is raised again, by a child, each time; nor is one
     whose inputs changed while it ran or just before (:data:`SETTLE_SECONDS`), whose digests might not be
@@ -125,10 +125,11 @@ class ExpansionCache:
     else ``~/.cache/dexmanip/expansions``; ``DEXMANIP_CACHE_DIR=""`` turns the cache off. The folder is
     created with mode 0700 and used only while it is a real folder (not a link) owned by this user that no
     one else may write; an entry is used only while it is a regular file owned by this user, that no one
-    else may read or write, whose body matches the digest in its header. An entry lives until its request
-    is expanded again with changed inputs (the new result replaces it), until it is one of more than
-    :data:`MAX_ENTRIES` entries (the oldest go first), or until the folder is deleted (``rm -r`` is always
-    safe). Writes go to a temporary file renamed into place, so threads and processes may share the folder.
+    else may read or write, whose payload matches the digest in its header (a truncated entry is no
+    entry). An entry lives until its request is expanded again with changed inputs (the new result replaces
+    it), until it is one of more than :data:`MAX_ENTRIES` entries (the oldest go first), or until the folder
+    is deleted (``rm -r`` is always safe). Writes go to a temporary file renamed into place, so threads and
+    processes may share the folder.
     """
 
     def folder(self) -> Path | None:
