@@ -299,7 +299,7 @@ class _Zygote:
         boot = f"import sys; sys.path[:0] = {paths!r}; {serve}"
         env = {k: os.environ[k] for k in _ENV_KEPT if k in os.environ}
         env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")  # a single-threaded zygote forks safely
-        env["MUJOCO_GL"] = "disable"  # the child compiles, never renders: MuJoCo imports no GL library (0.1 s)
+        env["MUJOCO_GL"] = "disable"  # the child compiles, never renders: MuJoCo imports no GL library
         ours, theirs = socket.socketpair()
         stat = os.fstat(ours.fileno())
         self.inode = (stat.st_dev, stat.st_ino)
