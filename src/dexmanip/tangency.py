@@ -260,7 +260,7 @@ def solve_tangent(
         parts = [problem.evaluate(x)[1], problem.clearances(x)[1] if clear else np.zeros((0, x.size))]
         return np.vstack([*parts, np.diag(weights)] if pull else parts)
 
-    from scipy.optimize import least_squares  # lazily: its import is ~0.2 s of start-up
+    from scipy.optimize import least_squares  # lazily: its import is ~80 ms of start-up
 
     x = x0
     for pull, tol in ((True, 1e-8), (False, 1e-15)):

@@ -436,7 +436,7 @@ class MjcfEqualities:
         f = P.T @ (B.T @ tau)
         if not stops or P.shape[1] == 0 or np.linalg.norm(f) == 0.0:
             return ()
-        from scipy.optimize import linprog  # lazily: its import is ~0.2 s of start-up
+        from scipy.optimize import linprog  # lazily: its import is ~80 ms of start-up
 
         res = linprog(-f, A_ub=np.array([g for g, *_ in stops]), b_ub=np.zeros(len(stops)), bounds=(-1.0, 1.0))
         if res.status != 0:

@@ -109,7 +109,7 @@ def _polytope(name: str, k: int, B: np.ndarray, rows: list[tuple[str, int, float
             b.append(q0 - lo)
             who.append(joint)
     ends: list[tuple[float, str]] = []
-    from scipy.optimize import linprog  # lazily: its import is ~0.2 s of start-up
+    from scipy.optimize import linprog  # lazily: its import is ~80 ms of start-up
 
     for sign in (1.0, -1.0):
         c = np.zeros(n_z)
