@@ -102,6 +102,11 @@ def unconstrained_directions(A: np.ndarray, S: np.ndarray) -> np.ndarray:
     d = S.shape[1]
     if S.shape[0] == 0:
         return np.eye(d)
+    nonzero = S != 0.0
+    if nonzero.sum(axis=1).max() <= 1 and nonzero.any(axis=0).all():
+        # no row touches two columns (the paper model's S = [I; ...; I]): the unit-free copy's columns are
+        # orthonormal, all its singular values 1, so null(S) = {0} with no SVD to decide it
+        return np.zeros((d, 0))
     a_rows = np.sqrt(np.sum(A * A, axis=1))
     s_rows = np.sqrt(np.sum(S * S, axis=1))
     # A row that no joint moves is zero to rounding (a soft finger's torsion row n^T J_w of a finger that
@@ -175,9 +180,10 @@ class Form:
         smax = float(s[0]) if s.size else 0.0
         r = int(np.count_nonzero(s > RANK_RTOL * max(smax, 1e-300)))
         Ur = u[:, :r]
-        off_range = S - Ur @ (Ur.T @ S)  # component of S u outside range(A)
+        UtS = Ur.T @ S
+        off_range = S - Ur @ UtS  # component of S u outside range(A)
         B = _null_space(off_range, float(np.sqrt(np.sum(S * S))))  # Frobenius norm: the scale of S
-        W = (Ur.T @ S @ B) / s[:r, None]
+        W = (UtS @ B) / s[:r, None]
         cost = W.T @ W
         F = unconstrained_directions(A, S)  # S F = 0: inside R (0 is in range(A))
         if F.shape[1] and B.shape[1]:
