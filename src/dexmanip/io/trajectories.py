@@ -40,7 +40,15 @@ from .files import base_grasp, files_read, read_data_with_overrides, refuse_othe
 from .outputs import OutputDir
 from .schemas import CouplingName, Integer, MetricName, Number, Point3, StrictModel, Vec3, validate
 
-__all__ = ["MAX_WAYPOINTS", "PathSpec", "TrajectorySpec", "WaypointSpec", "load_trajectory", "write_trajectory"]
+__all__ = [
+    "MAX_WAYPOINTS",
+    "PathSpec",
+    "TrajectorySpec",
+    "WaypointSpec",
+    "load_trajectory",
+    "path_poses",
+    "write_trajectory",
+]
 
 #: The most waypoints a file may ask for (raised by the caller, never by the file).
 MAX_WAYPOINTS = 10_000
@@ -88,6 +96,32 @@ class TrajectorySpec(StrictModel):
     stability: Literal["force_closure", "none"] = "force_closure"
     singular_rtol: Number = Field(default=NEAR_SINGULAR_RTOL, ge=0, lt=1)
     coupling: CouplingName = "pure"
+
+
+def path_poses(
+    waypoints: list[WaypointSpec] | None, path: PathSpec | None, obj: GraspedObject
+) -> tuple[np.ndarray, np.ndarray]:
+    """The poses of ``waypoints`` (absolute, world frame; an orientation omitted is ``obj``'s), or of ``path``.
+
+    ``path`` is a straight line and constant-axis turn from ``obj``'s pose (:func:`~dexmanip.trajectory.path.
+    straight_path`); ``to`` / ``to_rpy`` omitted: ``obj``'s. Returns positions (N, 3) [m] and rotations
+    (N, 3, 3), world frame. Exactly one of the two must be given (the callers check).
+    """
+    R_base = obj.rotation
+    if waypoints is not None:
+        positions = np.array([w.position for w in waypoints], dtype=float)
+        rotations = np.stack(
+            [
+                R_base if w.orientation_rpy is None else GraspedObject.rotation_from_rpy(np.array(w.orientation_rpy))
+                for w in waypoints
+            ]
+        )
+        return positions, rotations
+    if path is None:
+        raise ConfigurationError("give waypoints: [...] or path: {to, to_rpy, samples}")
+    end = obj.position if path.to is None else np.array(path.to, dtype=float)
+    R_end = R_base if path.to_rpy is None else GraspedObject.rotation_from_rpy(np.array(path.to_rpy))
+    return straight_path(obj.position, R_base, end, R_end, path.samples)
 
 
 def _spec_error(exc: GraspSpecError) -> GraspSpecError:
@@ -144,19 +178,10 @@ def load_trajectory(
             label, where, f"{count} waypoints exceed the budget of {max_waypoints}; raise --max-waypoints"
         )
     base, grasp_label, prefix = base_grasp(spec.base, label, package_dirs=package_dirs)
-    R_base = base.obj.rotation
-    if spec.waypoints is not None:
-        positions = np.array([w.position for w in spec.waypoints], dtype=float)
-        rotations = np.stack(
-            [
-                R_base if w.orientation_rpy is None else GraspedObject.rotation_from_rpy(np.array(w.orientation_rpy))
-                for w in spec.waypoints
-            ]
-        )
-    elif (ps := spec.path) is not None:
-        end = base.obj.position if ps.to is None else np.array(ps.to, dtype=float)
-        R_end = R_base if ps.to_rpy is None else GraspedObject.rotation_from_rpy(np.array(ps.to_rpy))
-        positions, rotations = straight_path(base.obj.position, R_base, end, R_end, ps.samples)
+    try:
+        positions, rotations = path_poses(spec.waypoints, spec.path, base.obj)
+    except ConfigurationError as exc:
+        raise GraspSpecError(label, "waypoints" if spec.waypoints is not None else "path", str(exc)) from None
     try:
         return trajectory_problem(
             base,

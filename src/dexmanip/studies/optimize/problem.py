@@ -22,6 +22,7 @@ from ...hand import Hand
 from ...objects import GraspedObject
 from ...vocabulary import ContactModel, Coupling, Metric
 from ..sweep import Region
+from .path import PathTask, Placement
 
 __all__ = [
     "OBJECTIVES",
@@ -265,6 +266,11 @@ class OptimizationProblem:
         ``pure`` or ``free`` (standard contact models).
     source
         The file it was read from, if any.
+    trajectory
+        The object's known path (:class:`~.path.PathTask`): each start grasp is judged by following it, and
+        ``directions`` are then its tangents t_k, one per waypoint. None: a single instant.
+    placement
+        Bounds of the workpiece's placement relative to the palm (:class:`~.path.Placement`), None: fixed.
     """
 
     name: str
@@ -278,6 +284,8 @@ class OptimizationProblem:
     coupling: Coupling = Coupling.PURE
     source: str = ""
     inputs: tuple[str, ...] = ()  # the files it was read from: outputs never go over them
+    trajectory: PathTask | None = None
+    placement: Placement | None = None
 
     @property
     def hand(self) -> Hand:
@@ -308,6 +316,8 @@ class OptimizationProblem:
     def describe_objective(self) -> str:
         """E.g. ``min over 3 directions of M_v(p)``."""
         sym = f"{self.metric.symbol}({self.metric.argument})"
+        if self.trajectory is not None:
+            return f"{self.trajectory.objective} over {len(self.trajectory)} waypoints of {self.metric.symbol}(t_k)"
         if len(self.directions) == 1:
             d = self.directions[0]
             return f"{sym} along [{' '.join(f'{x:+.3f}' for x in d)}]"
@@ -316,7 +326,7 @@ class OptimizationProblem:
 
 def optimization_problem(
     base: Grasp,
-    task_directions: np.ndarray | Sequence[float] | Sequence[Sequence[float]],
+    task_directions: np.ndarray | Sequence[float] | Sequence[Sequence[float]] | None,
     *,
     metric: Metric | str = Metric.VELOCITY,
     objective: str = "min",
@@ -327,6 +337,8 @@ def optimization_problem(
     name: str = "optimization",
     source: str = "",
     inputs: Sequence[str] = (),
+    trajectory: PathTask | None = None,
+    placement: Placement | None = None,
 ) -> OptimizationProblem:
     """Build an optimisation problem (nothing is solved).
 
@@ -335,9 +347,12 @@ def optimization_problem(
     base
         The base grasp (its contacts' points are only the base's; every contact's point is optimised).
     task_directions
-        One direction (3,) or several (m, 3), world frame (normalised here).
+        One direction (3,) or several (m, 3), world frame (normalised here); None with ``trajectory``
+        (its tangents t_k are the directions then; give None).
     metric, objective, regions, constraints, search, coupling, name, source
         See :class:`OptimizationProblem`. ``regions`` omitted for a contact: the whole surface.
+    trajectory, placement
+        See :class:`OptimizationProblem`.
 
     Raises
     ------
@@ -361,6 +376,14 @@ def optimization_problem(
         raise ConfigurationError(f"two contacts on one link ({links}): each contact needs its own link")
     if objective not in OBJECTIVES:
         raise ConfigurationError(f"objective {objective!r} unknown; expected one of {', '.join(OBJECTIVES)}")
+    if trajectory is not None:
+        if task_directions is not None:
+            raise ConfigurationError("give a trajectory or task directions, not both")
+        if Metric.parse(metric, "metric") is Metric.ANGULAR:
+            raise ConfigurationError("a trajectory optimisation follows the CoM's motion: metric velocity or force")
+        task_directions = trajectory.tangents()
+    if task_directions is None:
+        raise ConfigurationError("give at least one task direction [x, y, z] (or a trajectory)")
     dirs = normalize_directions(np.atleast_2d(np.asarray(task_directions, dtype=float)))
     if dirs.ndim != 2 or dirs.shape[0] == 0:
         raise ConfigurationError("give at least one task direction [x, y, z]")
@@ -377,4 +400,6 @@ def optimization_problem(
         coupling=Coupling.parse(coupling, "coupling"),  # type: ignore[arg-type]
         source=source,
         inputs=tuple(inputs),
+        trajectory=trajectory,
+        placement=placement,
     )

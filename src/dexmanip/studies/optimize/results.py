@@ -18,6 +18,7 @@ from ...grasp import Grasp
 from ...present import render_records
 from ...vocabulary import ContactModel, OutputFormat, Status
 from ..sweep import SweepResult
+from .path import PathOutcome
 from .problem import Constraints, OptimizationProblem
 
 __all__ = ["ConstraintReport", "OptimizationResult", "StartResult"]
@@ -180,6 +181,8 @@ class StartResult:
         Metric evaluations of this solve (postures assembled).
     seconds
         Time of this solve [s].
+    path
+        With a trajectory: the final grasp followed along the path (``value`` is then its F over the path).
     """
 
     index: int
@@ -194,6 +197,7 @@ class StartResult:
     raw: Any = field(repr=False, default=None)
     evaluations: int = 0
     seconds: float = 0.0
+    path: PathOutcome | None = field(repr=False, default=None)
 
     @property
     def ok(self) -> bool:
@@ -237,6 +241,11 @@ class OptimizationResult:
     budget_exhausted
         True when the budget ran out before every stage was done: ``best`` is the best grasp found so far
         (the starts not solved are not in ``starts``; a budget of 0 solves none and returns the base grasp).
+    path, base_path
+        With a trajectory: the best and the base grasp followed along the path (per-waypoint M(t_k), first
+        failing waypoint, placement x); ``value`` and ``values`` are then the path's F and M(t_k).
+    placement_trials
+        Placements tried by the placement search.
     """
 
     problem: OptimizationProblem
@@ -254,6 +263,9 @@ class OptimizationResult:
     coarse: tuple[SweepResult, ...] = field(default=(), repr=False)
     max_seconds: float | None = None
     budget_exhausted: bool = False
+    path: PathOutcome | None = field(default=None, repr=False)
+    base_path: PathOutcome | None = field(default=None, repr=False)
+    placement_trials: int = 0
 
     def budget_line(self) -> str:
         """One line about the time budget ('' without one), e.g. ``time budget 30 s used up: ...``."""
@@ -292,7 +304,9 @@ class OptimizationResult:
         return math.inf if self.base_value == 0 else self.value / self.base_value
 
     def is_feasible(self, tol: float = 1e-6) -> bool:
-        """True when ``best`` satisfies every constraint, distances within ``tol`` [m]."""
+        """True when ``best`` satisfies every constraint, distances within ``tol`` [m] (and follows the path)."""
+        if self.problem.trajectory is not None and (self.path is None or not self.path.completed):
+            return False
         return not self.report.violations(self.problem.constraints, tol)
 
     def optimum_distances(self) -> np.ndarray:
@@ -350,6 +364,7 @@ class OptimizationResult:
             )
             gain = "no ratio (both are 0)" if self.base_value == 0 and self.value == 0 else f"{times}x the base"
             lines.append(f"base grasp: {self.base_value:.4e} {units}; improvement {gain}{base_ok}")
+        lines += self._path_lines()
         r = self.report
         ff = "n/a" if r.finger_finger_distance is None else f"{r.finger_finger_distance * 1e3:.3f} mm"
         role = "not a constraint: the geometry is" if r.geometry_method == "geometry" else "the constraint"
@@ -396,6 +411,30 @@ class OptimizationResult:
             f"{self.evaluations} metric evaluations, {rate:.0f}/s"
         )
         return "\n".join(lines)
+
+    def _path_lines(self) -> list[str]:
+        """With a trajectory: the best and the base grasp along the path (waypoints ok, first failure), placement."""
+        p = self.problem
+        if p.trajectory is None:
+            return []
+        units = p.metric.units
+        out = []
+        for who, path in (("best", self.path), ("base", self.base_path)):
+            if path is None:
+                out.append(f"path ({who}): cannot be followed (the grasp cannot be placed)")
+                continue
+            m = path.values[~np.isnan(path.values)]
+            low = f"min {np.min(m):.4e} {units} at waypoint {int(np.nanargmin(path.values))}" if m.size else "no value"
+            end = "completed" if path.failure is None else f"stops at waypoint {path.failure[0]}: {path.failure[1]}"
+            out.append(f"path ({who}): {path.n_ok} of {len(p.trajectory)} waypoints ok, {low}; {end}")
+        if p.placement is not None and self.path is not None:
+            x = self.path.placement
+            out.append(
+                f"placement found: t [{', '.join(f'{v * 1e3:.3f}' for v in x[:3])}] mm, rpy "
+                f"[{', '.join(f'{math.degrees(v):.3f}' for v in x[3:])}] deg (world axes, about the first CoM; "
+                f"{self.placement_trials} placements tried from 0)"
+            )
+        return out
 
     def to_dict(self, *, best_grasp: str | None = "best.yaml") -> dict[str, Any]:
         """Plain JSON data: value, base value, the best grasp's file name, the constraint report, every start."""
@@ -458,6 +497,23 @@ class OptimizationResult:
             "seconds_coarse": self.seconds_coarse,
             "max_seconds": json_number(self.max_seconds),
             "budget_exhausted": self.budget_exhausted,
+            "trajectory": self._trajectory_dict(),
+        }
+
+    def _trajectory_dict(self) -> dict[str, Any] | None:
+        """The path section of ``result.json`` (None for a single instant)."""
+        p = self.problem
+        if p.trajectory is None:
+            return None
+        pl = p.placement
+        return {
+            "objective": p.trajectory.objective,
+            "n_waypoints": len(p.trajectory),
+            "infeasible_when": "the posture fails to follow the path at any waypoint (dexmanip.trajectory.follow)",
+            "best": None if self.path is None else self.path.to_dict(),
+            "base": None if self.base_path is None else self.base_path.to_dict(),
+            "placement_bounds": None if pl is None else pl.to_dict(),
+            "placement_trials": self.placement_trials,
         }
 
 

@@ -159,7 +159,8 @@ def optimize(
         at every iteration of one; when it runs out the stages left are skipped and the best feasible grasp
         found so far is returned (``budget_exhausted``). A budget of 0 runs no stage: the result is the base
         grasp, checked (or an error when it cannot be placed). The coarse sweeps themselves are not
-        interrupted.
+        interrupted. A problem with a ``trajectory`` is solved by
+        :func:`~dexmanip.studies.optimize.path_solve.optimize_path` (each start judged along the path).
 
     Returns
     -------
@@ -178,6 +179,10 @@ def optimize(
 
     if max_seconds is not None and not (math.isfinite(max_seconds) and max_seconds >= 0):
         raise ConfigurationError(f"max_seconds must be a number >= 0 [s], got {max_seconds!r}")
+    if problem.trajectory is not None or problem.placement is not None:  # judged along the path
+        from .path_solve import optimize_path
+
+        return optimize_path(problem, progress=progress, max_seconds=max_seconds)
     t0 = time.perf_counter()
     deadline = None if max_seconds is None else t0 + float(max_seconds)
 

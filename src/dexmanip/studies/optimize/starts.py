@@ -13,6 +13,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 
@@ -34,10 +35,26 @@ from .constraints import _violation, object_clearance
 from .evaluator import _Evaluator, _Kin
 from .problem import OptimizationProblem
 
-__all__ = ["COARSE_COMBINATIONS"]
+__all__ = ["COARSE_COMBINATIONS", "combination_scores"]
 
 #: The most combinations of pooled coarse IK solutions ranked (one entry per finger group).
 COARSE_COMBINATIONS = 500_000
+
+
+class Ranker(Protocol):
+    """How a path ranks the coarse stage's candidates (:class:`~.path_starts._PathRanker`)."""
+
+    def __call__(
+        self, groups: Sequence[Sequence[int]], idx_q: Sequence[np.ndarray], postures: Sequence[np.ndarray]
+    ) -> np.ndarray:
+        """F of every combination, flat (C order)."""
+        ...
+
+    def entry_scores(
+        self, groups: Sequence[Sequence[int]], idx_q: Sequence[np.ndarray], postures: Sequence[np.ndarray]
+    ) -> list[np.ndarray]:
+        """Per group, F of each entry with the other groups at the base posture."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -104,8 +121,51 @@ def _sampling_region(region: Region, samples: int) -> Region:
     return region
 
 
+def combination_scores(
+    ev: _Evaluator, groups: Sequence[Sequence[int]], idx_q: Sequence[np.ndarray], postures: Sequence[np.ndarray]
+) -> np.ndarray:
+    """F of every combination of one entry per finger group, flat (prod of the entry counts,), C order.
+
+    ``postures[g]`` (n_g, n) are full postures holding group g's entries in its joints; each entry's cost
+    block (its contacts' rows, its joints' columns) comes from ``ev``'s object pose and axes, and every
+    combination goes through the sweep's metric stage (the constraint matrix is block-diagonal over groups:
+    the unreduced cost is the sum of the groups' costs).
+    """
+    p = ev.problem
+    blocks = []
+    for g, members in enumerate(groups):
+        J, P, N = ev.contact_kinematics_many(postures[g])
+        # n_q == n_v (checked by optimization_problem): the joints' q indices are their columns
+        blocks.append(
+            CostBlock.build(
+                p.metric, p.model, members, idx_q[g], J[:, members], P[:, members] - ev.p_ref, N[:, members]
+            )
+        )
+    shape = tuple(len(Qg) for Qg in postures)
+    total = math.prod(shape)
+    scores = np.empty(total)
+    inputs = MetricInputs(
+        metric=p.metric,
+        model=p.model,
+        coupling=p.coupling,
+        task_directions=ev.axes,
+        n_contacts=len(p.contacts),
+        n_columns=ev.n,
+        shape=shape,
+        blocks=tuple(blocks),
+    )
+    for start in range(0, total, CHUNK):  # every combination through the sweep's metric stage
+        flat = np.arange(start, min(start + CHUNK, total))
+        scores[flat] = ev.objective(metric_chunk(inputs, flat).task_values)
+        ev.evaluations += len(flat)
+    return scores
+
+
 def _coarse(
-    problem: OptimizationProblem, ev: _Evaluator, progress: bool | None
+    problem: OptimizationProblem,
+    ev: _Evaluator,
+    progress: bool | None,
+    rank: Ranker | None = None,
 ) -> tuple[list[SweepResult], list[_Start]]:
     """The coarse sweeps (one per IK seed) and the starts chosen from their pooled combinations.
 
@@ -114,6 +174,8 @@ def _coarse(
     combinations stay within ``COARSE_COMBINATIONS``), and every combination of one entry per group is ranked
     in batches through the assembly: the constraint matrix is block-diagonal over groups, so the unreduced
     cost is the sum of the groups' costs (``constraint_cost``), reduced by ``finish`` (as in the sweep).
+    ``rank(groups, idx_q, postures)`` replaces :func:`combination_scores` (a path's ranking, :mod:`~.path_starts`),
+    and its ``entry_scores`` the order in which each group's pool is cut.
     """
     p, s = problem, problem.search
     regions = {c.name: _sampling_region(p.regions[c.name], s.samples_per_contact) for c in p.contacts}
@@ -165,37 +227,31 @@ def _coarse(
     if any(not e for e in entries):
         return pools, []
     per_group = max(1, int(COARSE_COMBINATIONS ** (1.0 / len(groups))))
-    entries = [sorted(e, key=lambda t: -t[0])[:per_group] for e in entries]
+    if rank is None:
+        entries = [sorted(e, key=lambda t: -t[0])[:per_group] for e in entries]
+    else:  # along a path: each entry by its path's F, the other groups at the base posture
+        q0 = ev._start_q()
+        every = []
+        for g in range(len(groups)):
+            Qg = np.tile(q0, (len(entries[g]), 1))
+            Qg[:, idx_q[g]] = np.stack([q for _, q, _ in entries[g]])
+            every.append(Qg)
+        keys = rank.entry_scores(groups, idx_q, every)
+        entries = [
+            [entries[g][int(i)] for i in np.lexsort((np.arange(len(k)), -k))[:per_group]] for g, k in enumerate(keys)
+        ]
 
-    # ---- each entry's cost block (its contacts' rows, its joints' columns)
+    # ---- each entry's posture, every combination's F (along a path: ``rank`` gives it)
     q_base = ev._start_q()
-    blocks = []
-    for g, members in enumerate(groups):
+    postures = []
+    for g in range(len(groups)):
         Qg = np.tile(q_base, (len(entries[g]), 1))
         Qg[:, idx_q[g]] = np.stack([q for _, q, _ in entries[g]])
-        J, P, N = ev.contact_kinematics_many(Qg)
-        # n_q == n_v (checked by optimization_problem): the joints' q indices are their columns
-        block = CostBlock.build(
-            p.metric, p.model, members, idx_q[g], J[:, members], P[:, members] - ev.p_ref, N[:, members]
-        )
-        blocks.append((block, Qg))
+        postures.append(Qg)
     shape = tuple(len(e) for e in entries)
+    scores = combination_scores(ev, groups, idx_q, postures) if rank is None else rank(groups, idx_q, postures)
     total = math.prod(shape)
-    scores = np.empty(total)
-    inputs = MetricInputs(
-        metric=p.metric,
-        model=p.model,
-        coupling=p.coupling,
-        task_directions=ev.axes,
-        n_contacts=len(p.contacts),
-        n_columns=ev.n,
-        shape=shape,
-        blocks=tuple(block for block, _ in blocks),
-    )
-    for start in range(0, total, CHUNK):  # every combination through the sweep's metric stage
-        flat = np.arange(start, min(start + CHUNK, total))
-        scores[flat] = ev.objective(metric_chunk(inputs, flat).task_values)
-        ev.evaluations += len(flat)
+    blocks = [(None, Qg) for Qg in postures]
 
     # ---- starts: half down the overall ranking, then each group's best distinct solutions in turn
     order = np.lexsort((np.arange(total), -scores))

@@ -1,0 +1,277 @@
+"""The local, continuous stage along a path: SLSQP over the start posture q_0, every waypoint constrained.
+
+The variables are the start posture q_0 [rad] (and the epigraph variable s for ``objective="min"``). At
+each evaluation the posture follows the path as :func:`dexmanip.trajectory.follow` makes it follow: IK
+(:func:`dexmanip.ik.solve_position_ik`, no restarts) from q_{k-1} onto the contacts fixed on the object,
+
+    c_i(q_k) = p_k + R_k R_0^T (c_i(q_0) - p_0),
+
+each contact's link point fixed (its point at q_0). Rows, in the evaluators' units (lengths / L):
+
+- at waypoint 0, every constraint of the single-instant local solve (:mod:`~.local`): surface, couplings,
+  regions, link segments, finger distances, collision geometry, stability;
+- at every waypoint k: M(t_k; q_k) / scale >= s (``min``; ``mean`` maximises the mean of M(t_k) / scale);
+- at every waypoint k >= 1: link segments, finger distances and collision geometry at the object's pose k,
+  and the joint limits of q_k (force closure does not change along a path: the contacts are fixed on the
+  object).
+
+Gradients. Differentiating the contact equation, C(q_k) dq_k = B_k C(q_0) dq_0 with C the stacked linear
+Jacobians of the contact points (3k, n) and B_k = blockdiag(R_k R_0^T), so
+
+    dq_k / dq_0 = D_k = C(q_k)^+ B_k C(q_0)
+
+(the minimum-norm branch: for a finger with more joints than a point needs, the follower's IK picks its
+own null-space motion, so D_k is then an approximation). A row g at waypoint k has gradient (dg/dq_k) D_k.
+A waypoint IK cannot reach makes its rows and every later one's -1 with a zero gradient (violated).
+
+The solve is a proposal: every start and every end point is judged by following the path
+(:func:`~.path.judge`), and the better of the two is kept.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from ...ik import solve_position_ik
+from .constraints import finger_distances, geometry_constraints, object_clearance
+from .evaluator import _Evaluator, _Kin
+from .local import _FEASIBLE, _Local
+
+__all__: list[str] = []
+
+#: Value of a row at a waypoint the posture does not reach (violated), with a zero gradient.
+UNREACHED = -1.0
+
+
+class _PathLocal(_Local):
+    """One local solve along a path: x = q_0 (or (q_0, s)); ``evs[k]`` has the object at pose k, axis t_k."""
+
+    def __init__(self, evs: list[_Evaluator], scale: float, objective: str) -> None:
+        super().__init__(evs[0], scale, epigraph=objective == "min")
+        self.evs = evs
+        self.path_objective = objective
+        ev0 = evs[0]
+        R0 = ev0.obj.rotation
+        self.turns = [ev.obj.rotation @ R0.T for ev in evs]
+        self.links = [c.link for c in ev0.problem.contacts]
+        self.lo, self.hi = ev0.hand.lower_limits, ev0.hand.upper_limits
+        self.tolerance = ev0.problem.base.ik_tolerance
+        self._rows: int | None = None  # rows per waypoint k >= 1 (structural)
+        self._path: tuple[bytes, dict[str, Any]] | None = None
+
+    # ------------------------------------------------------------ the posture along the path
+    def _link_points(self, kin0: _Kin) -> dict[str, np.ndarray]:
+        """Each contact's point in its link frame at q_0 (fixed along the path), [m]."""
+        ev0 = self.evs[0]
+        data = ev0.data
+        out = {}
+        for link, fid, p in zip(self.links, ev0.fids, kin0.p, strict=True):
+            out[link] = np.asarray(data.oMf[fid].actInv(p), dtype=float)
+        return out
+
+    def follow(self, q0: np.ndarray) -> dict[str, Any]:
+        """Kinematics at every reachable waypoint: ``kins`` (list, from q_0) and ``D`` (dq_k/dq_0 of each)."""
+        key = np.asarray(q0, float).tobytes()
+        if self._path is not None and self._path[0] == key:
+            return self._path[1]
+        evs, ev0 = self.evs, self.evs[0]
+        kin0 = ev0._kinematics(np.asarray(q0, float))
+        points = self._link_points(kin0)
+        rel = kin0.p - ev0.obj.position  # (k, 3) world, from the CoM at waypoint 0
+        C0 = ev0.point_jacobian(kin0).reshape(-1, ev0.n)
+        kins, D = [kin0], [np.eye(ev0.n)]
+        q_prev = kin0.q
+        for k in range(1, len(evs)):
+            ev = evs[k]
+            targets = ev.obj.position + rel @ self.turns[k].T
+            ik = solve_position_ik(
+                ev.hand,
+                dict(zip(self.links, targets, strict=True)),
+                q_prev,
+                points=points,
+                tolerance=self.tolerance,
+                restarts=0,
+                raise_on_failure=False,
+            )
+            if not ik.is_feasible():
+                break
+            kin = ev._kinematics(np.asarray(ik.q, float))
+            Ck = np.asarray(kin.J[:, :3, :]).reshape(-1, ev.n)  # the fixed link points' Jacobians
+            B = np.kron(np.eye(len(self.links)), self.turns[k])
+            D.append(np.linalg.pinv(Ck) @ B @ C0)
+            kins.append(kin)
+            q_prev = kin.q
+        out = {"kins": kins, "D": D}
+        self._path = (key, out)
+        return out
+
+    def _waypoint_rows(self, k: int, kin: _Kin, gradient: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Rows of waypoint k >= 1 (>= 0 when satisfied) and their Jacobian in q_k."""
+        ev = self.evs[k]
+        vals, grads = [], []
+        parts = [object_clearance(ev, kin, gradient=gradient)]
+        if self.fingers:
+            parts.append(finger_distances(ev, kin, gradient=gradient))
+        parts.append(geometry_constraints(ev, kin, gradient=gradient))
+        for v, g in parts:
+            vals.append(np.asarray(v, float).reshape(-1))
+            grads.append(np.asarray(g, float).reshape(-1, ev.n) if gradient else np.zeros((len(vals[-1]), ev.n)))
+        n = ev.n
+        vals += [kin.q - self.lo, self.hi - kin.q]
+        grads += [np.eye(n), -np.eye(n)]
+        return np.concatenate(vals), np.vstack(grads)
+
+    def _width(self, q0: np.ndarray) -> int:
+        """Rows per waypoint k >= 1 (structural: the same at every posture), counted once."""
+        if self._rows is None:
+            ev = self.evs[1]
+            self._rows = len(self._waypoint_rows(1, ev._kinematics(np.asarray(q0, float)), gradient=False)[0])
+        return self._rows
+
+    def _path_values(self, q0: np.ndarray) -> dict[str, Any]:
+        """M(t_k) of every waypoint (NaN past the reach), the path rows, and whether every waypoint is reached."""
+        path = self.follow(q0)
+        kins = path["kins"]
+        m = np.full(len(self.evs), np.nan)
+        fast = np.zeros(len(self.evs), dtype=bool)
+        for k, kin in enumerate(kins):
+            v, f = self.evs[k].values_at(kin.J[None], kin.p[None], kin.normals[None])
+            m[k], fast[k] = float(v[0][0]), bool(f[0])
+        rows = []
+        for k in range(1, len(kins)):
+            rows.append(self._waypoint_rows(k, kins[k], gradient=False)[0])
+        rows += [np.full(self._width(q0), UNREACHED)] * (len(self.evs) - len(kins))
+        return {"m_path": m, "fast_path": fast, "path_rows": np.concatenate(rows) if rows else np.zeros(0)}
+
+    # ------------------------------------------------------------ the solver's functions
+    def values(self, x: np.ndarray) -> dict[str, Any]:
+        """The single-instant rows at waypoint 0, then every waypoint's; the best feasible iterate is kept."""
+        key = np.asarray(x, float).tobytes()
+        if self._v is not None and self._v[0] == key:
+            return self._v[1]
+        best_value, best_q = self.best_value, self.best_q
+        out = dict(super().values(x))  # waypoint 0's rows (its epigraph row is replaced below)
+        self.best_value, self.best_q = best_value, best_q  # judged here, over the whole path
+        q0 = self._q(x)
+        pv = self._path_values(q0)
+        out.update(pv)
+        m = pv["m_path"]
+        reached = bool(np.all(np.isfinite(m)))
+        ineq = out["ineq"][:-1] if self.epigraph else out["ineq"]
+        path_rows = pv["path_rows"]
+        violation = max(out["violation"], -float(np.min(path_rows, initial=0.0)))
+        if self.path_objective == "min":
+            value = float(np.nanmin(m)) if reached else -math.inf
+        else:
+            value = float(np.nanmean(m)) if reached else -math.inf
+        if reached and violation <= _FEASIBLE and value > self.best_value:
+            self.best_value, self.best_q = value, np.array(q0)
+        rows = [ineq, path_rows]
+        if self.epigraph:
+            rows.append(np.where(np.isfinite(m), m / self.scale, UNREACHED) - x[-1])
+        out["ineq"] = np.concatenate(rows)
+        out["violation"], out["value"] = violation, value
+        self._v = (key, out)
+        return out
+
+    def gradients(self, x: np.ndarray) -> dict[str, Any]:
+        """Jacobians of the rows of :meth:`values` in x (path rows through D_k)."""
+        key = np.asarray(x, float).tobytes()
+        if self._g is not None and self._g[0] == key:
+            return self._g[1]
+        v = self.values(x)
+        out = dict(super().gradients(x))
+        nx, n = len(x), self.n
+        pad = (lambda M: np.hstack([M, np.zeros((M.shape[0], 1))])) if self.epigraph else (lambda M: M)
+        ineq = out["ineq"][: -len(self.evs[0].axes)] if self.epigraph else out["ineq"]
+        path = self.follow(self._q(x))
+        kins, D = path["kins"], path["D"]
+        rows = []
+        G_m = np.zeros((len(self.evs), n))
+        for k, kin in enumerate(kins):
+            ev = self.evs[k]
+            mk = np.array([v["m_path"][k]])
+            G_m[k] = ev.gradient(kin, mk, bool(v["fast_path"][k]))[0] @ D[k]
+            if k:
+                rows.append(self._waypoint_rows(k, kin, gradient=True)[1] @ D[k])
+        rows += [np.zeros((self._width(self._q(x)), n))] * (len(self.evs) - len(kins))
+        blocks = [ineq, pad(np.vstack(rows)) if rows else np.zeros((0, nx))]
+        if self.epigraph:
+            blocks.append(np.hstack([G_m / self.scale, -np.ones((len(self.evs), 1))]))
+        out["ineq"] = np.vstack(blocks)
+        out["m_path"] = G_m
+        assert out["ineq"].shape == (len(v["ineq"]), nx)
+        self._g = (key, out)
+        return out
+
+    def fun(self, x: np.ndarray) -> float:
+        """-s (``min``), or -mean_k M(t_k) / scale (``mean``)."""
+        if self.epigraph:
+            return -float(x[-1])
+        m = self.values(x)["m_path"]
+        return -float(np.nanmean(m)) / self.scale if np.all(np.isfinite(m)) else 1e3
+
+    def jac(self, x: np.ndarray) -> np.ndarray:
+        """Gradient of :meth:`fun`."""
+        if self.epigraph:
+            g = np.zeros(len(x))
+            g[-1] = -1.0
+            return g
+        return -np.mean(self.gradients(x)["m_path"], axis=0) / self.scale
+
+
+def _solve_path_local(
+    evs: list[_Evaluator], q0: np.ndarray, scale: float, objective: str, deadline: float | None = None
+) -> tuple[np.ndarray, Any, float]:
+    """SLSQP (or trust-constr) from q0 along the path; the final (or best feasible) q_0, scipy's result, its F."""
+    from scipy.optimize import minimize
+
+    ev0 = evs[0]
+    s = ev0.problem.search
+    local = _PathLocal(evs, scale, objective)
+    lo, hi = ev0.hand.lower_limits, ev0.hand.upper_limits
+    q0 = np.clip(q0, lo, hi)
+    bounds: list[tuple[float | None, float | None]] = [
+        (float(a) if np.isfinite(a) else None, float(b) if np.isfinite(b) else None)
+        for a, b in zip(lo, hi, strict=True)
+    ]
+    x0 = q0
+    if local.epigraph:
+        m0 = local.values(q0)["m_path"]
+        start = float(np.nanmin(m0)) / scale if np.any(np.isfinite(m0)) else 0.0
+        x0 = np.append(q0, start)
+        bounds.append((None, None))
+    constraints: list[dict[str, Any]] = [
+        {"type": "eq", "fun": lambda x: local.values(x)["eq"], "jac": lambda x: local.gradients(x)["eq"]},
+        {"type": "ineq", "fun": lambda x: local.values(x)["ineq"], "jac": lambda x: local.gradients(x)["ineq"]},
+    ]
+    if s.method == "SLSQP":
+        options: dict[str, Any] = {"maxiter": s.max_iterations, "ftol": s.ftol}
+    else:
+        options = {"maxiter": s.max_iterations, "gtol": s.ftol, "xtol": 1e-12, "verbose": 0}
+    res = minimize(
+        local.fun,
+        x0,
+        jac=local.jac,
+        bounds=bounds,
+        constraints=constraints,
+        method=s.method,
+        options=options,
+        callback=lambda x, *_: local.callback(np.asarray(x, dtype=float), deadline),
+    )
+    if local.stopped:
+        res.message = f"stopped: {local.stopped} ({res.message})"
+    q = np.clip(np.asarray(res.x[: ev0.n], float), lo, hi)
+    final = local.values(np.concatenate([q, res.x[ev0.n :]]))
+    value = final["value"] if final["violation"] <= _FEASIBLE else -math.inf
+    if local.best_q is not None and local.best_value > value:
+        q, value = local.best_q, local.best_value
+    return q, res, value
+
+
+def _deadline_passed(deadline: float | None) -> bool:
+    return deadline is not None and time.perf_counter() >= deadline
