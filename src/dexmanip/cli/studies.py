@@ -309,6 +309,8 @@ def optimize(
         click.echo("")
         click.echo(f"best grasp: {paths[0]} (dexmanip analyze, view and compare read it)")
         click.echo(f"result: {paths[1]}")
+        for path in paths[2:]:  # with a trajectory: best_trajectory.yaml
+            click.echo(f"path: {path} (dexmanip trajectory follows the best grasp along it)")
     if not result.is_feasible():
         sys.exit(1)
 

@@ -78,6 +78,7 @@ from .outputs import OutputDir
 from .schemas import CouplingName, Integer, MetricName, Number, StrictModel, Vec3, check_patch, validate
 from .sweeps import MAX_CANDIDATES, MAX_IK_RESTARTS, directions_array, regions_from_specs
 from .trajectories import MAX_WAYPOINTS, PathSpec, WaypointSpec, path_poses
+from .trajectories import _spec_error as trajectory_spec_error
 
 __all__ = [
     "MAX_CANDIDATES",
@@ -208,6 +209,8 @@ class OptimizationSpec(StrictModel):
 
 def _spec_error(exc: GraspSpecError) -> GraspSpecError:
     """Add what was expected to a message about a field this module introduced."""
+    if exc.field.startswith("trajectory."):  # the trajectory file's own fields, with its words
+        return trajectory_spec_error(exc)
     last = exc.field.split(".")[-1].split("[")[0]
     if last in _EXPECTED and "expected" not in exc.reason:
         return GraspSpecError(exc.path, exc.field, f"{exc.reason}; expected {_EXPECTED[last]}")
@@ -266,6 +269,10 @@ def load_optimization(
     except GraspSpecError as exc:
         raise _spec_error(exc) from None
     n_waypoints = _check_trajectory(label, spec, tspec, max_waypoints)
+    if pspec is not None and tspec is None:
+        raise GraspSpecError(
+            label, "placement", "needs trajectory: (a workpiece placement for a task direction is not supported yet)"
+        )
     placement = None if pspec is None else _placement(label, pspec)
     for fld, value, budget, flag in (
         ("starts", spec.starts, max_starts, "--max-starts"),
@@ -457,6 +464,8 @@ def _check_trajectory(label: str, spec: OptimizationSpec, tspec: TrajectoryTaskS
         if "trajectory_objective" in spec.model_fields_set:
             raise GraspSpecError(label, "trajectory_objective", "only with trajectory: (a task direction has none)")
         return 1
+    if spec.metric == "angular":
+        raise GraspSpecError(label, "metric", "a trajectory is judged along the CoM's motion: velocity or force")
     if spec.task_direction is not None or spec.task_directions is not None:
         which = "task_direction" if spec.task_direction is not None else "task_directions"
         raise GraspSpecError(label, "trajectory", f"give trajectory: or {which}:, not both")

@@ -70,6 +70,15 @@ How it searches (build, then solve: :func:`optimization_problem`, then :func:`op
    The best grasp is the best start that passes every check; its value is evaluated with all starts' in
    one assembly, as :func:`dexmanip.analysis.analyze` evaluates it.
 
+Along a known object path (``OptimizationProblem.trajectory``, :mod:`~dexmanip.studies.optimize.path`): the
+optimiser chooses the start grasp (q_0 and the contacts at the first waypoint), and F is the min (or mean) over
+the waypoints of M(t_k; q_k), t_k the path's tangent and q_k the posture :func:`dexmanip.trajectory.follow`
+finds at waypoint k (the contacts fixed on the object and the links). A start whose path fails at a waypoint
+is infeasible. The coarse stage ranks each finger group's candidates followed along the path
+(:mod:`~.path_starts`), the local solve carries every waypoint's rows (:mod:`~.path_local`) and every result is
+judged by following the path (:mod:`~.path_solve`); ``placement`` bounds let it move the workpiece and its path
+relative to the palm.
+
 Time budget: ``optimize(problem, max_seconds=S)`` (``dexmanip optimize --max-seconds S``) checks the time
 before the coarse stage, before every local solve and at every iteration, skips what is left when it runs
 out and returns the best feasible grasp found so far (``OptimizationResult.budget_exhausted``); S = 0 runs
@@ -107,6 +116,7 @@ from __future__ import annotations
 from .constraints import FORCE_CLOSURE_MARGIN
 from .functions import LocalFunctions, task_gradient, task_values
 from .gradient import metric_gradient
+from .path import PathOutcome, PathTask, Placement
 from .problem import (
     OBJECTIVES,
     STABILITY,
@@ -128,6 +138,9 @@ __all__ = [
     "LocalFunctions",
     "OptimizationProblem",
     "OptimizationResult",
+    "PathOutcome",
+    "PathTask",
+    "Placement",
     "SearchSettings",
     "StartResult",
     "characteristic_length",

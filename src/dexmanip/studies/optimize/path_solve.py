@@ -233,8 +233,8 @@ def optimize_path(
     t0 = time.perf_counter()
     deadline = None if max_seconds is None else t0 + float(max_seconds)
     task = problem.trajectory
-    if task is None:  # a single instant with a placement: a path of one held pose is not a path
-        raise DexmanipError("placement without a trajectory is not supported yet: give trajectory:")
+    if task is None:  # optimization_problem refuses a placement without a trajectory
+        raise DexmanipError("a workpiece placement needs a trajectory (not supported for task directions yet)")
     objective = task.objective
     zero = np.zeros(6) if problem.placement is None else problem.placement.start()
     stage = _stage(problem, task, zero)

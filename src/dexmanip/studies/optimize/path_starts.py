@@ -93,7 +93,7 @@ class _PathRanker:
             ev = evs[k]
             turn = ev.obj.rotation @ R0.T
             Qk = np.array(out[-1])
-            for a in np.flatnonzero(ok):
+            for a in np.flatnonzero(ok).tolist():
                 targets = ev.obj.position + rel[a] @ turn.T
                 ik = solve_position_ik(
                     ev.hand,
@@ -126,4 +126,3 @@ class _PathRanker:
         for f in followed[1:]:
             ok = np.logical_and.outer(ok, f[1]).reshape(-1)
         return np.where(ok.reshape(-1), F, -np.inf)
-

@@ -382,6 +382,8 @@ def optimization_problem(
         if Metric.parse(metric, "metric") is Metric.ANGULAR:
             raise ConfigurationError("a trajectory optimisation follows the CoM's motion: metric velocity or force")
         task_directions = trajectory.tangents()
+    elif placement is not None:
+        raise ConfigurationError("a workpiece placement needs a trajectory (not supported for task directions yet)")
     if task_directions is None:
         raise ConfigurationError("give at least one task direction [x, y, z] (or a trajectory)")
     dirs = normalize_directions(np.atleast_2d(np.asarray(task_directions, dtype=float)))

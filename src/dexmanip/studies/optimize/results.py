@@ -460,7 +460,7 @@ class OptimizationResult:
             "objective": p.objective,
             "task_directions": [[float(x) for x in d] for d in p.directions],
             "value": json_number(self.value),
-            "values": [json_number(v) for v in self.values],
+            "values": [None if math.isnan(float(v)) else json_number(v) for v in self.values],  # None: not reached
             "base_value": json_number(self.base_value),
             "improvement": json_number(self.improvement),
             "feasible": self.is_feasible(),

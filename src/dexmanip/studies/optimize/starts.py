@@ -233,12 +233,13 @@ def _coarse(
         q0 = ev._start_q()
         every = []
         for g in range(len(groups)):
-            Qg = np.tile(q0, (len(entries[g]), 1))
-            Qg[:, idx_q[g]] = np.stack([q for _, q, _ in entries[g]])
-            every.append(Qg)
-        keys = rank.entry_scores(groups, idx_q, every)
+            Qe = np.tile(q0, (len(entries[g]), 1))
+            Qe[:, idx_q[g]] = np.stack([q for _, q, _ in entries[g]])
+            every.append(Qe)
+        path_keys = rank.entry_scores(groups, idx_q, every)
         entries = [
-            [entries[g][int(i)] for i in np.lexsort((np.arange(len(k)), -k))[:per_group]] for g, k in enumerate(keys)
+            [entries[g][int(i)] for i in np.lexsort((np.arange(len(k)), -k))[:per_group]]
+            for g, k in enumerate(path_keys)
         ]
 
     # ---- each entry's posture, every combination's F (along a path: ``rank`` gives it)
