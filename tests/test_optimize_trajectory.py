@@ -33,6 +33,8 @@ TRAJ = OPT / "three_finger_push_x_trajectory.yaml"
 SMALL = {"starts": 1, "samples_per_contact": 32, "manifold_samples": 48, "max_iterations": 60}
 #: The optimiser's distance slack [m] on top of penetration_tolerance (0 in the default constraints).
 SLACK = 1e-6
+#: Poses per segment the optimiser's judge follows (the default ``refine``).
+REFINE = 4
 
 
 def run(args: list[str], code: int = 0) -> str:
@@ -95,14 +97,17 @@ def single(tmp_path_factory):
 
 def test_the_trajectory_optimum_follows_the_whole_path_as_the_oracle_says(push):
     out, result = push
-    positions, rotations = push_poses()
+    # the judge's path: 4 steps per millimetre, waypoint k at pose 4 k
+    positions, rotations = push_poses(n=10 * REFINE + 1)
     path = oracle_follow(out / "best.yaml", positions, rotations)
-    assert len(path) == 11  # every waypoint in reach, from best.yaml's own branch
+    assert len(path) == 41  # every pose in reach, from best.yaml's own branch
     best = result["trajectory"]["best"]
     assert best["completed"] and best["first_failure"] is None and result["feasible"]
+    assert best["judged_poses"] == 41
     expected = np.array([m for _, m, _ in path])
-    np.testing.assert_allclose(best["values"], expected, rtol=1e-6)
-    assert result["value"] == pytest.approx(expected.min(), rel=1e-6)
+    np.testing.assert_allclose(best["values"], expected[::REFINE], rtol=1e-6)  # at the 11 waypoints
+    assert result["value"] == pytest.approx(expected.min(), rel=1e-6)  # the bottleneck, between waypoints too
+    assert best["min_judged_index"] == int(np.argmin(expected))
     assert result["values"] == best["values"]
     # no finger shape inside the ball at any waypoint (the default constraints: tolerance 0, + 1e-6 m slack)
     assert min(d for _, _, d in path) >= -SLACK - 1e-9
@@ -115,21 +120,26 @@ def test_best_trajectory_yaml_reruns_the_path_with_dexmanip_trajectory(push):
     out, result = push
     text = run(["trajectory", str(out / "best_trajectory.yaml"), "--out-dir", str(out / "rerun"), "--no-plot"])
     rerun = json.loads((out / "rerun" / "trajectory.json").read_text())
-    assert rerun["completed"] and "11 of 11 waypoints ok" in text
-    np.testing.assert_allclose([w["M_tangent"] for w in rerun["waypoints"]], result["trajectory"]["best"]["values"])
+    assert rerun["completed"] and "41 of 41 waypoints ok" in text
+    m = [w["M_tangent"] for w in rerun["waypoints"]]
+    np.testing.assert_allclose(m[::REFINE], result["trajectory"]["best"]["values"])
+    assert rerun["min_M_tangent"] == pytest.approx(result["value"])
     assert rerun["settings"]["penetration_tolerance_m"] == pytest.approx(SLACK)
 
 
 def test_the_base_grasps_path_is_reported_where_the_oracle_stops_it(push):
     _, result = push
-    positions, rotations = push_poses()
+    positions, rotations = push_poses(n=10 * REFINE + 1)
     base = result["trajectory"]["base"]
     oracle = oracle_follow(S1, positions, rotations)
-    first_in = next(k for k, (_, _, d) in enumerate(oracle) if d < -SLACK)
-    assert base["first_failure"]["index"] == first_in == 4 and base["first_failure"]["status"] == "colliding"
-    np.testing.assert_allclose(base["values"][:first_in], [m for _, m, _ in oracle[:first_in]], rtol=1e-6)
-    assert base["values"][first_in:] == [None] * (11 - first_in)
-    assert result["base_value"] == pytest.approx(min(m for _, m, _ in oracle[:first_in]), rel=1e-6)
+    first_in = next(j for j, (_, _, d) in enumerate(oracle) if d < -SLACK)  # a judged pose
+    k = -(-first_in // REFINE)  # the waypoint that ends its segment
+    assert base["first_failure"]["index"] == k == 4 and base["first_failure"]["status"] == "colliding"
+    assert (first_in % REFINE == 0) == ("of the way from waypoint" not in base["first_failure"]["reason"])
+    ms = [m for _, m, _ in oracle[:first_in]]
+    np.testing.assert_allclose(base["values"][:k], ms[::REFINE][:k], rtol=1e-6)
+    assert base["values"][k:] == [None] * (11 - k)
+    assert result["base_value"] == pytest.approx(min(ms), rel=1e-6)
 
 
 def test_against_the_single_instant_optimum_along_the_same_path(push, single):
@@ -147,7 +157,7 @@ def test_against_the_single_instant_optimum_along_the_same_path(push, single):
     assert m_one.min() == pytest.approx(1.2365e-5, rel=1e-3) and int(np.argmin(m_one)) == 2
     first_in = next(k for k, (_, _, d) in enumerate(one) if d < -SLACK)
     assert first_in == 1  # it sits on the collision limit: the push stops at once
-    traj = oracle_follow(out / "best.yaml", positions, rotations)
+    traj = oracle_follow(out / "best.yaml", *push_poses(n=10 * REFINE + 1))
     assert min(d for _, _, d in traj) >= -SLACK - 1e-9  # the whole push, collision-free
     m_traj = np.array([m for _, m, _ in traj])
     # over the waypoints the single-instant optimum can follow, the trajectory optimum's bottleneck is below
@@ -166,14 +176,14 @@ def test_placement_is_at_least_the_fixed_placement_and_the_oracle_agrees(tmp_pat
     found = result["trajectory"]["best"]["placement"]
     t, rpy = np.array(found["translation_m"]), np.radians(found["rotation_rpy_deg"])
     assert -0.003 <= t[0] <= 0.003 and t[1] == t[2] == 0.0 and np.all(rpy == 0.0)
-    # the placed path, independently: p_k' = p_0 + t + R (p_k - p_0), R_k' = R R_k
-    positions, rotations = push_poses()
+    # the placed path, independently: p_k' = p_0 + t + R (p_k - p_0), R_k' = R R_k (4 poses per millimetre)
+    positions, rotations = push_poses(n=10 * REFINE + 1)
     R = GraspedObject.rotation_from_rpy(rpy)
     placed = positions[0] + t + (positions - positions[0]) @ R.T
     grasp = load_grasp(out / "best.yaml")
     np.testing.assert_allclose(grasp.obj.position, placed[0], atol=1e-12)
     oracle = oracle_follow(out / "best.yaml", placed, R @ rotations)
-    assert len(oracle) == 11 and min(d for _, _, d in oracle) >= -SLACK - 1e-9
+    assert len(oracle) == 41 and min(d for _, _, d in oracle) >= -SLACK - 1e-9
     assert result["value"] == pytest.approx(min(m for _, m, _ in oracle), rel=1e-6)
 
 
@@ -217,6 +227,11 @@ def _bad(tmp_path: Path, body: dict) -> Path:
             "only with",
         ),
         ({"trajectory_objective": "max"}, "trajectory_objective", "min or mean"),
+        (
+            {"trajectory": {"path": {"to": [0.01, 0, 0.05], "samples": 11}, "refine": 0}},
+            "trajectory.refine",
+            "1 to 100",
+        ),
         ({"metric": "angular"}, "metric", "velocity or force"),
         (
             {"placement": {"translation": [[0.002, -0.002], [0, 0], [0, 0]]}},

@@ -20,7 +20,7 @@ constraints:
   finger_collisions: true
   penetration_tolerance: 0.0
 seed: 0
-starts: 8
+starts: 4
 samples_per_contact: 96                      # denser than the single instant: few contacts follow the path
 manifold_samples: 128
 cone_edges: 8

@@ -19,7 +19,7 @@ constraints:
   finger_collisions: true
   penetration_tolerance: 0.0
 seed: 0
-starts: 8
+starts: 4
 samples_per_contact: 96
 manifold_samples: 128
 cone_edges: 8

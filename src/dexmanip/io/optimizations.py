@@ -40,6 +40,7 @@ trajectory file's ``waypoints:`` or ``path:``): each start grasp is judged by fo
     trajectory:
       path: {to: [0.010, 0.0, 0.0523], samples: 11}   # or waypoints: [{position: [...]}, ...]
       max_joint_step: 0.25             # [rad] more between waypoints: a branch jump (a failure)
+      refine: 4                        # the judge follows 4 steps per segment (a dip between waypoints counts)
     trajectory_objective: min          # min | mean over the waypoints
     placement:                         # optional: move the workpiece (and its path) relative to the palm
       translation: [[-0.005, 0.005], [0, 0], [0, 0]]   # [m] lo, hi along the world x, y, z axes
@@ -71,7 +72,7 @@ from ..studies.optimize import (
     SearchSettings,
     optimization_problem,
 )
-from ..studies.optimize.path import PathTask, Placement
+from ..studies.optimize.path import REFINE, PathTask, Placement
 from ..trajectory.follow import MAX_JOINT_STEP
 from .files import base_grasp, dump_grasp_text, files_read, read_data_file, refuse_other_kind
 from .outputs import OutputDir
@@ -123,6 +124,7 @@ _EXPECTED = {
     "translation": "3 pairs [lo, hi] of finite lengths [m], lo <= hi",
     "rotation_deg": "3 pairs [lo, hi] of finite angles [deg], lo <= hi",
     "max_joint_step": "a positive angle [rad]",
+    "refine": "an integer from 1 to 100 (poses per segment the judge follows)",
 }
 
 _Bounds = Annotated[list[Annotated[list[Number], Field(min_length=2, max_length=2)]], Field(min_length=3, max_length=3)]
@@ -134,6 +136,7 @@ class TrajectoryTaskSpec(StrictModel):
     waypoints: Annotated[list[WaypointSpec], Field(min_length=2)] | None = None
     path: PathSpec | None = None
     max_joint_step: Number = Field(default=MAX_JOINT_STEP, gt=0, le=10.0)
+    refine: Integer = Field(default=REFINE, ge=1, le=100)
 
 
 class PlacementSpec(StrictModel):
@@ -209,11 +212,11 @@ class OptimizationSpec(StrictModel):
 
 def _spec_error(exc: GraspSpecError) -> GraspSpecError:
     """Add what was expected to a message about a field this module introduced."""
-    if exc.field.startswith("trajectory."):  # the trajectory file's own fields, with its words
+    if exc.field.startswith("trajectory.") and trajectory_spec_error(exc) is not exc:  # a trajectory file's field
         return trajectory_spec_error(exc)
     last = exc.field.split(".")[-1].split("[")[0]
-    if last in _EXPECTED and "expected" not in exc.reason:
-        return GraspSpecError(exc.path, exc.field, f"{exc.reason}; expected {_EXPECTED[last]}")
+    if last in _EXPECTED and f"expected {_EXPECTED[last]}" not in exc.reason:
+        return GraspSpecError(exc.path, exc.field, f"{exc.reason.split('; expected ')[0]}; expected {_EXPECTED[last]}")
     return exc
 
 
@@ -295,7 +298,9 @@ def load_optimization(
     if tspec is not None:
         try:
             positions, rotations = path_poses(tspec.waypoints, tspec.path, base.obj)
-            task = PathTask(positions, rotations, spec.trajectory_objective, float(tspec.max_joint_step))
+            task = PathTask(
+                positions, rotations, spec.trajectory_objective, float(tspec.max_joint_step), int(tspec.refine)
+            )
             task.tangents()  # a waypoint where the CoM does not move has no direction: an error now
         except ConfigurationError as exc:
             where = "trajectory.waypoints" if tspec.waypoints is not None else "trajectory.path"
@@ -431,7 +436,7 @@ def trajectory_file_text(result: OptimizationResult, best_grasp: str = "best.yam
     task = p.trajectory
     assert task is not None
     x = result.path.placement if result.path is not None else np.zeros(6)
-    positions, rotations = task.poses(x)
+    positions, rotations = task.judged_poses(x)
     import pinocchio as pin
 
     waypoints = [
@@ -453,7 +458,7 @@ def trajectory_file_text(result: OptimizationResult, best_grasp: str = "best.yam
         "followed it:\n"
         f"# dexmanip trajectory best_trajectory.yaml reproduces its per-waypoint values ({task.objective} "
         f"{result.value:.6e} {p.metric.units}).\n# Waypoints: the object's poses in the world (palm) frame, the "
-        "placement found applied.\n"
+        f"placement found applied, the path refined as judged: waypoint k is row k x {task.refine}.\n"
     )
     return header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
 

@@ -10,7 +10,12 @@ when ``stability: force_closure``, the joint limits, ``max_joint_step``. Its val
     F = min_k M(t_k; q_k)      (``objective="min"``, the default)
     F = mean_k M(t_k; q_k)     (``objective="mean"``)
 
-over the waypoints k = 0 .. N-1, when every waypoint is ok. A grasp whose path fails at waypoint k
+over the judged poses, when every one is ok. The judge follows the path refined ``refine`` times (default
+:data:`REFINE`): ``refine - 1`` poses between consecutive waypoints (the CoM on the straight line between
+them, the orientation turning about one axis), so that a bottleneck between two waypoints is not missed (a
+near-singular passage is narrow: an optimum judged on the 11 waypoints of a 10 mm push alone read
+6.8e-5 m^2 where the same grasp passes 1.8e-6 m^2 between two of them). The coarse ranking and the local
+solve see the waypoints alone; the judge ranks. A grasp whose path fails at waypoint k
 (unreachable, joint limit or jump, colliding, no force closure, singular) is **infeasible**: it ranks below
 every grasp that follows the whole path, and among infeasible grasps the one that gets further ranks first,
 then by F over its ok waypoints (:meth:`PathOutcome.rank`).
@@ -38,13 +43,15 @@ from ...formatting import json_number, json_vector
 from ...grasp import Grasp
 from ...objects import GraspedObject
 from ...trajectory.follow import MAX_JOINT_STEP, TrajectoryProblem, TrajectoryResult, follow, trajectory_problem
-from ...trajectory.path import translation_tangents
+from ...trajectory.path import straight_path, translation_tangents
 from ...vocabulary import Metric, Status, WaypointStatus
 
 __all__ = ["OBJECTIVES", "PathOutcome", "PathTask", "Placement", "judge", "moved_grasp"]
 
 #: Objective choices over the waypoints.
 OBJECTIVES = ("min", "mean")
+#: Default refinement of the judged path: poses per segment between consecutive waypoints.
+REFINE = 4
 #: The optimiser's slack on its distance constraints [m] (its constraint report's ``tol``).
 SLACK = 1e-6
 #: How a path's failure reads as an optimisation start's status.
@@ -132,18 +139,23 @@ class PathTask:
         ``min`` or ``mean`` of M(t_k) over the waypoints.
     max_joint_step
         Largest change of a joint between waypoints [rad] (more: a branch jump, a failure).
+    refine
+        Poses per segment the judge follows (1: the waypoints alone), see the module docstring.
     """
 
     positions: np.ndarray
     rotations: np.ndarray
     objective: str = "min"
     max_joint_step: float = MAX_JOINT_STEP
+    refine: int = REFINE
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
             raise ConfigurationError(
                 f"trajectory_objective {self.objective!r} unknown; expected one of {', '.join(OBJECTIVES)}"
             )
+        if isinstance(self.refine, bool) or int(self.refine) != self.refine or not 1 <= self.refine <= 100:
+            raise ConfigurationError(f"refine must be an integer from 1 to 100, got {self.refine!r}")
         P = np.asarray(self.positions, dtype=float)
         if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2 or not np.all(np.isfinite(P)):
             raise ConfigurationError(f"a trajectory needs N >= 2 finite positions (N, 3) [m], got shape {P.shape}")
@@ -161,6 +173,19 @@ class PathTask:
         """t_k (N, 3), world frame, of the (placed) path: unit(p_{k+1} - p_{k-1}), one-sided at the ends."""
         return translation_tangents(self.poses(x)[0])
 
+    def judged_poses(self, x: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The (placed) path refined: ``refine`` steps per segment, waypoint k at index k * refine."""
+        positions, rotations = self.poses(x)
+        r = int(self.refine)
+        if r == 1:
+            return positions, rotations
+        P, R = [positions[:1]], [rotations[:1]]
+        for k in range(len(positions) - 1):
+            p, q = straight_path(positions[k], rotations[k], positions[k + 1], rotations[k + 1], r + 1)
+            P.append(p[1:])
+            R.append(q[1:])
+        return np.concatenate(P), np.concatenate(R)
+
     def trajectory(
         self,
         base: Grasp,
@@ -171,8 +196,8 @@ class PathTask:
         x: np.ndarray | None = None,
         name: str = "trajectory",
     ) -> TrajectoryProblem:
-        """The trajectory problem that judges ``base``: the (placed) path at the optimisation's constraints."""
-        positions, rotations = self.poses(x)
+        """The trajectory problem that judges ``base``: the (placed, refined) path at the optimisation's constraints."""
+        positions, rotations = self.judged_poses(x)
         return trajectory_problem(
             base,
             positions,
@@ -194,11 +219,15 @@ class PathOutcome:
     values
         M(t_k) at every waypoint (N,), NaN from the first failing waypoint on (metric units).
     n_ok
-        Waypoints ok, from the first (N when the path is followed to its end).
+        Waypoints ok, from the first (N when the path is followed to its end; a waypoint counts when every
+        judged pose up to it is ok).
     failure
-        The first failing waypoint as (index, status, reason), None when completed.
+        The first failing waypoint as (index, status, reason), None when completed (a pose between waypoints
+        k - 1 and k fails waypoint k, its reason says where).
     value
-        F over the ok waypoints (``min`` or ``mean``), -inf when none is ok.
+        F over the ok judged poses (``min`` or ``mean``), -inf when none is ok.
+    judged
+        M(t) at every judged pose ((N - 1) refine + 1,), NaN past the first failure.
     placement
         x = (t [m], rpy [rad]) the path was placed by, (6,).
     result
@@ -210,6 +239,7 @@ class PathOutcome:
     failure: tuple[int, WaypointStatus, str] | None
     value: float
     placement: np.ndarray
+    judged: np.ndarray
     result: TrajectoryResult = dataclasses.field(repr=False, compare=False)
 
     @property
@@ -241,6 +271,8 @@ class PathOutcome:
             "completed": self.completed,
             "n_ok": self.n_ok,
             "values": [None if math.isnan(v) else json_number(float(v)) for v in self.values],
+            "judged_poses": len(self.judged),
+            "min_judged_index": None if np.all(np.isnan(self.judged)) else int(np.nanargmin(self.judged)),
             "first_failure": None if fail is None else {"index": fail[0], "status": str(fail[1]), "reason": fail[2]},
             "placement": {
                 "translation_m": json_vector(self.placement[:3]),
@@ -249,25 +281,47 @@ class PathOutcome:
         }
 
 
-def judge(trajectory: TrajectoryProblem, grasp: Grasp, objective: str, x: np.ndarray) -> PathOutcome:
-    """Follow the path from ``grasp`` (:func:`dexmanip.trajectory.follow`) and read its outcome."""
+def judge(trajectory: TrajectoryProblem, grasp: Grasp, objective: str, x: np.ndarray, refine: int = 1) -> PathOutcome:
+    """Follow the judged path from ``grasp`` (:func:`dexmanip.trajectory.follow`) and read its outcome.
+
+    ``trajectory`` holds the refined path (:meth:`PathTask.judged_poses`), waypoint k at pose k * ``refine``.
+    """
     result = follow(dataclasses.replace(trajectory, base=grasp))
-    n = len(trajectory)
-    values = np.full(n, np.nan)
-    ok = [w for w in result.waypoints if w.ok and w.M_tangent is not None]
-    for w in ok:
-        values[w.index] = float(w.M_tangent)  # type: ignore[arg-type]
+    n_judged = len(trajectory)
+    judged = np.full(n_judged, np.nan)
+    for w in result.waypoints:
+        if w.ok and w.M_tangent is not None:
+            judged[w.index] = float(w.M_tangent)
+    n = (n_judged - 1) // refine + 1
+    values = judged[::refine].copy()
     fail = result.first_failure
-    failure = None if fail is None else (fail.index, fail.status, fail.reason)
-    if failure is None and len(result.waypoints) < n:  # not expected: follow stops only at a failure
-        failure = (len(result.waypoints), WaypointStatus.UNREACHABLE, "not reached")
-    good = values[~np.isnan(values)]
+    if fail is None and len(result.waypoints) < n_judged:  # not expected: follow stops only at a failure
+        j, status, why = len(result.waypoints), WaypointStatus.UNREACHABLE, "not reached"
+    elif fail is not None:
+        j, status, why = fail.index, fail.status, fail.reason
+    else:
+        j = -1
+    failure = None
+    n_ok = n
+    if j >= 0:
+        k = -(-j // refine)  # the waypoint that ends the segment of pose j
+        n_ok = k
+        where = "" if j % refine == 0 else f" ({j % refine}/{refine} of the way from waypoint {k - 1})"
+        failure = (k, status, f"{why}{where}")
+        values[k:] = np.nan
+    good = judged[~np.isnan(judged)]
     if not good.size:
         value = -math.inf
     else:
         value = float(np.min(good) if objective == "min" else np.mean(good))
     return PathOutcome(
-        values=values, n_ok=len(ok), failure=failure, value=value, placement=np.asarray(x, float), result=result
+        values=values,
+        n_ok=n_ok,
+        failure=failure,
+        value=value,
+        placement=np.asarray(x, float),
+        judged=judged,
+        result=result,
     )
 
 

@@ -61,6 +61,7 @@ class _Stage:
     ev: _Evaluator
     evs: list[_Evaluator]  # one per waypoint: the object at its pose, its tangent the one axis
     trajectory: Any
+    refine: int = 1
 
 
 def _stage(problem: OptimizationProblem, task: PathTask, x: np.ndarray, base: Grasp | None = None) -> _Stage:
@@ -82,12 +83,12 @@ def _stage(problem: OptimizationProblem, task: PathTask, x: np.ndarray, base: Gr
         x=x,
         name=f"{problem.name}_path",
     )
-    return _Stage(x=np.asarray(x, float), problem=p0, ev=_Evaluator(p0), evs=evs, trajectory=traj)
+    return _Stage(x=np.asarray(x, float), problem=p0, ev=_Evaluator(p0), evs=evs, trajectory=traj, refine=task.refine)
 
 
 def _judge(stage: _Stage, grasp: Grasp, objective: str) -> PathOutcome | None:
     try:
-        return judge(stage.trajectory, grasp, objective, stage.x)
+        return judge(stage.trajectory, grasp, objective, stage.x, stage.refine)
     except DexmanipError:
         return None
 
@@ -193,7 +194,7 @@ def _placement_search(
                         name=stage0.trajectory.name,
                     )
                     try:
-                        out = judge(trajectory, moved, objective, x_try)
+                        out = judge(trajectory, moved, objective, x_try, task.refine)
                     except DexmanipError:
                         continue
                     k = _key(True, out)
