@@ -18,13 +18,15 @@ import pytest
 import yaml
 from click.testing import CliRunner
 from conftest import MODELS, S1_JOINTS
-from test_trajectory import CENTRE, finger_ik, oracle_deepest_in_ball, oracle_M_v, push_poses
+from test_trajectory import CENTRE, finger_ik, object_jacobians, oracle_deepest_in_ball, oracle_M_v, push_poses
 
 from dexmanip.cli import cli
 from dexmanip.errors import GraspSpecError
 from dexmanip.io.files import load_grasp
 from dexmanip.io.optimizations import load_optimization
 from dexmanip.objects import GraspedObject
+from dexmanip.studies.optimize.path import judge
+from dexmanip.vocabulary import Metric, WaypointStatus
 
 OPT = MODELS / "optimizations"
 S1 = MODELS / "grasps" / "paper_s1.yaml"
@@ -35,6 +37,10 @@ SMALL = {"starts": 1, "samples_per_contact": 32, "manifold_samples": 48, "max_it
 SLACK = 1e-6
 #: Poses per segment the optimiser's judge follows (the default ``refine``).
 REFINE = 4
+#: The tests' push: +x 3 mm in 4 waypoints, 1 mm apart (S1 follows it; over 10 mm no start the small search
+#: finds does: see test_the_10_mm_push_defeats_the_single_instant_optimum).
+DX, WAYPOINTS = 0.003, 4
+N_JUDGED = (WAYPOINTS - 1) * REFINE + 1
 
 
 def run(args: list[str], code: int = 0) -> str:
@@ -44,13 +50,25 @@ def run(args: list[str], code: int = 0) -> str:
 
 
 def small_file(tmp_path: Path, source: Path = TRAJ, **extra: object) -> Path:
+    """The shipped file with the small settings and the 3 mm push."""
     data = yaml.safe_load(source.read_text())
     data.update(SMALL)
+    data["trajectory"]["path"] = {"to": [DX, 0.0, float(CENTRE[2])], "samples": WAYPOINTS}
     data.update(extra)
     data["base"] = str(S1)
     path = tmp_path / source.name
     path.write_text(yaml.safe_dump(data))
     return path
+
+
+def oracle_signs(grasp_file: Path, path: list[tuple[np.ndarray, float, float]], rotations: np.ndarray) -> np.ndarray:
+    """sign det J_iCv (the paper's closed forms) per pose and finger, (n, 3): a change is a singularity crossed."""
+    contacts = np.stack([np.asarray(c.p_object, float) for c in load_grasp(grasp_file).contacts])
+    rows = [
+        [np.sign(np.linalg.det(A)) for A in object_jacobians(t, R, contacts)]
+        for (t, _, _), R in zip(path, rotations[: len(path)], strict=True)
+    ]
+    return np.array(rows)
 
 
 def oracle_follow(
@@ -80,7 +98,7 @@ def oracle_follow(
 
 @pytest.fixture(scope="module")
 def push(tmp_path_factory):
-    """The +x trajectory optimisation (small settings), written by the command line."""
+    """The +x 3 mm trajectory optimisation (small settings), written by the command line."""
     tmp = tmp_path_factory.mktemp("trajopt")
     out = tmp / "out"
     run(["optimize", str(small_file(tmp)), "--out-dir", str(out), "--no-progress"])
@@ -98,19 +116,22 @@ def single(tmp_path_factory):
 def test_the_trajectory_optimum_follows_the_whole_path_as_the_oracle_says(push):
     out, result = push
     # the judge's path: 4 steps per millimetre, waypoint k at pose 4 k
-    positions, rotations = push_poses(n=10 * REFINE + 1)
+    positions, rotations = push_poses(n=N_JUDGED, dx=DX)
     path = oracle_follow(out / "best.yaml", positions, rotations)
-    assert len(path) == 41  # every pose in reach, from best.yaml's own branch
+    assert len(path) == N_JUDGED  # every pose in reach, from best.yaml's own branch
     best = result["trajectory"]["best"]
     assert best["completed"] and best["first_failure"] is None and result["feasible"]
-    assert best["judged_poses"] == 41
+    assert best["judged_poses"] == N_JUDGED
     expected = np.array([m for _, m, _ in path])
-    np.testing.assert_allclose(best["values"], expected[::REFINE], rtol=1e-6)  # at the 11 waypoints
+    np.testing.assert_allclose(best["values"], expected[::REFINE], rtol=1e-6)  # at the 4 waypoints
     assert result["value"] == pytest.approx(expected.min(), rel=1e-6)  # the bottleneck, between waypoints too
     assert best["min_judged_index"] == int(np.argmin(expected))
     assert result["values"] == best["values"]
     # no finger shape inside the ball at any waypoint (the default constraints: tolerance 0, + 1e-6 m slack)
     assert min(d for _, _, d in path) >= -SLACK - 1e-9
+    # and no finger passes a singularity of its J_iCv (where M_v would fall to 0 between two poses)
+    signs = oracle_signs(out / "best.yaml", path, rotations)
+    assert np.all(signs == signs[0])
     # consecutive postures within the joint step bound (no branch jump)
     steps = [np.abs(b[0] - a[0]).max() for a, b in itertools.pairwise(path)]
     assert max(steps) <= 0.25
@@ -120,35 +141,43 @@ def test_best_trajectory_yaml_reruns_the_path_with_dexmanip_trajectory(push):
     out, result = push
     text = run(["trajectory", str(out / "best_trajectory.yaml"), "--out-dir", str(out / "rerun"), "--no-plot"])
     rerun = json.loads((out / "rerun" / "trajectory.json").read_text())
-    assert rerun["completed"] and "41 of 41 waypoints ok" in text
+    assert rerun["completed"] and f"{N_JUDGED} of {N_JUDGED} waypoints ok" in text
     m = [w["M_tangent"] for w in rerun["waypoints"]]
     np.testing.assert_allclose(m[::REFINE], result["trajectory"]["best"]["values"])
     assert rerun["min_M_tangent"] == pytest.approx(result["value"])
     assert rerun["settings"]["penetration_tolerance_m"] == pytest.approx(SLACK)
 
 
-def test_the_base_grasps_path_is_reported_where_the_oracle_stops_it(push):
+def test_the_base_grasp_is_judged_where_the_oracle_stops_it(push):
     _, result = push
+    fine = push_poses(n=N_JUDGED, dx=DX)
+    oracle = oracle_follow(S1, *fine)  # S1 follows the 3 mm push: its bottleneck is at the end
+    assert result["trajectory"]["base"]["completed"]
+    assert result["base_value"] == pytest.approx(min(m for _, m, _ in oracle), rel=1e-6)
+    assert result["value"] >= result["base_value"]  # the base grasp is a start: the optimum is at least it
+    # over 10 mm S1 stops where the oracle's finger shape first enters the ball (between waypoints 3 and 4)
+    task = load_optimization(TRAJ).trajectory
+    assert task is not None
+    trajectory = task.trajectory(load_grasp(S1), Metric.VELOCITY, penetration_tolerance=0.0, force_closure=True)
+    outcome = judge(trajectory, load_grasp(S1), "min", np.zeros(6), REFINE)
     positions, rotations = push_poses(n=10 * REFINE + 1)
-    base = result["trajectory"]["base"]
     oracle = oracle_follow(S1, positions, rotations)
     first_in = next(j for j, (_, _, d) in enumerate(oracle) if d < -SLACK)  # a judged pose
-    k = -(-first_in // REFINE)  # the waypoint that ends its segment
-    assert base["first_failure"]["index"] == k == 4 and base["first_failure"]["status"] == "colliding"
-    assert (first_in % REFINE == 0) == ("of the way from waypoint" not in base["first_failure"]["reason"])
+    assert outcome.failure is not None
+    k, status, why = outcome.failure
+    assert k == -(-first_in // REFINE) == 4 and status is WaypointStatus.COLLIDING and "of the way from" in why
     ms = [m for _, m, _ in oracle[:first_in]]
-    np.testing.assert_allclose(base["values"][:k], ms[::REFINE][:k], rtol=1e-6)
-    assert base["values"][k:] == [None] * (11 - k)
-    assert result["base_value"] == pytest.approx(min(ms), rel=1e-6)
+    np.testing.assert_allclose(outcome.values[:k], ms[::REFINE][:k], rtol=1e-6)
+    assert np.all(np.isnan(outcome.values[k:])) and outcome.value == pytest.approx(min(ms), rel=1e-6)
 
 
-def test_against_the_single_instant_optimum_along_the_same_path(push, single):
-    """The single-instant +x optimum enters the ball at the first millimetre; the trajectory optimum never does.
+def test_the_10_mm_push_defeats_the_single_instant_optimum(single):
+    """The single-instant +x optimum enters the ball within the first millimetre of the 10 mm push.
 
-    Both recomputed from their best.yaml by the oracle. The single-instant optimum's kinematic path (the
-    collision check off) passes a near-singular waypoint (M_v(+x) 1.24e-5 m^2 at 2 mm, the issue's figure).
+    Recomputed from its best.yaml by the oracle. Its kinematic path (the collision check off) reads M_v(+x)
+    1.24e-5 m^2 at 2 mm (the issue's figure), but two of its fingers pass a singularity of J_iCv just after:
+    M_v(+x) is 0 between 2 and 3 mm, and the judge calls that path ``singular``.
     """
-    out, result = push
     positions, rotations = push_poses()
     one = oracle_follow(single / "best.yaml", positions, rotations)
     assert len(one) == 11
@@ -157,12 +186,21 @@ def test_against_the_single_instant_optimum_along_the_same_path(push, single):
     assert m_one.min() == pytest.approx(1.2365e-5, rel=1e-3) and int(np.argmin(m_one)) == 2
     first_in = next(k for k, (_, _, d) in enumerate(one) if d < -SLACK)
     assert first_in == 1  # it sits on the collision limit: the push stops at once
-    traj = oracle_follow(out / "best.yaml", *push_poses(n=10 * REFINE + 1))
-    assert min(d for _, _, d in traj) >= -SLACK - 1e-9  # the whole push, collision-free
-    m_traj = np.array([m for _, m, _ in traj])
-    # over the waypoints the single-instant optimum can follow, the trajectory optimum's bottleneck is below
-    # its own start: the path costs speed; it is above the S1 grasp's path minimum (the base)
-    assert m_traj.min() > result["base_value"]
+    # and, the collision check off, fingers f2 and f3 pass a singularity of J_iCv between 2 and 3 mm: the dip
+    # 1.24e-5 is where the sampling lands, M_v(+x) is 0 between the two waypoints
+    signs = oracle_signs(single / "best.yaml", one, rotations)
+    flips = np.flatnonzero(np.any(signs != signs[0], axis=1))
+    assert flips[0] == 3 and set(np.flatnonzero(signs[3] != signs[0])) == {1, 2}
+    # the optimiser's judge says so too (the collision at 0.25 mm first)
+    task = load_optimization(TRAJ).trajectory
+    assert task is not None
+    grasp = load_grasp(single / "best.yaml")
+    trajectory = task.trajectory(grasp, Metric.VELOCITY, penetration_tolerance=0.0, force_closure=True)
+    outcome = judge(trajectory, grasp, "min", np.zeros(6), REFINE)
+    assert outcome.failure is not None and outcome.failure[:2] == (1, WaypointStatus.COLLIDING)
+    relaxed = task.trajectory(grasp, Metric.VELOCITY, penetration_tolerance=1.0, force_closure=True)
+    outcome = judge(relaxed, grasp, "min", np.zeros(6), REFINE)
+    assert outcome.failure is not None and outcome.failure[:2] == (3, WaypointStatus.SINGULAR)
 
 
 def test_placement_is_at_least_the_fixed_placement_and_the_oracle_agrees(tmp_path, push):
@@ -177,13 +215,15 @@ def test_placement_is_at_least_the_fixed_placement_and_the_oracle_agrees(tmp_pat
     t, rpy = np.array(found["translation_m"]), np.radians(found["rotation_rpy_deg"])
     assert -0.003 <= t[0] <= 0.003 and t[1] == t[2] == 0.0 and np.all(rpy == 0.0)
     # the placed path, independently: p_k' = p_0 + t + R (p_k - p_0), R_k' = R R_k (4 poses per millimetre)
-    positions, rotations = push_poses(n=10 * REFINE + 1)
+    positions, rotations = push_poses(n=N_JUDGED, dx=DX)
     R = GraspedObject.rotation_from_rpy(rpy)
     placed = positions[0] + t + (positions - positions[0]) @ R.T
     grasp = load_grasp(out / "best.yaml")
     np.testing.assert_allclose(grasp.obj.position, placed[0], atol=1e-12)
     oracle = oracle_follow(out / "best.yaml", placed, R @ rotations)
-    assert len(oracle) == 41 and min(d for _, _, d in oracle) >= -SLACK - 1e-9
+    assert len(oracle) == N_JUDGED and min(d for _, _, d in oracle) >= -SLACK - 1e-9
+    signs = oracle_signs(out / "best.yaml", oracle, R @ rotations)
+    assert np.all(signs == signs[0])
     assert result["value"] == pytest.approx(min(m for _, m, _ in oracle), rel=1e-6)
 
 

@@ -20,6 +20,13 @@ solve see the waypoints alone; the judge ranks. A grasp whose path fails at wayp
 every grasp that follows the whole path, and among infeasible grasps the one that gets further ranks first,
 then by F over its ok waypoints (:meth:`PathOutcome.rank`).
 
+A singularity crossed between two judged poses is a failure too (``singular``): under the paper model
+M_v(t) = 1 / sum_i |J_iCv^-1 t|^2 falls to 0 where a finger's square block J_iCv = J_iv + [r_i x] J_iw is
+singular, and a path that crosses such a point passes M = 0 whatever the spacing of its poses (the dip only
+looks shallow because no pose lands on it). :func:`crossing_signs` gives sign det J_iCv of every contact whose
+block is square (3 joints); a sign change between consecutive poses is a crossing. (Other contact models, and
+fingers with more joints than a point needs, are not checked: for them rank loss is not a sign change.)
+
 A :class:`Placement` moves the workpiece rigidly relative to the palm within bounds: x = (t, rpy), t [m] in
 the world (palm) frame, rpy [rad] roll, pitch, yaw about the world axes (R = Rz(y) Ry(p) Rx(r)) through the
 object's first CoM p_0:
@@ -44,9 +51,9 @@ from ...grasp import Grasp
 from ...objects import GraspedObject
 from ...trajectory.follow import MAX_JOINT_STEP, TrajectoryProblem, TrajectoryResult, follow, trajectory_problem
 from ...trajectory.path import straight_path, translation_tangents
-from ...vocabulary import Metric, Status, WaypointStatus
+from ...vocabulary import ContactModel, Metric, Status, WaypointStatus
 
-__all__ = ["OBJECTIVES", "PathOutcome", "PathTask", "Placement", "judge", "moved_grasp"]
+__all__ = ["OBJECTIVES", "PathOutcome", "PathTask", "Placement", "crossing_signs", "judge", "moved_grasp"]
 
 #: Objective choices over the waypoints.
 OBJECTIVES = ("min", "mean")
@@ -281,6 +288,52 @@ class PathOutcome:
         }
 
 
+def crossing_signs(J: np.ndarray, r: np.ndarray, model: ContactModel | str) -> np.ndarray:
+    """Sign of det J_iCv per contact (k,), J_iCv = J_iv + [r_i x] J_iw on its own joints (NaN: not square).
+
+    Parameters
+    ----------
+    J
+        Contact Jacobians (k, 6, n), ``LOCAL_WORLD_ALIGNED`` at the contact points, [linear; angular].
+    r
+        r_i from the reference point (the CoM) to contact i [m], world frame, (k, 3).
+    model
+        The contact model: only the paper model's blocks are checked (NaN otherwise).
+    """
+    k = len(J)
+    out = np.full(k, np.nan)
+    if ContactModel.parse(model) is not ContactModel.PAPER:
+        return out
+    for i in range(k):
+        cols = np.flatnonzero(np.abs(J[i]).max(axis=0) > 0.0)
+        if len(cols) != 3:
+            continue
+        x, y, z = r[i]
+        rx = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+        out[i] = np.sign(np.linalg.det(J[i, :3][:, cols] + rx @ J[i, 3:][:, cols]))
+    return out
+
+
+def _crossing(result: TrajectoryResult) -> tuple[int, str] | None:
+    """The first judged pose j whose contacts' sign det J_iCv differs from pose j - 1's, and a reason."""
+    previous = None
+    for w in result.waypoints:
+        if not w.ok or w.analysis is None:
+            break
+        pg = w.analysis.grasp
+        signs = crossing_signs(pg.contact_jacobians(), pg.p_world_contacts - pg.p_world_reference(), pg.model)
+        if previous is not None:
+            flip = np.flatnonzero((signs * previous) < 0)
+            if flip.size:
+                name = pg.contact_states[int(flip[0])].contact.name
+                return w.index, (
+                    f"contact {name}'s J_iCv passes a singularity before this pose (det J_iCv changes sign: M along "
+                    "the path falls to 0 in between)"
+                )
+        previous = signs
+    return None
+
+
 def judge(trajectory: TrajectoryProblem, grasp: Grasp, objective: str, x: np.ndarray, refine: int = 1) -> PathOutcome:
     """Follow the judged path from ``grasp`` (:func:`dexmanip.trajectory.follow`) and read its outcome.
 
@@ -301,6 +354,11 @@ def judge(trajectory: TrajectoryProblem, grasp: Grasp, objective: str, x: np.nda
         j, status, why = fail.index, fail.status, fail.reason
     else:
         j = -1
+    crossed = _crossing(result)
+    if crossed is not None and (j < 0 or crossed[0] < j):
+        j, status, why = crossed[0], WaypointStatus.SINGULAR, crossed[1]
+    if j >= 0:
+        judged[j:] = np.nan
     failure = None
     n_ok = n
     if j >= 0:

@@ -3,7 +3,8 @@
 :func:`optimize_path` is what :func:`~dexmanip.studies.optimize.optimize` runs for a problem with a
 ``trajectory`` (or a ``placement``). The optimiser chooses the start grasp: the posture q_0 and the contacts
 at the first waypoint; every candidate is judged by following the path (:func:`~.path.judge`, i.e.
-:func:`dexmanip.trajectory.follow`), and a candidate whose path fails at a waypoint is infeasible.
+:func:`dexmanip.trajectory.follow`, on the path refined ``refine`` times, with the singularity-crossing check
+of :func:`~.path.crossing_signs`), and a candidate whose path fails anywhere is infeasible.
 
 1. The base grasp, moved onto the first waypoint, is judged (its per-waypoint values and first failure are
    reported).

@@ -9,8 +9,9 @@ points fixed), and the combinations are ranked at every waypoint through the sam
 
     F(combination) = min_k M(t_k)    (or the mean over k),
 
--inf when one of its candidates cannot follow to the end (IK fails, or a joint moves more than
-``max_joint_step`` between waypoints). Collisions and stability along the path are left to the local
+-inf when one of its candidates cannot follow to the end (IK fails, a joint moves more than
+``max_joint_step`` between waypoints, or a finger crosses a singularity of its J_iCv between waypoints:
+:func:`~.path.crossing_signs`). Collisions and stability along the path are left to the local
 solve and to the judge (:func:`~.path.judge`); the picker checks them at the first waypoint.
 """
 
@@ -22,6 +23,7 @@ import numpy as np
 
 from ...ik import solve_position_ik
 from .evaluator import _Evaluator
+from .path import crossing_signs
 from .starts import combination_scores
 
 __all__: list[str] = []
@@ -89,6 +91,10 @@ class _PathRanker:
                     for ln, f, c in zip(links, fids, members, strict=True)
                 }
             )
+        previous = []
+        for a in range(len(Q0)):
+            kin = ev0._kinematics(Q0[a], chain=False, normals=False)
+            previous.append(crossing_signs(kin.J[list(members)], kin.p[list(members)] - ev0.p_ref, ev0.kmodel))
         for k in range(1, len(evs)):
             ev = evs[k]
             turn = ev.obj.rotation @ R0.T
@@ -109,6 +115,12 @@ class _PathRanker:
                     ok[a] = False
                     continue
                 Qk[a, idx] = ik.q[idx]
+                kin = ev._kinematics(Qk[a], chain=False, normals=False)
+                signs = crossing_signs(kin.J[list(members)], kin.p[list(members)] - ev.p_ref, ev.kmodel)
+                if np.any(signs * previous[a] < 0):  # a singularity crossed: M falls to 0 in between
+                    ok[a] = False
+                    continue
+                previous[a] = signs
             out.append(Qk)
         return out, ok
 
