@@ -103,9 +103,10 @@ def path_poses(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The poses of ``waypoints`` (absolute, world frame; an orientation omitted is ``obj``'s), or of ``path``.
 
-    ``path`` is a straight line and constant-axis turn from ``obj``'s pose (:func:`~dexmanip.trajectory.path.
-    straight_path`); ``to`` / ``to_rpy`` omitted: ``obj``'s. Returns positions (N, 3) [m] and rotations
-    (N, 3, 3), world frame. Exactly one of the two must be given (the callers check).
+    ``path`` is a straight line and constant-axis turn from ``obj``'s pose
+    (:func:`~dexmanip.trajectory.path.straight_path`); ``to`` / ``to_rpy`` omitted: ``obj``'s. Returns
+    positions (N, 3) [m] and rotations (N, 3, 3), world frame. Exactly one of the two must be given (the
+    callers check).
     """
     R_base = obj.rotation
     if waypoints is not None:

@@ -39,12 +39,12 @@ from ...errors import DexmanipError
 from ...grasp import Grasp, place
 from ...vocabulary import Status
 from .evaluator import _Evaluator
+from .final import _report, _surface_grasp
 from .path import PathOutcome, PathTask, judge, moved_grasp
 from .path_local import _solve_path_local
 from .path_starts import _PathRanker
 from .problem import OptimizationProblem
 from .results import OptimizationResult, StartResult
-from .solve import _report, _surface_grasp
 from .starts import _coarse, _Start
 
 __all__ = ["PATTERN_LEVELS", "optimize_path"]
@@ -292,6 +292,7 @@ def optimize_path(
     best_i = max(range(len(finals)), key=lambda i: (finals[i].key, -i))
 
     # ---- placement
+    evaluations = stage.ev.evaluations + sum(ev.evaluations for ev in stage.evs)
     placement_trials = 0
     if problem.placement is not None and problem.placement.free.size and not exhausted:
         x, grasp, outcome, placement_trials = _placement_search(problem, task, finals[best_i], stage, deadline)
@@ -302,10 +303,10 @@ def optimize_path(
             fin = _local(placed_stage, st, objective, top, deadline, len(finals))
             if fin.key < _key(True, outcome):  # the local solve did not help: the moved grasp itself
                 fin = _candidate(placed_stage, np.array(grasp.q), f"{problem.name}_start{len(finals)}", st.origin, 0)
+            evaluations += placed_stage.ev.evaluations + sum(ev.evaluations for ev in placed_stage.evs)
             if fin.key > finals[best_i].key:
                 finals.append(fin)
                 best_i = len(finals) - 1
-                stage = placed_stage
     best = finals[best_i]
 
     results = []
@@ -349,7 +350,7 @@ def optimize_path(
         best_start=best_i,
         starts=tuple(results),
         report=best.report,
-        evaluations=stage.ev.evaluations + sum(ev.evaluations for ev in stage.evs),
+        evaluations=evaluations,
         seconds=time.perf_counter() - t0,
         seconds_coarse=t1 - t0,
         coarse=tuple(coarse),
