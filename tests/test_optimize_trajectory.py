@@ -319,3 +319,15 @@ def test_the_shipped_trajectory_files_load_as_documented():
     np.testing.assert_allclose(placed.placement.rotation[2], np.radians([-15.0, 15.0]))
     np.testing.assert_allclose(placed.placement.translation, [[-0.004, 0.004]] * 3)
     assert math.isclose(S1_JOINTS["f1"][0], load_grasp(S1).q[0])  # the base is paper_s1
+
+
+def test_the_mean_objective_averages_every_judged_pose(tmp_path):
+    task = load_optimization(small_file(tmp_path), trajectory_objective="mean").trajectory
+    assert task is not None and task.objective == "mean"
+    grasp = load_grasp(S1)
+    trajectory = task.trajectory(grasp, Metric.VELOCITY, penetration_tolerance=0.0, force_closure=True)
+    outcome = judge(trajectory, grasp, "mean", np.zeros(6), REFINE)
+    oracle = oracle_follow(S1, *push_poses(n=N_JUDGED, dx=DX))
+    assert outcome.completed
+    assert outcome.value == pytest.approx(np.mean([m for _, m, _ in oracle]), rel=1e-6)
+    assert outcome.value > float(np.nanmin(outcome.judged))  # the mean is not the bottleneck

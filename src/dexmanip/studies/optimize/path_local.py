@@ -31,7 +31,6 @@ The solve is a proposal: every start and every end point is judged by following 
 from __future__ import annotations
 
 import math
-import time
 from typing import Any
 
 import numpy as np
@@ -271,7 +270,3 @@ def _solve_path_local(
     if local.best_q is not None and local.best_value > value:
         q, value = local.best_q, local.best_value
     return q, res, value
-
-
-def _deadline_passed(deadline: float | None) -> bool:
-    return deadline is not None and time.perf_counter() >= deadline
