@@ -4,7 +4,10 @@
 # path (IK from waypoint to waypoint, as `dexmanip trajectory` follows it) and judged at every waypoint under
 # the default constraints (contacts on the surface, joint limits, no collision geometry inside the ball or
 # another finger, force closure with mu = 0.5). A candidate whose path fails at a waypoint is infeasible.
-# The objective is min_k M_v(t_k) [m^2] along the path's tangent t_k = +x (trajectory_objective: mean averages).
+# The objective is min_k M_v(t_k) [m^2] along the path's tangent t_k = +x (trajectory_objective: mean averages),
+# judged 4x refined between waypoints, a singularity of a finger's J_iCv crossed on the way being a failure.
+# Measured (README): no start follows the whole 10 mm on this hand (every one collides or crosses a
+# singularity; exit code 1); shorten `to` to 3 mm and S1 and the optimum (1.55x S1) follow it.
 name: three_finger_push_x_trajectory
 base: ../grasps/paper_s1.yaml
 metric: velocity
@@ -13,6 +16,7 @@ trajectory:
     to: [0.010, 0.0, 0.05232050807568877]   # the CoM's final position [m] (world frame), from the base's
     samples: 11                              # waypoints, both ends included
   max_joint_step: 0.25                       # [rad] more between waypoints: a branch jump (a failure)
+  refine: 4                                  # the judge follows 4 poses per segment
 trajectory_objective: min
 constraints:
   stability: force_closure

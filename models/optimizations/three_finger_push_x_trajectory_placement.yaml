@@ -1,7 +1,8 @@
 # The +x push of three_finger_push_x_trajectory.yaml, with the workpiece's placement free as well: the whole
 # path may move relative to the palm by t (world axes) and turn by rpy about the world axes through its first
 # CoM (the direction of motion turns with it). x = 0 (the file's own placement) is the search's start and a
-# placement is kept only when it ranks better, so the optimum is at least the fixed placement's.
+# placement is kept only when it ranks better, so the optimum is at least the fixed placement's. Measured
+# (README): within these bounds no placement lets a grasp follow the whole 10 mm either (exit code 1).
 name: three_finger_push_x_trajectory_placement
 base: ../grasps/paper_s1.yaml
 metric: velocity
