@@ -76,6 +76,8 @@ def test_one_frame_per_waypoint_of_a_completed_path(whole):
     assert result.completed and len(result.waypoints) == 11
     command = animation_of(page)
     assert command["options"] == {"play": False, "repetitions": 1}
+    started = animation_of(trajectory_html(result, play=True, repetitions=2)[0])  # scripts/snap_trajectory.py
+    assert started["options"] == {"play": True, "repetitions": 2}
     by_path = clips(page)
     assert f"{GROUP}/object" in by_path and any("/hand/visuals/" in p for p in by_path)
     for clip in by_path.values():

@@ -192,6 +192,7 @@ def build_trajectory_scene(
     fraction: float = ELLIPSOID_FRACTION,
     trust_model: bool = False,
     camera: str = "auto",
+    play: bool = False,
 ) -> TrajectoryScene:
     """Draw the grasp at the first waypoint and animate hand and object along the path (see the module doc).
 
@@ -207,6 +208,9 @@ def build_trajectory_scene(
         Times the animation plays when started (meshcat's ``set_animation(..., repetitions=)``), >= 1.
     fraction, trust_model, camera
         As for :func:`~dexmanip.viz.meshcat_view.build_scene`.
+    play
+        Start the animation as the page opens (meshcat's ``set_animation(..., play=True)``); else it waits,
+        paused, for the control panel's play button.
 
     Returns
     -------
@@ -238,7 +242,7 @@ def build_trajectory_scene(
         hand_nodes = hand_transforms(hand, w.q, layer.paths["hand"])
         _set_frame(anim.at_frame(vis, i), w.analysis, layer.paths, hand_nodes, target, previous)
     if ok:
-        vis.set_animation(anim, play=False, repetitions=repetitions)
+        vis.set_animation(anim, play=bool(play), repetitions=repetitions)
     drawn = TrajectoryScene(
         scene=info,
         waypoints=tuple(w.index for w in ok),
@@ -252,7 +256,7 @@ def build_trajectory_scene(
 class TrajectoryOptions(TypedDict, total=False):
     """How the animation is drawn: the keyword arguments of :func:`build_trajectory_scene` passed on below.
 
-    ``fps``, ``repetitions``, ``fraction``, ``trust_model`` and ``camera``; each defaults as there.
+    ``fps``, ``repetitions``, ``fraction``, ``trust_model``, ``camera`` and ``play``; each defaults as there.
     """
 
     fps: int
@@ -260,6 +264,7 @@ class TrajectoryOptions(TypedDict, total=False):
     fraction: float
     trust_model: bool
     camera: str
+    play: bool
 
 
 def trajectory_html(result: TrajectoryResult, **options: Unpack[TrajectoryOptions]) -> tuple[str, TrajectoryScene]:
