@@ -1,13 +1,24 @@
-"""Fuzzing the loaders: mutated grasp YAML, URDF, MJCF and xacro files give a result or a DexmanipError.
+"""Fuzzing the loaders: every kind of file dexmanip reads, mutated, gives a result or a DexmanipError.
 
 Every input is a seed file with one to eight seeded mutations (byte flips, deletions, insertions of special
 tokens, numbers replaced by ``nan`` / ``inf`` / ``1e308`` / 400-digit numbers, duplicated, swapped or
 dropped lines, swapped XML attributes or YAML values, truncation). Input ``i`` of a run with seed ``s`` comes
 from ``numpy.random.default_rng([s, i])`` alone, so any input can be regenerated on its own
-(:func:`make_input`). The loaders:
+(:func:`make_input`). The kind of an input is the prefix of its file name (:func:`kind_of`); the loaders
+(:data:`LOADERS`) read the file and build what the command line would build before solving anything:
 
-- ``.yaml``: :func:`dexmanip.io.files.load_grasp`, then :func:`dexmanip.analyze` on success;
-- ``.urdf``, ``.xml`` (MJCF), ``.urdf.xacro``: :func:`dexmanip.hand.load_hand` with ``cache=False``.
+- ``grasp_*.yaml``: :func:`dexmanip.io.files.load_grasp`, then :func:`dexmanip.analyze` on success;
+- ``comparison_*.yaml``: :func:`dexmanip.io.comparisons.load_comparison`, then every set built;
+- ``sweep_*.yaml``, ``study_*.yaml``, ``optimization_*.yaml``, ``trajectory_*.yaml``: ``load_sweep``,
+  ``load_study``, ``load_optimization``, ``load_trajectory`` (the problem is built, nothing is solved);
+- ``mesh_*.stl``: a one-finger URDF and a one-finger MJCF whose collision geometry is that mesh, each
+  through :func:`dexmanip.hand.load_hand` (written next to the mesh, :data:`MESH_URDF`, :data:`MESH_MJCF`);
+- other ``.urdf``, ``.xml`` (MJCF), ``.urdf.xacro``: :func:`dexmanip.hand.load_hand` with ``cache=False``.
+
+The seeds are the files under ``models/`` (grasps, comparisons, sweeps, studies, optimisations,
+trajectories, the built-in hand as MJCF, xacro and URDF) and two STL meshes: a binary one of the Allegro
+hand's and a small ASCII box. Inputs sit in ``work/in`` next to links to ``models/``'s folders, so that a
+file's ``../grasps/...`` resolves as it does in ``models/``.
 
 Each input must end in a result or a :class:`~dexmanip.errors.DexmanipError`, within :data:`SECONDS` of
 wall-clock time and :data:`MEMORY_BYTES` of memory. Anything else (another exception, a timeout, a crash,
@@ -58,7 +69,12 @@ import pytest
 import dexmanip
 from dexmanip.errors import DexmanipError
 from dexmanip.hand import load_hand
+from dexmanip.io.comparisons import load_comparison
 from dexmanip.io.files import load_grasp
+from dexmanip.io.optimizations import load_optimization
+from dexmanip.io.studies import load_study
+from dexmanip.io.sweeps import load_sweep
+from dexmanip.io.trajectories import load_trajectory
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = ROOT / "models"
@@ -281,16 +297,37 @@ def mutate(rng: np.random.Generator, data: bytes) -> tuple[bytes, list[str]]:
 
 
 # ---------------------------------------------------------------------------- seeds and loaders
+#: The folders of ``models/`` whose YAML files are seeds, and the kind (file-name prefix) of their inputs.
+YAML_KINDS = {
+    "grasps": "grasp",
+    "comparisons": "comparison",
+    "sweeps": "sweep",
+    "studies": "study",
+    "optimizations": "optimization",
+    "trajectories": "trajectory",
+}
+
+
 @dataclass(frozen=True)
 class Seed:
-    """A seed file: its name in the fuzz folder (the suffix picks the loader) and its bytes."""
+    """A seed file: its name in the fuzz folder (its prefix or suffix picks the loader) and its bytes."""
 
     name: str
     data: bytes
 
     @property
     def kind(self) -> str:
-        return "grasp" if self.name.endswith(".yaml") else "hand"
+        return kind_of(Path(self.name))
+
+
+def kind_of(path: Path) -> str:
+    """The loader of a file: ``grasp``, ``comparison``, ..., ``mesh`` by its name's prefix, else ``hand``."""
+    prefix = path.name.split("_", 1)[0]
+    if path.suffix == ".yaml":
+        return prefix if prefix in YAML_KINDS.values() else "grasp"
+    if path.suffix.lower() == ".stl":
+        return "mesh"
+    return "hand"
 
 
 def _urdf_from_xacro() -> bytes:
@@ -299,12 +336,33 @@ def _urdf_from_xacro() -> bytes:
     return xacro.process_file(str(MODELS / "three_finger_hand.urdf.xacro")).toxml().encode("utf-8")
 
 
+def _ascii_box_stl() -> bytes:
+    """An ASCII STL of a 10 mm box centred on the origin (12 triangles)."""
+    corners = np.array([[x, y, z] for x in (-0.005, 0.005) for y in (-0.005, 0.005) for z in (-0.005, 0.005)])
+    faces = [(0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1)]
+    faces += [(2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3)]
+    lines = ["solid box"]
+    for face in faces:
+        a, b, c = corners[list(face)]
+        n = np.cross(b - a, c - a)
+        lines += [f"  facet normal {n[0]:g} {n[1]:g} {n[2]:g}", "    outer loop"]
+        lines += [f"      vertex {v[0]:g} {v[1]:g} {v[2]:g}" for v in (a, b, c)]
+        lines += ["    endloop", "  endfacet"]
+    return "\n".join([*lines, "endsolid box", ""]).encode()
+
+
 def seeds() -> list[Seed]:
-    """The shipped grasp files, the MJCF and xacro hands, and a URDF made from the xacro."""
-    out = [Seed(p.name, p.read_bytes()) for p in sorted((MODELS / "grasps").glob("*.yaml"))]
+    """The shipped files of every kind, the MJCF and xacro hands, a URDF made from the xacro, two meshes."""
+    out = []
+    for folder, kind in YAML_KINDS.items():
+        out += [Seed(f"{kind}_{p.name}", p.read_bytes()) for p in sorted((MODELS / folder).glob("*.yaml"))]
     out.append(Seed("three_finger_hand.xml", (MODELS / "three_finger_hand.xml").read_bytes()))
     out.append(Seed("three_finger_hand.urdf.xacro", (MODELS / "three_finger_hand.urdf.xacro").read_bytes()))
     out.append(Seed("three_finger_hand.urdf", _urdf_from_xacro()))
+    out.append(
+        Seed("mesh_link_13.0.stl", (MODELS / "hands" / "wonik_allegro" / "assets" / "link_13.0.stl").read_bytes())
+    )
+    out.append(Seed("mesh_box_ascii.stl", _ascii_box_stl()))
     return out
 
 
@@ -316,11 +374,75 @@ def make_input(seed_value: int, i: int, all_seeds: list[Seed]) -> tuple[Seed, by
     return base, data, names
 
 
+#: The one-finger hands a mutated mesh is loaded with (``{mesh}``: the mesh's file name, same folder).
+MESH_URDF = """<?xml version="1.0"?>
+<robot name="mesh_finger">
+  <link name="palm"/>
+  <joint name="j1" type="revolute">
+    <parent link="palm"/><child link="l1"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-1.5" upper="1.5" effort="1" velocity="1"/>
+  </joint>
+  <link name="l1">
+    <collision><origin xyz="0 0 0.01"/><geometry><mesh filename="{mesh}" scale="1 1 1"/></geometry></collision>
+  </link>
+  <joint name="j2" type="revolute">
+    <parent link="l1"/><child link="f1_tip"/><origin xyz="0 0 0.03" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-1.5" upper="1.5" effort="1" velocity="1"/>
+  </joint>
+  <link name="f1_tip"><collision><geometry><mesh filename="{mesh}"/></geometry></collision></link>
+</robot>
+"""
+MESH_MJCF = """<mujoco model="mesh_finger">
+  <compiler angle="radian"/>
+  <asset><mesh name="m" file="{mesh}"/></asset>
+  <worldbody>
+    <body name="palm">
+      <body name="l1">
+        <joint name="j1" type="hinge" axis="0 1 0" range="-1.5 1.5"/>
+        <geom type="mesh" mesh="m" pos="0 0 0.01"/>
+        <body name="f1_tip" pos="0 0 0.03">
+          <joint name="j2" type="hinge" axis="0 1 0" range="-1.5 1.5"/>
+          <geom type="mesh" mesh="m"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def _load_mesh(path: Path) -> object:
+    """The mesh as the collision geometry of a one-finger URDF, then (binary STL: MuJoCo reads no ASCII STL)
+    of a one-finger MJCF."""
+    out = []
+    hands = ((".urdf", MESH_URDF), (".xml", MESH_MJCF))
+    for suffix, text in hands[: 1 if path.read_bytes()[:6] == b"solid " else 2]:
+        hand = path.with_name(f"{path.stem}_hand{suffix}")
+        hand.write_text(text.format(mesh=path.name))
+        out.append(load_hand(hand, cache=False))
+    return out
+
+
+def _load_comparison(path: Path) -> object:
+    return load_comparison(path).build()
+
+
+#: What the fuzz test runs on a file of each kind (see the module docstring).
+LOADERS: dict[str, Callable[[Path], object]] = {
+    "grasp": lambda path: dexmanip.analyze(load_grasp(path)),
+    "comparison": _load_comparison,
+    "sweep": load_sweep,
+    "study": load_study,
+    "optimization": load_optimization,
+    "trajectory": load_trajectory,
+    "mesh": _load_mesh,
+    "hand": lambda path: load_hand(path, cache=False),
+}
+
+
 def load(path: Path) -> object:
-    """What the fuzz test runs on one file: the grasp loader (and analysis) or the hand loader."""
-    if path.name.endswith(".yaml"):
-        return dexmanip.analyze(load_grasp(path))
-    return load_hand(path, cache=False)
+    """What the fuzz test runs on one file: the loader of its kind (:func:`kind_of`)."""
+    return LOADERS[kind_of(path)](path)
 
 
 # ---------------------------------------------------------------------------- running one input
@@ -530,14 +652,20 @@ class Record:
     saved: str = ""
 
 
+def workspace(folder: Path) -> Path:
+    """``folder/work/in``, the folder inputs are written to (not created), next to links to ``models/``'s
+    folders (``work/hands``, ``work/grasps``, ...), so that a file's ``../grasps/...`` resolves."""
+    (folder / "work").mkdir(parents=True, exist_ok=True)
+    for name in ("hands", *YAML_KINDS):
+        with contextlib.suppress(FileExistsError):
+            (folder / "work" / name).symlink_to(MODELS / name, target_is_directory=True)
+    return folder / "work" / "in"
+
+
 def run_campaign(n: int, seed_value: int, folder: Path, *, fork: bool = FORK) -> list[Record]:
     """Run inputs 0..n-1; the files of escaping inputs are kept in ``folder/escapes``."""
     all_seeds = seeds()
-    # inputs sit in work/in, next to work/hands -> models/hands, so that a grasp's "../hands/..." resolves
-    (folder / "work").mkdir(parents=True, exist_ok=True)
-    with contextlib.suppress(FileExistsError):
-        (folder / "work" / "hands").symlink_to(MODELS / "hands", target_is_directory=True)
-    work = folder / "work" / "in"
+    work = workspace(folder)
     escapes = folder / "escapes"
     escapes.mkdir(parents=True, exist_ok=True)
     records = []
@@ -556,6 +684,8 @@ def run_campaign(n: int, seed_value: int, folder: Path, *, fork: bool = FORK) ->
                 kept.write_bytes(data)
                 rec.saved = str(kept)
             records.append(rec)
+            if (i + 1) % 1000 == 0:  # seen with pytest -s: a long run shows how far it got
+                print(f"fuzz: {i + 1} of {n} inputs, {sum(r.outcome.escaped for r in records)} escapes", flush=True)
     return records
 
 
@@ -645,7 +775,8 @@ def test_watchdog_ends_a_run_stuck_in_native_code():
 def _regressions() -> list[Path]:
     if not REGRESSIONS.is_dir():
         return []
-    return sorted(p for p in REGRESSIONS.iterdir() if p.is_file() and p.suffix in {".yaml", ".urdf", ".xml", ".xacro"})
+    suffixes = {".yaml", ".urdf", ".xml", ".xacro", ".stl"}
+    return sorted(p for p in REGRESSIONS.iterdir() if p.is_file() and p.suffix in suffixes)
 
 
 @pytest.mark.parametrize(
@@ -657,7 +788,9 @@ def _regressions() -> list[Path]:
     ids=lambda p: p.name,
 )
 def test_fuzz_regression(path: Path, tmp_path: Path) -> None:
-    target = tmp_path / path.name  # the loader picks by suffix (.yaml, .urdf, .xml, .urdf.xacro)
+    work = workspace(tmp_path)
+    work.mkdir()
+    target = work / path.name  # the loader picks by the name's prefix and suffix (kind_of)
     shutil.copyfile(path, target)
     outcome = run_forked(target)  # in a child: a reproducer may hang, crash or exhaust memory
     assert not outcome.escaped, f"{outcome.signature}: {outcome.last_line}"
