@@ -99,6 +99,13 @@ FIXED = {
     # a 10 GB string in a xacro expression: the child that expands it caps its own address space (2 GiB,
     # RLIMIT_AS) and the loader says so in one line
     "xacro_string_bomb.urdf.xacro",
+    # a nan vertex in a fingertip's collision mesh (URDF): IndexError in the pad search; now the mesh check
+    # before any parser reads it refuses the file (ModelFileError), and the pad search refuses such vertices
+    "mesh_nan_vertex.stl",
+    # a file name over NAME_MAX in a base / set / sweep field: OSError from Path.is_file(); now GraspSpecErrors
+    "sweep_base_name_too_long.yaml",
+    "comparison_set_name_too_long.yaml",
+    "study_sweep_name_too_long.yaml",
 }
 
 # ---------------------------------------------------------------------------- mutations

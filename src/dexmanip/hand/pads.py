@@ -45,6 +45,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigurationError, FrameNotFound, InvalidDirection, ModelLoadError, check_finite
+from .policy import MAX_LENGTH
 
 #: Tie length of a pad, relative to the larger of the finger's length and the geometry's size (see the module
 #: docstring): support points within it of the farthest count as equally far, and their centre is taken.
@@ -204,7 +205,7 @@ def support_point(geometry: coal.CollisionGeometry, direction: np.ndarray, tie: 
         A zero or non-finite direction.
     ModelLoadError
         A geometry type without a support point here (plane, half-space, height field, octree), or a mesh
-        without vertices.
+        without vertices or with vertices that are not finite within ``MAX_LENGTH`` (1 km).
     """
     d = np.asarray(direction, dtype=float).reshape(-1)
     norm = float(np.linalg.norm(d)) if d.shape == (3,) and np.all(np.isfinite(d)) else 0.0
@@ -216,6 +217,11 @@ def support_point(geometry: coal.CollisionGeometry, direction: np.ndarray, tie: 
         pts = np.asarray(geometry.vertices() if isinstance(geometry, coal.BVHModelBase) else geometry.points())
         if pts.size == 0:
             raise ModelLoadError(f"mesh geometry ({type(geometry).__name__}) has no vertices")
+        if not np.all(np.isfinite(pts)) or float(np.abs(pts).max()) > MAX_LENGTH:
+            raise ModelLoadError(
+                f"mesh geometry ({type(geometry).__name__}) has vertices that are not finite numbers "
+                f"within {MAX_LENGTH:g} m (nan, inf or huge coordinates, or a huge scale)"
+            )
         heights = pts @ u
         s = np.array(pts[heights >= heights.max() - tie].mean(axis=0), dtype=float)
         if isinstance(geometry, coal.ConvexBase):
@@ -353,7 +359,8 @@ def _pad_point(
         try:
             s_geom = support_point(g.geometry, np.asarray(tipMg.rotation).T @ u, tie)
         except ModelLoadError as exc:
-            raise ModelLoadError(f"tip frame {tip_frame!r}, geometry {g.name!r}: {exc}") from exc
+            mesh = f" (mesh {g.meshPath})" if getattr(g, "meshPath", "") else ""
+            raise ModelLoadError(f"tip frame {tip_frame!r}, geometry {g.name!r}{mesh}: {exc}") from exc
         supports.append(np.asarray(tipMg.act(s_geom), dtype=float))
         ties.append(tie)
     heights = np.array([float(u @ s) for s in supports])

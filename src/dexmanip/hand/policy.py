@@ -9,12 +9,16 @@ defaults the command line can raise; a model file cannot raise its own.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
+import re
 import stat
 from collections.abc import Iterator, Sequence
 from contextvars import ContextVar
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import ModelFileError, ModelLoadError
 
@@ -91,9 +95,9 @@ def check_asset_file(path: Path, label: str, what: str = "mesh") -> None:
     """Refuse a mesh (or other asset) file before a parser opens it, trusted model or not.
 
     Refused: anything but a regular file (a FIFO blocks its reader for ever, a device never ends), a file over
-    :data:`MESH_MAX_BYTES`, and a binary STL that declares more than :data:`MESH_MAX_TRIANGLES` triangles.
-    Only ``fstat`` and the first 84 bytes are read (the file is opened non-blocking). A missing file is left
-    to the caller, which names it.
+    :data:`MESH_MAX_BYTES`, a binary STL that declares more than :data:`MESH_MAX_TRIANGLES` triangles, and an
+    STL with a nan or inf number. Only ``fstat`` is read of other files, and STL files once within the byte
+    budget (the file is opened non-blocking). A missing file is left to the caller, which names it.
 
     Raises
     ------
@@ -117,13 +121,43 @@ def check_asset_file(path: Path, label: str, what: str = "mesh") -> None:
             raise ModelFileError(
                 path, f"is {st.st_size:,} bytes, more than the mesh budget of {MESH_MAX_BYTES:,} bytes", what=where
             )
-        head = os.read(fd, 84) if str(path).lower().endswith(".stl") else b""
+        data = os.read(fd, st.st_size) if str(path).lower().endswith(".stl") else b""
     finally:
         os.close(fd)
-    if len(head) == 84:
-        n = int.from_bytes(head[80:84], "little")
-        binary = not head.startswith(b"solid") or st.st_size == 84 + 50 * n
-        if binary and n > MESH_MAX_TRIANGLES:
-            raise ModelFileError(
-                path, f"declares {n:,} triangles, more than the mesh budget of {MESH_MAX_TRIANGLES:,}", what=where
-            )
+    head = data[:84]
+    n = int.from_bytes(head[80:84], "little") if len(head) == 84 else 0
+    binary = len(head) == 84 and (not head.startswith(b"solid") or st.st_size == 84 + 50 * n)
+    if binary and n > MESH_MAX_TRIANGLES:
+        raise ModelFileError(
+            path, f"declares {n:,} triangles, more than the mesh budget of {MESH_MAX_TRIANGLES:,}", what=where
+        )
+    if data and not _stl_finite(data, binary):
+        raise ModelFileError(path, "has a vertex or normal that is not a finite number (nan or inf)", what=where)
+
+
+_STL_ASCII_NUMBERS = re.compile(rb"(?:vertex|normal)[ \t]+(\S+)[ \t]+(\S+)[ \t]+(\S+)")
+
+
+def _stl_finite(data: bytes, binary: bool) -> bool:
+    """Whether every vertex and normal of an STL file's triangles is a finite number.
+
+    Binary: the whole triangles the file holds; ASCII: the numbers of its ``vertex`` and ``normal`` lines
+    that parse. A parser that meets nan or inf builds bounding volumes of nan (coal's eigen solver prints to
+    stderr) or fails later.
+    """
+    if binary:
+        count = (len(data) - 84) // 50
+        triangles = np.frombuffer(data, dtype=_STL_TRIANGLE, count=count, offset=84)
+        return bool(np.isfinite(triangles["numbers"]).all())
+    for m in _STL_ASCII_NUMBERS.finditer(data):
+        for text in m.groups():
+            try:
+                if not math.isfinite(float(text)):
+                    return False
+            except ValueError:
+                continue  # not a number: the mesh parser says so
+    return True
+
+
+#: One triangle of a binary STL file: normal and three vertices (12 little-endian float32), attribute.
+_STL_TRIANGLE = np.dtype([("numbers", "<f4", (12,)), ("attribute", "<u2")])

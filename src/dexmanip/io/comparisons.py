@@ -44,7 +44,15 @@ from ..errors import DexmanipError, GraspSpecError, InvalidDirection
 from ..grasp import Grasp
 from ..studies.compare import SetFailure
 from ..vocabulary import Coupling, Metric
-from .files import grasp_from_spec, hand_for, read_data_file, refuse_other_kind, resolve_base, resolve_path
+from .files import (
+    grasp_from_spec,
+    hand_for,
+    not_a_file,
+    read_data_file,
+    refuse_other_kind,
+    resolve_base,
+    resolve_path,
+)
 from .schemas import EXPECTED, ComparisonSpec, GraspSpec, SetSpec, validate
 
 
@@ -143,9 +151,9 @@ def load_comparison(path: str | Path) -> ComparisonFile:
         overrides = entry.model_dump(exclude_unset=True, exclude={"name", "file"})
         if entry.file is not None:
             set_file = resolve_path(entry.file, here)
-            if not set_file.is_file():
+            if (reason := not_a_file(set_file)) is not None:
                 raise GraspSpecError(
-                    label, f"{prefix}.file", f"grasp file {entry.file!r} not found (relative to {label})"
+                    label, f"{prefix}.file", f"grasp file {entry.file!r} {reason} (relative to {label})"
                 )
             try:  # a set file that cannot be read becomes an "invalid" row, not an abort
                 loaded = read_data_file(set_file)

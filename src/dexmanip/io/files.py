@@ -41,11 +41,25 @@ from ..untrusted import load_yaml_file
 from .schemas import EXPECTED, GraspSpec, validate
 
 
+def not_a_file(path: Path) -> str | None:
+    """Why ``path`` names no regular file (``"not found"``, ``"File name too long"``, ...), or None if it does.
+
+    ``Path.is_file`` answers False for a missing file but raises for a name the system refuses (longer than
+    ``NAME_MAX``, a NUL byte): the caller turns the reason into its one-line error naming the field.
+    """
+    try:
+        return None if path.is_file() else "not found"
+    except OSError as exc:  # ENAMETOOLONG, ELOOP of a path, EACCES on a folder on the way
+        return exc.strerror or type(exc).__name__
+    except ValueError:  # os.stat refuses an embedded NUL byte
+        return "the path holds a NUL byte"
+
+
 def read_data_file(path: str | Path) -> Any:
     """Read a YAML data file (grasp, comparison, sweep), naming the file in every error."""
     p = Path(path)
-    if not p.is_file():
-        raise GraspSpecError(str(path), "(file)", "file not found")
+    if (reason := not_a_file(p)) is not None:
+        raise GraspSpecError(str(path), "(file)", "file not found" if reason == "not found" else reason)
     return load_yaml_file(p, what="data file")
 
 
@@ -103,8 +117,8 @@ def resolve_base(value: str | Mapping[str, Any], here: Path, path: str) -> tuple
     """A ``base:`` field, a grasp file or an inline mapping: (data, its folder, its label, field prefix)."""
     if isinstance(value, str):
         base_file = resolve_path(value, here)
-        if not base_file.is_file():
-            raise GraspSpecError(path, "base", f"grasp file {value!r} not found (relative to {path})")
+        if (reason := not_a_file(base_file)) is not None:
+            raise GraspSpecError(path, "base", f"grasp file {value!r} {reason} (relative to {path})")
         data = read_data_file(base_file)
         if not isinstance(data, dict):
             raise GraspSpecError(str(base_file), "(top level)", "expected a mapping of grasp fields")

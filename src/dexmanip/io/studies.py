@@ -62,6 +62,7 @@ from ..vocabulary import Coupling
 from .designs import CONTACT_SUFFIXES, FIXED_COLUMNS, STUDY_FORMAT, plain_value, read_designs, read_study_info
 from .files import (
     grasp_from_data,
+    not_a_file,
     read_data_file,
     read_data_with_overrides,
     refuse_other_kind,
@@ -125,8 +126,8 @@ def load_study(
     # ---- the base sweep (a file, or inline), then its base grasp
     if isinstance(base_spec.sweep, str):
         sweep_file = resolve_path(base_spec.sweep, here)
-        if not sweep_file.is_file():
-            raise GraspSpecError(label, "base.sweep", f"sweep file {base_spec.sweep!r} not found (relative to {label})")
+        if (reason := not_a_file(sweep_file)) is not None:
+            raise GraspSpecError(label, "base.sweep", f"sweep file {base_spec.sweep!r} {reason} (relative to {label})")
         sweep_label, sweep_here, sweep_prefix = str(sweep_file), sweep_file.resolve().parent, ""
         sweep_raw = read_data_file(sweep_file)
         inputs = [str(Path(path).resolve()), str(sweep_file.resolve())]
