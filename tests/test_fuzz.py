@@ -807,3 +807,43 @@ def test_known_escapes_have_reproducers():
     files = {p.name for p in _regressions()}
     assert set(KNOWN_ESCAPES.values()) <= files
     assert all(sig.count("@") == 1 for sig in KNOWN_ESCAPES)
+
+
+# ---------------------------------------------------------------------------- the command line's one line
+#: Hostile files (in ``tests/data/fuzz_regressions/`` and its ``cli/``) and the command run on each: stderr
+#: must be the one-line error, exit code 2. Before, MuJoCo's compile warning (and a MUJOCO_LOG.TXT in the
+#: current folder) or coal's "eigen: too many iterations" lines (a nan glued into an STL number) came ahead
+#: of the error.
+CLI_HOSTILE = {
+    "mjcf_body_pos_1e30.xml": ["info"],
+    "mesh_glued_nan_hand.urdf": ["info"],
+    "grasp_hand_name_too_long_cli.yaml": ["analyze"],
+    "sweep_base_name_too_long.yaml": ["sweep", "-o", "out"],
+    "study_sweep_name_too_long.yaml": ["study", "-o", "out"],
+    "comparison_set_name_too_long.yaml": ["compare"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(CLI_HOSTILE))
+def test_cli_error_on_a_hostile_file_is_one_line(name: str, tmp_path: Path) -> None:
+    import subprocess
+
+    work = workspace(tmp_path)
+    work.mkdir()
+    for path in [*_regressions(), *(REGRESSIONS / "cli").iterdir()]:  # the fuzz reproducers, and these
+        shutil.copyfile(path, work / path.name)
+    command = CLI_HOSTILE[name]
+    env = {**os.environ, "PYTHONPATH": str(_PACKAGE.parent)}
+    out = subprocess.run(
+        [sys.executable, "-m", "dexmanip.cli", command[0], name, *command[1:]],
+        cwd=work,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    lines = out.stderr.splitlines()
+    assert out.returncode == 2, out.stderr
+    assert len(lines) == 1 and lines[0].startswith("dexmanip: error: "), out.stderr
+    assert name in lines[0] or name.removesuffix("_hand.urdf") in lines[0]  # the message names the culprit
+    assert not (work / "MUJOCO_LOG.TXT").exists()  # nothing written into the user's folder

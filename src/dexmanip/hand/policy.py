@@ -9,7 +9,6 @@ defaults the command line can raise; a model file cannot raise its own.
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import re
 import stat
@@ -135,28 +134,29 @@ def check_asset_file(path: Path, label: str, what: str = "mesh") -> None:
         raise ModelFileError(path, "has a vertex or normal that is not a finite number (nan or inf)", what=where)
 
 
-_STL_ASCII_NUMBERS = re.compile(rb"(?:vertex|normal)[ \t]+(\S+)[ \t]+(\S+)[ \t]+(\S+)")
-
-
 def _stl_finite(data: bytes, binary: bool) -> bool:
     """Whether every vertex and normal of an STL file's triangles is a finite number.
 
-    Binary: the whole triangles the file holds; ASCII: the numbers of its ``vertex`` and ``normal`` lines
-    that parse. A parser that meets nan or inf builds bounding volumes of nan (coal's eigen solver prints to
-    stderr) or fails later.
+    Binary: the whole triangles the file holds; ASCII: every number on its ``vertex`` and ``normal`` lines,
+    also where two are glued together (assimp reads ``-0.0nan05`` as -0.0 and nan), as 32-bit floats (what
+    the parsers read: ``1e39`` is inf). A parser that meets nan or inf builds bounding volumes of nan
+    (coal's eigen solver prints to stderr) or fails later.
     """
     if binary:
         count = (len(data) - 84) // 50
         triangles = np.frombuffer(data, dtype=_STL_TRIANGLE, count=count, offset=84)
         return bool(np.isfinite(triangles["numbers"]).all())
-    for m in _STL_ASCII_NUMBERS.finditer(data):
-        for text in m.groups():
-            try:
-                if not math.isfinite(float(text)):
-                    return False
-            except ValueError:
-                continue  # not a number: the mesh parser says so
+    for line in _STL_ASCII_LINES.finditer(data):
+        for number in _NUMBER.finditer(line.group(1)):  # parsers read numbers glued together: -0.0nan05
+            if not abs(float(number.group())) <= _FLOAT32_MAX:  # nan, inf or beyond float32
+                return False
     return True
+
+
+_STL_ASCII_LINES = re.compile(rb"(?:vertex|normal)([^\n]*)")
+_NUMBER = re.compile(rb"[-+]?(?:nan|inf|(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)", re.IGNORECASE)
+#: Mesh parsers read STL numbers as 32-bit floats: beyond this, a number becomes inf.
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 #: One triangle of a binary STL file: normal and three vertices (12 little-endian float32), attribute.

@@ -433,6 +433,11 @@ def _child_mjcf(request: dict[str, Any]) -> tuple[dict[str, Any], bytes]:
     import numpy as np
 
     path = request["path"]
+    # MuJoCo's own handler prints a compile warning (a singular inertia of a hostile model, say) to stderr,
+    # ahead of the parent's one-line error, and writes MUJOCO_LOG.TXT into the caller's folder: kept here
+    # instead, and sent back in the header (the kinematics dexmanip takes from the model do not need them)
+    mujoco_warnings: list[str] = []
+    mujoco.set_mju_user_warning(mujoco_warnings.append)
     model = None
     if not request["load_visuals"]:
         try:
@@ -449,7 +454,7 @@ def _child_mjcf(request: dict[str, Any]) -> tuple[dict[str, Any], bytes]:
         model = mujoco.MjModel.from_xml_path(path)
     buf = np.empty(mujoco.mj_sizeModel(model), dtype=np.uint8)
     mujoco.mj_saveModel(model, None, buf)
-    return {"ok": True, "reads": [str(f) for f in reads]}, buf.tobytes()
+    return {"ok": True, "reads": [str(f) for f in reads], "mujoco_warnings": mujoco_warnings[:20]}, buf.tobytes()
 
 
 def mesh_files(model: Path | str, spec: Any = None) -> list[Path]:
