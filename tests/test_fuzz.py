@@ -847,3 +847,37 @@ def test_cli_error_on_a_hostile_file_is_one_line(name: str, tmp_path: Path) -> N
     assert len(lines) == 1 and lines[0].startswith("dexmanip: error: "), out.stderr
     assert name in lines[0] or name.removesuffix("_hand.urdf") in lines[0]  # the message names the culprit
     assert not (work / "MUJOCO_LOG.TXT").exists()  # nothing written into the user's folder
+
+
+@pytest.mark.parametrize("fails", [True, False])
+def test_cli_holds_numpy_warnings_behind_a_user_error(fails: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    """numpy's overflow warning before a user error: only the error's line; before a result: the warning."""
+    from click.testing import CliRunner
+
+    import dexmanip.io.files
+    from dexmanip.cli import cli
+    from dexmanip.errors import GraspSpecError
+
+    real = dexmanip.io.files.load_grasp
+    path = str(MODELS / "grasps" / "paper_s1.yaml")
+    error = GraspSpecError(path, "object.radius", "must be a finite number in [1e-6, 1000] m, got 1e308")
+
+    def overflowing(path: str, **kw: object) -> object:
+        assert np.isinf(np.float64(1e308) * 10.0)  # RuntimeWarning: overflow encountered in scalar multiply
+        if fails:
+            raise error
+        return real(path, **kw)
+
+    monkeypatch.setattr(dexmanip.io.files, "load_grasp", overflowing)
+    with warnings.catch_warnings(record=True) as seen:  # what the command lets through to Python's warnings
+        warnings.simplefilter("always")
+        out = CliRunner().invoke(cli, ["analyze", path])
+    overflows = [w for w in seen if issubclass(w.category, RuntimeWarning) and "overflow" in str(w.message)]
+    if fails:
+        assert out.exit_code == 2
+        assert out.stderr.splitlines() == [f"dexmanip: error: {error}"]
+        assert overflows == []  # held, then dropped: the error is the only line
+    else:
+        assert out.exit_code == 0, out.stderr
+        assert len(overflows) == 1  # held until the command ended, then shown
+        assert "M_v" in out.stdout

@@ -10,6 +10,7 @@ it needs.
 from __future__ import annotations
 
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from functools import wraps
 from pathlib import Path
@@ -40,22 +41,38 @@ MAX_WORK = 2_000_000  # dexmanip.io.optimizations.MAX_WORK
 
 
 def _user_errors(func: F) -> F:
+    """A command whose user errors are one line on stderr and exit code 2.
+
+    Python warnings the command meets (numpy's ``RuntimeWarning: overflow`` on a hostile file's 1e308, say)
+    are held until it ends: after a user error the one-line message is all stderr shows (the error names
+    the culprit those warnings came from); otherwise they are shown then, as Python would have shown them.
+    """
+
     @wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         from ..errors import DexmanipError
 
+        held: list[warnings.WarningMessage] = []
+        show = True
         try:
-            return func(*args, **kwargs)
+            with warnings.catch_warnings(record=True) as held:  # the filters in force still apply
+                return func(*args, **kwargs)
         except DexmanipError as exc:
+            show = False
             message = " ".join(str(exc).split())  # one line, whatever the underlying parser printed
             click.echo(f"dexmanip: error: {message}", err=True)
             sys.exit(2)
         except MemoryError:
+            show = False
             click.echo("dexmanip: error: out of memory; reduce the problem size or raise no budget", err=True)
             sys.exit(2)
         except RecursionError:
+            show = False
             click.echo("dexmanip: error: input nested too deeply", err=True)
             sys.exit(2)
+        finally:
+            for w in held if show else ():
+                warnings.showwarning(w.message, w.category, w.filename, w.lineno, w.file, w.line)
 
     return wrapper  # type: ignore[return-value]
 
