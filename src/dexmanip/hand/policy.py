@@ -130,22 +130,23 @@ def check_asset_file(path: Path, label: str, what: str = "mesh") -> None:
         raise ModelFileError(
             path, f"declares {n:,} triangles, more than the mesh budget of {MESH_MAX_TRIANGLES:,}", what=where
         )
-    if data and not _stl_finite(data, binary):
+    if data and not _stl_finite(data, n if binary else None):
         raise ModelFileError(path, "has a vertex or normal that is not a finite number (nan or inf)", what=where)
 
 
-def _stl_finite(data: bytes, binary: bool) -> bool:
+def _stl_finite(data: bytes, triangles: int | None) -> bool:
     """Whether every vertex and normal of an STL file's triangles is a finite number.
 
-    Binary: the whole triangles the file holds; ASCII: every number on its ``vertex`` and ``normal`` lines,
+    Binary (``triangles``: the count the file declares): the whole triangles the file holds, up to that
+    count; ASCII (``triangles`` None): every number on its ``vertex`` and ``normal`` lines,
     also where two are glued together (assimp reads ``-0.0nan05`` as -0.0 and nan), as 32-bit floats (what
     the parsers read: ``1e39`` is inf). A parser that meets nan or inf builds bounding volumes of nan
     (coal's eigen solver prints to stderr) or fails later.
     """
-    if binary:
-        count = (len(data) - 84) // 50
-        triangles = np.frombuffer(data, dtype=_STL_TRIANGLE, count=count, offset=84)
-        return bool(np.isfinite(triangles["numbers"]).all())
+    if triangles is not None:
+        count = min(triangles, (len(data) - 84) // 50)
+        records = np.frombuffer(data, dtype=_STL_TRIANGLE, count=count, offset=84)
+        return bool(np.isfinite(records["numbers"]).all())
     for line in _STL_ASCII_LINES.finditer(data):
         for number in _NUMBER.finditer(line.group(1)):  # parsers read numbers glued together: -0.0nan05
             if not abs(float(number.group())) <= _FLOAT32_MAX:  # nan, inf or beyond float32
