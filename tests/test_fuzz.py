@@ -39,8 +39,15 @@ Known escapes
 raised it); a minimal reproducer of each is saved under ``tests/data/fuzz_regressions/``. The main test
 stays strict: it fails on any escape whose signature is not listed, so a new bug is never hidden by an
 old one; the known ones are counted and printed. :func:`test_fuzz_regression` runs each saved reproducer
-as an ``xfail(strict=False)`` test, which starts to XPASS when the loader is fixed (then drop the file
-and its entry).
+as an ``xfail(strict=False)`` test, which starts to XPASS when the loader is fixed; a fixed reproducer then
+moves to :data:`FIXED` and stays, a strict test that the fix holds. A reproducer's name says its kind
+(``sweep_*.yaml``, ``mesh_*.stl``, ...) as an input's does.
+
+One-line errors
+---------------
+:data:`CLI_HOSTILE` runs ``dexmanip`` on hostile files (``tests/data/fuzz_regressions/cli/`` and the
+reproducers): each error must be exactly one stderr line with exit code 2, nothing a native library or
+Python's warnings printed ahead of it, and no file left in the current folder.
 """
 
 from __future__ import annotations
