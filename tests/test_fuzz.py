@@ -113,6 +113,7 @@ FIXED = {
     "sweep_base_name_too_long.yaml",
     "comparison_set_name_too_long.yaml",
     "study_sweep_name_too_long.yaml",
+    "study_grid_num_huge.yaml",  # a grid of 10**400 points: ValueError from numpy; now checked against --max-designs
 }
 
 # ---------------------------------------------------------------------------- mutations

@@ -172,7 +172,7 @@ def load_study(
     variables: list[Variable] = []
     set_by: dict[str, str] = {}
     for name, raw in spec.variables.items():
-        v = _variable(name, raw, label, base_problem, grasp_data, grasp_dir, Variable)
+        v = _variable(name, raw, label, base_problem, grasp_data, grasp_dir, Variable, max_designs)
         for t in v.targets:  # two variables setting one target: the second would silently win
             where = f"variables.{name}.targets"
             key = f"hand_args.{t.removeprefix('hand_args.')}" if _target_kind(t, label, where) == "xacro" else t
@@ -256,8 +256,13 @@ def _variable(
     grasp_data: Mapping[str, Any],
     grasp_dir: Path,
     cls: type[Variable],
+    max_designs: int = MAX_DESIGNS,
 ) -> Variable:
-    """Validate one ``variables`` entry against the base sweep and make its :class:`Variable`."""
+    """Validate one ``variables`` entry against the base sweep and make its :class:`Variable`.
+
+    A grid of more points than ``max_designs`` is refused before its values are made (the product of the
+    variables is checked against the budget once they are all read).
+    """
     where = f"variables.{name}"
     if name in FIXED_COLUMNS or any(name == f"{c.name}_{s}" for c in base.contacts for s in CONTACT_SUFFIXES):
         raise GraspSpecError(label, where, f"{name!r} is a column of the designs table; choose another name")
@@ -283,6 +288,13 @@ def _variable(
             raise GraspSpecError(label, f"{where}.grid", "task_direction takes values: [[x, y, z], ...] only")
         _check_bound(grid.start, label, f"{where}.grid.start")
         _check_bound(grid.stop, label, f"{where}.grid.stop")
+        if grid.num > max_designs:  # 10**400 points: numpy's linspace raises ValueError, 10**9 fill memory
+            raise GraspSpecError(
+                label,
+                f"{where}.grid.num",
+                f"{_short(grid.num)} points exceed the budget of {max_designs} designs; shrink the grid or raise "
+                "--max-designs",
+            )
         values: tuple[Any, ...] = tuple(float(x) for x in np.linspace(grid.start, grid.stop, grid.num))
         kind: Literal["values", "grid", "samples"] = "grid"
     elif spec.values is not None:
