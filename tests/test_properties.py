@@ -33,7 +33,11 @@ from dexmanip.vocabulary import ContactModel, Coupling, Metric
 
 #: Examples per property (``DEXMANIP_PROPERTY_EXAMPLES`` for a longer run; the suite's default keeps the file < 30 s).
 EXAMPLES = int(os.environ.get("DEXMANIP_PROPERTY_EXAMPLES", "40"))
-SETTINGS = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: Derandomized: the suite draws the same examples on every machine and every run (a longer run with more
+#: examples draws more); the grey-zone cases such runs found are kept below as known failures.
+SETTINGS = settings(
+    max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True
+)
 L1, L2, L3, R_OBJECT = 0.020, 0.030, 0.020, 0.020
 RTOL = 1e-7
 
@@ -215,6 +219,34 @@ def test_a_row_no_joint_moves_is_not_a_free_direction(angle_axis):
     assert got.reachable_dim[0] == 1
     assert got.maximum[0] == pytest.approx(expected, rel=1e-9)
     assert abs(abs(float(got.max_axis[0] @ v)) - 1.0) < 1e-9
+
+
+#: Cases a 1,500-example run found where a rank decision sits in its grey zone: a normal tilted 1e-9 off an
+#: axis makes a torsion row of A 2e-9 long, which the unit-free null-space test scales up until the verdict
+#: rides on rounding (under a world rotation: M_w min 0.546 against 0.0039); a joint 1e-12 from its limit
+#: leaves A's rank to rounding (under a scaling: reachable dimension 1 against 0). Known, not yet fixed.
+GREY_ZONE = [
+    pytest.param(
+        "rotation",
+        dict(t=np.zeros(9), a=np.zeros(3), n=np.array([[0.0, 0, 1], [0, 0.5, 1e-9], [0, 1, 0]]),
+             model=ContactModel.SOFT_FINGER, coupling=Coupling.FREE, v=np.array([0.0, 0, 1]), seed=0),
+        id="normal-tilted-1e-9",
+    ),
+    pytest.param(
+        "scaling",
+        dict(t=np.r_[np.zeros(7), 1e-12, 0.0], a=np.zeros(3), n=np.array([[0.0, 0, 1], [-1, 0, 0.25], [-1, 0, 0.25]]),
+             model=ContactModel.SOFT_FINGER, coupling=Coupling.PURE, s=1.7, seed=0),
+        id="joint-1e-12-from-its-limit",
+    ),
+]  # fmt: skip
+
+
+@pytest.mark.xfail(reason="rank decisions in their grey zone (see GREY_ZONE)", strict=False)
+@pytest.mark.parametrize(("prop", "case"), GREY_ZONE)
+def test_grey_zone_cases(prop, case):
+    properties = {"rotation": test_extrema_invariant_under_a_world_rotation}
+    properties["scaling"] = test_scaling_the_hand_scales_the_metrics
+    properties[prop].hypothesis.inner_test(**case)
 
 
 # ---------------------------------------------------------------------------- duality

@@ -50,10 +50,11 @@ TIE_RTOL = 1e-8
 #: max(m, d) eps ~ 1e-14 there; a genuine direction at 1e-9 would have M 1e18 times that of the others, a value
 #: no contact placement (IK and surface tolerances of 1e-9 m and more on grasps of a few mm and more) resolves.
 NULL_RTOL = 1e-9
-#: A row of A at or below this fraction of A's largest row norm is a row no joint moves (rounding): the
-#: unit-free copy of :func:`unconstrained_directions` scales it by its S row instead of by its A row. Rows
-#: of A mix units (m for a contact point's velocity, 1 for a rotation row), so this stays far below any
-#: real ratio (a 1 um hand: 1e-6) and far above rounding (~1e-16).
+#: A row of A whose norm is at or below this fraction of its own S row's norm is a row no joint moves
+#: (rounding): the unit-free copy of :func:`unconstrained_directions` scales it by its S row instead of by
+#: its A row. Row by row, so the verdict does not change with a world rotation (norms are invariant) nor with
+#: the hand's size for a rotation row (n^T J_w and n^T w are unit-free); far below any real ratio (a contact
+#: row of a 1 um hand: 1e-6 m per unit) and far above rounding (~1e-16).
 ZERO_ROW_RTOL = 1e-12
 
 
@@ -112,7 +113,7 @@ def unconstrained_directions(A: np.ndarray, S: np.ndarray) -> np.ndarray:
     # A row that no joint moves is zero to rounding (a soft finger's torsion row n^T J_w of a finger that
     # cannot turn about n reads ~1e-17 in a rotated world, 0 in an axis-aligned one): dividing by it would
     # blow the row up by 1e16 and the rank test would find a null direction that S does not have.
-    moved = a_rows > ZERO_ROW_RTOL * (float(a_rows.max()) if a_rows.size else 0.0)
+    moved = a_rows > ZERO_ROW_RTOL * s_rows
     rows = np.where(moved, a_rows, np.where(s_rows > 0, s_rows, 1.0))
     Sr = S / rows[:, None]
     cols = np.sqrt(np.sum(Sr * Sr, axis=0))
