@@ -249,3 +249,16 @@ def test_special_and_oversized_mesh_files_are_refused_before_they_are_read(tmp_p
     message = str(info.value)
     assert time.monotonic() - start < 20  # not the 30 s time budget of a blocked compile, nor a hang
     assert "\n" not in message and reason in message and str(mesh) in message and str(model) in message
+
+
+def test_mujoco_warnings_of_a_model_that_compiled_are_one_line_each(capsys):
+    """MuJoCo's compile warnings come back from the child (the parent's stderr stays clean while it runs);
+    for a model that compiled they are printed after it, one line each, naming the file."""
+    from dexmanip.sandbox import print_mujoco_warnings
+
+    print_mujoco_warnings(["Inertia matrix is too close to singular\nat DOF 8.", "second"], "hand.xml")
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        "hand.xml: MuJoCo warning: Inertia matrix is too close to singular at DOF 8.",
+        "hand.xml: MuJoCo warning: second",
+    ]

@@ -127,13 +127,15 @@ def compile_mjcf_file(path: Path, label: str, *, load_visuals: bool, seconds: fl
         import mujoco
 
         model = mujoco.MjModel.from_binary_path("model.mjb", {"model.mjb": hit.payload})
-        return Compiled(model, tuple(hit.result["reads"]), hit.payload)
+        warned = tuple(hit.result.get("warnings", ()))
+        return Compiled(model, tuple(hit.result["reads"]), hit.payload, warned)
     since = time.time()
     compiled = compile_mjcf(path, label=label, load_visuals=load_visuals, seconds=seconds)
     if cache and files is not None:
         reads = list(compiled.reads)
         files = [*files, *reads]
-        EXPANSION_CACHE.put(request, {"reads": reads}, files=files, payload=compiled.payload, since=since)
+        result = {"reads": reads, "warnings": list(compiled.warnings)}
+        EXPANSION_CACHE.put(request, result, files=files, payload=compiled.payload, since=since)
     return compiled
 
 

@@ -35,6 +35,7 @@ from ..errors import (
     ModelLoadError,
 )
 from ..resources import BUILTIN_HANDS, builtin_path, example_robot_data_share
+from ..sandbox import print_mujoco_warnings
 from ..untrusted import note_reads, parse_xml, read_text, recording_reads
 from .cache import HAND_CACHE
 from .expansions import check_urdf_text, compile_mjcf_file, expand_builtin, expand_model
@@ -494,7 +495,7 @@ def _hand_from_mjcf(
     budget = model_policy().max_joints
     if built.model.nv > budget:
         raise ModelLoadError(f"{label}: {built.model.nv} joints exceed the budget of {budget}; raise --max-joints")
-    return Hand(
+    hand = Hand(
         built.model,
         built.visual_model,
         source=label,
@@ -507,6 +508,8 @@ def _hand_from_mjcf(
         collision_exclusions=built.collision_exclusions,
         **opts,
     )
+    print_mujoco_warnings(compiled.warnings, label)  # the hand loaded: MuJoCo's warnings are worth a look
+    return hand
 
 
 def _native_build(label: str, what: str, build: Any, *args: Any) -> Any:

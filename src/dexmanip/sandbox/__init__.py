@@ -68,6 +68,7 @@ __all__ = [
     "expand_xacro",
     "mesh_files",
     "prestart",
+    "print_mujoco_warnings",
 ]
 
 MEMORY_BYTES = 2 * 2**30
@@ -118,11 +119,14 @@ class Compiled:
         The mesh files MuJoCo read for it (resolved as MuJoCo resolves them).
     payload
         The model as MuJoCo saved it (``mj_saveModel``: an MJB), from which ``model`` was loaded.
+    warnings
+        MuJoCo's compile warnings (at most 20), kept by the child; printed once the hand is built.
     """
 
     model: Any
     reads: tuple[str, ...]
     payload: bytes = b""
+    warnings: tuple[str, ...] = ()
 
 
 # ---------------------------------------------------------------------------- the parent's side
@@ -205,7 +209,17 @@ def compile_mjcf(path: Path, *, label: str, load_visuals: bool, seconds: float) 
     request = {"kind": "mjcf", "path": str(path), "load_visuals": load_visuals, "trusted": False, "roots": []}
     header, payload = _run(request, label=label, seconds=seconds, what="MJCF compile")
     model = mujoco.MjModel.from_binary_path("model.mjb", {"model.mjb": payload})
-    return Compiled(model, tuple(header["reads"]), payload)
+    return Compiled(model, tuple(header["reads"]), payload, tuple(header.get("mujoco_warnings", ())))
+
+
+def print_mujoco_warnings(lines: Sequence[str], label: str) -> None:
+    """MuJoCo's compile warnings of a hand that loaded, one line each on stderr (as xacro's are).
+
+    Printed once the hand is built (:func:`dexmanip.hand.load_hand`), so a model refused after MuJoCo
+    compiled it gives its one-line error alone.
+    """
+    for line in lines:
+        print(f"{label}: MuJoCo warning: {' '.join(str(line).split())}", file=sys.stderr)
 
 
 def prestart(*kinds: str) -> None:
