@@ -162,8 +162,25 @@ def test_metric_is_even(t, a, n, model, coupling, seed):
 
 # ---------------------------------------------------------------------------- world rotation
 #: Found by Hypothesis: every joint at its lower limit, axis-aligned normals, soft finger. Finger 1 cannot
-#: turn about its normal (its torsion row of A is 0 here, ~1e-17 once rotated); the rotated copy read a
-#: free direction that S does not have and M_v max off by up to 1.8 % (fixed in unconstrained_directions).
+#: turn about its normal (its torsion row of A is 0 here, ~1e-17 once rotated); the null-space test divided
+#: each row by its A norm and read a free direction that S does not have: M_v max off by up to 1.8 % (the
+#: test now reads S alone). Two more cases of a 1,500-example run: a normal tilted 1e-12 off an axis (fixed
+#: by the same change) and 1e-9 off it under the free coupling (the twist form's condition is then ~1e17 and
+#: the projection's rounding changes M_w min under a rotation: known, not fixed).
+TILTED_1E9 = dict(
+    t=np.zeros(9), a=np.zeros(3), n=np.array([[0.0, 0, 1], [0, 0.5, 1e-9], [0, 1, 0]]),
+    model=ContactModel.SOFT_FINGER, coupling=Coupling.FREE, v=np.array([0.0, 0, 1]), seed=0,
+)  # fmt: skip
+TILTED_1E12 = dict(
+    t=np.zeros(9), a=np.zeros(3), n=np.array([[1.0, 0, 1e-12], [0, 0, 1], [0, 1, 0]]),
+    model=ContactModel.SOFT_FINGER, coupling=Coupling.PURE, v=np.array([0.0, 0, 1]), seed=0,
+)  # fmt: skip
+#: A joint 1e-12 rad from its limit: A's rank is then rounding's to decide, and a scaling of the hand changes
+#: it (reachable dimension 1 against 0). Known, not fixed.
+NEAR_LIMIT_1E12 = dict(
+    t=np.r_[np.zeros(7), 1e-12, 0.0], a=np.zeros(3), n=np.array([[0.0, 0, 1], [-1, 0, 0.25], [-1, 0, 0.25]]),
+    model=ContactModel.SOFT_FINGER, coupling=Coupling.PURE, s=1.7, seed=0,
+)  # fmt: skip
 LOWER_LIMITS_SOFT = dict(
     t=np.zeros(9), a=np.zeros(3), n=np.array([[1.0, 0, 0], [0, 0, 1], [0, 1, 0]]),
     model=ContactModel.SOFT_FINGER, coupling=Coupling.PURE, v=np.array([0.0, 0.0, 1.0]), seed=0,
@@ -172,6 +189,8 @@ LOWER_LIMITS_SOFT = dict(
 
 @SETTINGS
 @example(**LOWER_LIMITS_SOFT)
+@example(**TILTED_1E9).xfail(reason="free coupling of a twist form of condition ~1e17 (a normal tilted 1e-9)")
+@example(**TILTED_1E12)
 @given(t=postures, a=points, n=normals, model=models, coupling=couplings, v=vectors, seed=st.integers(0, 2**16))
 def test_extrema_invariant_under_a_world_rotation(t, a, n, model, coupling, v, seed):
     assume(np.all(np.linalg.norm(n, axis=1) > 0.1))
@@ -219,34 +238,6 @@ def test_a_row_no_joint_moves_is_not_a_free_direction(angle_axis):
     assert got.reachable_dim[0] == 1
     assert got.maximum[0] == pytest.approx(expected, rel=1e-9)
     assert abs(abs(float(got.max_axis[0] @ v)) - 1.0) < 1e-9
-
-
-#: Cases a 1,500-example run found where a rank decision sits in its grey zone: a normal tilted 1e-9 off an
-#: axis makes a torsion row of A 2e-9 long, which the unit-free null-space test scales up until the verdict
-#: rides on rounding (under a world rotation: M_w min 0.546 against 0.0039); a joint 1e-12 from its limit
-#: leaves A's rank to rounding (under a scaling: reachable dimension 1 against 0). Known, not yet fixed.
-GREY_ZONE = [
-    pytest.param(
-        "rotation",
-        dict(t=np.zeros(9), a=np.zeros(3), n=np.array([[0.0, 0, 1], [0, 0.5, 1e-9], [0, 1, 0]]),
-             model=ContactModel.SOFT_FINGER, coupling=Coupling.FREE, v=np.array([0.0, 0, 1]), seed=0),
-        id="normal-tilted-1e-9",
-    ),
-    pytest.param(
-        "scaling",
-        dict(t=np.r_[np.zeros(7), 1e-12, 0.0], a=np.zeros(3), n=np.array([[0.0, 0, 1], [-1, 0, 0.25], [-1, 0, 0.25]]),
-             model=ContactModel.SOFT_FINGER, coupling=Coupling.PURE, s=1.7, seed=0),
-        id="joint-1e-12-from-its-limit",
-    ),
-]  # fmt: skip
-
-
-@pytest.mark.xfail(reason="rank decisions in their grey zone (see GREY_ZONE)", strict=False)
-@pytest.mark.parametrize(("prop", "case"), GREY_ZONE)
-def test_grey_zone_cases(prop, case):
-    properties = {"rotation": test_extrema_invariant_under_a_world_rotation}
-    properties["scaling"] = test_scaling_the_hand_scales_the_metrics
-    properties[prop].hypothesis.inner_test(**case)
 
 
 # ---------------------------------------------------------------------------- duality
@@ -393,7 +384,8 @@ def test_stretched_fingers_lose_directions():
 
 
 # ---------------------------------------------------------------------------- scaling
-@settings(max_examples=max(EXAMPLES * 3 // 4, 1), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(SETTINGS, max_examples=max(EXAMPLES * 3 // 4, 1))
+@example(**NEAR_LIMIT_1E12).xfail(reason="A's rank in its grey zone (a joint 1e-12 rad from its limit)")
 @given(
     t=postures,
     a=points,

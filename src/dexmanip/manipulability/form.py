@@ -50,12 +50,6 @@ TIE_RTOL = 1e-8
 #: max(m, d) eps ~ 1e-14 there; a genuine direction at 1e-9 would have M 1e18 times that of the others, a value
 #: no contact placement (IK and surface tolerances of 1e-9 m and more on grasps of a few mm and more) resolves.
 NULL_RTOL = 1e-9
-#: A row of A whose norm is at or below this fraction of its own S row's norm is a row no joint moves
-#: (rounding): the unit-free copy of :func:`unconstrained_directions` scales it by its S row instead of by
-#: its A row. Row by row, so the verdict does not change with a world rotation (norms are invariant) nor with
-#: the hand's size for a rotation row (n^T J_w and n^T w are unit-free); far below any real ratio (a contact
-#: row of a 1 um hand: 1e-6 m per unit) and far above rounding (~1e-16).
-ZERO_ROW_RTOL = 1e-12
 
 
 def _orth_complement(B: np.ndarray, d: int) -> np.ndarray:
@@ -84,12 +78,14 @@ def _null_space(M: np.ndarray, scale: float | None, rtol: float = RANK_RTOL) -> 
 def unconstrained_directions(A: np.ndarray, S: np.ndarray) -> np.ndarray:
     """Orthonormal basis (d, z) of null(S): the object quantities u that ``A q_dot = S u`` allows with q_dot = 0.
 
-    The rank test is made on a unit-free copy of S, so its verdict does not change with the units or the
-    size of the hand: each row of [A | S] is divided by the norm of its A part (every row then reads in
-    joint speed; the row's S norm where A's row is 0), then each column of S by its norm (every object
-    coordinate in its own unit: v [m/s] and w [rad/s] of a twist alike). Scaling a hand's lengths by any
-    factor scales the linear rows of A and the moment-arm entries of S together and leaves this copy
-    unchanged. Its singular values at or below ``NULL_RTOL`` times the largest count as zero.
+    null(S) is S's alone (A does not enter it). The rank test is made on a unit-free copy of S whose
+    verdict does not change with a world rotation, the units or the size of the hand. For a twist
+    selection (d = 6, u = [v; w]: a contact row is [t^T, (r x t)^T] with t a unit direction, a rotation row
+    [0, n^T]) the v columns are multiplied by L, the RMS moment arm |r x t| of the rows that have a v part
+    (scaling the hand by s scales L and every moment arm by s, and rotating the world rotates both blocks,
+    so each row's direction is unchanged); otherwise each column is divided by its norm. Each row is then
+    divided by its norm. The copy's singular values at or below ``NULL_RTOL`` times the largest count as
+    zero. A is accepted for the signature's sake (the caller's constraint) and not read.
 
     Parameters
     ----------
@@ -98,7 +94,6 @@ def unconstrained_directions(A: np.ndarray, S: np.ndarray) -> np.ndarray:
     S
         Selection, shape (m, d).
     """
-    A = np.asarray(A, dtype=float)
     S = np.asarray(S, dtype=float)
     d = S.shape[1]
     if S.shape[0] == 0:
@@ -108,18 +103,19 @@ def unconstrained_directions(A: np.ndarray, S: np.ndarray) -> np.ndarray:
         # no row touches two columns (the paper model's S = [I; ...; I]): the unit-free copy's columns are
         # orthonormal, all its singular values 1, so null(S) = {0} with no SVD to decide it
         return np.zeros((d, 0))
-    a_rows = np.sqrt(np.sum(A * A, axis=1))
-    s_rows = np.sqrt(np.sum(S * S, axis=1))
-    # A row that no joint moves is zero to rounding (a soft finger's torsion row n^T J_w of a finger that
-    # cannot turn about n reads ~1e-17 in a rotated world, 0 in an axis-aligned one): dividing by it would
-    # blow the row up by 1e16 and the rank test would find a null direction that S does not have.
-    moved = a_rows > ZERO_ROW_RTOL * s_rows
-    rows = np.where(moved, a_rows, np.where(s_rows > 0, s_rows, 1.0))
-    Sr = S / rows[:, None]
-    cols = np.sqrt(np.sum(Sr * Sr, axis=0))
-    cols = np.where(cols > 0, cols, 1.0)
-    Sh = Sr / cols
-    Y = _null_space(Sh, None, NULL_RTOL)  # null(Sh) in y = diag(cols) u, relative to its 2-norm
+    if d == 6:
+        v_rows = np.sum(S[:, :3] ** 2, axis=1)
+        w_rows = np.sum(S[:, 3:] ** 2, axis=1)
+        linear = v_rows > 0
+        arm = float(np.sqrt(np.sum(w_rows[linear]) / np.sum(v_rows[linear]))) if linear.any() else 0.0
+        cols = np.r_[np.full(3, 1.0 / arm if arm > 0 else 1.0), np.ones(3)]
+    else:
+        cols = np.sqrt(np.sum(S * S, axis=0))
+        cols = np.where(cols > 0, cols, 1.0)
+    Sc = S / cols  # y = diag(cols) u
+    rows = np.sqrt(np.sum(Sc * Sc, axis=1))
+    Sh = Sc / np.where(rows > 0, rows, 1.0)[:, None]
+    Y = _null_space(Sh, None, NULL_RTOL)  # null(Sh) in y, relative to its 2-norm
     if Y.shape[1] == 0:
         return Y
     return np.linalg.qr(Y / cols[:, None])[0]  # back to u, orthonormal
