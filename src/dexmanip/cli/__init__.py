@@ -24,4 +24,7 @@ def main() -> None:
     # this process validates its own files only: pydantic's plugin discovery (it scans every installed
     # package's entry points, ~20-30 ms) is skipped unless the user's environment says otherwise
     os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
+    # no command renders with MuJoCo (the viewer is meshcat's): its GL library is not loaded (~15 ms of an
+    # MJCF command) unless the user's environment names one
+    os.environ.setdefault("MUJOCO_GL", "disable")
     cli(prog_name="dexmanip")
