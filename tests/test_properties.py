@@ -181,6 +181,13 @@ NEAR_LIMIT_1E12 = dict(
     t=np.r_[np.zeros(7), 1e-12, 0.0], a=np.zeros(3), n=np.array([[0.0, 0, 1], [-1, 0, 0.25], [-1, 0, 0.25]]),
     model=ContactModel.SOFT_FINGER, coupling=Coupling.PURE, s=1.7, seed=0,
 )  # fmt: skip
+#: A joint 3e-7 rad from a singular posture, hard fingers, free coupling: the projection (Schur complement)
+#: of a nearly singular twist form keeps only ~3 digits, so M_v of the half-size hand is 4 x M_v to 1.4e-3
+#: only. Known, not fixed (found by a 1,500-example run).
+NEAR_SINGULAR_FREE = dict(
+    t=np.r_[np.zeros(7), 5.960464477539063e-08, 0.5], a=np.zeros(3), n=np.array([[0.0, 0, 1]] * 3),
+    model=ContactModel.HARD_FINGER, coupling=Coupling.FREE, s=0.5, seed=0,
+)  # fmt: skip
 LOWER_LIMITS_SOFT = dict(
     t=np.zeros(9), a=np.zeros(3), n=np.array([[1.0, 0, 0], [0, 0, 1], [0, 1, 0]]),
     model=ContactModel.SOFT_FINGER, coupling=Coupling.PURE, v=np.array([0.0, 0.0, 1.0]), seed=0,
@@ -386,6 +393,7 @@ def test_stretched_fingers_lose_directions():
 # ---------------------------------------------------------------------------- scaling
 @settings(SETTINGS, max_examples=max(EXAMPLES * 3 // 4, 1))
 @example(**NEAR_LIMIT_1E12).xfail(reason="A's rank in its grey zone (a joint 1e-12 rad from its limit)")
+@example(**NEAR_SINGULAR_FREE).xfail(reason="free coupling next to a singular posture keeps ~3 digits")
 @given(
     t=postures,
     a=points,
