@@ -182,8 +182,39 @@ class Grasp:
         )
 
 
+class _GraspParts:
+    """The hand, object, contacts and contact model of the description ``_described`` a class holds.
+
+    Shared by :class:`PlacedGrasp` (its ``grasp``) and the studies' problems (their ``base`` grasp).
+    """
+
+    @property
+    def _described(self) -> Grasp:
+        raise NotImplementedError
+
+    @property
+    def hand(self) -> Hand:
+        """The hand."""
+        return self._described.hand
+
+    @property
+    def obj(self) -> GraspedObject:
+        """The object."""
+        return self._described.obj
+
+    @property
+    def contacts(self) -> tuple[Contact, ...]:
+        """The contacts (links and offsets; a study's candidate points replace their points)."""
+        return tuple(self._described.contacts)
+
+    @property
+    def model(self) -> ContactModel:
+        """The contact model."""
+        return ContactModel.parse(self._described.model)  # type: ignore[return-value]
+
+
 @dataclass(frozen=True)
-class PlacedGrasp:
+class PlacedGrasp(_GraspParts):
     """A grasp at its posture: kinematics solved once. Built by :func:`place`.
 
     Attributes
@@ -212,24 +243,8 @@ class PlacedGrasp:
     ik: IKResult | None = None
 
     @property
-    def hand(self) -> Hand:
-        """The hand."""
-        return self.grasp.hand
-
-    @property
-    def obj(self) -> GraspedObject:
-        """The object."""
-        return self.grasp.obj
-
-    @property
-    def contacts(self) -> tuple[Contact, ...]:
-        """The contacts."""
-        return tuple(self.grasp.contacts)
-
-    @property
-    def model(self) -> ContactModel:
-        """The contact model."""
-        return ContactModel.parse(self.grasp.model)  # type: ignore[return-value]
+    def _described(self) -> Grasp:
+        return self.grasp
 
     @property
     def name(self) -> str:

@@ -17,10 +17,9 @@ from typing import Any
 import numpy as np
 
 from ...errors import ConfigurationError
-from ...grasp import Grasp
-from ...hand import Hand
+from ...grasp import Grasp, _GraspParts
 from ...objects import GraspedObject
-from ...vocabulary import ContactModel, Coupling, Metric
+from ...vocabulary import Coupling, Metric
 from ..sweep import Region
 from .path import PathTask, Placement
 
@@ -239,7 +238,7 @@ def characteristic_length(obj: GraspedObject) -> float:
 
 
 @dataclass(frozen=True)
-class OptimizationProblem:
+class OptimizationProblem(_GraspParts):
     """An optimisation, built: what to maximise, over which contacts, under which constraints.
 
     Build one with :func:`optimization_problem` (or read an optimisation file with
@@ -288,24 +287,8 @@ class OptimizationProblem:
     placement: Placement | None = None
 
     @property
-    def hand(self) -> Hand:
-        """The hand."""
-        return self.base.hand
-
-    @property
-    def obj(self) -> GraspedObject:
-        """The object."""
-        return self.base.obj
-
-    @property
-    def contacts(self) -> tuple:
-        """The base grasp's contacts (links and offsets; their points are optimised)."""
-        return tuple(self.base.contacts)
-
-    @property
-    def model(self) -> ContactModel:
-        """The contact model."""
-        return ContactModel.parse(self.base.model)  # type: ignore[return-value]
+    def _described(self) -> Grasp:
+        return self.base
 
     @property
     def torque_length(self) -> float:

@@ -19,8 +19,7 @@ import numpy as np
 from ...collision import PENETRATION_TOLERANCE
 from ...directions import direction
 from ...errors import ConfigurationError
-from ...grasp import Grasp
-from ...hand import Hand
+from ...grasp import Grasp, _GraspParts
 from ...objects import GraspedObject
 from ...vocabulary import Coupling, Metric
 
@@ -85,7 +84,7 @@ def sample_region(region: Region, rng: np.random.Generator) -> np.ndarray:
 
 # ---------------------------------------------------------------------- the problem
 @dataclass(frozen=True)
-class SweepProblem:
+class SweepProblem(_GraspParts):
     """A sweep, built: the base grasp, candidate points per contact, what to rank by.
 
     Build one with :func:`sweep_problem` (or read a sweep file with :func:`dexmanip.io.sweeps.load_sweep`);
@@ -129,19 +128,8 @@ class SweepProblem:
     inputs: tuple[str, ...] = ()
 
     @property
-    def hand(self) -> Hand:
-        """The hand."""
-        return self.base.hand
-
-    @property
-    def obj(self) -> GraspedObject:
-        """The grasped object."""
-        return self.base.obj
-
-    @property
-    def contacts(self) -> tuple:
-        """The base grasp's contacts (their links; points come from ``candidates``)."""
-        return tuple(self.base.contacts)
+    def _described(self) -> Grasp:
+        return self.base
 
     @property
     def n_candidates(self) -> int:
