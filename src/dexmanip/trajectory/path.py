@@ -99,17 +99,13 @@ def translation_tangents(positions: np.ndarray) -> np.ndarray:
     """
     P = np.asarray(positions, dtype=float)
     ahead, behind = _neighbour_pairs(len(P))
-    d = P[ahead] - P[behind]
-    norm = np.linalg.norm(d, axis=1)
-    still = np.flatnonzero(norm <= STILL)
-    if still.size:
-        k = int(still[0])
-        raise ConfigurationError(
-            f"the object's centre does not move around waypoint {k} (waypoints {int(behind[k])} and "
-            f"{int(ahead[k])} are at one place): no direction of motion there; a pure rotation takes "
-            "metric: angular"
-        )
-    return d / norm[:, None]
+    return _unit_rows(
+        P[ahead] - P[behind],
+        ahead,
+        behind,
+        "the object's centre does not move around waypoint {k} (waypoints {behind} and {ahead} are at one "
+        "place): no direction of motion there; a pure rotation takes metric: angular",
+    )
 
 
 def rotation_tangents(rotations: np.ndarray) -> np.ndarray:
@@ -124,15 +120,22 @@ def rotation_tangents(rotations: np.ndarray) -> np.ndarray:
     ahead, behind = _neighbour_pairs(len(R))
     D = R[ahead] @ np.swapaxes(R[behind], -1, -2)
     v = 0.5 * np.stack([D[:, 2, 1] - D[:, 1, 2], D[:, 0, 2] - D[:, 2, 0], D[:, 1, 0] - D[:, 0, 1]], axis=1)
+    return _unit_rows(
+        v,
+        ahead,
+        behind,
+        "the object does not turn around waypoint {k} (or turns by 180 deg between waypoints {behind} and "
+        "{ahead}): no axis of rotation there; a translation takes metric: velocity or force",
+    )
+
+
+def _unit_rows(v: np.ndarray, ahead: np.ndarray, behind: np.ndarray, still_message: str) -> np.ndarray:
+    """v_k / |v_k| (N, 3); a row shorter than :data:`STILL` raises ``still_message`` naming its waypoint."""
     norm = np.linalg.norm(v, axis=1)
     still = np.flatnonzero(norm <= STILL)
     if still.size:
         k = int(still[0])
-        raise ConfigurationError(
-            f"the object does not turn around waypoint {k} (or turns by 180 deg between waypoints "
-            f"{int(behind[k])} and {int(ahead[k])}): no axis of rotation there; a translation takes metric: "
-            "velocity or force"
-        )
+        raise ConfigurationError(still_message.format(k=k, behind=int(behind[k]), ahead=int(ahead[k])))
     return v / norm[:, None]
 
 
