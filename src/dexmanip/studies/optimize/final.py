@@ -1,16 +1,23 @@
-"""The final grasps of a local solve: contacts put on the surface, IK polished, and the constraint report.
+"""What the single-instant solve (:mod:`~.solve`) and the solve along a path (:mod:`~.path_solve`) share.
 
-Shared by the single-instant solve (:mod:`~.solve`) and the solve along a path (:mod:`~.path_solve`).
+The base grasp placed and checked, the starts (the base grasp first), each local solve's objective scale,
+the time budget, the local solves' progress bar, and the final grasps: contacts put on the surface, IK
+polished, and the constraint report.
 """
 
 from __future__ import annotations
 
+import math
+import sys
+import time
+from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
 
 from ...collision import finger_clearances
-from ...grasp import Grasp, PlacedGrasp
+from ...errors import DexmanipError
+from ...grasp import Grasp, PlacedGrasp, place
 from ...ik import solve_position_ik
 from ...quality import grasp_quality
 from ..sweep import surface_points
@@ -18,8 +25,75 @@ from .constraints import finger_distance_report
 from .evaluator import _Evaluator
 from .problem import OptimizationProblem
 from .results import ConstraintReport, _angles_deg
+from .starts import _Start
 
 __all__: list[str] = []
+
+
+class _Budget:
+    """The time budget: ``deadline`` (``time.perf_counter()`` seconds, None: none) from ``max_seconds``."""
+
+    def __init__(self, max_seconds: float | None) -> None:
+        self.t0 = time.perf_counter()
+        self.deadline = None if max_seconds is None else self.t0 + float(max_seconds)
+
+    def out(self) -> bool:
+        """Whether the budget has run out."""
+        return self.deadline is not None and time.perf_counter() >= self.deadline
+
+
+class _Progress:
+    """The local solves' tqdm bar on stderr, its postfix the best feasible value so far (``label``)."""
+
+    def __init__(self, total: int, desc: str, progress: bool | None, units: str, label: str = "best") -> None:
+        from tqdm import tqdm
+
+        disable = None if progress is None else not progress
+        self.bar = tqdm(total=total, desc=desc, unit="start", file=sys.stderr, disable=disable)
+        self.units, self.label = units, label
+        self.best = -math.inf
+
+    def update(self, value: float | None) -> None:
+        """One solve done; ``value`` its feasible value (None: not feasible)."""
+        if value is not None:
+            self.best = max(self.best, value)
+        shown = "none feasible yet" if not math.isfinite(self.best) else f"{self.best:.4e} {self.units}"
+        self.bar.set_postfix_str(f"{self.label} {shown}", refresh=False)
+        self.bar.update(1)
+
+    def close(self) -> None:
+        """Close the bar."""
+        self.bar.close()
+
+
+def _base(problem: OptimizationProblem, ev: _Evaluator) -> tuple[PlacedGrasp | None, ConstraintReport | None]:
+    """The base grasp placed, and its constraint report (None, None when it cannot be placed)."""
+    try:
+        placed = place(problem.base)
+    except DexmanipError:
+        return None, None
+    residual = placed.ik.max_residual if placed.ik is not None else 0.0
+    return placed, _report(problem, ev, placed, residual)
+
+
+def _with_base(ev: _Evaluator, base_placed: PlacedGrasp | None, chosen: Sequence[_Start]) -> list[_Start]:
+    """The starts: the base grasp (when placed, valued by ``ev``), then the coarse stage's."""
+    starts: list[_Start] = []
+    if base_placed is not None:
+        kin = ev._kinematics(base_placed.q)
+        v, _ = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
+        starts.append(_Start("base", base_placed.q, float(ev.objective(v[0]))))
+    return starts + list(chosen)
+
+
+def _top(starts: Sequence[_Start]) -> float:
+    """The largest positive finite value of the starts (1 when none is), the fallback objective scale."""
+    return max((abs(st.value) for st in starts if math.isfinite(st.value) and st.value > 0), default=1.0)
+
+
+def _scale(st: _Start, top: float) -> float:
+    """A local solve's objective scale: its start's value, or ``top`` when that is not above 1e-6 top."""
+    return st.value if math.isfinite(st.value) and st.value > 1e-6 * top else top
 
 
 def _surface_grasp(problem: OptimizationProblem, ev: _Evaluator, q: np.ndarray, name: str) -> tuple[Grasp, float]:

@@ -89,9 +89,21 @@ class _Local:
         return np.asarray(x[: self.n], dtype=float)
 
     def values(self, x: np.ndarray) -> dict[str, Any]:
+        """The rows at x (cached), ``ineq`` >= 0 and ``eq`` = 0; the best feasible iterate is kept."""
         key = np.asarray(x, float).tobytes()
         if self._v is not None and self._v[0] == key:
             return self._v[1]
+        out, ineq, epigraph = self._rows(x)
+        if out["violation"] <= _FEASIBLE and out["value"] > self.best_value:  # the best feasible iterate seen
+            self.best_value, self.best_q = out["value"], np.array(self._q(x))
+        if self.epigraph:
+            ineq.append(epigraph - x[-1])
+        out["ineq"] = np.concatenate(ineq) if ineq else np.zeros(0)
+        self._v = (key, out)
+        return out
+
+    def _rows(self, x: np.ndarray) -> tuple[dict[str, Any], list[np.ndarray], np.ndarray]:
+        """The values at x (``violation`` and F ``value`` included), the inequality rows, M / scale per axis."""
         ev = self.ev
         kin = ev._kinematics(self._q(x))
         m, fast = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
@@ -105,28 +117,31 @@ class _Local:
             g, _, out["hull"] = stability(ev, kin, gradient=False)
             ineq.append(np.array([(g - ev.problem.constraints.min_quality - FORCE_CLOSURE_MARGIN)]))
         plain = np.concatenate(ineq) if ineq else np.zeros(0)
-        violation = max(float(np.max(np.abs(out["eq"]), initial=0.0)), -float(np.min(plain, initial=0.0)))
-        value = float(ev.objective(m[0]))
-        if violation <= _FEASIBLE and value > self.best_value:  # the best feasible iterate seen
-            self.best_value, self.best_q = value, np.array(self._q(x))
-        if self.epigraph:
-            ineq.append(m[0] / self.scale - x[-1])
-        out["ineq"] = np.concatenate(ineq) if ineq else np.zeros(0)
-        out["violation"], out["value"] = violation, value
-        self._v = (key, out)
-        return out
+        out["violation"] = max(float(np.max(np.abs(out["eq"]), initial=0.0)), -float(np.min(plain, initial=0.0)))
+        out["value"] = float(ev.objective(m[0]))
+        return out, ineq, m[0] / self.scale
 
     def gradients(self, x: np.ndarray) -> dict[str, Any]:
+        """Jacobians of the rows of :meth:`values` in x (cached)."""
         key = np.asarray(x, float).tobytes()
         if self._g is not None and self._g[0] == key:
             return self._g[1]
+        out, rows, epigraph = self._jacobians(x)
+        if self.epigraph:
+            rows.append(np.hstack([epigraph, -np.ones((epigraph.shape[0], 1))]))
+        nx = len(x)
+        out["ineq"] = np.vstack(rows) if rows else np.zeros((0, nx))
+        assert out["ineq"].shape[1] == nx and out["eq"].shape[1] == nx
+        self._g = (key, out)
+        return out
+
+    def _jacobians(self, x: np.ndarray) -> tuple[dict[str, Any], list[np.ndarray], np.ndarray]:
+        """The Jacobians at x (``m``, ``eq``), the inequality rows' (in x), dM / dq / scale per axis."""
         ev = self.ev
         v = self.values(x)
         kin = v["kin"]
-        n = self.n
-        nx = len(x)
         G = ev.gradient(kin, v["m"], v["fast"])  # (m_u, n)
-        pad = (lambda M: np.hstack([M, np.zeros((M.shape[0], 1))])) if self.epigraph else (lambda M: M)
+        pad = self.pad
         out: dict[str, Any] = {"m": G}
         out["eq"] = pad(np.vstack([surface(ev, kin)[1], couplings(ev, kin)[1]]))
         rows = [pad(regions(ev, kin)[1]), pad(object_clearance(ev, kin)[1])]
@@ -136,13 +151,27 @@ class _Local:
         if self.stable:
             _, g, _ = stability(ev, kin, hull=v["hull"])
             rows.append(pad(g[None, :]))
-        if self.epigraph:
-            E = np.hstack([G / self.scale, -np.ones((G.shape[0], 1))])
-            rows.append(E)
-        out["ineq"] = np.vstack(rows) if rows else np.zeros((0, nx))
-        assert out["ineq"].shape[1] == nx and out["eq"].shape[1] == nx and n <= nx
-        self._g = (key, out)
-        return out
+        return out, rows, G / self.scale
+
+    def start(self, q0: np.ndarray) -> np.ndarray:
+        """x0: q0, and in the epigraph form s_0 = min_j M(p_j; q0) / scale."""
+        if not self.epigraph:
+            return q0
+        return np.append(q0, float(np.min(self.values(q0)["m"])) / self.scale)
+
+    def scipy_constraints(self, x0: np.ndarray) -> list[dict[str, Any]]:
+        """The constraint dicts for scipy: the equalities, and the inequalities when :meth:`has_inequalities`."""
+        eq = {"type": "eq", "fun": lambda x: self.values(x)["eq"], "jac": lambda x: self.gradients(x)["eq"]}
+        ineq = {"type": "ineq", "fun": lambda x: self.values(x)["ineq"], "jac": lambda x: self.gradients(x)["ineq"]}
+        return [eq, ineq] if self.has_inequalities(x0) else [eq]
+
+    def has_inequalities(self, x0: np.ndarray) -> bool:
+        """Whether there are inequality rows (counted at x0)."""
+        return bool(len(self.values(x0)["ineq"]))
+
+    def pad(self, M: np.ndarray) -> np.ndarray:
+        """Rows in q -> rows in x (a zero column for s in the epigraph form)."""
+        return np.hstack([M, np.zeros((M.shape[0], 1))]) if self.epigraph else M
 
     # scipy callbacks
     def fun(self, x: np.ndarray) -> float:
@@ -180,30 +209,29 @@ def _solve_local(ev: _Evaluator, q0: np.ndarray, scale: float, deadline: float |
 def _solve_once(
     ev: _Evaluator, q0: np.ndarray, scale: float, deadline: float | None = None
 ) -> tuple[np.ndarray, Any, float]:
+    epigraph = ev.problem.objective == "min" and len(ev.axes) > 1
+    return _minimize(_Local(ev, scale, epigraph), q0, deadline)
+
+
+def _minimize(local: _Local, q0: np.ndarray, deadline: float | None = None) -> tuple[np.ndarray, Any, float]:
+    """The one SLSQP (or trust-constr) driver: from q0, the final (or best feasible) q, scipy's result, its F.
+
+    ``local`` gives the functions of x (a single instant's :class:`_Local`, or a path's), the start
+    x0 (:meth:`_Local.start`) and the constraints passed to scipy (:meth:`_Local.scipy_constraints`).
+    """
     from scipy.optimize import minimize
 
-    p = ev.problem
-    epigraph = p.objective == "min" and len(ev.axes) > 1
-    local = _Local(ev, scale, epigraph)
+    ev = local.ev
+    s = ev.problem.search
     lo, hi = ev.hand.lower_limits, ev.hand.upper_limits
     q0 = np.clip(q0, lo, hi)
-    bounds = [
+    bounds: list[tuple[float | None, float | None]] = [
         (float(a) if np.isfinite(a) else None, float(b) if np.isfinite(b) else None)
         for a, b in zip(lo, hi, strict=True)
     ]
-    x0 = q0
-    if epigraph:
-        m0 = local.values(q0)["m"]
-        x0 = np.append(q0, float(np.min(m0)) / scale)
+    x0 = local.start(q0)
+    if local.epigraph:
         bounds.append((None, None))
-    scipy_constraints: list[dict[str, Any]] = [
-        {"type": "eq", "fun": lambda x: local.values(x)["eq"], "jac": lambda x: local.gradients(x)["eq"]}
-    ]
-    if len(local.values(x0)["ineq"]):
-        scipy_constraints.append(
-            {"type": "ineq", "fun": lambda x: local.values(x)["ineq"], "jac": lambda x: local.gradients(x)["ineq"]}
-        )
-    s = p.search
     if s.method == "SLSQP":
         options: dict[str, Any] = {"maxiter": s.max_iterations, "ftol": s.ftol}
     else:
@@ -213,7 +241,7 @@ def _solve_once(
         x0,
         jac=local.jac,
         bounds=bounds,
-        constraints=scipy_constraints,
+        constraints=local.scipy_constraints(x0),
         method=s.method,
         options=options,
         callback=lambda x, *_: local.callback(np.asarray(x, dtype=float), deadline),

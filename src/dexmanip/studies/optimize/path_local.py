@@ -38,7 +38,7 @@ import numpy as np
 from ...ik import solve_position_ik
 from .constraints import finger_distances, geometry_constraints, object_clearance
 from .evaluator import _Evaluator, _Kin
-from .local import _FEASIBLE, _Local
+from .local import _Local
 
 __all__: list[str] = []
 
@@ -59,7 +59,7 @@ class _PathLocal(_Local):
         self.links = [c.link for c in ev0.problem.contacts]
         self.lo, self.hi = ev0.hand.lower_limits, ev0.hand.upper_limits
         self.tolerance = ev0.problem.base.ik_tolerance
-        self._rows: int | None = None  # rows per waypoint k >= 1 (structural)
+        self._n_rows: int | None = None  # rows per waypoint k >= 1 (structural)
         self._path: tuple[bytes, dict[str, Any]] | None = None
 
     # ------------------------------------------------------------ the posture along the path
@@ -126,10 +126,10 @@ class _PathLocal(_Local):
 
     def _width(self, q0: np.ndarray) -> int:
         """Rows per waypoint k >= 1 (structural: the same at every posture), counted once."""
-        if self._rows is None:
+        if self._n_rows is None:
             ev = self.evs[1]
-            self._rows = len(self._waypoint_rows(1, ev._kinematics(np.asarray(q0, float)), gradient=False)[0])
-        return self._rows
+            self._n_rows = len(self._waypoint_rows(1, ev._kinematics(np.asarray(q0, float)), gradient=False)[0])
+        return self._n_rows
 
     def _path_values(self, q0: np.ndarray) -> dict[str, Any]:
         """M(t_k) of every waypoint (NaN past the reach), the path rows, and whether every waypoint is reached."""
@@ -147,46 +147,26 @@ class _PathLocal(_Local):
         return {"m_path": m, "fast_path": fast, "path_rows": np.concatenate(rows) if rows else np.zeros(0)}
 
     # ------------------------------------------------------------ the solver's functions
-    def values(self, x: np.ndarray) -> dict[str, Any]:
-        """The single-instant rows at waypoint 0, then every waypoint's; the best feasible iterate is kept."""
-        key = np.asarray(x, float).tobytes()
-        if self._v is not None and self._v[0] == key:
-            return self._v[1]
-        best_value, best_q = self.best_value, self.best_q
-        out = dict(super().values(x))  # waypoint 0's rows (its epigraph row is replaced below)
-        self.best_value, self.best_q = best_value, best_q  # judged here, over the whole path
-        q0 = self._q(x)
-        pv = self._path_values(q0)
+    def _rows(self, x: np.ndarray) -> tuple[dict[str, Any], list[np.ndarray], np.ndarray]:
+        """The single-instant rows at waypoint 0, then every waypoint's; F over the whole path."""
+        out, ineq, _ = super()._rows(x)  # waypoint 0's rows (its epigraph rows are every waypoint's here)
+        pv = self._path_values(self._q(x))
         out.update(pv)
         m = pv["m_path"]
         reached = bool(np.all(np.isfinite(m)))
-        ineq = out["ineq"][:-1] if self.epigraph else out["ineq"]
         path_rows = pv["path_rows"]
-        violation = max(out["violation"], -float(np.min(path_rows, initial=0.0)))
+        out["violation"] = max(out["violation"], -float(np.min(path_rows, initial=0.0)))
         if self.path_objective == "min":
-            value = float(np.nanmin(m)) if reached else -math.inf
+            out["value"] = float(np.nanmin(m)) if reached else -math.inf
         else:
-            value = float(np.nanmean(m)) if reached else -math.inf
-        if reached and violation <= _FEASIBLE and value > self.best_value:
-            self.best_value, self.best_q = value, np.array(q0)
-        rows = [ineq, path_rows]
-        if self.epigraph:
-            rows.append(np.where(np.isfinite(m), m / self.scale, UNREACHED) - x[-1])
-        out["ineq"] = np.concatenate(rows)
-        out["violation"], out["value"] = violation, value
-        self._v = (key, out)
-        return out
+            out["value"] = float(np.nanmean(m)) if reached else -math.inf
+        return out, [*ineq, path_rows], np.where(np.isfinite(m), m / self.scale, UNREACHED)
 
-    def gradients(self, x: np.ndarray) -> dict[str, Any]:
-        """Jacobians of the rows of :meth:`values` in x (path rows through D_k)."""
-        key = np.asarray(x, float).tobytes()
-        if self._g is not None and self._g[0] == key:
-            return self._g[1]
+    def _jacobians(self, x: np.ndarray) -> tuple[dict[str, Any], list[np.ndarray], np.ndarray]:
+        """Jacobians of the rows of :meth:`_rows` in x (path rows through D_k)."""
         v = self.values(x)
-        out = dict(super().gradients(x))
+        out, ineq, _ = super()._jacobians(x)
         nx, n = len(x), self.n
-        pad = (lambda M: np.hstack([M, np.zeros((M.shape[0], 1))])) if self.epigraph else (lambda M: M)
-        ineq = out["ineq"][: -len(self.evs[0].axes)] if self.epigraph else out["ineq"]
         path = self.follow(self._q(x))
         kins, D = path["kins"], path["D"]
         rows = []
@@ -198,75 +178,29 @@ class _PathLocal(_Local):
             if k:
                 rows.append(self._waypoint_rows(k, kin, gradient=True)[1] @ D[k])
         rows += [np.zeros((self._width(self._q(x)), n))] * (len(self.evs) - len(kins))
-        blocks = [ineq, pad(np.vstack(rows)) if rows else np.zeros((0, nx))]
-        if self.epigraph:
-            blocks.append(np.hstack([G_m / self.scale, -np.ones((len(self.evs), 1))]))
-        out["ineq"] = np.vstack(blocks)
         out["m_path"] = G_m
-        assert out["ineq"].shape == (len(v["ineq"]), nx)
-        self._g = (key, out)
-        return out
+        return out, [*ineq, self.pad(np.vstack(rows)) if rows else np.zeros((0, nx))], G_m / self.scale
 
     def fun(self, x: np.ndarray) -> float:
         """-s (``min``), or -mean_k M(t_k) / scale (``mean``)."""
         if self.epigraph:
-            return -float(x[-1])
+            return super().fun(x)
         m = self.values(x)["m_path"]
         return -float(np.nanmean(m)) / self.scale if np.all(np.isfinite(m)) else 1e3
 
     def jac(self, x: np.ndarray) -> np.ndarray:
         """Gradient of :meth:`fun`."""
         if self.epigraph:
-            g = np.zeros(len(x))
-            g[-1] = -1.0
-            return g
+            return super().jac(x)
         return -np.mean(self.gradients(x)["m_path"], axis=0) / self.scale
 
+    def start(self, q0: np.ndarray) -> np.ndarray:
+        """x0: q0, and for ``min`` s_0 = min_k M(t_k; q0) / scale over the waypoints reached (0 at none)."""
+        if not self.epigraph:
+            return q0
+        m0 = self.values(q0)["m_path"]
+        return np.append(q0, float(np.nanmin(m0)) / self.scale if np.any(np.isfinite(m0)) else 0.0)
 
-def _solve_path_local(
-    evs: list[_Evaluator], q0: np.ndarray, scale: float, objective: str, deadline: float | None = None
-) -> tuple[np.ndarray, Any, float]:
-    """SLSQP (or trust-constr) from q0 along the path; the final (or best feasible) q_0, scipy's result, its F."""
-    from scipy.optimize import minimize
-
-    ev0 = evs[0]
-    s = ev0.problem.search
-    local = _PathLocal(evs, scale, objective)
-    lo, hi = ev0.hand.lower_limits, ev0.hand.upper_limits
-    q0 = np.clip(q0, lo, hi)
-    bounds: list[tuple[float | None, float | None]] = [
-        (float(a) if np.isfinite(a) else None, float(b) if np.isfinite(b) else None)
-        for a, b in zip(lo, hi, strict=True)
-    ]
-    x0 = q0
-    if local.epigraph:
-        m0 = local.values(q0)["m_path"]
-        start = float(np.nanmin(m0)) / scale if np.any(np.isfinite(m0)) else 0.0
-        x0 = np.append(q0, start)
-        bounds.append((None, None))
-    constraints: list[dict[str, Any]] = [
-        {"type": "eq", "fun": lambda x: local.values(x)["eq"], "jac": lambda x: local.gradients(x)["eq"]},
-        {"type": "ineq", "fun": lambda x: local.values(x)["ineq"], "jac": lambda x: local.gradients(x)["ineq"]},
-    ]
-    if s.method == "SLSQP":
-        options: dict[str, Any] = {"maxiter": s.max_iterations, "ftol": s.ftol}
-    else:
-        options = {"maxiter": s.max_iterations, "gtol": s.ftol, "xtol": 1e-12, "verbose": 0}
-    res = minimize(
-        local.fun,
-        x0,
-        jac=local.jac,
-        bounds=bounds,
-        constraints=constraints,
-        method=s.method,
-        options=options,
-        callback=lambda x, *_: local.callback(np.asarray(x, dtype=float), deadline),
-    )
-    if local.stopped:
-        res.message = f"stopped: {local.stopped} ({res.message})"
-    q = np.clip(np.asarray(res.x[: ev0.n], float), lo, hi)
-    final = local.values(np.concatenate([q, res.x[ev0.n :]]))
-    value = final["value"] if final["violation"] <= _FEASIBLE else -math.inf
-    if local.best_q is not None and local.best_value > value:
-        q, value = local.best_q, local.best_value
-    return q, res, value
+    def has_inequalities(self, x0: np.ndarray) -> bool:
+        """Always (the waypoints' rows), without evaluating x0 first."""
+        return True

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 import time
 from typing import Any
 
@@ -39,9 +38,10 @@ from ...errors import DexmanipError
 from ...grasp import Grasp, place
 from ...vocabulary import Status
 from .evaluator import _Evaluator
-from .final import _report, _surface_grasp
+from .final import _base, _Budget, _Progress, _report, _scale, _surface_grasp, _top, _with_base
+from .local import _minimize
 from .path import PathOutcome, PathTask, judge, moved_grasp
-from .path_local import _solve_path_local
+from .path_local import _PathLocal
 from .path_starts import _PathRanker
 from .problem import OptimizationProblem
 from .results import OptimizationResult, StartResult
@@ -142,9 +142,8 @@ def _local(stage: _Stage, st: _Start, objective: str, top: float, deadline: floa
     before = _candidate(stage, st.q, f"{stage.problem.name}_start{index}", st.origin, st.value)
     start_value = before.outcome.value if before.outcome is not None else -math.inf
     before.start_value = start_value
-    scale = st.value if math.isfinite(st.value) and st.value > 1e-6 * top else top
     try:
-        q, raw, _ = _solve_path_local(stage.evs, st.q, scale, objective, deadline)
+        q, raw, _ = _minimize(_PathLocal(stage.evs, _scale(st, top), objective), st.q, deadline)
     except (np.linalg.LinAlgError, ValueError, DexmanipError):
         q, raw = np.array(st.q), None
     after = _candidate(stage, q, f"{stage.problem.name}_start{index}", st.origin, start_value)
@@ -230,64 +229,42 @@ def optimize_path(
         path, ``values`` its M(t_k) per waypoint, ``path`` / ``base_path`` the best and the base grasp
         followed along the path (per-waypoint values, first failure, placement).
     """
-    from tqdm import tqdm
-
-    t0 = time.perf_counter()
-    deadline = None if max_seconds is None else t0 + float(max_seconds)
+    clock = _Budget(max_seconds)
+    t0, deadline = clock.t0, clock.deadline
     task = problem.trajectory
     if task is None:  # optimization_problem refuses a placement without a trajectory
         raise DexmanipError("a workpiece placement needs a trajectory (not supported for task directions yet)")
     objective = task.objective
     zero = np.zeros(6) if problem.placement is None else problem.placement.start()
     stage = _stage(problem, task, zero)
-    disable = None if progress is None else not progress
 
     # ---- the base grasp, moved onto the first waypoint
-    base = stage.problem.base
-    base_placed = None
-    try:
-        base_placed = place(base)
-    except DexmanipError:
-        base_placed = None
-    base_outcome = _judge(stage, base, objective) if base_placed is not None else None
-    base_report = None
-    if base_placed is not None:
-        res = base_placed.ik.max_residual if base_placed.ik is not None else 0.0
-        base_report = _report(stage.problem, stage.ev, base_placed, res)
+    base_placed, base_report = _base(stage.problem, stage.ev)
+    base_outcome = _judge(stage, stage.problem.base, objective) if base_placed is not None else None
 
     # ---- coarse starts at the first waypoint
-    exhausted = deadline is not None and time.perf_counter() >= deadline
+    exhausted = clock.out()
     ranker = _PathRanker(stage.evs, objective, task.max_joint_step)
     coarse, chosen = ([], []) if exhausted else _coarse(stage.problem, stage.ev, progress, rank=ranker)
     t1 = time.perf_counter()
-    starts: list[_Start] = []
-    if base_placed is not None:
-        kin = stage.ev._kinematics(base_placed.q)
-        v, _ = stage.ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
-        starts.append(_Start("base", base_placed.q, float(stage.ev.objective(v[0]))))
-    starts += chosen
+    starts = _with_base(stage.ev, base_placed, chosen)
     if not starts:
         raise DexmanipError(
             f"optimisation {problem.name!r}: no start: the base grasp cannot be placed at the first waypoint and no "
             "coarse candidate is reachable without collision; widen the regions or raise samples_per_contact"
         )
-    top = max((abs(st.value) for st in starts if math.isfinite(st.value) and st.value > 0), default=1.0)
+    top = _top(starts)
 
     # ---- local solves along the path
     finals: list[_Final] = []
-    bar = tqdm(total=len(starts), desc="local solves (path)", unit="start", file=sys.stderr, disable=disable)
-    best_so_far = -math.inf
+    bar = _Progress(len(starts), "local solves (path)", progress, problem.metric.units, label="best path")
     for i, st in enumerate(starts):
-        if deadline is not None and time.perf_counter() >= deadline and finals:
+        if clock.out() and finals:
             exhausted = True
             break
         fin = _local(stage, st, objective, top, deadline, i)
         finals.append(fin)
-        if fin.key[0]:
-            best_so_far = max(best_so_far, fin.key[3])
-        shown = "none feasible yet" if not math.isfinite(best_so_far) else f"{best_so_far:.4e} {problem.metric.units}"
-        bar.set_postfix_str(f"best path {shown}", refresh=False)
-        bar.update(1)
+        bar.update(fin.key[3] if fin.key[0] else None)
     bar.close()
     best_i = max(range(len(finals)), key=lambda i: (finals[i].key, -i))
 

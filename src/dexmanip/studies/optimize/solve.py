@@ -9,7 +9,6 @@ assembly, as :func:`dexmanip.analysis.analyze` evaluates it.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import replace
@@ -22,7 +21,7 @@ from ...grasp import Grasp, PlacedGrasp, place
 from ...manipulability.assembly import assemble
 from .constraints import _violation
 from .evaluator import _Evaluator
-from .final import _report, _surface_grasp
+from .final import _base, _Budget, _Progress, _report, _scale, _surface_grasp, _top, _with_base
 from .local import _solve_local
 from .problem import OptimizationProblem
 from .results import OptimizationResult, StartResult
@@ -80,36 +79,21 @@ def optimize(
         A negative budget; no start at all (the base grasp cannot be placed and the coarse stage found
         none, or did not run within the budget).
     """
-    from tqdm import tqdm
-
     if max_seconds is not None and not (math.isfinite(max_seconds) and max_seconds >= 0):
         raise ConfigurationError(f"max_seconds must be a number >= 0 [s], got {max_seconds!r}")
     if problem.trajectory is not None or problem.placement is not None:  # judged along the path
         from .path_solve import optimize_path
 
         return optimize_path(problem, progress=progress, max_seconds=max_seconds)
-    t0 = time.perf_counter()
-    deadline = None if max_seconds is None else t0 + float(max_seconds)
-
-    def out_of_time() -> bool:
-        return deadline is not None and time.perf_counter() >= deadline
-
+    clock = _Budget(max_seconds)
+    t0, deadline, out_of_time = clock.t0, clock.deadline, clock.out
     p = problem
     ev = _Evaluator(p)
-    disable = None if progress is None else not progress
     exhausted = False
 
     # ---- the base grasp
-    base_placed: PlacedGrasp | None
-    try:
-        base_placed = place(p.base)
-    except DexmanipError:
-        base_placed = None
-    base_value = base_report = None
-    if base_placed is not None:
-        base_value = float(_objective(p, _placed_values(p, [base_placed]))[0])
-        res = base_placed.ik.max_residual if base_placed.ik is not None else 0.0
-        base_report = _report(p, ev, base_placed, res)
+    base_placed, base_report = _base(p, ev)
+    base_value = None if base_placed is None else float(_objective(p, _placed_values(p, [base_placed]))[0])
 
     # ---- coarse: the sweep's machinery, one sweep per IK seed
     coarse: list[Any] = []
@@ -119,12 +103,7 @@ def optimize(
     else:
         coarse, chosen = _coarse(p, ev, progress)
     t1 = time.perf_counter()
-    starts: list[_Start] = []
-    if base_placed is not None:
-        kin = ev._kinematics(base_placed.q)
-        v, _ = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
-        starts.append(_Start("base", base_placed.q, float(ev.objective(v[0]))))
-    starts += chosen
+    starts = _with_base(ev, base_placed, chosen)
     if not starts:
         budget = f" within the time budget of {max_seconds:g} s" if exhausted else ""
         raise ConfigurationError(
@@ -132,28 +111,20 @@ def optimize(
             "is reachable without collision; widen the regions or raise samples_per_contact"
             + (" or the budget" if exhausted else "")
         )
-    top = max((abs(st.value) for st in starts if math.isfinite(st.value) and st.value > 0), default=1.0)
+    top = _top(starts)
 
     # ---- local refinement: round 1 from the starts, round 2 from recombined optima
     finals: list[tuple[Grasp, float, Any, bool, int, float]] = []
-    bar = tqdm(
-        total=len(starts) + p.search.recombinations,
-        desc="local solves",
-        unit="start",
-        file=sys.stderr,
-        disable=disable,
-    )
-    best_so_far = -math.inf
+    bar = _Progress(len(starts) + p.search.recombinations, "local solves", progress, p.metric.units)
 
     def solve(st: _Start, local: bool = True) -> None:
-        nonlocal best_so_far, exhausted
+        nonlocal exhausted
         ts = time.perf_counter()
         e0 = ev.evaluations
         q, raw, converged = np.array(st.q), None, False
         if local:
             try:
-                scale = st.value if math.isfinite(st.value) and st.value > 1e-6 * top else top
-                q, raw = _solve_local(ev, st.q, scale, deadline)
+                q, raw = _solve_local(ev, st.q, _scale(st, top), deadline)
                 converged = bool(raw.success)
             except (np.linalg.LinAlgError, ValueError, DexmanipError):
                 q, raw, converged = np.array(st.q), None, False
@@ -162,12 +133,10 @@ def optimize(
         finals.append((grasp, residual, raw, converged, ev.evaluations - e0, time.perf_counter() - ts))
         assert grasp.q is not None
         kin = ev._kinematics(grasp.q)
-        if _violation(ev, kin) <= 1e-4:
-            value = float(ev.objective(ev.values_at(kin.J[None], kin.p[None], kin.normals[None])[0][0]))
-            best_so_far = max(best_so_far, value)
-        shown = "none feasible yet" if not math.isfinite(best_so_far) else f"{best_so_far:.4e} {p.metric.units}"
-        bar.set_postfix_str(f"best {shown}", refresh=False)
-        bar.update(1)
+        feasible = _violation(ev, kin) <= 1e-4
+        bar.update(
+            float(ev.objective(ev.values_at(kin.J[None], kin.p[None], kin.normals[None])[0][0])) if feasible else None
+        )
 
     for st in starts:
         if out_of_time():
