@@ -3,8 +3,8 @@
 Each function takes the problem's evaluator and the kinematics of one posture and returns values (r,)
 (>= 0 when satisfied, = 0 for the surface) and their Jacobian (r, n) (see :mod:`dexmanip.studies.optimize`
 for the formulas): the surface, the regions, link segments against the object, finger segments apart,
-the collision geometry (coal, :mod:`dexmanip.geometry_collision`), stability; :func:`_violation` is the
-largest violation of all of them at a posture.
+the collision geometry (coal, :mod:`dexmanip.geometry_collision`), stability; :func:`constraint_values`
+lists all their values at a posture, and :func:`_violation` is the largest violation of them.
 """
 
 from __future__ import annotations
@@ -280,17 +280,30 @@ def stability(ev: _Evaluator, kin: _Kin, gradient: bool = True, hull: Any = None
     return g, grad, hull
 
 
+def constraint_values(ev: _Evaluator, kin: _Kin) -> tuple[np.ndarray, list[np.ndarray], tuple[float, Any] | None]:
+    """Every constraint's values at a posture, without Jacobians (the local solve's and :func:`_violation`'s).
+
+    Returns the equalities (surface, couplings; = 0 when satisfied), the inequality rows (regions, link
+    segments against the object, finger distances when checked, collision geometry; >= 0 when satisfied)
+    and, when stability is asked for, its smallest facet offset g (units of epsilon) with the hull.
+    """
+    c = ev.problem.constraints
+    eq = np.concatenate([surface(ev, kin)[0], couplings(ev, kin)[0]])
+    ineq = [regions(ev, kin, gradient=False)[0], object_clearance(ev, kin, gradient=False)[0]]
+    if c.finger_collisions:
+        ineq.append(finger_distances(ev, kin, gradient=False)[0])
+    ineq.append(geometry_constraints(ev, kin, gradient=False)[0])
+    if not c.stable:
+        return eq, ineq, None
+    g, _, hull = stability(ev, kin, gradient=False)
+    return eq, ineq, (g, hull)
+
+
 def _violation(ev: _Evaluator, kin: _Kin) -> float:
     """Largest constraint violation at a posture (scaled by L; stability in units of epsilon), >= 0."""
     c = ev.problem.constraints
-    worst = float(np.max(np.abs(surface(ev, kin)[0]), initial=0.0))
-    worst = max(worst, float(np.max(np.abs(couplings(ev, kin)[0]), initial=0.0)))
-    for vals in (regions(ev, kin, gradient=False)[0], object_clearance(ev, kin, gradient=False)[0]):
-        worst = max(worst, -float(np.min(vals, initial=0.0)))
-    if c.finger_collisions:
-        worst = max(worst, -float(np.min(finger_distances(ev, kin, gradient=False)[0], initial=0.0)))
-    worst = max(worst, -float(np.min(geometry_constraints(ev, kin, gradient=False)[0], initial=0.0)))
-    if c.stable:
-        g, _, _ = stability(ev, kin, gradient=False)
-        worst = max(worst, c.min_quality + FORCE_CLOSURE_MARGIN - g)
+    eq, ineq, stable = constraint_values(ev, kin)
+    worst = max(float(np.max(np.abs(eq), initial=0.0)), -float(np.min(np.concatenate(ineq), initial=0.0)))
+    if stable is not None:
+        worst = max(worst, c.min_quality + FORCE_CLOSURE_MARGIN - stable[0])
     return worst

@@ -24,6 +24,7 @@ import numpy as np
 
 from .constraints import (
     FORCE_CLOSURE_MARGIN,
+    constraint_values,
     couplings,
     finger_distances,
     geometry_constraints,
@@ -108,13 +109,9 @@ class _Local:
         kin = ev._kinematics(self._q(x))
         m, fast = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
         out: dict[str, Any] = {"kin": kin, "m": m[0], "fast": bool(fast[0])}
-        out["eq"] = np.concatenate([surface(ev, kin)[0], couplings(ev, kin)[0]])
-        ineq = [regions(ev, kin, gradient=False)[0], object_clearance(ev, kin, gradient=False)[0]]
-        if self.fingers:
-            ineq.append(finger_distances(ev, kin, gradient=False)[0])
-        ineq.append(geometry_constraints(ev, kin, gradient=False)[0])
-        if self.stable:
-            g, _, out["hull"] = stability(ev, kin, gradient=False)
+        out["eq"], ineq, stable = constraint_values(ev, kin)
+        if stable is not None:
+            g, out["hull"] = stable
             ineq.append(np.array([(g - ev.problem.constraints.min_quality - FORCE_CLOSURE_MARGIN)]))
         plain = np.concatenate(ineq) if ineq else np.zeros(0)
         out["violation"] = max(float(np.max(np.abs(out["eq"]), initial=0.0)), -float(np.min(plain, initial=0.0)))
