@@ -230,13 +230,7 @@ def _coarse(
     if rank is None:
         entries = [sorted(e, key=lambda t: -t[0])[:per_group] for e in entries]
     else:  # along a path: each entry by its path's F, the other groups at the base posture
-        q0 = ev._start_q()
-        every = []
-        for g in range(len(groups)):
-            Qe = np.tile(q0, (len(entries[g]), 1))
-            Qe[:, idx_q[g]] = np.stack([q for _, q, _ in entries[g]])
-            every.append(Qe)
-        path_keys = rank.entry_scores(groups, idx_q, every)
+        path_keys = rank.entry_scores(groups, idx_q, _postures(ev._start_q(), entries, idx_q))
         entries = [
             [entries[g][int(i)] for i in np.lexsort((np.arange(len(k)), -k))[:per_group]]
             for g, k in enumerate(path_keys)
@@ -244,11 +238,7 @@ def _coarse(
 
     # ---- each entry's posture, every combination's F (along a path: ``rank`` gives it)
     q_base = ev._start_q()
-    postures = []
-    for g in range(len(groups)):
-        Qg = np.tile(q_base, (len(entries[g]), 1))
-        Qg[:, idx_q[g]] = np.stack([q for _, q, _ in entries[g]])
-        postures.append(Qg)
+    postures = _postures(q_base, entries, idx_q)
     shape = tuple(len(e) for e in entries)
     scores = combination_scores(ev, groups, idx_q, postures) if rank is None else rank(groups, idx_q, postures)
     total = math.prod(shape)
@@ -383,6 +373,18 @@ def _manifold_entries(
                     continue
             out[g].append((-math.inf, q[idx], np.array(surf)))
     return out
+
+
+def _postures(
+    q_base: np.ndarray, entries: Sequence[Sequence[tuple[float, np.ndarray, np.ndarray]]], idx_q: Sequence[np.ndarray]
+) -> list[np.ndarray]:
+    """Per group, its entries' full postures (n_g, n): ``q_base`` with the group's joints set to the entry's."""
+    postures = []
+    for g, pool in enumerate(entries):
+        Qg = np.tile(q_base, (len(pool), 1))
+        Qg[:, idx_q[g]] = np.stack([q for _, q, _ in pool])
+        postures.append(Qg)
+    return postures
 
 
 def _in_region(region: Region, az: float, el: float) -> bool:
