@@ -12,6 +12,7 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from ..sweep import surface_points
 from .constraints import finger_distance_report
 from .evaluator import _Evaluator
 from .problem import OptimizationProblem
-from .results import ConstraintReport, _angles_deg
+from .results import ConstraintReport, OptimizationResult, StartResult, _angles_deg
 from .starts import _Start
 
 __all__: list[str] = []
@@ -35,7 +36,8 @@ class _Budget:
 
     def __init__(self, max_seconds: float | None) -> None:
         self.t0 = time.perf_counter()
-        self.deadline = None if max_seconds is None else self.t0 + float(max_seconds)
+        self.max_seconds = None if max_seconds is None else float(max_seconds)
+        self.deadline = None if self.max_seconds is None else self.t0 + self.max_seconds
 
     def out(self) -> bool:
         """Whether the budget has run out."""
@@ -94,6 +96,41 @@ def _top(starts: Sequence[_Start]) -> float:
 def _scale(st: _Start, top: float) -> float:
     """A local solve's objective scale: its start's value, or ``top`` when that is not above 1e-6 top."""
     return st.value if math.isfinite(st.value) and st.value > 1e-6 * top else top
+
+
+def _result(
+    problem: OptimizationProblem,
+    starts: Sequence[StartResult],
+    best: int,
+    values: np.ndarray,
+    base: tuple[float | None, ConstraintReport | None],
+    clock: _Budget,
+    t1: float,
+    coarse: Sequence[Any],
+    exhausted: bool,
+    evaluations: int,
+    **path: Any,
+) -> OptimizationResult:
+    """The result: start ``best`` (its grasp renamed ``<name>_best``), every start, base value and report, times."""
+    top = starts[best]
+    return OptimizationResult(
+        problem=problem,
+        best=replace(top.grasp, name=f"{problem.name}_best"),
+        value=top.value,
+        values=values,
+        base_value=base[0],
+        base_report=base[1],
+        best_start=best,
+        starts=tuple(starts),
+        report=top.report,
+        evaluations=evaluations,
+        seconds=time.perf_counter() - clock.t0,
+        seconds_coarse=t1 - clock.t0,
+        coarse=tuple(coarse),
+        max_seconds=clock.max_seconds,
+        budget_exhausted=exhausted,
+        **path,
+    )
 
 
 def _surface_grasp(problem: OptimizationProblem, ev: _Evaluator, q: np.ndarray, name: str) -> tuple[Grasp, float]:

@@ -57,6 +57,13 @@ __all__ = ["OBJECTIVES", "PathOutcome", "PathTask", "Placement", "crossing_signs
 
 #: Objective choices over the waypoints.
 OBJECTIVES = ("min", "mean")
+
+
+def fold(values: np.ndarray, objective: str, axis: int = -1) -> np.ndarray:
+    """F of M values along ``axis``: their min (``objective="min"``) or their mean (``"mean"``)."""
+    return np.min(values, axis=axis) if objective == "min" else np.mean(values, axis=axis)
+
+
 #: Default refinement of the judged path: poses per segment between consecutive waypoints.
 REFINE = 4
 #: The optimiser's slack on its distance constraints [m] (its constraint report's ``tol``).
@@ -368,10 +375,7 @@ def judge(trajectory: TrajectoryProblem, grasp: Grasp, objective: str, x: np.nda
         failure = (k, status, f"{why}{where}")
         values[k:] = np.nan
     good = judged[~np.isnan(judged)]
-    if not good.size:
-        value = -math.inf
-    else:
-        value = float(np.min(good) if objective == "min" else np.mean(good))
+    value = float(fold(good, objective)) if good.size else -math.inf
     return PathOutcome(
         values=values,
         n_ok=n_ok,

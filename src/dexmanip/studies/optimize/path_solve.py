@@ -38,7 +38,7 @@ from ...errors import DexmanipError
 from ...grasp import Grasp, place
 from ...vocabulary import Status
 from .evaluator import _Evaluator
-from .final import _base, _Budget, _Progress, _report, _scale, _surface_grasp, _top, _with_base
+from .final import _base, _Budget, _Progress, _report, _result, _scale, _surface_grasp, _top, _with_base
 from .local import _minimize
 from .path import PathOutcome, PathTask, judge, moved_grasp
 from .path_local import _PathLocal
@@ -75,8 +75,14 @@ def _stage(problem: OptimizationProblem, task: PathTask, x: np.ndarray, base: Gr
     for k in range(len(task)):
         at = moved_grasp(start, positions[k], rotations[k])
         evs.append(_Evaluator(dataclasses.replace(p0, base=at, directions=tangents[k : k + 1], objective="min")))
+    traj = _trajectory(problem, task, start, x)
+    return _Stage(x=np.asarray(x, float), problem=p0, ev=_Evaluator(p0), evs=evs, trajectory=traj, refine=task.refine)
+
+
+def _trajectory(problem: OptimizationProblem, task: PathTask, start: Grasp, x: np.ndarray) -> Any:
+    """The trajectory problem that judges ``start`` (its object at the first waypoint of placement x)."""
     c = problem.constraints
-    traj = task.trajectory(
+    return task.trajectory(
         start,
         problem.metric,
         penetration_tolerance=c.penetration_tolerance,
@@ -84,7 +90,6 @@ def _stage(problem: OptimizationProblem, task: PathTask, x: np.ndarray, base: Gr
         x=x,
         name=f"{problem.name}_path",
     )
-    return _Stage(x=np.asarray(x, float), problem=p0, ev=_Evaluator(p0), evs=evs, trajectory=traj, refine=task.refine)
 
 
 def _judge(stage: _Stage, grasp: Grasp, objective: str) -> PathOutcome | None:
@@ -155,7 +160,7 @@ def _local(stage: _Stage, st: _Start, objective: str, top: float, deadline: floa
 
 
 def _placement_search(
-    problem: OptimizationProblem, task: PathTask, best: _Final, stage0: _Stage, deadline: float | None
+    problem: OptimizationProblem, task: PathTask, best: _Final, deadline: float | None
 ) -> tuple[np.ndarray, Grasp, PathOutcome | None, int]:
     """Coordinate pattern search over the free placement coordinates from x = 0 (module docstring, step 4)."""
     pl = problem.placement
@@ -185,16 +190,8 @@ def _placement_search(
                     moved = _move(hand, grasp, task, x_try)
                     if moved is None:
                         continue
-                    trajectory = task.trajectory(
-                        moved,
-                        problem.metric,
-                        penetration_tolerance=problem.constraints.penetration_tolerance,
-                        force_closure=problem.constraints.stable,
-                        x=x_try,
-                        name=stage0.trajectory.name,
-                    )
                     try:
-                        out = judge(trajectory, moved, objective, x_try, task.refine)
+                        out = judge(_trajectory(problem, task, moved, x_try), moved, objective, x_try, task.refine)
                     except DexmanipError:
                         continue
                     k = _key(True, out)
@@ -230,7 +227,7 @@ def optimize_path(
         followed along the path (per-waypoint values, first failure, placement).
     """
     clock = _Budget(max_seconds)
-    t0, deadline = clock.t0, clock.deadline
+    deadline = clock.deadline
     task = problem.trajectory
     if task is None:  # optimization_problem refuses a placement without a trajectory
         raise DexmanipError("a workpiece placement needs a trajectory (not supported for task directions yet)")
@@ -272,7 +269,7 @@ def optimize_path(
     evaluations = stage.ev.evaluations + sum(ev.evaluations for ev in stage.evs)
     placement_trials = 0
     if problem.placement is not None and problem.placement.free.size and not exhausted:
-        x, grasp, outcome, placement_trials = _placement_search(problem, task, finals[best_i], stage, deadline)
+        x, grasp, outcome, placement_trials = _placement_search(problem, task, finals[best_i], deadline)
         if not np.array_equal(x, zero):
             placed_stage = _stage(problem, task, x, base=grasp)
             assert grasp.q is not None
@@ -316,23 +313,17 @@ def optimize_path(
             )
         )
     outcome = best.outcome
-    values = outcome.values if outcome is not None else np.full(len(task), np.nan)
-    return OptimizationResult(
-        problem=problem,
-        best=dataclasses.replace(best.grasp, name=f"{problem.name}_best"),
-        value=float(outcome.value) if outcome is not None else -math.inf,
-        values=values,
-        base_value=None if base_outcome is None else float(base_outcome.value),
-        base_report=base_report,
-        best_start=best_i,
-        starts=tuple(results),
-        report=best.report,
-        evaluations=evaluations,
-        seconds=time.perf_counter() - t0,
-        seconds_coarse=t1 - t0,
-        coarse=tuple(coarse),
-        max_seconds=None if max_seconds is None else float(max_seconds),
-        budget_exhausted=exhausted,
+    return _result(
+        problem,
+        results,
+        best_i,
+        outcome.values if outcome is not None else np.full(len(task), np.nan),
+        (None if base_outcome is None else float(base_outcome.value), base_report),
+        clock,
+        t1,
+        coarse,
+        exhausted,
+        evaluations,
         path=outcome,
         base_path=base_outcome,
         placement_trials=placement_trials,

@@ -23,7 +23,7 @@ import numpy as np
 
 from ...ik import solve_position_ik
 from .evaluator import _Evaluator
-from .path import crossing_signs
+from .path import crossing_signs, fold
 from .starts import combination_scores
 
 __all__: list[str] = []
@@ -66,7 +66,7 @@ class _PathRanker:
                 Q = [path[k] if h == g else base[h][k] for h in range(len(groups))]
                 per_k.append(combination_scores(ev, groups, idx_q, Q))
             M = np.stack(per_k)
-            F = np.min(M, axis=0) if self.objective == "min" else np.mean(M, axis=0)
+            F = fold(M, self.objective, axis=0)
             out.append(np.where(ok, F, -np.inf))
         return out
 
@@ -133,7 +133,7 @@ class _PathRanker:
         for k, ev in enumerate(self.evs):
             per_k.append(combination_scores(ev, groups, idx_q, [f[0][k] for f in followed]))
         M = np.stack(per_k)  # (N, total)
-        F = np.min(M, axis=0) if self.objective == "min" else np.mean(M, axis=0)
+        F = fold(M, self.objective, axis=0)
         ok = followed[0][1]
         for f in followed[1:]:
             ok = np.logical_and.outer(ok, f[1]).reshape(-1)

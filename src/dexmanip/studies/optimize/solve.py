@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -21,8 +20,9 @@ from ...grasp import Grasp, PlacedGrasp, place
 from ...manipulability.assembly import assemble
 from .constraints import _violation
 from .evaluator import _Evaluator
-from .final import _base, _Budget, _Progress, _report, _scale, _surface_grasp, _top, _with_base
+from .final import _base, _Budget, _Progress, _report, _result, _scale, _surface_grasp, _top, _with_base
 from .local import _solve_local
+from .path import fold
 from .problem import OptimizationProblem
 from .results import OptimizationResult, StartResult
 from .starts import _coarse, _recombine, _Start
@@ -37,12 +37,6 @@ def _placed_values(problem: OptimizationProblem, placed: Sequence[PlacedGrasp]) 
     N = np.stack([np.stack([s.normal_world for s in g.contact_states]) for g in placed])
     asm = assemble(J, r, N, model=problem.model, coupling=problem.coupling, metrics=(problem.metric,))
     return np.atleast_2d(asm[problem.metric].values(problem.directions))
-
-
-def _objective(problem: OptimizationProblem, values: np.ndarray) -> np.ndarray:
-    if problem.objective == "min":
-        return np.min(values, axis=-1)
-    return np.mean(values, axis=-1)
 
 
 # ---------------------------------------------------------------------- solving
@@ -86,14 +80,14 @@ def optimize(
 
         return optimize_path(problem, progress=progress, max_seconds=max_seconds)
     clock = _Budget(max_seconds)
-    t0, deadline, out_of_time = clock.t0, clock.deadline, clock.out
+    deadline, out_of_time = clock.deadline, clock.out
     p = problem
     ev = _Evaluator(p)
     exhausted = False
 
     # ---- the base grasp
     base_placed, base_report = _base(p, ev)
-    base_value = None if base_placed is None else float(_objective(p, _placed_values(p, [base_placed]))[0])
+    base_value = None if base_placed is None else float(fold(_placed_values(p, [base_placed]), p.objective)[0])
 
     # ---- coarse: the sweep's machinery, one sweep per IK seed
     coarse: list[Any] = []
@@ -169,7 +163,7 @@ def optimize(
     placed = [place(g) for g, *_ in finals]
     values = _placed_values(p, placed)
     ev.evaluations += len(placed)
-    objective = _objective(p, values)
+    objective = fold(values, p.objective)
     results = []
     for idx, ((grasp, residual, raw, converged, n_eval, secs), pg) in enumerate(zip(finals, placed, strict=True)):
         rep = _report(p, ev, pg, residual)
@@ -191,20 +185,15 @@ def optimize(
         )
     feasible = [r for r in results if r.ok]
     best = max(feasible or results, key=lambda r: (r.value, -r.index))
-    return OptimizationResult(
-        problem=p,
-        best=replace(best.grasp, name=f"{p.name}_best"),
-        value=best.value,
-        values=values[best.index],
-        base_value=base_value,
-        base_report=base_report,
-        best_start=best.index,
-        starts=tuple(results),
-        report=best.report,
-        evaluations=ev.evaluations,
-        seconds=time.perf_counter() - t0,
-        seconds_coarse=t1 - t0,
-        coarse=tuple(coarse),
-        max_seconds=None if max_seconds is None else float(max_seconds),
-        budget_exhausted=exhausted,
+    return _result(
+        p,
+        results,
+        best.index,
+        values[best.index],
+        (base_value, base_report),
+        clock,
+        t1,
+        coarse,
+        exhausted,
+        ev.evaluations,
     )
