@@ -177,6 +177,13 @@ class _Problem:
     def split(self, x: np.ndarray) -> tuple[np.ndarray, GraspedObject]:
         return self.cmap.q(x[: self.nz]), _scaled(self.obj0, x[self.nz : self.nz + 3], float(x[-1]))
 
+    def _posed(self, x: np.ndarray) -> tuple[GraspedObject, coal.ShapeBase, coal.Transform3s]:
+        """The hand's joint Jacobians computed at x's q; the object of x, its coal shape and placement."""
+        q, obj = self.split(x)
+        pin.computeJointJacobians(self.hand.model, self.data, q)
+        T_obj = coal.Transform3s(np.asarray(obj.rotation, dtype=float), np.asarray(obj.position, dtype=float))
+        return obj, object_shape(obj), T_obj
+
     def distance(
         self, piece: Piece, obj: GraspedObject, oshape: coal.ShapeBase, T_obj: coal.Transform3s
     ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
@@ -185,11 +192,7 @@ class _Problem:
 
     def clearances(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """min(d_g, 0) for every other geometry g and its Jacobian (zero rows where g is clear)."""
-        q, obj = self.split(x)
-        model, data = self.hand.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        oshape = object_shape(obj)
-        T_obj = coal.Transform3s(np.asarray(obj.rotation, dtype=float), np.asarray(obj.position, dtype=float))
+        obj, oshape, T_obj = self._posed(x)
         r = np.zeros(len(self.others))
         jac = np.zeros((len(self.others), x.size))
         for k, piece in enumerate(self.others):
@@ -211,11 +214,7 @@ class _Problem:
         row[-1] = -float(n @ (y - obj.position))
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[Touch]]:
-        q, obj = self.split(x)
-        model, data = self.hand.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        oshape = object_shape(obj)
-        T_obj = coal.Transform3s(np.asarray(obj.rotation, dtype=float), np.asarray(obj.position, dtype=float))
+        obj, oshape, T_obj = self._posed(x)
         d = np.empty(len(self.fingers))
         jac = np.zeros((len(self.fingers), x.size))
         touches = []
