@@ -18,7 +18,7 @@ from .constraints import (
     stability,
     surface,
 )
-from .evaluator import _Evaluator
+from .evaluator import _Evaluator, _Kin
 from .problem import OptimizationProblem
 
 __all__ = ["CONSTRAINT_FUNCTIONS", "LocalFunctions", "task_gradient", "task_values"]
@@ -29,10 +29,7 @@ def task_values(problem: OptimizationProblem, q: np.ndarray) -> np.ndarray:
 
     Every direction of the problem, in order (through the one assembly).
     """
-    ev = _Evaluator(problem)
-    kin = ev.kin(np.asarray(q, float))
-    vals, _ = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
-    return _expand(ev, problem, vals[0])
+    return LocalFunctions(problem).values(q)[0]
 
 
 def task_gradient(problem: OptimizationProblem, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -42,20 +39,9 @@ def task_gradient(problem: OptimizationProblem, q: np.ndarray) -> tuple[np.ndarr
     central differences (step ``FD_STEP_Q``) through one batched assembly elsewhere. Units: the metric's per
     radian.
     """
-    ev = _Evaluator(problem)
-    kin = ev.kin(np.asarray(q, float))
-    vals, fast = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
-    grad = ev.gradient(kin, vals[0], bool(fast[0]))
-    rows = [int(np.argmax(np.abs(ev.axes @ d))) for d in problem.directions]
-    return vals[0][rows], grad[rows]
-
-
-def _expand(ev: _Evaluator, problem: OptimizationProblem, axis_values: np.ndarray) -> np.ndarray:
-    """Values on the unique axes -> values on every direction of the problem."""
-    out = np.empty(len(problem.directions))
-    for j, d in enumerate(problem.directions):
-        out[j] = axis_values[int(np.argmax(np.abs(ev.axes @ d)))]
-    return out
+    f = LocalFunctions(problem)
+    kin, vals, fast = f._at(q)
+    return vals[f._rows], f._ev.gradient(kin, vals, fast)[f._rows]
 
 
 CONSTRAINT_FUNCTIONS = ("surface", "couplings", "regions", "object", "fingers", "geometry", "stability")
@@ -87,10 +73,14 @@ class LocalFunctions:
 
     def values(self, q: np.ndarray) -> tuple[np.ndarray, bool]:
         """M(p_j) at q, shape (m,), and whether the assembly took its exact (fast) path there."""
-        ev = self._ev
-        kin = ev.kin(np.asarray(q, float))
-        vals, fast = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
-        return vals[0][self._rows], bool(fast[0])
+        _, vals, fast = self._at(q)
+        return vals[self._rows], fast
+
+    def _at(self, q: np.ndarray) -> tuple[_Kin, np.ndarray, bool]:
+        """Kinematics at q, M along the unique axes (m_u,), and whether the assembly took its fast path."""
+        kin = self._ev.kin(np.asarray(q, float))
+        vals, fast = self._ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
+        return kin, vals[0], bool(fast[0])
 
     def gradient(self, q: np.ndarray, method: str = "auto") -> np.ndarray:
         """dM(p_j)/dq at q, shape (m, n), in the metric's units per radian.
@@ -112,13 +102,11 @@ class LocalFunctions:
         """
         if method not in ("auto", "exact", "differences"):
             raise ConfigurationError(f"method {method!r} unknown; expected auto, exact or differences")
-        ev = self._ev
-        kin = ev.kin(np.asarray(q, float))
-        vals, fast = ev.values_at(kin.J[None], kin.p[None], kin.normals[None])
-        if method == "exact" and not fast[0]:
+        kin, vals, fast = self._at(q)
+        if method == "exact" and not fast:
             raise ConfigurationError("the exact gradient needs the assembly's fast path, which it does not take here")
-        exact = bool(fast[0]) if method == "auto" else method == "exact"
-        return ev.gradient(kin, vals[0], exact)[self._rows]
+        exact = fast if method == "auto" else method == "exact"
+        return self._ev.gradient(kin, vals, exact)[self._rows]
 
     def constraint(self, name: str, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One constraint function at q: its values (r,) and its Jacobian (r, n), lengths divided by L.
