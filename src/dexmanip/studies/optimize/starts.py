@@ -31,6 +31,7 @@ from ..sweep import (
     surface_points,
     sweep_problem,
 )
+from ..sweep.groups import moving_joints
 from .constraints import _violation, object_clearance
 from .evaluator import _Evaluator, _Kin
 from .problem import OptimizationProblem
@@ -402,16 +403,11 @@ def _in_region(region: Region, az: float, el: float) -> bool:
 
 def _groups(ev: _Evaluator) -> list[np.ndarray]:
     """The q indices of each group of contacts that share joints (a finger each, without a wrist)."""
-    hand, mdl = ev.hand, ev.model
+    hand, contacts = ev.hand, ev.problem.contacts
     out = []
-    for members in contact_groups(hand, ev.problem.contacts):
-        jids = {
-            int(j)
-            for c in members
-            for j in mdl.supports[mdl.frames[ev.fids[c]].parentJoint]
-            if j > 0 and mdl.nvs[j] > 0
-        }
-        out.append(np.array(sorted(int(mdl.idx_qs[j]) for j in jids), dtype=int))
+    for members in contact_groups(hand, contacts):
+        jids = set().union(*(moving_joints(hand, contacts[c].link) for c in members))
+        out.append(np.array(sorted(int(ev.model.idx_qs[j]) for j in jids), dtype=int))
     return out
 
 
