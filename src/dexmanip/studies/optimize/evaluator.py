@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import coal
@@ -20,6 +21,7 @@ import pinocchio as pin
 from ...geometry_collision import object_shape
 from ...grasp import contact_offset
 from ...hand import LOCAL_WORLD_ALIGNED
+from ...ik import IKResult, solve_position_ik
 from ...manipulability.assembly import assemble, skew_batch
 from ...tangency import distance_request, piece_distance, touch_pieces
 from .gradient import FD_STEP_Q, _hessian_order, metric_gradient
@@ -282,6 +284,25 @@ class _Evaluator:
             X, JX = np.zeros((0, 3)), np.zeros((0, 3, n))
         nrm = self.obj.normals(p) if normals else np.zeros_like(p)
         return _Kin(q=np.array(q), p=p, J=J, X=X, JX=JX, normals=nrm, d_shape=d_shape, n_shape=n_shape)
+
+    def link_points(self, kin: _Kin, members: Sequence[int]) -> dict[str, np.ndarray]:
+        """The contact points ``members`` of ``kin`` (just computed by this evaluator) in their link frames [m]."""
+        contacts = self.problem.contacts
+        return {contacts[c].link: np.asarray(self.data.oMf[self.fids[c]].actInv(kin.p[c]), float) for c in members}
+
+    def carried_ik(
+        self, links: Sequence[str], points: dict, r: np.ndarray, turn: np.ndarray, q: np.ndarray
+    ) -> IKResult:
+        """IK from q (no restarts) onto contacts carried with the object to this evaluator's pose.
+
+        Targets c_i = p_k + turn r_i [m], world frame, one per link of ``links``: ``r`` (k, 3) from the CoM at
+        the first pose, ``turn`` = R_k R_0^T; ``points`` each link's point (:meth:`link_points`).
+        """
+        targets = dict(zip(links, self.obj.position + r @ turn.T, strict=True))
+        tol = self.problem.base.ik_tolerance
+        return solve_position_ik(
+            self.hand, targets, q, points=points, tolerance=tol, restarts=0, raise_on_failure=False
+        )
 
     def kin(self, q: np.ndarray) -> _Kin:
         """Kinematics at q (cached for the last q)."""

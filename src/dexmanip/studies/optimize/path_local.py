@@ -35,7 +35,6 @@ from typing import Any
 
 import numpy as np
 
-from ...ik import solve_position_ik
 from .constraints import finger_distances, geometry_constraints, object_clearance
 from .evaluator import _Evaluator, _Kin
 from .local import _Local
@@ -58,20 +57,10 @@ class _PathLocal(_Local):
         self.turns = [ev.obj.rotation @ R0.T for ev in evs]
         self.links = [c.link for c in ev0.problem.contacts]
         self.lo, self.hi = ev0.hand.lower_limits, ev0.hand.upper_limits
-        self.tolerance = ev0.problem.base.ik_tolerance
         self._n_rows: int | None = None  # rows per waypoint k >= 1 (structural)
         self._path: tuple[bytes, dict[str, Any]] | None = None
 
     # ------------------------------------------------------------ the posture along the path
-    def _link_points(self, kin0: _Kin) -> dict[str, np.ndarray]:
-        """Each contact's point in its link frame at q_0 (fixed along the path), [m]."""
-        ev0 = self.evs[0]
-        data = ev0.data
-        out = {}
-        for link, fid, p in zip(self.links, ev0.fids, kin0.p, strict=True):
-            out[link] = np.asarray(data.oMf[fid].actInv(p), dtype=float)
-        return out
-
     def follow(self, q0: np.ndarray) -> dict[str, Any]:
         """Kinematics at every reachable waypoint: ``kins`` (list, from q_0) and ``D`` (dq_k/dq_0 of each)."""
         key = np.asarray(q0, float).tobytes()
@@ -79,23 +68,14 @@ class _PathLocal(_Local):
             return self._path[1]
         evs, ev0 = self.evs, self.evs[0]
         kin0 = ev0._kinematics(np.asarray(q0, float))
-        points = self._link_points(kin0)
+        points = ev0.link_points(kin0, range(len(self.links)))
         rel = kin0.p - ev0.obj.position  # (k, 3) world, from the CoM at waypoint 0
         C0 = ev0.point_jacobian(kin0).reshape(-1, ev0.n)
         kins, D = [kin0], [np.eye(ev0.n)]
         q_prev = kin0.q
         for k in range(1, len(evs)):
             ev = evs[k]
-            targets = ev.obj.position + rel @ self.turns[k].T
-            ik = solve_position_ik(
-                ev.hand,
-                dict(zip(self.links, targets, strict=True)),
-                q_prev,
-                points=points,
-                tolerance=self.tolerance,
-                restarts=0,
-                raise_on_failure=False,
-            )
+            ik = ev.carried_ik(self.links, points, rel, self.turns[k], q_prev)
             if not ik.is_feasible():
                 break
             kin = ev._kinematics(np.asarray(ik.q, float))

@@ -21,7 +21,6 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ...ik import solve_position_ik
 from .evaluator import _Evaluator
 from .path import crossing_signs, fold
 from .starts import combination_scores
@@ -77,7 +76,6 @@ class _PathRanker:
         evs, ev0 = self.evs, self.evs[0]
         contacts = ev0.problem.contacts
         links = [contacts[c].link for c in members]
-        fids = [ev0.fids[c] for c in members]
         R0 = ev0.obj.rotation
         out = [np.array(Q0)]
         ok = np.ones(len(Q0), dtype=bool)
@@ -85,12 +83,7 @@ class _PathRanker:
         for a in range(len(Q0)):
             kin = ev0._kinematics(Q0[a], chain=False, normals=False)
             rel.append(kin.p[list(members)] - ev0.obj.position)
-            points.append(
-                {
-                    ln: np.asarray(ev0.data.oMf[f].actInv(kin.p[c]), float)
-                    for ln, f, c in zip(links, fids, members, strict=True)
-                }
-            )
+            points.append(ev0.link_points(kin, members))
         previous = []
         for a in range(len(Q0)):
             kin = ev0._kinematics(Q0[a], chain=False, normals=False)
@@ -100,16 +93,7 @@ class _PathRanker:
             turn = ev.obj.rotation @ R0.T
             Qk = np.array(out[-1])
             for a in np.flatnonzero(ok).tolist():
-                targets = ev.obj.position + rel[a] @ turn.T
-                ik = solve_position_ik(
-                    ev.hand,
-                    dict(zip(links, targets, strict=True)),
-                    out[-1][a],
-                    points=points[a],
-                    tolerance=ev0.problem.base.ik_tolerance,
-                    restarts=0,
-                    raise_on_failure=False,
-                )
+                ik = ev.carried_ik(links, points[a], rel[a], turn, out[-1][a])
                 step = float(np.max(np.abs(ik.q[idx] - out[-1][a][idx]), initial=0.0))
                 if not ik.is_feasible() or step > self.max_joint_step:
                     ok[a] = False
