@@ -313,21 +313,10 @@ def optimize_path(
             )
         )
     outcome = best.outcome
-    return _result(
-        problem,
-        results,
-        best_i,
-        outcome.values if outcome is not None else np.full(len(task), np.nan),
-        (None if base_outcome is None else float(base_outcome.value), base_report),
-        clock,
-        t1,
-        coarse,
-        exhausted,
-        evaluations,
-        path=outcome,
-        base_path=base_outcome,
-        placement_trials=placement_trials,
-    )
+    values = outcome.values if outcome is not None else np.full(len(task), np.nan)
+    base = (None if base_outcome is None else float(base_outcome.value), base_report)
+    path = {"path": outcome, "base_path": base_outcome, "placement_trials": placement_trials}
+    return _result(problem, results, best_i, values, base, clock, t1, coarse, exhausted, evaluations, **path)
 
 
 def _fmt(x: np.ndarray) -> str:
