@@ -133,6 +133,13 @@ class Placement:
         }
 
 
+def placement_text(x: np.ndarray, digits: int = 2) -> str:
+    """``t [x, y, z] mm, rpy [r, p, y] deg`` of a placement x = (translation [m], roll, pitch, yaw [rad])."""
+    t = ", ".join(f"{v * 1e3:.{digits}f}" for v in x[:3])
+    r = ", ".join(f"{math.degrees(v):.{digits}f}" for v in x[3:])
+    return f"t [{t}] mm, rpy [{r}] deg"
+
+
 def place_poses(x: np.ndarray, positions: np.ndarray, rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The poses moved by placement x = (t, rpy): p_k' = p_0 + t + R (p_k - p_0), R_k' = R R_k; (N, 3), (N, 3, 3)."""
     x = np.asarray(x, dtype=float).reshape(6)

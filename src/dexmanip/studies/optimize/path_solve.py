@@ -40,7 +40,7 @@ from ...vocabulary import Status
 from .evaluator import _Evaluator
 from .final import _base, _Budget, _Progress, _report, _result, _scale, _surface_grasp, _top, _with_base
 from .local import _minimize
-from .path import PathOutcome, PathTask, judge, moved_grasp
+from .path import PathOutcome, PathTask, judge, moved_grasp, placement_text
 from .path_local import _PathLocal
 from .path_starts import _PathRanker
 from .problem import OptimizationProblem
@@ -273,7 +273,7 @@ def optimize_path(
         if not np.array_equal(x, zero):
             placed_stage = _stage(problem, task, x, base=grasp)
             assert grasp.q is not None
-            st = _Start(f"placement {_fmt(x)}", np.array(grasp.q), finals[best_i].start_value)
+            st = _Start(f"placement {placement_text(x)}", np.array(grasp.q), finals[best_i].start_value)
             fin = _local(placed_stage, st, objective, top, deadline, len(finals))
             if fin.key < _key(True, outcome):  # the local solve did not help: the moved grasp itself
                 fin = _candidate(placed_stage, np.array(grasp.q), f"{problem.name}_start{len(finals)}", st.origin, 0)
@@ -317,9 +317,3 @@ def optimize_path(
     base = (None if base_outcome is None else float(base_outcome.value), base_report)
     path = {"path": outcome, "base_path": base_outcome, "placement_trials": placement_trials}
     return _result(problem, results, best_i, values, base, clock, t1, coarse, exhausted, evaluations, **path)
-
-
-def _fmt(x: np.ndarray) -> str:
-    t = ", ".join(f"{v * 1e3:.2f}" for v in x[:3])
-    r = ", ".join(f"{math.degrees(v):.2f}" for v in x[3:])
-    return f"t [{t}] mm, rpy [{r}] deg"

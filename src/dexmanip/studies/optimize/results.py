@@ -18,7 +18,7 @@ from ...grasp import Grasp
 from ...present import render_records
 from ...vocabulary import ContactModel, OutputFormat, Status
 from ..sweep import SweepResult
-from .path import PathOutcome
+from .path import PathOutcome, placement_text
 from .problem import Constraints, OptimizationProblem
 
 __all__ = ["ConstraintReport", "OptimizationResult", "StartResult"]
@@ -428,10 +428,8 @@ class OptimizationResult:
             end = "completed" if path.failure is None else f"stops at waypoint {path.failure[0]}: {path.failure[1]}"
             out.append(f"path ({who}): {path.n_ok} of {len(p.trajectory)} waypoints ok, {low}; {end}")
         if p.placement is not None and self.path is not None:
-            x = self.path.placement
             out.append(
-                f"placement found: t [{', '.join(f'{v * 1e3:.3f}' for v in x[:3])}] mm, rpy "
-                f"[{', '.join(f'{math.degrees(v):.3f}' for v in x[3:])}] deg (world axes, about the first CoM; "
+                f"placement found: {placement_text(self.path.placement, 3)} (world axes, about the first CoM; "
                 f"{self.placement_trials} placements tried from 0)"
             )
         return out
