@@ -668,8 +668,8 @@ class Record:
 
 
 def workspace(folder: Path) -> Path:
-    """``folder/work/in``, the folder inputs are written to (not created), next to links to ``models/``'s
-    folders (``work/hands``, ``work/grasps``, ...), so that a file's ``../grasps/...`` resolves."""
+    """The folder inputs are written to (not created): ``in`` inside ``folder``'s ``work`` folder, next to
+    links to ``models/``'s folders (``hands``, ``grasps``, ... in ``work``), so that ``../grasps/...`` resolves."""
     (folder / "work").mkdir(parents=True, exist_ok=True)
     for name in ("hands", *YAML_KINDS):
         with contextlib.suppress(FileExistsError):
