@@ -495,3 +495,15 @@ def test_couplings_are_equations_of_the_local_solve():
     j1 = problem.hand.model.idx_qs[problem.hand.model.getJointId("rh_FFJ1")]
     q2[j1] += 0.1  # break one tendon (J1 = J2) by 0.1 rad: the nearest coupled posture is 0.1 / sqrt(2) away
     assert np.linalg.norm(lf.constraint("couplings", q2)[0]) == pytest.approx(0.1 / np.sqrt(2), rel=1e-9)
+
+
+def test_an_unknown_objective_or_stability_carries_the_choices():
+    from dexmanip.errors import UnknownChoice
+
+    s1 = load_grasp(MODELS / "grasps" / "paper_s1.yaml")
+    with pytest.raises(UnknownChoice) as info:
+        optimization_problem(s1, [1.0, 0.0, 0.0], objective="best")
+    assert (info.value.what, info.value.value, info.value.choices) == ("objective", "best", ("min", "mean"))
+    with pytest.raises(UnknownChoice) as info:
+        replace(UNCONSTRAINED, stability="tight")
+    assert (info.value.what, info.value.choices) == ("stability", ("force_closure", "none"))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...errors import ConfigurationError
+from ...errors import ConfigurationError, UnknownChoice
 from .constraints import (
     couplings,
     finger_distances,
@@ -147,4 +147,4 @@ class LocalFunctions:
         if name == "stability":
             g, grad, _ = stability(ev, kin)
             return np.array([g]), grad[None, :]
-        raise ConfigurationError(f"constraint {name!r} unknown; expected one of {', '.join(CONSTRAINT_FUNCTIONS)}")
+        raise UnknownChoice("constraint", name, list(CONSTRAINT_FUNCTIONS))

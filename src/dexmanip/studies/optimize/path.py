@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import ConfigurationError
+from ...errors import ConfigurationError, UnknownChoice
 from ...formatting import json_number, json_vector
 from ...grasp import Grasp
 from ...objects import GraspedObject
@@ -172,9 +172,7 @@ class PathTask:
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
-            raise ConfigurationError(
-                f"trajectory_objective {self.objective!r} unknown; expected one of {', '.join(OBJECTIVES)}"
-            )
+            raise UnknownChoice("trajectory_objective", self.objective, list(OBJECTIVES))
         if isinstance(self.refine, bool) or int(self.refine) != self.refine or not 1 <= self.refine <= 100:
             raise ConfigurationError(f"refine must be an integer from 1 to 100, got {self.refine!r}")
         P = np.asarray(self.positions, dtype=float)

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import ConfigurationError
+from ...errors import ConfigurationError, UnknownChoice
 from ...grasp import Grasp, _GraspParts
 from ...objects import GraspedObject
 from ...vocabulary import Coupling, Metric
@@ -77,7 +77,7 @@ class Constraints:
 
     def __post_init__(self) -> None:
         if self.stability not in STABILITY:
-            raise ConfigurationError(f"stability {self.stability!r} unknown; expected one of {', '.join(STABILITY)}")
+            raise UnknownChoice("stability", self.stability, list(STABILITY))
         for name, low in (("friction", 0.0), ("penetration_tolerance", 0.0), ("link_radius", 0.0)):
             value = float(getattr(self, name))
             if not (math.isfinite(value) and value >= low):
@@ -358,7 +358,7 @@ def optimization_problem(
     if len(set(links)) != len(links):
         raise ConfigurationError(f"two contacts on one link ({links}): each contact needs its own link")
     if objective not in OBJECTIVES:
-        raise ConfigurationError(f"objective {objective!r} unknown; expected one of {', '.join(OBJECTIVES)}")
+        raise UnknownChoice("objective", objective, list(OBJECTIVES))
     if trajectory is not None:
         if task_directions is not None:
             raise ConfigurationError("give a trajectory or task directions, not both")
