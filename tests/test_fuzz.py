@@ -825,6 +825,8 @@ def test_known_escapes_have_reproducers():
 CLI_HOSTILE = {
     "mjcf_body_pos_1e30.xml": ["info"],
     "mesh_glued_nan_hand.urdf": ["info"],
+    "mesh_nan_obj_hand.urdf": ["info"],
+    "mesh_nan_dae_hand.urdf": ["info"],
     "grasp_hand_name_too_long_cli.yaml": ["analyze"],
     "sweep_base_name_too_long.yaml": ["sweep", "-o", "out"],
     "study_sweep_name_too_long.yaml": ["study", "-o", "out"],
@@ -889,3 +891,28 @@ def test_cli_holds_numpy_warnings_behind_a_user_error(fails: bool, monkeypatch: 
         assert out.exit_code == 0, out.stderr
         assert len(overflows) == 1  # held until the command ended, then shown
         assert "M_v" in out.stdout
+
+
+@pytest.mark.parametrize(
+    ("text", "finite"),
+    [
+        (b"v 0 0 0\nv 3.3e38 0 0\n", True),  # within float32 (max ~3.40e38)
+        (b"v 0 0 0\nv 3.5e38 0 0\n", False),  # beyond: the parsers read inf
+        (b"v 1" + b"0" * 39 + b" 0 0\n", False),  # 1e39 written out in digits
+        (b"v " + b"9" * 38 + b" 0 0\n", True),  # 1e38 - 1: within
+        (b"v 0.5 -0.0nan05 1\n", False),  # glued together, as assimp reads it
+        (b"vt 0.5 INF\n", False),
+        (b"# a nan in a comment\nv 0 0 0\n", True),  # only coordinates count
+    ],
+)
+def test_obj_coordinates_are_checked_as_float32(text: bytes, finite: bool, tmp_path: Path) -> None:
+    from dexmanip.errors import ModelFileError
+    from dexmanip.hand.policy import check_asset_file
+
+    path = tmp_path / "m.obj"
+    path.write_bytes(text)
+    if finite:
+        check_asset_file(path, "hand.urdf")
+    else:
+        with pytest.raises(ModelFileError, match="not a finite number"):
+            check_asset_file(path, "hand.urdf")

@@ -95,8 +95,9 @@ def check_asset_file(path: Path, label: str, what: str = "mesh") -> None:
 
     Refused: anything but a regular file (a FIFO blocks its reader for ever, a device never ends), a file over
     :data:`MESH_MAX_BYTES`, a binary STL that declares more than :data:`MESH_MAX_TRIANGLES` triangles, and an
-    STL with a nan or inf number. Only ``fstat`` is read of other files, and STL files once within the byte
-    budget (the file is opened non-blocking). A missing file is left to the caller, which names it.
+    STL, OBJ or COLLADA file with a nan or inf coordinate. Only ``fstat`` is read of other files, and those
+    three once within the byte budget (the file is opened non-blocking). A missing file is left to the
+    caller, which names it.
 
     Raises
     ------
@@ -120,9 +121,14 @@ def check_asset_file(path: Path, label: str, what: str = "mesh") -> None:
             raise ModelFileError(
                 path, f"is {st.st_size:,} bytes, more than the mesh budget of {MESH_MAX_BYTES:,} bytes", what=where
             )
-        data = os.read(fd, st.st_size) if str(path).lower().endswith(".stl") else b""
+        suffix = Path(path).suffix.lower()
+        data = os.read(fd, st.st_size) if suffix in (".stl", *_TEXT_NUMBERS) else b""
     finally:
         os.close(fd)
+    if suffix in _TEXT_NUMBERS:  # OBJ vertex lines, COLLADA float arrays: text, read by assimp
+        if not _text_numbers_finite(data, _TEXT_NUMBERS[suffix]):
+            raise ModelFileError(path, "has a vertex that is not a finite number (nan or inf)", what=where)
+        return
     head = data[:84]
     n = int.from_bytes(head[80:84], "little") if len(head) == 84 else 0
     binary = len(head) == 84 and (not head.startswith(b"solid") or st.st_size == 84 + 50 * n)
@@ -147,14 +153,36 @@ def _stl_finite(data: bytes, triangles: int | None) -> bool:
         count = min(triangles, (len(data) - 84) // 50)
         records = np.frombuffer(data, dtype=_STL_TRIANGLE, count=count, offset=84)
         return bool(np.isfinite(records["numbers"]).all())
-    for line in _STL_ASCII_LINES.finditer(data):
-        for number in _NUMBER.finditer(line.group(1)):  # parsers read numbers glued together: -0.0nan05
+    return _text_numbers_finite(data, _STL_ASCII_LINES)
+
+
+def _text_numbers_finite(data: bytes, fields: re.Pattern[bytes]) -> bool:
+    """Whether every number in the first group of each match of ``fields`` is finite as a 32-bit float.
+
+    Also where two are glued together (parsers read ``-0.0nan05`` as -0.0 and nan). A file with no
+    ``nan``/``inf``, no exponent of 38 or more and no run of 39 digits holds no number beyond float32 (about
+    3.4e38): it is accepted without reading its numbers one by one.
+    """
+    low = data.lower()
+    long_digits = b"0" * 39 in data.translate(_DIGITS_AS_ZERO)  # C speed: no regex over every position
+    if b"nan" not in low and b"inf" not in low and not _BIG_EXPONENT.search(low) and not long_digits:
+        return True
+    for field in fields.finditer(data):
+        for number in _NUMBER.finditer(field.group(1)):
             if not abs(float(number.group())) <= _FLOAT32_MAX:  # nan, inf or beyond float32
                 return False
     return True
 
 
 _STL_ASCII_LINES = re.compile(rb"(?:vertex|normal)([^\n]*)")
+#: Text meshes whose numbers are checked, and where their coordinates stand: OBJ ``v``, ``vn``, ``vt`` lines,
+#: COLLADA ``<float_array>`` contents (positions, normals and texture coordinates alike).
+_TEXT_NUMBERS = {
+    ".obj": re.compile(rb"(?m)^[ \t]*v[nt]?[ \t]([^\n]*)"),
+    ".dae": re.compile(rb"<float_array\b[^>]*>([^<]*)<"),
+}
+_BIG_EXPONENT = re.compile(rb"e\+?0*(?:3[89]|[4-9]\d|\d{3,})")
+_DIGITS_AS_ZERO = bytes.maketrans(b"123456789", b"000000000")
 _NUMBER = re.compile(rb"[-+]?(?:nan|inf|(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)", re.IGNORECASE)
 #: Mesh parsers read STL numbers as 32-bit floats: beyond this, a number becomes inf.
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
