@@ -203,6 +203,11 @@ def _opt_budget(flag: str, default: int, what: str, *, minimum: int = 1) -> Call
     )
 
 
+def _opt_out_dir(help_text: str) -> Callable[[F], F]:
+    """``--out-dir`` / ``-o`` DIR, the same flag on every command that writes a folder of results."""
+    return click.option("--out-dir", "-o", "out_dir", type=click.Path(file_okay=False), default=None, help=help_text)
+
+
 def _opt_no_progress(f: F) -> F:
     """``--no-progress``: no progress bar (one shows only on a terminal anyway)."""
     return click.option("--no-progress", is_flag=True, help="No progress bar (it is shown only on a terminal anyway).")(

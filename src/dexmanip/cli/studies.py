@@ -25,6 +25,7 @@ from .common import (
     _opt_format,
     _opt_metric,
     _opt_no_progress,
+    _opt_out_dir,
     _opt_output,
     _opt_package_dir,
     _opt_task_direction,
@@ -119,14 +120,7 @@ def _opt_cluster(default_workers: str) -> Callable[[F], F]:
 @_opt_coupling
 @click.option("--top-k", type=click.IntRange(0, 1000), default=None, help="How many best candidates to write.")
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Override the file's seed (samples, IK).")
-@click.option(
-    "--out-dir",
-    "-o",
-    "out_dir",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="Folder for the candidate table, top-k grasp files and summary [default: out/sweeps/<sweep name>].",
-)
+@_opt_out_dir("Folder for the candidate table, top-k grasp files and summary [default: out/sweeps/<sweep name>].")
 @click.option(
     "--table",
     "table_format",
@@ -230,14 +224,7 @@ def sweep(
 @_opt_metric
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Override the file's seed (samples, IK).")
 @click.option("--starts", type=click.IntRange(min=0), default=None, help="Override the file's number of starts.")
-@click.option(
-    "--out-dir",
-    "-o",
-    "out_dir",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="Folder for best.yaml and result.json [default: out/optimizations/<optimisation name>].",
-)
+@_opt_out_dir("Folder for best.yaml and result.json [default: out/optimizations/<optimisation name>].")
 @_opt_format
 @_opt_budget("--max-starts", 64, "the most starts a file may ask for.", minimum=0)
 @_opt_budget("--max-candidates", MAX_CANDIDATES, "the most coarse candidates (the per-contact samples' product).")
@@ -317,14 +304,9 @@ def optimize(
 
 @cli.command()
 @click.argument("study_file", type=click.Path(dir_okay=False))
-@click.option(
-    "--out-dir",
-    "-o",
-    "out_dir",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="Folder for the designs table, top-k grasp files and summary [default: out/studies/<study name>]. "
-    "A rerun into the same folder resumes: only the designs not done yet run.",
+@_opt_out_dir(
+    "Folder for the designs table, top-k grasp files and summary [default: out/studies/<study name>]. "
+    "A rerun into the same folder resumes: only the designs not done yet run."
 )
 @_opt_cluster("one per CPU")
 @click.option(

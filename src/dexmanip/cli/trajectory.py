@@ -13,6 +13,7 @@ from .common import (
     _opt_force,
     _opt_format,
     _opt_metric,
+    _opt_out_dir,
     _opt_package_dir,
     _run_viewer,
     _user_errors,
@@ -30,14 +31,7 @@ from .common import (
     help="Follow the path from this grasp file instead of the file's base (e.g. an optimiser's best.yaml).",
 )
 @_opt_metric
-@click.option(
-    "--out-dir",
-    "-o",
-    "out_dir",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="Folder for trajectory.json and trajectory.png [default: out/trajectories/<trajectory name>].",
-)
+@_opt_out_dir("Folder for trajectory.json and trajectory.png [default: out/trajectories/<trajectory name>].")
 @click.option("--no-plot", is_flag=True, help="Do not draw trajectory.png.")
 @click.option(
     "--html",
